@@ -21,12 +21,12 @@ from typing import Any
 import jax.numpy as jnp
 import numpy as np
 
-from quadctl._pytree import pytree_dataclass
 from quadctl.controllers import Controller, register_controller
-from quadctl.controllers.base import ControlOutput
-from quadctl.conventions import GRAVITY
+from quadctl.core.conventions import GRAVITY
+from quadctl.core.lie import quat_wxyz_to_euler_zyx, wrap_angle
+from quadctl.core.pytree import pytree_dataclass
+from quadctl.core.signals import ControlOutput
 from quadctl.dynamics.state import hover_state
-from quadctl.lie import quat_wxyz_to_euler_zyx, wrap_angle
 from quadctl.references import Hover
 from quadctl.sim.api import simulate
 from quadctl.sim.config import SimConfig

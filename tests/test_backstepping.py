@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -11,10 +9,10 @@ import pytest
 
 from quadctl.controllers.backstepping import attitude_moments
 from quadctl.controllers.gains import BacksteppingGains
-from quadctl.metrics import step_metrics
 from quadctl.references import AttitudeStep
 from quadctl.sim.api import simulate
 from quadctl.sim.config import SimConfig
+from quadctl.sim.metrics import step_metrics
 
 
 def _model_320(eta_dot, moments, vehicle):

@@ -6,14 +6,13 @@ from __future__ import annotations
 import json
 import math
 import shutil
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from quadctl.campaigns import CampaignError, build_report, load_campaign, run_campaign
 from quadctl.campaigns.spec import campaign_from_dict
-from quadctl.metrics import sine_metrics, step_metrics
+from quadctl.sim.metrics import sine_metrics, step_metrics
 
 SMALL = {
     "name": "small",

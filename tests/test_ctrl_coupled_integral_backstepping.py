@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 
 from quadctl.controllers import coupled_integral_backstepping as cib
-from quadctl.controllers.base import Measurement, hover_reference
 from quadctl.controllers.gains import CoupledIntegralBacksteppingGains
-from quadctl.lie import euler_rates_matrix_inv, euler_zyx_to_quat_wxyz
-from quadctl.sim.status import Status
+from quadctl.core.lie import euler_rates_matrix_inv, euler_zyx_to_quat_wxyz
+from quadctl.core.signals import Measurement
+from quadctl.core.status import Status
+from quadctl.references import Hover
 
 jax.config.update("jax_enable_x64", True)
 
@@ -104,7 +105,7 @@ def test_singularity_reported_not_nan(flyart, theta_deg):
     branch).
     """
     quat = euler_zyx_to_quat_wxyz(jnp.array([0.2, np.radians(theta_deg), -0.4]))
-    ref = hover_reference(jnp.array([0.0, 0.0, -2.0]))
+    ref = Hover(pos_E=jnp.array([0.0, 0.0, -2.0])).at(0.0)
     state = cib.init(G, flyart)
 
     def wrench(quat, omega, attitude_only):
@@ -140,6 +141,6 @@ def test_theta_max_is_a_gain(flyart):
         omega_B=jnp.zeros(3),
     )
     out = cib.update(
-        0.0, meas, hover_reference(), cib.init(g, flyart), g, flyart, dt=1e-3, attitude_only=True
+        0.0, meas, Hover(pos_E=jnp.zeros(3)).at(0.0), cib.init(g, flyart), g, flyart, dt=1e-3, attitude_only=True
     )
     assert int(out.status) == Status.SINGULAR

@@ -10,17 +10,17 @@ import numpy as np
 import pytest
 
 from quadctl.controllers import geometric as geo
-from quadctl.controllers.base import Measurement
 from quadctl.controllers.gains import GeometricGains
-from quadctl.conventions import GRAVITY
-from quadctl.dynamics.state import hover_state
-from quadctl.lie import (
+from quadctl.core.conventions import GRAVITY
+from quadctl.core.lie import (
     euler_rates_matrix,
     euler_zyx_to_quat_wxyz,
     euler_zyx_to_R,
     quat_wxyz_derivative,
     quat_wxyz_to_R,
 )
+from quadctl.core.signals import Measurement
+from quadctl.dynamics.state import hover_state
 from quadctl.references import AttitudeSine, Figure8, Hover
 from quadctl.sim.api import simulate
 from quadctl.sim.config import SimConfig

@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 
 from quadctl.controllers import integral_backstepping as ib
-from quadctl.controllers.base import Measurement, hover_reference
 from quadctl.controllers.euler_common import (
     position_acceleration_backstepping,
     position_acceleration_integral,
 )
 from quadctl.controllers.gains import IntegralBacksteppingGains
+from quadctl.core.signals import Measurement
 from quadctl.dynamics.rigid_body import Disturbance
 from quadctl.references import AttitudeStep, Hover
 from quadctl.sim.api import simulate
@@ -108,7 +108,7 @@ def test_position_law_lyapunov_and_lam0(seed):
     pos, vel, xi = rng.normal(size=3), rng.normal(size=3), rng.normal(size=3)
     p0, v0, acc0 = rng.normal(size=3), rng.normal(size=3), rng.normal(size=3)
     ref = dataclasses.replace(
-        hover_reference(), pos_E=jnp.asarray(p0), vel_E=jnp.asarray(v0), acc_E=jnp.asarray(acc0)
+        Hover(pos_E=jnp.zeros(3)).at(0.0), pos_E=jnp.asarray(p0), vel_E=jnp.asarray(v0), acc_E=jnp.asarray(acc0)
     )
     acc = position_acceleration_integral(pos, vel, ref, xi, a, a2, lam)
 
@@ -137,7 +137,7 @@ def test_integrators_clamp_and_reset(flyart):
         quat_wxyz=jnp.array([1.0, 0, 0, 0]),
         omega_B=jnp.zeros(3),
     )
-    ref = dataclasses.replace(hover_reference(), euler=jnp.array([1.0, -1.0, 0.5]))
+    ref = dataclasses.replace(Hover(pos_E=jnp.zeros(3)).at(0.0), euler=jnp.array([1.0, -1.0, 0.5]))
     step = jax.jit(
         lambda s: ib.update(0.0, meas, ref, s, G, flyart, dt=0.01, attitude_only=True).state
     )

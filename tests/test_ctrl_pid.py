@@ -10,9 +10,8 @@ import numpy as np
 import scipy.linalg
 
 from quadctl.controllers import pid
-from quadctl.controllers.base import hover_reference
 from quadctl.controllers.gains import BacksteppingGains, PIDGains
-from quadctl.references import AttitudeStep
+from quadctl.references import AttitudeStep, Hover
 from quadctl.sim.api import simulate
 from quadctl.sim.config import SimConfig
 
@@ -61,7 +60,7 @@ def test_small_angle_position_mapping(flyart):
     """
     kp = jnp.ones(3)
     z3 = jnp.zeros(3)
-    ref = dataclasses.replace(hover_reference(), pos_E=jnp.array([0.1, -0.2, 0.05]))
+    ref = dataclasses.replace(Hover(pos_E=jnp.zeros(3)).at(0.0), pos_E=jnp.array([0.1, -0.2, 0.05]))
     for psi, expect in ((0.0, (-0.2 / 9.81, -0.1 / 9.81)), (np.pi / 2, (-0.1 / 9.81, 0.2 / 9.81))):
         thrust, tilt = pid.position_command(
             z3, z3, ref, z3, jnp.asarray(psi), kp, z3, z3, flyart.mass, 1.0

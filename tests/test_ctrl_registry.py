@@ -12,10 +12,11 @@ import numpy as np
 import pytest
 
 from quadctl.controllers import CONTROLLERS, get_controller
-from quadctl.controllers.base import Measurement, hover_reference
 from quadctl.controllers.gains import GAIN_SOURCES, GAIN_TYPES, validate_gains
-from quadctl.lie import euler_zyx_to_quat_wxyz
-from quadctl.sim.status import Status
+from quadctl.core.lie import euler_zyx_to_quat_wxyz
+from quadctl.core.signals import Measurement
+from quadctl.core.status import Status
+from quadctl.references import Hover
 
 jax.config.update("jax_enable_x64", True)
 
@@ -63,7 +64,7 @@ def test_hover_is_trimmed(flyart, name, attitude_only):
     out = c.update(
         0.0,
         meas,
-        hover_reference(pos, yaw=0.4),
+        Hover(pos_E=pos, yaw=0.4).at(0.0),
         s0,
         g,
         flyart,
@@ -90,7 +91,7 @@ def test_jit_and_vmap_agree_with_eager(flyart, name):
         quat_wxyz=euler_zyx_to_quat_wxyz(jnp.asarray(rng.uniform(-0.5, 0.5, 3))),
         omega_B=jnp.asarray(rng.normal(size=3)),
     )
-    ref = hover_reference(jnp.array([0.0, 0.0, -2.0]), yaw=0.2)
+    ref = Hover(pos_E=jnp.array([0.0, 0.0, -2.0]), yaw=0.2).at(0.0)
     s0 = c.init(g, flyart)
 
     def wrench(gains):

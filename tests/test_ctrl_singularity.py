@@ -6,10 +6,10 @@ import jax
 import numpy as np
 import pytest
 
+from quadctl.core.status import Status
 from quadctl.references import AttitudeStep
 from quadctl.sim.api import simulate
 from quadctl.sim.config import SimConfig
-from quadctl.sim.status import Status
 
 jax.config.update("jax_enable_x64", True)
 
@@ -54,13 +54,14 @@ def test_update_at_the_singularity_is_finite_with_finite_gradients(flyart, name,
     import jax.numpy as jnp
 
     from quadctl.controllers import get_controller
-    from quadctl.controllers.base import Measurement, hover_reference
-    from quadctl.lie import euler_zyx_to_quat_wxyz
+    from quadctl.core.lie import euler_zyx_to_quat_wxyz
+    from quadctl.core.signals import Measurement
+    from quadctl.references import Hover
 
     ctrl = get_controller(name)
     g = ctrl.default_gains()
     quat = euler_zyx_to_quat_wxyz(jnp.array([0.3, np.radians(theta_deg), 0.1]))
-    ref = hover_reference(jnp.array([0.0, 0.0, -2.0]))
+    ref = Hover(pos_E=jnp.array([0.0, 0.0, -2.0])).at(0.0)
 
     def out(q, w):
         meas = Measurement(pos_E=jnp.zeros(3), vel_E=jnp.zeros(3), quat_wxyz=q, omega_B=w)

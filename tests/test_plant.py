@@ -10,10 +10,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from quadctl.core.lie import euler_zyx_to_R, quat_wxyz_to_euler_zyx, quat_wxyz_to_R
 from quadctl.dynamics.euler_reference import euler_state_derivative
 from quadctl.dynamics.rigid_body import ground_projection, no_disturbance, plant_derivative
 from quadctl.dynamics.state import PlantState, hover_state
-from quadctl.lie import euler_zyx_to_R, quat_wxyz_to_euler_zyx, quat_wxyz_to_R
 from quadctl.sim.integrators import rk4_step
 
 G = 9.81
@@ -95,7 +95,7 @@ def test_quaternion_plant_matches_euler_reference(flyart):
     x = PlantState(
         pos_E=jnp.array([0.0, 0.0, -50.0]),
         vel_E=jnp.array([1.0, -0.5, 0.2]),
-        quat_wxyz=__import__("quadctl.lie", fromlist=["x"]).euler_zyx_to_quat_wxyz(euler0),
+        quat_wxyz=__import__("quadctl.core.lie", fromlist=["x"]).euler_zyx_to_quat_wxyz(euler0),
         omega_B=jnp.array([0.3, -0.2, 0.1]),
         rotor_speed=speeds,
     )
@@ -130,7 +130,7 @@ def test_frame_signs(flyart):
     speeds = h * jnp.array([1.01, 0.99, 0.99, 1.01])
     dx = plant_derivative(0.0, dataclasses.replace(x, rotor_speed=speeds), speeds / v.motor_gain, v, no_disturbance())
     assert float(dx.omega_B[0]) > 0 and abs(float(dx.omega_B[1])) < 1e-9
-    from quadctl.lie import euler_zyx_to_quat_wxyz
+    from quadctl.core.lie import euler_zyx_to_quat_wxyz
 
     thr = jnp.full(4, 1.0) * h / v.motor_gain
     roll = dataclasses.replace(x, quat_wxyz=euler_zyx_to_quat_wxyz(jnp.array([0.1, 0.0, 0.0])))

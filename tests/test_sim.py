@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from quadctl.controllers.gains import BacksteppingGains, GainsError
+from quadctl.core.errors import QuadctlError
 from quadctl.dynamics.state import hover_state
-from quadctl.errors import QuadctlError
 from quadctl.references import AttitudeStep, Figure8, Hover
 from quadctl.sim.api import simulate, simulate_batch
 from quadctl.sim.config import SimConfig

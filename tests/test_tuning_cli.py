@@ -112,7 +112,7 @@ def test_gains_file_of_another_controller_is_refused(tmp_path: Path) -> None:
     """A gains file for integral-backstepping given to backstepping: TuningError."""
     f = tmp_path / "g.toml"
     f.write_text('controller = "integral-backstepping"\n[gains]\na1 = 2.0\n')
-    from quadctl.tuning.cli import _gains
+    from quadctl.cli.tune import _gains
 
     with pytest.raises(TuningError, match="integral-backstepping"):
         _gains("backstepping", str(f))

@@ -88,9 +88,9 @@ def _fly_group(spec: CampaignSpec, runs: list[RunSpec]) -> list[tuple[RunSpec, S
     from quadctl.controllers import get_controller
     from quadctl.dynamics.rigid_body import no_disturbance
     from quadctl.dynamics.state import hover_state
-    from quadctl.scenarios import build_scenario
     from quadctl.sim.api import simulate_batch
     from quadctl.sim.config import SimConfig
+    from quadctl.sim.scenarios import build_scenario
     from quadctl.vehicle import load_vehicle
 
     vehicle = load_vehicle(spec.vehicle)
@@ -140,7 +140,7 @@ def _truncate(r: SimResult, n: int) -> SimResult:
 
 
 def _write_run(out: Path, spec: CampaignSpec, run: RunSpec, res: SimResult | None, sc: Any, error: str | None) -> dict:
-    from quadctl.metrics import scenario_metrics
+    from quadctl.sim.metrics import scenario_metrics
 
     d = _run_dir(out, run)
     d.mkdir(parents=True, exist_ok=True)
@@ -187,7 +187,7 @@ def _do_group(spec: CampaignSpec, runs: list[RunSpec], out: Path) -> list[str]:
 
 def plan_groups(spec: CampaignSpec, pending: list[RunSpec]) -> list[list[RunSpec]]:
     """Group pending runs that can share one batched call."""
-    from quadctl.scenarios import build_scenario
+    from quadctl.sim.scenarios import build_scenario
     from quadctl.vehicle import load_vehicle
 
     vehicle = load_vehicle(spec.vehicle)

@@ -17,7 +17,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from quadctl.errors import QuadctlError
+from quadctl.core.errors import QuadctlError
 
 
 class CampaignError(QuadctlError):
@@ -128,7 +128,7 @@ def campaign_from_dict(doc: dict[str, Any], src: str = "campaign") -> CampaignSp
     """Validate a parsed campaign document (see :func:`load_campaign`)."""
     from quadctl.controllers import get_controller
     from quadctl.controllers.gains import GAIN_TYPES, gains_from_dict, load_gains
-    from quadctl.scenarios import SCENARIOS
+    from quadctl.sim.scenarios import SCENARIOS
     from quadctl.vehicle import load_vehicle
 
     _check_keys(doc, _TOP, src)

@@ -2,13 +2,8 @@
 
 from __future__ import annotations
 
-from quadctl.controllers.base import (
-    ControlOutput as ControlOutput,
-    Controller as Controller,
-    ControllerError as ControllerError,
-    Measurement as Measurement,
-    Reference as Reference,
-)
+from quadctl.controllers.base import Controller as Controller
+from quadctl.controllers.base import ControllerError as ControllerError
 
 
 def _registry() -> dict[str, Controller]:

@@ -30,7 +30,7 @@ from typing import Any
 import jax.numpy as jnp
 from jax import Array
 
-from quadctl.controllers.base import ControlOutput, Controller, Measurement, Reference
+from quadctl.controllers.base import Controller
 from quadctl.controllers.euler_common import (
     EULER_SINGULAR_LIMIT,
     angle_error,
@@ -42,7 +42,8 @@ from quadctl.controllers.euler_common import (
     thrust_and_tilt,
 )
 from quadctl.controllers.gains import GAIN_SOURCES, BacksteppingGains
-from quadctl.conventions import GRAVITY
+from quadctl.core.conventions import GRAVITY
+from quadctl.core.signals import ControlOutput, Measurement, Reference
 
 
 def attitude_moments(

@@ -18,92 +18,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Callable
 
-import jax.numpy as jnp
-from jax import Array
-
-from quadctl._pytree import pytree_dataclass
-from quadctl.errors import QuadctlError
+from quadctl.core.errors import QuadctlError
+from quadctl.core.signals import ControlOutput
 
 
 class ControllerError(QuadctlError):
     """Unknown controller name or an invalid controller configuration."""
-
-
-@pytree_dataclass
-class Measurement:
-    """The state as the controller sees it (after sensor delay and noise)."""
-
-    pos_E: Array
-    """Position in NED [m], (3,)."""
-    vel_E: Array
-    """Velocity in NED [m/s], (3,)."""
-    quat_wxyz: Array
-    """Attitude quaternion, body to Earth, scalar first, (4,)."""
-    omega_B: Array
-    """Body angular rates (p, q, r) [rad/s], (3,)."""
-
-
-@pytree_dataclass
-class Reference:
-    """What the vehicle should do at one instant (flat outputs plus an attitude set-point)."""
-
-    pos_E: Array
-    """Desired position, NED [m], (3,)."""
-    vel_E: Array
-    """Its first derivative [m/s], (3,)."""
-    acc_E: Array
-    """Second derivative [m/s^2], (3,)."""
-    jerk_E: Array
-    """Third derivative [m/s^3], (3,)."""
-    snap_E: Array
-    """Fourth derivative [m/s^4], (3,)."""
-    yaw: Array
-    """Desired yaw psi_d [rad] (position mode)."""
-    yaw_rate: Array
-    """d psi_d / dt [rad/s]."""
-    yaw_acc: Array
-    """d^2 psi_d / dt^2 [rad/s^2]."""
-    euler: Array
-    """Attitude set-point (phi, theta, psi) [rad] for attitude-only mode, (3,)."""
-    euler_rate: Array
-    """Its derivative [rad/s], (3,)."""
-    euler_acc: Array
-    """Its second derivative [rad/s^2], (3,)."""
-
-
-def hover_reference(pos_E: Array | None = None, yaw: float = 0.0) -> Reference:
-    """A constant reference: hold ``pos_E`` (default origin at 0 m) with level attitude."""
-    z3 = jnp.zeros(3)
-    p = z3 if pos_E is None else jnp.asarray(pos_E, dtype=float)
-    y = jnp.asarray(yaw, dtype=float)
-    return Reference(
-        pos_E=p,
-        vel_E=z3,
-        acc_E=z3,
-        jerk_E=z3,
-        snap_E=z3,
-        yaw=y,
-        yaw_rate=jnp.zeros(()),
-        yaw_acc=jnp.zeros(()),
-        euler=jnp.array([0.0, 0.0, 0.0]).at[2].set(y),
-        euler_rate=z3,
-        euler_acc=z3,
-    )
-
-
-@pytree_dataclass
-class ControlOutput:
-    """What one controller update returns."""
-
-    state: Any
-    """The controller's new internal state (pytree; ``()`` if it has none)."""
-    wrench: Array
-    """(T, L, M, N): thrust [N] along -z_B and body moments [N m], (4,)."""
-    status: Array
-    """int32 run-status code (``quadctl.sim.status.Status``): OK, or SINGULAR when an Euler
-    law approaches theta = ±90 deg (the wrench is then a safe finite fallback)."""
-    euler_des: Array
-    """The attitude set-point the inner loop tracked (phi_d, theta_d, psi_d) [rad], (3,)."""
 
 
 @dataclass(frozen=True)

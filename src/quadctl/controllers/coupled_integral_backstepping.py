@@ -47,7 +47,7 @@ import jax
 import jax.numpy as jnp
 from jax import Array
 
-from quadctl.controllers.base import Controller, ControlOutput, Measurement, Reference
+from quadctl.controllers.base import Controller
 from quadctl.controllers.euler_common import (
     IntegratorState,
     angle_error,
@@ -56,7 +56,8 @@ from quadctl.controllers.euler_common import (
 )
 from quadctl.controllers.gains import GAIN_SOURCES, CoupledIntegralBacksteppingGains
 from quadctl.controllers.integral_backstepping import cascade_update, init
-from quadctl.lie import euler_rates_matrix, euler_rates_matrix_inv
+from quadctl.core.lie import euler_rates_matrix, euler_rates_matrix_inv
+from quadctl.core.signals import ControlOutput, Measurement, Reference
 
 THETA_EVAL_LIMIT = math.radians(89.5)
 """|theta| [rad] at which the law is evaluated at most (cos(theta) >= 8.7e-3)."""

@@ -24,10 +24,10 @@ from typing import Any
 import jax.numpy as jnp
 from jax import Array
 
-from quadctl._pytree import pytree_dataclass
-from quadctl.conventions import GRAVITY
-from quadctl.lie import quat_wxyz_to_euler_zyx, quat_wxyz_to_R, wrap_angle
-from quadctl.sim.status import Status
+from quadctl.core.conventions import GRAVITY
+from quadctl.core.lie import quat_wxyz_to_euler_zyx, quat_wxyz_to_R, wrap_angle
+from quadctl.core.pytree import pytree_dataclass
+from quadctl.core.status import Status
 
 EULER_SINGULAR_LIMIT = math.radians(89.0)
 """|theta| [rad] beyond which every Euler-angle law stops with status SINGULAR."""

@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from quadctl._pytree import pytree_dataclass
-from quadctl.errors import QuadctlError
+from quadctl.core.errors import QuadctlError
+from quadctl.core.pytree import pytree_dataclass
 
 
 class GainsError(QuadctlError):

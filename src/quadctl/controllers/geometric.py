@@ -87,11 +87,12 @@ import jax
 import jax.numpy as jnp
 from jax import Array
 
-from quadctl.controllers.base import Controller, ControlOutput, Measurement, Reference
+from quadctl.controllers.base import Controller
 from quadctl.controllers.gains import GAIN_SOURCES, GeometricGains
-from quadctl.conventions import GRAVITY
-from quadctl.lie import R_to_euler_zyx, euler_zyx_to_R, hat, quat_wxyz_to_R, vee
-from quadctl.sim.status import Status
+from quadctl.core.conventions import GRAVITY
+from quadctl.core.lie import R_to_euler_zyx, euler_zyx_to_R, hat, quat_wxyz_to_R, vee
+from quadctl.core.signals import ControlOutput, Measurement, Reference
+from quadctl.core.status import Status
 
 _E3 = jnp.array([0.0, 0.0, 1.0])
 _NORM_FLOOR = 1e-9

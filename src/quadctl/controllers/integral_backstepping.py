@@ -68,7 +68,7 @@ from typing import Any
 import jax.numpy as jnp
 from jax import Array
 
-from quadctl.controllers.base import Controller, ControlOutput, Measurement, Reference
+from quadctl.controllers.base import Controller
 from quadctl.controllers.euler_common import (
     EULER_SINGULAR_LIMIT,
     IntegratorState,
@@ -84,7 +84,8 @@ from quadctl.controllers.euler_common import (
     zero_integrators,
 )
 from quadctl.controllers.gains import GAIN_SOURCES, IntegralBacksteppingGains
-from quadctl.conventions import GRAVITY
+from quadctl.core.conventions import GRAVITY
+from quadctl.core.signals import ControlOutput, Measurement, Reference
 
 
 def attitude_moments(

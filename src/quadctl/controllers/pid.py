@@ -55,7 +55,7 @@ from typing import Any
 import jax.numpy as jnp
 from jax import Array
 
-from quadctl.controllers.base import Controller, ControlOutput, Measurement, Reference
+from quadctl.controllers.base import Controller
 from quadctl.controllers.euler_common import (
     EULER_SINGULAR_LIMIT,
     IntegratorState,
@@ -66,7 +66,8 @@ from quadctl.controllers.euler_common import (
     zero_integrators,
 )
 from quadctl.controllers.gains import GAIN_SOURCES, PIDGains
-from quadctl.conventions import GRAVITY
+from quadctl.core.conventions import GRAVITY
+from quadctl.core.signals import ControlOutput, Measurement, Reference
 
 
 def _gain_vectors(g: PIDGains) -> tuple[Array, ...]:

@@ -17,8 +17,8 @@ from typing import Any
 import jax.numpy as jnp
 from jax import Array
 
-from quadctl.conventions import GRAVITY
-from quadctl.lie import euler_rates_matrix_inv, euler_zyx_to_R
+from quadctl.core.conventions import GRAVITY
+from quadctl.core.lie import euler_rates_matrix_inv, euler_zyx_to_R
 
 
 def euler_state_derivative(x: Array, rotor_speed: Array, vehicle: Any) -> Array:

@@ -22,11 +22,11 @@ from typing import Any
 import jax.numpy as jnp
 from jax import Array
 
-from quadctl._pytree import pytree_dataclass
 from quadctl.actuators.motor import motor_derivative
-from quadctl.conventions import GRAVITY
+from quadctl.core.conventions import GRAVITY
+from quadctl.core.lie import quat_wxyz_derivative, quat_wxyz_to_R
+from quadctl.core.pytree import pytree_dataclass
 from quadctl.dynamics.state import PlantState
-from quadctl.lie import quat_wxyz_derivative, quat_wxyz_to_R
 
 
 @pytree_dataclass

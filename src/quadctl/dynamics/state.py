@@ -7,8 +7,8 @@ from typing import Any
 import jax.numpy as jnp
 from jax import Array
 
-from quadctl._pytree import pytree_dataclass
-from quadctl.lie import euler_zyx_to_quat_wxyz
+from quadctl.core.lie import euler_zyx_to_quat_wxyz
+from quadctl.core.pytree import pytree_dataclass
 
 
 @pytree_dataclass

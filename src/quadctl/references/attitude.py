@@ -13,8 +13,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
-from quadctl._pytree import pytree_dataclass
-from quadctl.controllers.base import Reference
+from quadctl.core.pytree import pytree_dataclass
+from quadctl.core.signals import Reference
 
 
 def _attitude_reference(pos_E: Array, euler: Array, rate: Array, acc: Array) -> Reference:

@@ -19,8 +19,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
-from quadctl._pytree import pytree_dataclass
-from quadctl.controllers.base import Measurement
+from quadctl.core.pytree import pytree_dataclass
+from quadctl.core.signals import Measurement
 from quadctl.dynamics.state import PlantState
 
 

@@ -17,9 +17,9 @@ import numpy as np
 from quadctl.controllers import get_controller
 from quadctl.controllers.base import Controller
 from quadctl.controllers.gains import gains_to_dict, validate_gains
+from quadctl.core.errors import QuadctlError
 from quadctl.dynamics.rigid_body import Disturbance, no_disturbance
 from quadctl.dynamics.state import PlantState, hover_state
-from quadctl.errors import QuadctlError
 from quadctl.sensors.sensors import SensorNoise
 from quadctl.sim.config import SimConfig
 from quadctl.sim.loop import build_rollout
@@ -57,7 +57,7 @@ def _batch_size(args: tuple[Any, ...], batched: tuple[str, ...]) -> int | None:
 
 def _shard_batch(args: tuple[Any, ...], batched: tuple[str, ...]) -> tuple[Any, ...]:
     """Spread the batch axis over all local devices (e.g. several CPU host devices, see
-    :func:`quadctl.xla_flags.enable_fast_cpu_loops`) when it divides evenly; XLA then runs
+    :func:`quadctl.core.xla_flags.enable_fast_cpu_loops`) when it divides evenly; XLA then runs
     one share per device, i.e. per core. With one device the arguments are unchanged."""
     devices = jax.local_devices()
     n = _batch_size(args, batched)

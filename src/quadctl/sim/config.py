@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from quadctl.errors import QuadctlError
+from quadctl.core.errors import QuadctlError
 
 
 class SimError(QuadctlError):

@@ -24,13 +24,14 @@ from jax.flatten_util import ravel_pytree
 
 from quadctl.actuators.mixer import mix
 from quadctl.actuators.motor import throttle_command
-from quadctl.controllers.base import Controller, Measurement
+from quadctl.controllers.base import Controller
+from quadctl.core.signals import Measurement
+from quadctl.core.status import Status
 from quadctl.dynamics.rigid_body import Disturbance, ground_projection, plant_derivative
 from quadctl.dynamics.state import PlantState
 from quadctl.sensors.sensors import SensorNoise, delay_init, delay_push, measure
 from quadctl.sim.config import SimConfig
 from quadctl.sim.integrators import rk4_step
-from quadctl.sim.status import Status
 
 _OK = int(Status.OK)
 _DIVERGED = int(Status.DIVERGED)

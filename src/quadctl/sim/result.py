@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from quadctl.errors import QuadctlError
-from quadctl.sim.status import Status
+from quadctl.core.errors import QuadctlError
+from quadctl.core.status import Status
 
 _ARRAYS = (
     ("t", "s"),

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from quadctl.errors import QuadctlError
+from quadctl.core.errors import QuadctlError
 
 
 class TuningError(QuadctlError):

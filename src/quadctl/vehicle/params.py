@@ -17,9 +17,9 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
-from quadctl._pytree import pytree_dataclass, static_field
-from quadctl.conventions import AIR_DENSITY, GRAVITY, ROTOR_LAYOUT
-from quadctl.errors import QuadctlError
+from quadctl.core.conventions import AIR_DENSITY, GRAVITY, ROTOR_LAYOUT
+from quadctl.core.errors import QuadctlError
+from quadctl.core.pytree import pytree_dataclass, static_field
 
 
 class VehicleError(QuadctlError):

@@ -11,7 +11,7 @@ import argparse
 import math
 from pathlib import Path
 
-from quadctl.errors import QuadctlError
+from quadctl.core.errors import QuadctlError
 from quadctl.tuning.errors import TuningError
 
 _TUNE_CONTROLLERS = ("backstepping", "integral-backstepping")

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from quadctl.sim.status import Status
+from quadctl.core.status import Status
 
 AXES_ATT = ("roll", "pitch", "yaw")
 AXES_POS = ("x", "y", "z")
@@ -76,7 +76,7 @@ def _wrap(a: np.ndarray) -> np.ndarray:
 
 
 def scenario_metrics(result: Any, scenario: Any) -> dict[str, Any]:
-    """Per-axis metrics of a single run of ``scenario`` (see :mod:`quadctl.scenarios`)."""
+    """Per-axis metrics of a single run of ``scenario`` (see :mod:`quadctl.sim.scenarios`)."""
     t = result.t
     out: dict[str, Any] = {
         "status": Status(int(result.status)).name.lower(),

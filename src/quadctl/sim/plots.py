@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from quadctl.sim.status import Status
+from quadctl.core.status import Status
 
 _AXIS_COLOURS = ("tab:blue", "tab:orange", "tab:green")
 

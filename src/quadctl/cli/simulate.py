@@ -8,7 +8,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from quadctl.errors import QuadctlError
+from quadctl.core.errors import QuadctlError
 
 
 def _controller_names() -> list[str]:
@@ -20,7 +20,7 @@ def _controller_names() -> list[str]:
 
 def add_parsers(sub: Any) -> None:
     """Register ``simulate`` and ``controllers`` on an argparse sub-parser set."""
-    from quadctl.scenarios import SCENARIOS
+    from quadctl.sim.scenarios import SCENARIOS
 
     p = sub.add_parser("simulate", help="fly one scenario and write its log, plots and metrics")
     p.add_argument("--controller", default="backstepping", help="controller name (see `quadctl controllers`)")
@@ -57,18 +57,18 @@ def run_simulate(args: argparse.Namespace) -> int:
     """Handler of ``quadctl simulate``."""
     from quadctl.controllers import get_controller
     from quadctl.controllers.gains import load_gains
-    from quadctl.metrics import format_metrics, scenario_metrics
-    from quadctl.plots import plot_run
-    from quadctl.scenarios import build_scenario
     from quadctl.sim.api import simulate
     from quadctl.sim.config import SimConfig
+    from quadctl.sim.metrics import format_metrics, scenario_metrics
+    from quadctl.sim.plots import plot_run
+    from quadctl.sim.scenarios import build_scenario
     from quadctl.vehicle import load_vehicle
 
     for name in ("omega", "duration", "rate", "control_rate", "log_rate"):
         _finite_positive(name.replace("_", "-"), getattr(args, name))
     if not (math.isfinite(args.delay) and args.delay >= 0):
         raise QuadctlError(f"--delay must be >= 0, got {args.delay}")
-    from quadctl.plugins import load_plugin
+    from quadctl.controllers.plugins import load_plugin
 
     for f in args.plugin:
         load_plugin(f)
@@ -112,7 +112,7 @@ def run_controllers(args: argparse.Namespace) -> int:
     """Handler of ``quadctl controllers``."""
     from quadctl.controllers import get_controller
     from quadctl.controllers.gains import gains_to_dict
-    from quadctl.plugins import load_plugin
+    from quadctl.controllers.plugins import load_plugin
 
     for f in args.plugin:
         load_plugin(f)

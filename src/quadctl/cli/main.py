@@ -1,6 +1,6 @@
 """``quadctl`` command line: a thin layer over the Python API.
 
-Every user error (a :class:`quadctl.errors.QuadctlError`) is printed as one line on stderr
+Every user error (a :class:`quadctl.core.errors.QuadctlError`) is printed as one line on stderr
 with exit status 2; no traceback reaches the user.
 """
 
@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from quadctl.errors import QuadctlError
+from quadctl.core.errors import QuadctlError
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -18,14 +18,14 @@ def build_parser() -> argparse.ArgumentParser:
         prog="quadctl", description="Nonlinear quadrotor control: simulate, tune, compare."
     )
     sub = parser.add_subparsers(dest="command", required=True)
-    from quadctl import cli_simulate
+    from quadctl.cli import simulate as simulate_cli
 
-    cli_simulate.add_parsers(sub)
-    from quadctl.campaigns import cli as campaign_cli
+    simulate_cli.add_parsers(sub)
+    from quadctl.cli import campaign as campaign_cli
 
     campaign_cli.add_parsers(sub)
     try:
-        from quadctl.tuning import cli as tuning_cli
+        from quadctl.cli import tune as tuning_cli
     except ImportError:  # tuning not installed in this build
         tuning_cli = None
     if tuning_cli is not None and hasattr(tuning_cli, "add_parsers"):
@@ -53,9 +53,9 @@ def _enable_compilation_cache() -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``quadctl`` console script; returns the exit status."""
-    from quadctl.xla_flags import enable_fast_cpu_loops
-
     import os
+
+    from quadctl.core.xla_flags import enable_fast_cpu_loops
 
     # before JAX starts: whole simulation loops as one CPU function, one host device per
     # core (batches are sharded over them by simulate_batch)

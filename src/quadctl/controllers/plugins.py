@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 from quadctl.controllers import Controller, register_controller
-from quadctl.errors import QuadctlError
+from quadctl.core.errors import QuadctlError
 
 
 def load_plugin(path: str | Path) -> list[str]:

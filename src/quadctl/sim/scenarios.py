@@ -30,10 +30,10 @@ from typing import Any
 import jax.numpy as jnp
 import numpy as np
 
-from quadctl.conventions import ROTOR_LAYOUT
+from quadctl.core.conventions import ROTOR_LAYOUT
+from quadctl.core.errors import QuadctlError
 from quadctl.dynamics.rigid_body import Disturbance
 from quadctl.dynamics.state import PlantState, hover_state
-from quadctl.errors import QuadctlError
 from quadctl.references import Figure8
 from quadctl.references.attitude import AttitudeSignal
 

@@ -21,9 +21,8 @@ def add_parsers(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     """Handler of ``quadctl campaign``."""
     from quadctl.campaigns import build_report, load_campaign, run_campaign
-    from quadctl.errors import QuadctlError
-
-    from quadctl.plugins import load_plugin
+    from quadctl.controllers.plugins import load_plugin
+    from quadctl.core.errors import QuadctlError
 
     for f in args.plugin:
         load_plugin(f)
