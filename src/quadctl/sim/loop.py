@@ -84,12 +84,13 @@ def _is_bad(x: PlantState, cfg: SimConfig) -> Array:
     return jnp.any(~(a <= lim))
 
 
-def build_rollout(controller: Controller, cfg: SimConfig, with_noise: bool) -> Any:
-    """Return ``rollout(x0, vehicle, gains, reference, disturbance, noise, key)``.
+def build_period(controller: Controller, cfg: SimConfig, with_noise: bool) -> Any:
+    """Return ``period(carry, vehicle, gains, reference, disturbance, noise)``: one control period.
 
-    The function is pure (not yet jitted): it returns ``(final Carry, LogRecord)`` with
-    log arrays of leading length ``cfg.n_log``. ``reference`` is any pytree with a method
-    ``at(t) -> Reference``.
+    The function is pure (not jitted) and is the exact step the rollout scans: sensors
+    (delay line), controller update, mixer, throttle, then ``cfg.substeps`` RK4 physics
+    steps with the throttle held (zero-order hold). It returns ``(Carry, LogRecord)``;
+    the linearisation (:mod:`quadctl.analysis.linearise`) differentiates it.
     """
     dt = cfg.dt
     n_sub = cfg.substeps
@@ -152,6 +153,41 @@ def build_rollout(controller: Controller, cfg: SimConfig, with_noise: bool) -> A
             c = jax.lax.fori_loop(0, n_sub, lambda i, cc: physics_step(cc, throttle, vehicle, dist, t + i * dt), c)
         return c, rec
 
+    return tick
+
+
+def initial_carry(
+    controller: Controller,
+    cfg: SimConfig,
+    x0: PlantState,
+    vehicle: Any,
+    gains: Any,
+    key: Array,
+    bias: tuple[Array, Array] = (jnp.zeros(3), jnp.zeros(3)),
+) -> Carry:
+    """The loop state at t = 0: controller reset, delay line full of ``x0``, status OK."""
+    return Carry(
+        x=x0,
+        ctrl=controller.init(gains, vehicle),
+        line=delay_init(x0, cfg.delay_steps),
+        status=jnp.int32(_OK),
+        t_event=jnp.asarray(jnp.inf),
+        step=jnp.int32(0),
+        key=key,
+        bias=bias,
+        sat_time=jnp.zeros(()),
+    )
+
+
+def build_rollout(controller: Controller, cfg: SimConfig, with_noise: bool) -> Any:
+    """Return ``rollout(x0, vehicle, gains, reference, disturbance, noise, key)``.
+
+    The function is pure (not yet jitted): it returns ``(final Carry, LogRecord)`` with
+    log arrays of leading length ``cfg.n_log``. ``reference`` is any pytree with a method
+    ``at(t) -> Reference``. It scans :func:`build_period`.
+    """
+    tick = build_period(controller, cfg, with_noise)
+
     def rollout(x0: PlantState, vehicle: Any, gains: Any, reference: Any, dist: Disturbance, noise: Any, key: Array) -> tuple[Carry, LogRecord]:
         if with_noise:
             key, kb1, kb2 = jax.random.split(key, 3)
@@ -161,17 +197,7 @@ def build_rollout(controller: Controller, cfg: SimConfig, with_noise: bool) -> A
             )
         else:
             bias = (jnp.zeros(3), jnp.zeros(3))
-        c0 = Carry(
-            x=x0,
-            ctrl=controller.init(gains, vehicle),
-            line=delay_init(x0, d),
-            status=jnp.int32(_OK),
-            t_event=jnp.asarray(jnp.inf),
-            step=jnp.int32(0),
-            key=key,
-            bias=bias,
-            sat_time=jnp.zeros(()),
-        )
+        c0 = initial_carry(controller, cfg, x0, vehicle, gains, key, bias)
 
         unravel_box: list[Any] = []  # filled while the scan body is traced (once)
 
