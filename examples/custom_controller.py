@@ -1,16 +1,27 @@
-"""Add your own controller to quadctl, register it, and fly it through the Python API.
+"""Add your own controller to quadctl: one file, one record, and every command takes it.
 
-A controller is three things (see ``quadctl.controllers.base``):
+A controller is one record, :class:`quadctl.Controller`:
 
 - a gains pytree (a frozen dataclass of float leaves; its defaults are the preset),
 - ``init(gains, vehicle) -> state``: the controller's memory (here none: ``()``),
 - ``update(t, meas, ref, state, gains, vehicle, *, dt, attitude_only) -> ControlOutput``
-  returning the wrench (T, L, M, N): thrust [N] along -z_B, body moments [N m].
+  returning the wrench (T, L, M, N): thrust [N] along -z_B, body moments [N m],
+- optionally: which gains ``quadctl tune`` may tune (with units and bounds), a display
+  colour, and a hover linearisation (by default ``jax.jacfwd`` of ``update`` at trim).
 
 Everything must be written with ``jax.numpy`` so the closed loop stays jit/vmap/grad-able.
 This example is a PD on position (small-angle tilt mapping) and a PD on attitude, in NED.
 
-Run it with ``python examples/custom_controller.py``.
+Run it with ``python examples/custom_controller.py``. With ``--plugin`` the command line
+takes it like a shipped law::
+
+    quadctl simulate --plugin examples/custom_controller.py --controller my-pd --gains my.toml
+    quadctl analyze --plugin examples/custom_controller.py --controller my-pd
+    quadctl tune --plugin examples/custom_controller.py --controller my-pd --axis roll
+    quadctl campaign my_campaign.toml --plugin examples/custom_controller.py
+
+where ``my.toml`` is a gains file (``controller = "my-pd"`` and a ``[gains]`` table) and a
+campaign's ``[[controllers]]`` entry may carry ``gains = {kp_att = 30.0}``.
 """
 
 from __future__ import annotations
@@ -21,16 +32,21 @@ from typing import Any
 import jax.numpy as jnp
 import numpy as np
 
-from quadctl.controllers import Controller, register_controller
-from quadctl.core.conventions import GRAVITY
-from quadctl.core.lie import quat_wxyz_to_euler_zyx, wrap_angle
-from quadctl.core.pytree import pytree_dataclass
-from quadctl.core.signals import ControlOutput
-from quadctl.dynamics.state import hover_state
-from quadctl.references import Hover
-from quadctl.sim.api import simulate
-from quadctl.sim.config import SimConfig
-from quadctl.vehicle import load_vehicle
+from quadctl import (
+    GRAVITY,
+    Controller,
+    ControlOutput,
+    Hover,
+    SimConfig,
+    TunableGain,
+    hover_state,
+    load_vehicle,
+    pytree_dataclass,
+    quat_wxyz_to_euler_zyx,
+    register_controller,
+    simulate,
+    wrap_angle,
+)
 
 
 def _f(x: float) -> Any:
@@ -94,6 +110,15 @@ MY_PD = Controller(
     gains_source="hand-picked example values",
     init=init,
     update=update,
+    colour="#bcbd22",
+    tunable={
+        axis: (TunableGain("kp_att", "1/s^2", 1.0, 400.0), TunableGain("kd_att", "1/s", 0.5, 60.0))
+        for axis in ("roll", "pitch", "yaw")
+    }
+    | {
+        axis: (TunableGain("kp_pos", "1/s^2", 0.05, 20.0), TunableGain("kd_pos", "1/s", 0.05, 20.0))
+        for axis in ("x", "y", "z")
+    },
 )
 
 

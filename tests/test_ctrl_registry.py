@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from quadctl.controllers import CONTROLLERS, get_controller
-from quadctl.controllers.gains import GAIN_SOURCES, GAIN_TYPES, validate_gains
+from quadctl.controllers.gains import validate_gains
 from quadctl.core.lie import euler_zyx_to_quat_wxyz
 from quadctl.core.signals import Measurement
 from quadctl.core.status import Status
@@ -31,17 +31,13 @@ NAMES = (
 
 def test_registry_names_and_presets():
     """Every thesis controller and the PID are registered, with a validated preset whose
-    source is recorded (GAIN_TYPES / GAIN_SOURCES agree with the Controller).
+    source is recorded in its record.
     """
     get_controller("backstepping")  # fills the registry
     assert set(NAMES) <= set(CONTROLLERS)
     for name in NAMES:
         c = get_controller(name)
-        assert (
-            c.name == name
-            and GAIN_TYPES[name] is c.gains_type
-            and GAIN_SOURCES[name] == c.gains_source
-        )
+        assert c.name == name and c.gains_source and isinstance(c.default_gains(), c.gains_type)
         validate_gains(c.default_gains(), name)
 
 

@@ -8,16 +8,6 @@ import numpy as np
 
 from quadctl.sim.result import SimResult
 
-COLOURS = {
-    "backstepping": "#1f77b4",
-    "integral-backstepping": "#ff7f0e",
-    "coupled-integral-backstepping": "#2ca02c",
-    "geometric": "#d62728",
-    "pid": "#9467bd",
-    "backstepping-cascade-tuned": "#17becf",
-    "geometric-large-angle": "#8c564b",
-    "backstepping-attitude-priority": "#e377c2",
-}
 _EXTRA = ("#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf")
 _AX = {"roll": 0, "pitch": 1, "yaw": 2}
 _EXCITED = {"pitch-step": ("pitch",), "roll-step": ("roll",), "roll-pitch-step": ("roll", "pitch"), "yaw-step": ("yaw",), "pitch-sine": ("pitch",),
@@ -25,9 +15,16 @@ _EXCITED = {"pitch-step": ("pitch",), "roll-step": ("roll",), "roll-pitch-step":
 
 
 def colour(label: str, order: list[str]) -> str:
-    """The colour of a controller label (fixed for the five shipped controllers)."""
-    if label in COLOURS:
-        return COLOURS[label]
+    """The colour of a campaign's controller label.
+
+    A label that is a registered controller's name takes the colour of its record; any
+    other label (a variant: other gains, other options) one of a palette, by its place in
+    ``order``.
+    """
+    from quadctl.controllers import CONTROLLERS, controller_names
+
+    if label in controller_names() and CONTROLLERS[label].colour:
+        return CONTROLLERS[label].colour
     return _EXTRA[order.index(label) % len(_EXTRA)] if label in order else "#333333"
 
 

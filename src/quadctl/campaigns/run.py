@@ -65,13 +65,13 @@ def _entry(spec: CampaignSpec, run: RunSpec) -> Any:
 
 
 def _gains(entry: Any) -> Any:
-    from quadctl.controllers.gains import GAIN_TYPES, gains_from_dict, gains_to_dict, load_gains
+    from quadctl.controllers import get_controller
+    from quadctl.controllers.gains import gains_from_dict, gains_to_dict, load_gains
 
-    if entry.name not in GAIN_TYPES:
-        return None
-    base = load_gains(entry.name, entry.gains_file) if entry.gains_file else GAIN_TYPES[entry.name]()
+    record = get_controller(entry.name)
+    base = load_gains(entry.name, entry.gains_file) if entry.gains_file else record.default_gains()
     if entry.gains:
-        return gains_from_dict(GAIN_TYPES[entry.name], {**gains_to_dict(base), **entry.gains})
+        return gains_from_dict(record.gains_type, {**gains_to_dict(base), **entry.gains})
     return base
 
 

@@ -127,7 +127,7 @@ def load_campaign(name_or_path: str | Path) -> CampaignSpec:
 def campaign_from_dict(doc: dict[str, Any], src: str = "campaign") -> CampaignSpec:
     """Validate a parsed campaign document (see :func:`load_campaign`)."""
     from quadctl.controllers import get_controller
-    from quadctl.controllers.gains import GAIN_TYPES, gains_from_dict, load_gains
+    from quadctl.controllers.gains import gains_from_dict, load_gains
     from quadctl.sim.scenarios import SCENARIOS
     from quadctl.vehicle import load_vehicle
 
@@ -155,7 +155,7 @@ def campaign_from_dict(doc: dict[str, Any], src: str = "campaign") -> CampaignSp
             raise CampaignError(f"{where}: missing key 'name'")
         name = str(c["name"])
         try:
-            get_controller(name)
+            record = get_controller(name)
         except QuadctlError as exc:
             raise CampaignError(f"{where}: {exc}") from None
         gfile = c.get("gains_file")
@@ -168,8 +168,10 @@ def campaign_from_dict(doc: dict[str, Any], src: str = "campaign") -> CampaignSp
             load_gains(name, gpath)
             gfile = str(gpath)
         gains = c.get("gains", {})
-        if gains and name in GAIN_TYPES:
-            gains_from_dict(GAIN_TYPES[name], gains, f"{where}.gains")
+        if not isinstance(gains, dict):
+            raise CampaignError(f"{where}.gains: expected a table of gain = number")
+        if gains:
+            gains_from_dict(record.gains_type, gains, f"{where}.gains")
         prio = c.get("mixer_priority", "thrust")
         if prio not in ("thrust", "attitude"):
             raise CampaignError(f"{where}.mixer_priority: must be 'thrust' or 'attitude', got {prio!r}")

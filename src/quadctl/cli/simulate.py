@@ -11,13 +11,6 @@ from typing import Any
 from quadctl.core.errors import QuadctlError
 
 
-def _controller_names() -> list[str]:
-    from quadctl.controllers import CONTROLLERS, get_controller
-
-    get_controller("backstepping")  # fills the registry
-    return sorted(CONTROLLERS)
-
-
 def add_parsers(sub: Any) -> None:
     """Register ``simulate`` and ``controllers`` on an argparse sub-parser set."""
     from quadctl.sim.scenarios import SCENARIOS
@@ -116,7 +109,9 @@ def run_controllers(args: argparse.Namespace) -> int:
 
     for f in args.plugin:
         load_plugin(f)
-    for name in _controller_names():
+    from quadctl.controllers import controller_names
+
+    for name in controller_names():
         c = get_controller(name)
         print(f"{c.name}: {c.description}")
         print(f"  preset gains ({c.gains_source}):")

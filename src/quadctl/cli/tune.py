@@ -14,13 +14,6 @@ from pathlib import Path
 from quadctl.core.errors import QuadctlError
 from quadctl.tuning.errors import TuningError
 
-_TUNE_CONTROLLERS = ("backstepping", "integral-backstepping")
-_ANALYZE_CONTROLLERS = (
-    "backstepping",
-    "integral-backstepping",
-    "coupled-integral-backstepping",
-    "geometric",
-)
 _LOOPS = {"attitude": ("roll", "pitch", "yaw"), "position": ("x", "y", "z")}
 
 
@@ -36,7 +29,7 @@ def add_parsers(subparsers: argparse._SubParsersAction) -> None:
             "one PNG per axis, a gains file (gains.toml) and report.txt into --out."
         ),
     )
-    p.add_argument("--controller", required=True, help="backstepping | integral-backstepping")
+    p.add_argument("--controller", required=True, help="a controller with tunable gains (see `quadctl controllers`)")
     p.add_argument("--loop", default="attitude", help="attitude (default) | position")
     p.add_argument("--axis", default=None, help="roll|pitch|yaw or x|y|z (default: all)")
     p.add_argument(
@@ -53,6 +46,9 @@ def add_parsers(subparsers: argparse._SubParsersAction) -> None:
         help="gains file: reference values and the inner loop's gains (default: thesis preset)",
     )  # fmt: skip
     p.add_argument("--seed", default="0", help="seed of the multi-start sample (default 0)")
+    p.add_argument("--plugin", action="append", default=[], metavar="FILE",
+                   help="Python file defining a Controller to register (repeatable)")
+    p.add_argument("--vehicle", default="flyart", help="vehicle preset or file (laws whose linearisation needs one)")
     p.set_defaults(func=tune_command)
 
     a = subparsers.add_parser(
@@ -65,11 +61,13 @@ def add_parsers(subparsers: argparse._SubParsersAction) -> None:
             "thesis's unit-gain inner loop."
         ),
     )
-    a.add_argument("--controller", required=True, help=" | ".join(_ANALYZE_CONTROLLERS))
+    a.add_argument("--controller", required=True, help="controller name (see `quadctl controllers`)")
     a.add_argument("--gains", default=None, metavar="FILE", help="gains file (default: preset)")
     a.add_argument("--delay", default="0.02", metavar="S", help="sensor delay [s] (default 0.02)")
     a.add_argument("--axis", default=None, help="one axis (default: all six)")
-    a.add_argument("--vehicle", default="flyart", help="vehicle preset or file (geometric only)")
+    a.add_argument("--vehicle", default="flyart", help="vehicle preset or file (laws whose linearisation needs one)")
+    a.add_argument("--plugin", action="append", default=[], metavar="FILE",
+                   help="Python file defining a Controller to register (repeatable)")
     a.set_defaults(func=analyze_command)
 
 
@@ -86,11 +84,12 @@ def _delay(text: str) -> float:
 
 
 def _gains(controller: str, path: str | None) -> tuple[dict[str, float], str]:
-    from quadctl.controllers.gains import GAIN_SOURCES, gains_to_dict, load_gains
+    from quadctl.controllers.gains import gains_to_dict, load_gains
     from quadctl.tuning.design import preset_gains
+    from quadctl.tuning.laws import controller_record
 
     if path is None:
-        return preset_gains(controller), f"thesis preset: {GAIN_SOURCES[controller]}"
+        return preset_gains(controller), f"thesis preset: {controller_record(controller).gains_source}"
     try:
         return gains_to_dict(load_gains(controller, path)), str(path)
     except TuningError:
@@ -101,16 +100,18 @@ def _gains(controller: str, path: str | None) -> tuple[dict[str, float], str]:
 
 def tune_command(args: argparse.Namespace) -> int:
     """Run ``quadctl tune``; return the exit status (0)."""
+    from quadctl.controllers import tunable_controller_names
     from quadctl.controllers.gains import write_gains
     from quadctl.tuning.design import tune_loop
     from quadctl.tuning.plots import plot_sigma
     from quadctl.tuning.report import format_tuning
     from quadctl.tuning.weights import load_weights_file, thesis_weights
 
-    if args.controller not in _TUNE_CONTROLLERS:
+    _load_plugins(args.plugin)
+    if args.controller not in tunable_controller_names():
         raise TuningError(
             f"--controller '{args.controller}' cannot be tuned; "
-            f"use one of {list(_TUNE_CONTROLLERS)}"
+            f"use one of {tunable_controller_names()}"
         )
     if args.loop not in _LOOPS:
         raise TuningError(f"--loop must be 'attitude' or 'position', got '{args.loop}'")
@@ -138,9 +139,10 @@ def tune_command(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise TuningError(f"--out '{out}' exists and is not a directory")
+    vehicle = _vehicle(args.vehicle)
     lt = tune_loop(
         args.controller, args.loop, axes=axes, weights=weights, delay=delay,
-        inner=args.inner, base_gains=base, seed=seed,
+        inner=args.inner, base_gains=base, seed=seed, vehicle=vehicle,
         reference_label="thesis" if args.gains is None else "given",
     )  # fmt: skip
     try:
@@ -151,19 +153,23 @@ def tune_command(args: argparse.Namespace) -> int:
     from quadctl.tuning.design import build_loop
 
     for ax, at in lt.axes.items():
-        ref_loop = build_loop(args.controller, ax, base, delay=delay, inner=args.inner)
+        ref_loop = build_loop(
+            args.controller, ax, base, delay=delay, inner=args.inner, vehicle=vehicle
+        )
         cascade = None
         if args.loop == "position" and ax != "z" and args.inner == "unit":
-            cascade = build_loop(args.controller, ax, lt.gains, delay=delay, inner="cascade")
+            cascade = build_loop(
+                args.controller, ax, lt.gains, delay=delay, inner="cascade", vehicle=vehicle
+            )
         plot_sigma(
             at.loop, at.weights, out / f"{ax}_sigma.png",
             title=f"{args.controller}, {ax} axis: sigma of S, T, KS vs inverse weights "
             f"(delay {delay:g} s)",
             kind=args.loop, gammas=at.result.gammas, reference=ref_loop, cascade=cascade,
         )  # fmt: skip
-    from quadctl.tuning.laws import TUNABLE
+    from quadctl.tuning.laws import controller_record
 
-    names = sorted({n for v in TUNABLE[args.controller].values() for n in v}, key=_gain_order)
+    names = sorted(controller_record(args.controller).tunable_names(), key=_gain_order)
     write_gains(
         out / "gains.toml",
         args.controller,
@@ -178,6 +184,22 @@ def tune_command(args: argparse.Namespace) -> int:
     return 0
 
 
+def _load_plugins(paths: list[str]) -> None:
+    from quadctl.controllers.plugins import load_plugin
+
+    for f in paths:
+        load_plugin(f)
+
+
+def _vehicle(name: str) -> object:
+    from quadctl.vehicle import load_vehicle
+
+    try:
+        return load_vehicle(name)
+    except QuadctlError as exc:
+        raise TuningError(str(exc)) from None
+
+
 def _gain_order(name: str) -> tuple[int, str]:
     if name.startswith("a") and name[1:].isdigit():
         return int(name[1:]), ""
@@ -186,12 +208,14 @@ def _gain_order(name: str) -> tuple[int, str]:
 
 def analyze_command(args: argparse.Namespace) -> int:
     """Run ``quadctl analyze``; return the exit status (0)."""
+    from quadctl.controllers import controller_names
     from quadctl.tuning.design import analyze
     from quadctl.tuning.report import format_analysis
 
-    if args.controller not in _ANALYZE_CONTROLLERS:
+    _load_plugins(args.plugin)
+    if args.controller not in controller_names():
         raise TuningError(
-            f"unknown --controller '{args.controller}'; use one of {list(_ANALYZE_CONTROLLERS)}"
+            f"unknown --controller '{args.controller}'; use one of {controller_names()}"
         )
     delay = _delay(args.delay)
     axes = None
@@ -201,15 +225,8 @@ def analyze_command(args: argparse.Namespace) -> int:
             raise TuningError(f"unknown --axis '{args.axis}'; use one of {list(allowed)}")
         axes = (args.axis,)
     gains, src = _gains(args.controller, args.gains)
-    vehicle = None
-    if args.controller == "geometric":
-        from quadctl.vehicle import load_vehicle
-
-        try:
-            vehicle = load_vehicle(args.vehicle)
-        except QuadctlError as exc:
-            raise TuningError(str(exc)) from None
-        src += f"; vehicle {vehicle.name}"
+    vehicle = _vehicle(args.vehicle)
+    src += f"; vehicle {vehicle.name}"
     res = analyze(args.controller, gains, delay=delay, vehicle=vehicle, axes=axes)
     print(format_analysis(args.controller, src, delay, res))
     return 0

@@ -1,9 +1,17 @@
-"""Controllers behind one interface (:mod:`quadctl.controllers.base`), picked by name."""
+"""Controllers behind one interface, each one record (:class:`Controller`) in one registry.
+
+The registry is the one place that knows the controllers: the CLI, gains files, campaigns,
+``analyze``, ``tune``, plots and the report ask it (:func:`get_controller`,
+:func:`controller_names`). A user's law joins it with :func:`register_controller`.
+"""
 
 from __future__ import annotations
 
+from quadctl.controllers.base import AXES as AXES
+from quadctl.controllers.base import AxisPID as AxisPID
 from quadctl.controllers.base import Controller as Controller
 from quadctl.controllers.base import ControllerError as ControllerError
+from quadctl.controllers.base import TunableGain as TunableGain
 
 
 def _registry() -> dict[str, Controller]:
@@ -47,7 +55,21 @@ def get_controller(name: str) -> Controller:
 
 def register_controller(controller: Controller) -> Controller:
     """Add a user controller to the registry (so the CLI and campaigns can fly it)."""
+    if not isinstance(controller, Controller):
+        raise ControllerError(f"register_controller expects a Controller, got {type(controller).__name__}")
     if not CONTROLLERS:
         CONTROLLERS.update(_registry())
     CONTROLLERS[controller.name] = controller
     return controller
+
+
+def controller_names() -> list[str]:
+    """Names of every registered controller, sorted."""
+    if not CONTROLLERS:
+        CONTROLLERS.update(_registry())
+    return sorted(CONTROLLERS)
+
+
+def tunable_controller_names() -> list[str]:
+    """Names of the registered controllers that declare tunable gains."""
+    return [n for n in controller_names() if CONTROLLERS[n].tunable]

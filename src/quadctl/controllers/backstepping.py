@@ -41,7 +41,8 @@ from quadctl.controllers.euler_common import (
     singular_fallback,
     thrust_and_tilt,
 )
-from quadctl.controllers.gains import GAIN_SOURCES, BacksteppingGains
+from quadctl.controllers.gains import BacksteppingGains
+from quadctl.controllers.linearisation import linearise_backstepping, lyapunov_tunable
 from quadctl.core.conventions import GRAVITY
 from quadctl.core.signals import ControlOutput, Measurement, Reference
 
@@ -110,7 +111,16 @@ CONTROLLER = Controller(
     name="backstepping",
     description="Backstepping attitude + position law (thesis 3.2), eta_dot ≈ omega_B",
     gains_type=BacksteppingGains,
-    gains_source=GAIN_SOURCES["backstepping"],
+    gains_source="Table 3.2 (attitude), Table 3.3 (position)",
     init=init,
     update=update,
+    label="backstepping",
+    colour="#1f77b4",
+    tables={"attitude": "Table 3.2", "position": "Table 3.3"},
+    tunable=lyapunov_tunable(integral=False),
+    linearise=linearise_backstepping,
+    tuning_weights={
+        "attitude": (3.0, 7.0, 18.09, "thesis 3.3.1"),
+        "position": (0.1, 0.2, 18.09, "thesis Table 3.1"),
+    },
 )

@@ -15,8 +15,9 @@ the attitude set-point ``ref.euler`` (thesis 4.2.1); otherwise the position loop
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any, Callable
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, Callable, NamedTuple
 
 from quadctl.core.errors import QuadctlError
 from quadctl.core.signals import ControlOutput
@@ -26,9 +27,57 @@ class ControllerError(QuadctlError):
     """Unknown controller name or an invalid controller configuration."""
 
 
+class AxisPID(NamedTuple):
+    """Linearised gains of one axis at hover, per unit inertia (attitude) or mass (position).
+
+    The law acts on the error proportionally and integrally and on the measured rate
+    derivatively (the 2-DOF PID of thesis 3.3): ``kp`` [1/s^2], ``kd`` [1/s], ``ki`` [1/s^3].
+    """
+
+    kp: float
+    kd: float
+    ki: float = 0.0
+
+
+AXES = ("roll", "pitch", "yaw", "x", "y", "z")
+"""The axes a law is linearised and tuned on: attitude (roll, pitch, yaw), position (x, y, z)."""
+
+
+@dataclass(frozen=True)
+class TunableGain:
+    """A gain the tuner may change: its name in the gains type, its unit and its bounds."""
+
+    name: str
+    """Field name in the controller's gains type."""
+    unit: str = "1/s"
+    """Unit of the gain, e.g. ``"1/s"`` or ``"1/s^2"``."""
+    lower: float = 0.01
+    """Smallest value the tuner may pick."""
+    upper: float = 100.0
+    """Largest value the tuner may pick."""
+
+
+Linearise = Callable[[str, Mapping[str, float], Any], AxisPID]
+"""``linearise(axis, gains, vehicle) -> AxisPID``: a law's hover linearisation on one axis
+(``gains`` as :func:`quadctl.controllers.gains.gains_to_dict` gives them)."""
+
+
+def _meta(default: Any = None, factory: Any = None) -> Any:
+    """A descriptive field of the record: not part of its identity (hash, equality)."""
+    if factory is not None:
+        return field(default_factory=factory, compare=False)
+    return field(default=default, compare=False)
+
+
 @dataclass(frozen=True)
 class Controller:
-    """A registered controller: its name, gains and pure functions."""
+    """A controller's one record: what it is, its gains, its pure functions, how to show it.
+
+    Everything quadctl knows about a law is asked of this record (through the registry,
+    :func:`quadctl.controllers.get_controller`): gains files and campaigns take its
+    ``gains_type``; ``analyze`` and ``tune`` its ``linearise``, ``tunable`` and
+    ``tuning_weights``; plots and reports its ``label`` and ``colour``.
+    """
 
     name: str
     """Registry name used by the CLI, e.g. ``"backstepping"``."""
@@ -37,12 +86,48 @@ class Controller:
     gains_type: type
     """Pytree dataclass of its gains; the defaults are the preset."""
     gains_source: str
-    """Where the preset comes from (thesis table)."""
+    """Where the preset comes from (thesis tables), one line."""
     init: Callable[[Any, Any], Any]
     """``init(gains, vehicle) -> state``: the initial (reset) controller state."""
     update: Callable[..., ControlOutput]
     """``update(t, meas, ref, state, gains, vehicle, *, dt, attitude_only) -> ControlOutput``."""
+    label: str = _meta("")
+    """Display label in plots and reports (default: ``name``)."""
+    colour: str | None = _meta(None)
+    """Matplotlib colour of its curves; None: one from a palette, by campaign order."""
+    tables: Mapping[str, str] = _meta(factory=dict)
+    """Loop (``"attitude"``, ``"position"``) -> the thesis table its preset comes from."""
+    tunable: Mapping[str, tuple[TunableGain, ...]] = _meta(factory=dict)
+    """Axis (:data:`AXES`) -> the gains ``quadctl tune`` tunes on it; empty: not tunable."""
+    linearise: Linearise | None = _meta(None)
+    """Its hover linearisation per axis; None: :func:`quadctl.controllers.linearisation.
+    jacobian_pid`, i.e. ``jax.jacfwd`` of ``update`` at hover trim."""
+    tuning_weights: Mapping[str, tuple[float, float, float, str]] = _meta(factory=dict)
+    """Loop -> shaping frequencies (w_B, w_BT, w_BK) [rad/s] of its H-infinity tuning and
+    where they come from; loops left out use the thesis's backstepping ones (3.3.1)."""
 
     def default_gains(self) -> Any:
         """The shipped preset gains."""
         return self.gains_type()
+
+    @property
+    def display_label(self) -> str:
+        """``label`` or, if empty, ``name``."""
+        return self.label or self.name
+
+    def axis_pid(self, axis: str, gains: Mapping[str, float], vehicle: Any) -> AxisPID:
+        """Hover linearisation of ``axis`` for the gain set ``gains`` (name -> value)."""
+        if axis not in AXES:
+            raise ControllerError(f"unknown axis '{axis}'; use one of {list(AXES)}")
+        if self.linearise is not None:
+            return self.linearise(axis, gains, vehicle)
+        from quadctl.controllers.linearisation import jacobian_pid
+
+        return jacobian_pid(self, axis, gains, vehicle)
+
+    def tunable_names(self) -> tuple[str, ...]:
+        """Every tunable gain name, in axis order, once each."""
+        seen: dict[str, None] = {}
+        for gains in self.tunable.values():
+            seen.update({g.name: None for g in gains})
+        return tuple(seen)

@@ -54,8 +54,9 @@ from quadctl.controllers.euler_common import (
     euler_with_singularity,
     integral_backstepping_acceleration,
 )
-from quadctl.controllers.gains import GAIN_SOURCES, CoupledIntegralBacksteppingGains
+from quadctl.controllers.gains import CoupledIntegralBacksteppingGains
 from quadctl.controllers.integral_backstepping import cascade_update, init
+from quadctl.controllers.linearisation import linearise_integral_backstepping, lyapunov_tunable
 from quadctl.core.lie import euler_rates_matrix, euler_rates_matrix_inv
 from quadctl.core.signals import ControlOutput, Measurement, Reference
 
@@ -143,7 +144,12 @@ CONTROLLER = Controller(
     name="coupled-integral-backstepping",
     description="Coupled integral backstepping (thesis 3.5), exact W = E^-1, singularity flagged",
     gains_type=CoupledIntegralBacksteppingGains,
-    gains_source=GAIN_SOURCES["coupled-integral-backstepping"],
+    gains_source="Table 3.6 (attitude), Table 3.3 (position)",
     init=init,
     update=update,
+    label="coupled-integral-backstepping",
+    colour="#2ca02c",
+    tables={"attitude": "Table 3.6", "position": "Table 3.3"},
+    tunable=lyapunov_tunable(integral=True),
+    linearise=linearise_integral_backstepping,  # at hover E = W = I: the PID of (3.56)
 )

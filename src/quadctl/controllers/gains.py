@@ -186,23 +186,6 @@ class PIDGains:
     """Largest roll/pitch set-point [rad]; the small-angle mapping is meant for small tilt."""
 
 
-GAIN_TYPES: dict[str, type] = {
-    "backstepping": BacksteppingGains,
-    "integral-backstepping": IntegralBacksteppingGains,
-    "coupled-integral-backstepping": CoupledIntegralBacksteppingGains,
-    "geometric": GeometricGains,
-    "pid": PIDGains,
-}
-
-GAIN_SOURCES: dict[str, str] = {
-    "backstepping": "Table 3.2 (attitude), Table 3.3 (position)",
-    "integral-backstepping": "Table 3.5 (attitude), Table 3.3 (position)",
-    "coupled-integral-backstepping": "Table 3.6 (attitude), Table 3.3 (position)",
-    "geometric": "Table 3.7 (position), Table 3.8 (attitude), Psi_max = 20",
-    "pid": "linear design: attitude = Table 3.2 backstepping linearised at hover (3.44) + small "
-    "integral; position crossover 1.5 rad/s (x, y), 3.8 rad/s (z) (quadctl.controllers.pid)",
-}
-
 # Gains that may be zero (integral actions); all others must be strictly positive.
 _MAY_BE_ZERO = {
     "lam_x", "lam_y", "lam_z", "thrust_mode", "attitude_error",
@@ -240,17 +223,23 @@ def gains_from_dict(gains_type: type, d: dict[str, Any], source: str = "gains") 
 
 
 def load_gains(controller: str, path: str | Path) -> Any:
-    """Read a gains file for ``controller``; keys it omits keep the thesis preset.
+    """Read a gains file for the registered ``controller``; keys it omits keep its preset.
+
+    The gains type is the controller record's (:func:`quadctl.controllers.get_controller`),
+    so a plugin controller reads gains files as the shipped ones do.
 
     Raises
     ------
     GainsError
         If the file is missing or malformed, names another controller, or holds an
         unknown, non-numeric, NaN or non-positive gain.
+    ControllerError
+        If no controller is registered as ``controller``.
     """
+    from quadctl.controllers import get_controller
+
+    gains_type = get_controller(controller).gains_type
     p = Path(path)
-    if controller not in GAIN_TYPES:
-        raise GainsError(f"controller '{controller}' takes no gains file")
     if not p.is_file():
         raise GainsError(f"gains file '{p}' not found")
     try:
@@ -266,7 +255,7 @@ def load_gains(controller: str, path: str | Path) -> Any:
     table = doc.get("gains")
     if not isinstance(table, dict):
         raise GainsError(f"{p}: missing [gains] table")
-    return gains_from_dict(GAIN_TYPES[controller], table, str(p))
+    return gains_from_dict(gains_type, table, str(p))
 
 
 def write_gains(path: str | Path, controller: str, gains: dict[str, float], source: str) -> None:

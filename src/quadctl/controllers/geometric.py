@@ -81,14 +81,15 @@ References
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 from jax import Array
 
-from quadctl.controllers.base import Controller
-from quadctl.controllers.gains import GAIN_SOURCES, GeometricGains
+from quadctl.controllers.base import AxisPID, Controller, ControllerError
+from quadctl.controllers.gains import GeometricGains
 from quadctl.core.conventions import GRAVITY
 from quadctl.core.lie import R_to_euler_zyx, euler_zyx_to_R, hat, quat_wxyz_to_R, vee
 from quadctl.core.signals import ControlOutput, Measurement, Reference
@@ -302,11 +303,38 @@ def update(
     )
 
 
+_GEOMETRIC_AXIS = {
+    "roll": ("kR1", "kw1"),
+    "pitch": ("kR2", "kw2"),
+    "yaw": ("kR3", "kw3"),
+    "x": ("kx", "kvx"),
+    "y": ("ky", "kvy"),
+    "z": ("kz", "kvz"),
+}
+
+
+def linearise(axis: str, gains: Mapping[str, float], vehicle: Any) -> AxisPID:
+    """Hover linearisation on ``axis``: ``K_P = kR / I``, ``K_D = kw / I`` (3.79); position
+    ``kx / m``, ``kv / m`` (3.73). The gains are in N m/rad and N/m, hence the vehicle."""
+    if vehicle is None:
+        raise ControllerError("the geometric law's linearisation needs a vehicle (mass, inertia)")
+    kp_name, kd_name = _GEOMETRIC_AXIS[axis]
+    if axis in ("x", "y", "z"):
+        scale = float(vehicle.mass)
+    else:
+        scale = float(vehicle.inertia[("roll", "pitch", "yaw").index(axis)])
+    return AxisPID(kp=float(gains[kp_name]) / scale, kd=float(gains[kd_name]) / scale)
+
+
 CONTROLLER = Controller(
     name="geometric",
     description="Geometric tracking control on SO(3) (thesis 3.6, Lee et al. 2010), no singularity",
     gains_type=GeometricGains,
-    gains_source=GAIN_SOURCES["geometric"],
+    gains_source="Table 3.7 (position), Table 3.8 (attitude), Psi_max = 20",
     init=init,
     update=update,
+    label="geometric",
+    colour="#d62728",
+    tables={"attitude": "Table 3.8", "position": "Table 3.7"},
+    linearise=linearise,
 )

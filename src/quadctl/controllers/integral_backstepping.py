@@ -83,7 +83,8 @@ from quadctl.controllers.euler_common import (
     thrust_and_tilt,
     zero_integrators,
 )
-from quadctl.controllers.gains import GAIN_SOURCES, IntegralBacksteppingGains
+from quadctl.controllers.gains import IntegralBacksteppingGains
+from quadctl.controllers.linearisation import linearise_integral_backstepping, lyapunov_tunable
 from quadctl.core.conventions import GRAVITY
 from quadctl.core.signals import ControlOutput, Measurement, Reference
 
@@ -227,7 +228,16 @@ CONTROLLER = Controller(
     name="integral-backstepping",
     description="Integral backstepping attitude + position law (thesis 3.4), clamped integrators",
     gains_type=IntegralBacksteppingGains,
-    gains_source=GAIN_SOURCES["integral-backstepping"],
+    gains_source="Table 3.5 (attitude), Table 3.3 (position)",
     init=init,
     update=update,
+    label="integral-backstepping",
+    colour="#ff7f0e",
+    tables={"attitude": "Table 3.5", "position": "Table 3.3"},
+    tunable=lyapunov_tunable(integral=True),
+    linearise=linearise_integral_backstepping,
+    tuning_weights={
+        "attitude": (4.5, 6.5, 18.09, "thesis Table 3.4"),
+        "position": (0.1, 0.2, 18.09, "thesis Table 3.1"),
+    },
 )

@@ -50,12 +50,13 @@ reports ``Status.SINGULAR`` beyond ``|theta| > 89 deg`` with a safe finite wrenc
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import jax.numpy as jnp
 from jax import Array
 
-from quadctl.controllers.base import Controller
+from quadctl.controllers.base import AxisPID, Controller, ControllerError
 from quadctl.controllers.euler_common import (
     EULER_SINGULAR_LIMIT,
     IntegratorState,
@@ -65,7 +66,7 @@ from quadctl.controllers.euler_common import (
     singular_fallback,
     zero_integrators,
 )
-from quadctl.controllers.gains import GAIN_SOURCES, PIDGains
+from quadctl.controllers.gains import PIDGains
 from quadctl.core.conventions import GRAVITY
 from quadctl.core.signals import ControlOutput, Measurement, Reference
 
@@ -176,11 +177,37 @@ def update(
     )
 
 
+_PID_AXIS = {"roll": "phi", "pitch": "theta", "yaw": "psi", "x": "x", "y": "y", "z": "z"}
+
+
+def linearise(axis: str, gains: Mapping[str, float], vehicle: Any) -> AxisPID:
+    """The PID's own gains on ``axis``, seen on the linear plant without rotor damping.
+
+    The linear loops of :mod:`quadctl.tuning` model the plant as the backstepping laws see it,
+    with the rotor damping (2.40) cancelled; the PID leaves it in, so its derivative gain on
+    that plant is ``kd - (dL/dp) / I`` (``dN/dr = 0``: yaw unchanged).
+    """
+    n = _PID_AXIS[axis]
+    kp, kd, ki = (float(gains[f"{k}_{n}"]) for k in ("kp", "kd", "ki"))
+    if axis in ("roll", "pitch", "yaw"):
+        if vehicle is None:
+            raise ControllerError("the PID's attitude linearisation needs a vehicle (damping)")
+        i = ("roll", "pitch", "yaw").index(axis)
+        kd -= float(vehicle.damping[i]) / float(vehicle.inertia[i])
+    return AxisPID(kp=kp, kd=kd, ki=ki)
+
+
 CONTROLLER = Controller(
     name="pid",
     description="Linear baseline: cascaded PID on position and Euler angles (E = I, small angles)",
     gains_type=PIDGains,
-    gains_source=GAIN_SOURCES["pid"],
+    gains_source=(
+        "linear design: attitude = Table 3.2 backstepping linearised at hover (3.44) + small "
+        "integral; position crossover 1.5 rad/s (x, y), 3.8 rad/s (z) (quadctl.controllers.pid)"
+    ),
     init=init,
     update=update,
+    label="pid",
+    colour="#9467bd",
+    linearise=linearise,
 )

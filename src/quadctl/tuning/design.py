@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from quadctl.tuning.errors import TuningError
-from quadctl.tuning.laws import CONTROLLERS, axis_pid, pid_from_params, structure_of
+from quadctl.tuning.laws import axis_pid, controller_record, pid_from_params, structure_of
 from quadctl.tuning.loops import (
     ATTITUDE_AXES,
     INNER_AXIS,
@@ -32,21 +32,24 @@ from quadctl.tuning.loops import (
     position_plant,
 )
 from quadctl.tuning.metrics import LoopMetrics, loop_metrics
-from quadctl.tuning.tuner import DEFAULT_BOUNDS, TuningProblem, TuningResult, default_grid, tune
+from quadctl.tuning.tuner import TuningProblem, TuningResult, default_grid, tune
 from quadctl.tuning.weights import WeightSet, thesis_weights
 
 if TYPE_CHECKING:
     from quadctl.vehicle import VehicleParams
 
 LOOPS = {"attitude": ATTITUDE_AXES, "position": POSITION_AXES}
-TUNABLE_CONTROLLERS = ("backstepping", "integral-backstepping")
 
-THESIS_TABLES = {
-    ("backstepping", "attitude"): "Table 3.2",
-    ("backstepping", "position"): "Table 3.3",
-    ("integral-backstepping", "attitude"): "Table 3.5",
-    ("integral-backstepping", "position"): "Table 3.3",
-}
+
+def check_tunable(controller: str) -> None:
+    """Raise TuningError unless the registry's record of ``controller`` has tunable gains."""
+    from quadctl.controllers import tunable_controller_names
+
+    if not controller_record(controller).tunable:
+        raise TuningError(
+            f"controller '{controller}' cannot be tuned here; "
+            f"use one of {tunable_controller_names()}"
+        )
 
 
 def check_delay(delay: float) -> float:
@@ -61,12 +64,10 @@ def check_delay(delay: float) -> float:
 
 
 def preset_gains(controller: str) -> dict[str, float]:
-    """Return the thesis preset gain set of ``controller`` as a name -> value dict."""
-    from quadctl.controllers.gains import GAIN_TYPES, gains_to_dict
+    """Return the preset gain set of ``controller`` as a name -> value dict."""
+    from quadctl.controllers.gains import gains_to_dict
 
-    if controller not in GAIN_TYPES:
-        raise TuningError(f"unknown controller '{controller}'; use one of {list(CONTROLLERS)}")
-    return gains_to_dict(GAIN_TYPES[controller]())
+    return gains_to_dict(controller_record(controller).default_gains())
 
 
 def build_loop(
@@ -84,7 +85,7 @@ def build_loop(
     Parameters
     ----------
     controller
-        One of :data:`quadctl.tuning.laws.CONTROLLERS`.
+        A registered controller name.
     axis
         ``roll``, ``pitch``, ``yaw`` (attitude) or ``x``, ``y``, ``z`` (position).
     gains
@@ -95,7 +96,7 @@ def build_loop(
         Position loops only: ``"cascade"`` closes x/y around the real attitude loop (pitch
         for x, roll for y, same gain set); ``"unit"`` takes it as unit gain (thesis 3.3.1).
     vehicle
-        Vehicle parameters (geometric law only).
+        Vehicle parameters (laws whose gains are not per unit inertia/mass).
     motor_time_constant
         Motor lag [s].
     """
@@ -163,6 +164,11 @@ def _bounds_for(
     return tuple((lo, hi) for _ in names)
 
 
+def _record_bounds(controller: str, axis: str) -> tuple[tuple[float, float], ...]:
+    gains = controller_record(controller).tunable.get(axis, ())
+    return tuple(_bounds_for((g.name,), (g.lower, g.upper))[0] for g in gains)
+
+
 def tune_axis(
     controller: str,
     axis: str,
@@ -171,17 +177,18 @@ def tune_axis(
     delay: float = THESIS_DELAY,
     inner: str = "unit",
     base_gains: dict[str, float] | None = None,
-    bounds: tuple[float, float] = DEFAULT_BOUNDS,
+    bounds: tuple[float, float] | None = None,
     n_starts: int = 4,
     seed: int = 0,
     with_step: bool = True,
+    vehicle: VehicleParams | None = None,
 ) -> AxisTuning:
-    """Tune one axis of backstepping or integral backstepping.
+    """Tune the gains of one axis that the controller's record declares tunable.
 
     Parameters
     ----------
     controller
-        ``"backstepping"`` or ``"integral-backstepping"``.
+        A registered controller with tunable gains (backstepping, integral backstepping).
     axis
         Attitude or position axis name.
     weights
@@ -194,38 +201,37 @@ def tune_axis(
         Gain set providing the reference/seed parameters and, for the cascade, the inner
         attitude gains (default: the thesis preset).
     bounds
-        ``(lo, hi)`` of every parameter [1/s or 1/s^2].
+        ``(lo, hi)`` of every parameter [1/s or 1/s^2]; default the bounds of each tunable
+        gain in the controller's record.
     n_starts
         Nelder-Mead starts (see :func:`quadctl.tuning.tuner.tune`).
     seed
         Sobol seed.
     with_step
         Compute step-response metrics.
+    vehicle
+        Vehicle parameters, for laws whose linearisation needs them.
     """
-    if controller not in TUNABLE_CONTROLLERS:
-        raise TuningError(
-            f"controller '{controller}' cannot be tuned here; "
-            f"use one of {list(TUNABLE_CONTROLLERS)}"
-        )
+    check_tunable(controller)
     delay = check_delay(delay)
     names = structure_of(controller, axis)
     base = dict(preset_gains(controller) if base_gains is None else base_gains)
     loop_kind = "attitude" if axis in ATTITUDE_AXES else "position"
     ws = weights if weights is not None else thesis_weights(controller, loop_kind)
     if loop_kind == "attitude":
-        plant = attitude_loop(pid_from_params(controller, axis, base), delay).plant
+        plant = attitude_loop(pid_from_params(controller, axis, base, vehicle), delay).plant
     else:
         if inner not in ("cascade", "unit"):
             raise TuningError(f"inner loop must be 'cascade' or 'unit', got '{inner}'")
         inner_loop = (
-            build_loop(controller, INNER_AXIS[axis], base, delay=delay)
+            build_loop(controller, INNER_AXIS[axis], base, delay=delay, vehicle=vehicle)
             if inner == "cascade" and axis in INNER_AXIS
             else None
         )
         plant = position_plant(axis, inner_loop)
 
     def to_gains(p: np.ndarray) -> PIDGains:
-        return pid_from_params(controller, axis, {**base, **dict(zip(names, p))})
+        return pid_from_params(controller, axis, {**base, **dict(zip(names, p))}, vehicle)
 
     ref = tuple(float(base[n]) for n in names)
     problem = TuningProblem(
@@ -234,7 +240,7 @@ def tune_axis(
         weights=ws,
         names=names,
         to_gains=to_gains,
-        bounds=_bounds_for(names, bounds),
+        bounds=_record_bounds(controller, axis) if bounds is None else _bounds_for(names, bounds),
         w=default_grid(ws),
         seeds=(ref,),
     )
@@ -260,10 +266,12 @@ def tune_axis(
     casc = casc_ref = None
     if loop_kind == "position" and axis in INNER_AXIS and inner == "unit":
         casc = loop_metrics(
-            build_loop(controller, axis, tuned, delay=delay, inner="cascade"), with_step=with_step
+            build_loop(controller, axis, tuned, delay=delay, inner="cascade", vehicle=vehicle),
+            with_step=with_step,
         )
         casc_ref = loop_metrics(
-            build_loop(controller, axis, base, delay=delay, inner="cascade"), with_step=with_step
+            build_loop(controller, axis, base, delay=delay, inner="cascade", vehicle=vehicle),
+            with_step=with_step,
         )
     return AxisTuning(
         axis, res, ws, loop, m, casc, dict(zip(names, ref)), ref_gammas, m_ref, casc_ref
@@ -310,13 +318,14 @@ def tune_loop(
     base_gains: dict[str, float] | None = None,
     seed: int = 0,
     reference_label: str | None = None,
+    vehicle: VehicleParams | None = None,
 ) -> LoopTuning:
     """Tune every (or the given) axis of a loop; see :func:`tune_axis`.
 
     Parameters
     ----------
     controller
-        ``"backstepping"`` or ``"integral-backstepping"``.
+        A registered controller with tunable gains.
     loop
         ``"attitude"`` or ``"position"``.
     axes
@@ -334,14 +343,12 @@ def tune_loop(
     reference_label
         Name of the reference set in reports (default ``"thesis"`` without ``base_gains``,
         ``"given"`` with).
+    vehicle
+        Vehicle parameters, for laws whose linearisation needs them.
     """
     if loop not in LOOPS:
         raise TuningError(f"unknown loop '{loop}'; use 'attitude' or 'position'")
-    if controller not in TUNABLE_CONTROLLERS:
-        raise TuningError(
-            f"controller '{controller}' cannot be tuned here; "
-            f"use one of {list(TUNABLE_CONTROLLERS)}"
-        )
+    check_tunable(controller)
     axes = LOOPS[loop] if axes is None else axes
     for ax in axes:
         if ax not in LOOPS[loop]:
@@ -354,8 +361,9 @@ def tune_loop(
     for ax in axes:
         ws = None if weights is None else weights[ax]
         at = tune_axis(
-            controller, ax, weights=ws, delay=delay, inner=inner, base_gains=base, seed=seed
-        )
+            controller, ax, weights=ws, delay=delay, inner=inner, base_gains=base, seed=seed,
+            vehicle=vehicle,
+        )  # fmt: skip
         out[ax] = at
         gains.update(at.result.params)
     label = reference_label or ("thesis" if base_gains is None else "given")
@@ -399,21 +407,20 @@ def analyze(
     Parameters
     ----------
     controller
-        One of :data:`quadctl.tuning.laws.CONTROLLERS`.
+        A registered controller name.
     gains
         Gain set (name -> value); default the preset of ``controller``.
     delay
         Sensor delay [s].
     vehicle
-        Vehicle parameters (geometric law; default the ``flyart`` preset).
+        Vehicle parameters (default the ``flyart`` preset).
     axes
         Axes to analyse (default all six).
     """
-    if controller not in CONTROLLERS:
-        raise TuningError(f"unknown controller '{controller}'; use one of {list(CONTROLLERS)}")
+    controller_record(controller)  # TuningError if not registered
     delay = check_delay(delay)
     g = preset_gains(controller) if gains is None else gains
-    if controller == "geometric" and vehicle is None:
+    if vehicle is None:
         from quadctl.vehicle import load_vehicle
 
         vehicle = load_vehicle("flyart")

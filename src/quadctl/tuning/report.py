@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 
-from quadctl.tuning.design import THESIS_TABLES, AxisAnalysis, LoopTuning
+from quadctl.tuning.design import AxisAnalysis, LoopTuning
 from quadctl.tuning.metrics import LoopMetrics
 from quadctl.tuning.weights import WeightSet
 
@@ -84,7 +84,9 @@ def metric_cells(m: LoopMetrics) -> list[str]:
 
 def format_tuning(lt: LoopTuning) -> str:
     """Format the report printed by ``quadctl tune``."""
-    table = THESIS_TABLES.get((lt.controller, lt.loop), "thesis preset")
+    from quadctl.tuning.laws import controller_record
+
+    table = controller_record(lt.controller).tables.get(lt.loop, "thesis preset")
     ref = lt.reference_label
     first = next(iter(lt.axes.values()))
     lines = [

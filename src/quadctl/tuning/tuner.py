@@ -32,13 +32,14 @@ import numpy as np
 from scipy.optimize import minimize
 from scipy.stats import qmc
 
+from quadctl.controllers.base import TunableGain
 from quadctl.tuning.loops import Loop, PIDGains
 from quadctl.tuning.norms import GRID_PER_DECADE, hinf_norm, log_grid
 from quadctl.tuning.quasipoly import DelayTF, QuasiPoly
 from quadctl.tuning.stability import rhp_root_count
 from quadctl.tuning.weights import WeightSet
 
-DEFAULT_BOUNDS = (0.01, 100.0)
+DEFAULT_BOUNDS = (TunableGain.lower, TunableGain.upper)
 """Default bounds of every Lyapunov parameter a_i, lambda [1/s or 1/s^2]."""
 
 

@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from quadctl.core.errors import QuadctlError
 from quadctl.tuning.errors import TuningError
 
 REQUIREMENTS = ("S", "T", "KS")
@@ -224,33 +225,42 @@ def _from_specs(specs: dict[str, FirstOrderSpec | None], source: str) -> WeightS
     return WeightSet(ws["S"], ws["T"], ws["KS"], dict(specs), source)
 
 
+DEFAULT_SHAPING = {
+    "attitude": (3.0, 7.0, 18.09, "thesis 3.3.1"),
+    "position": (0.1, 0.2, 18.09, "thesis Table 3.1"),
+}
+"""The thesis's backstepping shaping frequencies (w_B, w_BT, w_BK) [rad/s] and their source,
+for a controller whose record names none for a loop."""
+
+
 def thesis_weights(controller: str, loop: str) -> WeightSet:
-    """Return the thesis's shaping frequencies with this module's default gains.
+    """Return the shaping frequencies of ``controller``'s record with this module's default gains.
 
     Parameters
     ----------
     controller
-        ``"backstepping"`` or ``"integral-backstepping"``.
+        A registered controller (its ``tuning_weights``; loops it leaves out use
+        :data:`DEFAULT_SHAPING`).
     loop
         ``"attitude"`` or ``"position"``.
     """
-    if loop == "attitude":
-        if controller == "backstepping":
-            return first_order_set(
-                3.0, 7.0, 18.09, DEFAULT_M_K_ATTITUDE, DEFAULT_A_K_ATTITUDE,
-                source="thesis 3.3.1 (wB=3, wBT=7, wBK=18.09 rad/s)",
-            )  # fmt: skip
-        if controller == "integral-backstepping":
-            return first_order_set(
-                4.5, 6.5, 18.09, DEFAULT_M_K_ATTITUDE, DEFAULT_A_K_ATTITUDE,
-                source="thesis Table 3.4 (wB=4.5, wBT=6.5, wBK=18.09 rad/s)",
-            )  # fmt: skip
-    elif loop == "position" and controller in ("backstepping", "integral-backstepping"):
-        return first_order_set(
-            0.1, 0.2, 18.09, DEFAULT_M_K_POSITION, DEFAULT_A_K_POSITION,
-            source="thesis Table 3.1 (wB=0.1, wBT=0.2, wBK=18.09 rad/s)",
-        )  # fmt: skip
-    raise TuningError(f"no thesis weights for controller '{controller}', loop '{loop}'")
+    from quadctl.controllers import get_controller
+
+    if loop not in DEFAULT_SHAPING:
+        raise TuningError(f"no thesis weights for controller '{controller}', loop '{loop}'")
+    try:
+        record = get_controller(controller)
+    except QuadctlError as exc:
+        raise TuningError(str(exc)) from None
+    w_b, w_bt, w_bk, where = record.tuning_weights.get(loop, DEFAULT_SHAPING[loop])
+    m_k, a_k = (
+        (DEFAULT_M_K_ATTITUDE, DEFAULT_A_K_ATTITUDE)
+        if loop == "attitude"
+        else (DEFAULT_M_K_POSITION, DEFAULT_A_K_POSITION)
+    )
+    return first_order_set(
+        w_b, w_bt, w_bk, m_k, a_k, source=f"{where} (wB={w_b:g}, wBT={w_bt:g}, wBK={w_bk:g} rad/s)"
+    )
 
 
 # --- weights files ----------------------------------------------------------------------
