@@ -65,7 +65,7 @@ def test_motor_step_reaches_63_percent_at_tau(flyart):
 
 
 def test_sensor_delay_is_exact():
-    cfg = SimConfig(duration=1.0, sensor_delay=0.01, attitude_only=True)
+    cfg = SimConfig(duration=1.0, sensor_delay=0.01, attitude_only=True, log_dt=1e-3)
     r = simulate("backstepping", AttitudeStep(amplitude=np.array([0.0, 0.5, 0.0]), step_time=np.float64(0.1)), config=cfg)
     d = 10  # 0.01 s at 1 kHz
     # measured quantities at sample k equal the true ones at k - 10, bit for bit

@@ -18,7 +18,7 @@ from quadctl.sim.api import simulate, simulate_batch
 from quadctl.sim.config import SimConfig
 from quadctl.sim.result import SimResult
 
-HOVER_CFG = SimConfig(duration=2.0)
+HOVER_CFG = SimConfig(duration=2.0, log_dt=1e-3)  # every step
 
 
 def _stack(items):
@@ -64,7 +64,7 @@ def test_batch_over_gains_and_eager_agree(flyart):
 
 def test_decimated_log_samples_the_same_run():
     ref = AttitudeStep(amplitude=np.array([0.0, 0.3, 0.0]))
-    full = simulate("backstepping", ref, config=SimConfig(duration=1.0, attitude_only=True))
+    full = simulate("backstepping", ref, config=SimConfig(duration=1.0, attitude_only=True, log_dt=1e-3))
     dec = simulate("backstepping", ref, config=SimConfig(duration=1.0, attitude_only=True, log_dt=0.01))
     assert dec.t.shape == (100,)
     np.testing.assert_allclose(dec.t, full.t[::10], atol=1e-12)

@@ -34,32 +34,19 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _enable_compilation_cache() -> None:
-    """Persistent JAX compilation cache, so a second invocation starts fast.
+    """Persistent JAX compilation cache (``quadctl.compilation_cache``), so a second
+    invocation starts fast; says so when the folder cannot be used."""
+    from quadctl.compilation_cache import cache_problem, enable_compilation_cache
 
-    The folder is ``$QUADCTL_CACHE_DIR`` if set, else ``~/.cache/quadctl/jax``.
-    """
-    import os
-
-    import jax
-
-    path = os.environ.get("QUADCTL_CACHE_DIR") or os.path.join(os.path.expanduser("~"), ".cache", "quadctl", "jax")
-    try:
-        os.makedirs(path, exist_ok=True)
-        jax.config.update("jax_compilation_cache_dir", path)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
-    except OSError as exc:  # read-only home etc.: run uncached, and say so
-        print(f"quadctl: note: no compilation cache ({exc}); every run compiles afresh", file=sys.stderr)
+    enable_compilation_cache()
+    if cache_problem():
+        print(f"quadctl: note: no compilation cache ({cache_problem()}); every run compiles afresh", file=sys.stderr)
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``quadctl`` console script; returns the exit status."""
-    from quadctl.xla_flags import enable_fast_cpu_loops
+    import quadctl  # noqa: F401  (before JAX starts: the fast XLA:CPU loops, one host device per core)
 
-    import os
-
-    # before JAX starts: whole simulation loops as one CPU function, one host device per
-    # core (batches are sharded over them by simulate_batch)
-    enable_fast_cpu_loops(host_devices=min(os.cpu_count() or 1, 8))
     parser = build_parser()
     args = parser.parse_args(argv)
     _enable_compilation_cache()

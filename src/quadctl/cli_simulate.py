@@ -35,7 +35,7 @@ def add_parsers(sub: Any) -> None:
     p.add_argument("--rate", type=float, default=1000.0, help="physics rate [Hz] (RK4), default 1000")
     p.add_argument("--control-rate", type=float, default=None, help="controller rate [Hz]; default the physics rate")
     p.add_argument("--delay", type=float, default=0.01, help="sensor transport delay [s], default 0.01")
-    p.add_argument("--log-rate", type=float, default=None, help="logging rate [Hz] (decimation)")
+    p.add_argument("--log-rate", type=float, default=None, help="logging rate [Hz] (decimation; default 200 Hz, at most the control rate)")
     p.add_argument("--mixer-priority", default="thrust", choices=("thrust", "attitude"),
                    help="what the saturated mixer keeps first: thrust (default) or roll/pitch moments")
     p.add_argument("--out", default="out/simulate", help="output folder")

@@ -128,6 +128,82 @@ def _curve_derivatives(
     return value, d1, d2
 
 
+def _unit_derivatives(v: Array, v_dot: Array, v_ddot: Array) -> tuple[Array, Array, Array]:
+    """``u = v/n``, ``du/dt``, ``d^2u/dt^2`` with ``n = ||v||`` floored like :func:`_safe_norm`.
+
+    ``n_dot = u . v_dot``, ``u_dot = (v_dot - u n_dot)/n``, ``n_ddot = u_dot . v_dot + u . v_ddot``,
+    ``u_ddot = (v_ddot - 2 u_dot n_dot - u n_ddot)/n`` (below the floor ``n`` is constant).
+    """
+    vv = v @ v
+    live = vv > _NORM_FLOOR**2
+    n = jnp.sqrt(jnp.maximum(vv, _NORM_FLOOR**2))
+    u = v / n
+    n_dot = jnp.where(live, u @ v_dot, 0.0)
+    u_dot = (v_dot - u * n_dot) / n
+    n_ddot = jnp.where(live, u_dot @ v_dot + u @ v_ddot, 0.0)
+    u_ddot = (v_ddot - 2.0 * u_dot * n_dot - u * n_ddot) / n
+    return u, u_dot, u_ddot
+
+
+def rc_from_force_derivatives(
+    A: Array, A_dot: Array, A_ddot: Array, psi: Array, psi_dot: Array, psi_ddot: Array
+) -> tuple[Array, Array, Array]:
+    """``R_c`` of :func:`rc_from_force` and its first two time derivatives, in closed form.
+
+    Differentiates (3.74)-(3.78) column by column (product rule on the cross products,
+    :func:`_unit_derivatives` on the normalisations): ``b3 = -A/||A||``,
+    ``c = b3 x b1d``, ``b2 = c/||c||``, ``b1 = b2 x b3``. The same numbers as two nested
+    forward-mode derivatives of :func:`rc_from_force` along ``(A(t), psi(t))`` (tested to
+    1e-12), at about a third of the operations.
+
+    Returns
+    -------
+    R_c, R_c_dot, R_c_ddot
+        (3, 3) each; columns ``b1, b2, b3`` and their derivatives [1/s, 1/s^2].
+    """
+    b3, b3_d, b3_dd = _unit_derivatives(-A, -A_dot, -A_ddot)
+    cs, sn = jnp.cos(psi), jnp.sin(psi)
+    zero = 0.0 * psi
+    b1d = jnp.stack([cs, sn, zero])
+    b1d_perp = jnp.stack([-sn, cs, zero])
+    b1d_d = psi_dot * b1d_perp
+    b1d_dd = psi_ddot * b1d_perp - psi_dot**2 * b1d
+    c = jnp.cross(b3, b1d)
+    c_d = jnp.cross(b3_d, b1d) + jnp.cross(b3, b1d_d)
+    c_dd = jnp.cross(b3_dd, b1d) + 2.0 * jnp.cross(b3_d, b1d_d) + jnp.cross(b3, b1d_dd)
+    b2, b2_d, b2_dd = _unit_derivatives(c, c_d, c_dd)
+    b1 = jnp.cross(b2, b3)
+    b1_d = jnp.cross(b2_d, b3) + jnp.cross(b2, b3_d)
+    b1_dd = jnp.cross(b2_dd, b3) + 2.0 * jnp.cross(b2_d, b3_d) + jnp.cross(b2, b3_dd)
+    cols = lambda x, y, z: jnp.stack([x, y, z], axis=1)  # noqa: E731
+    return cols(b1, b2, b3), cols(b1_d, b2_d, b3_d), cols(b1_dd, b2_dd, b3_dd)
+
+
+def _thrust_rate(
+    A: Array, A_dot: Array, R: Array, R_dot: Array, R_c: Array, R_c_dot: Array,
+    f: Array, gains: GeometricGains, k_R: Array,
+) -> Array:
+    """``df/dt`` [N/s] of :func:`_thrust` in closed form (same branches and clips).
+
+    Projection: ``f = max(-A . R e3, 0)``, ``f_dot = -(A_dot . R e3 + A . R_dot e3)`` while
+    ``f > 0``. Thesis: ``f = c(Psi) ||A||``, ``f_dot = c_dot ||A|| + c (A . A_dot)/||A||``,
+    ``c_dot = -Psi_dot/Psi_max`` inside the clip, ``Psi_dot = -tr(K_R (R_c_dot^T R + R_c^T R_dot))/2``.
+    """
+    proj_dot = jnp.where(-(A @ (R @ _E3)) > 0.0, -(A_dot @ (R @ _E3) + A @ (R_dot @ _E3)), 0.0)
+    psi = psi_error(R_c, R, k_R)
+    psi_dot = -0.5 * jnp.sum(k_R * (jnp.sum(R_c_dot * R, axis=0) + jnp.sum(R_c * R_dot, axis=0)))
+    raw = (gains.psi_max - psi) / gains.psi_max
+    inside = (raw > 0.0) & (raw < 1.0)
+    c = jnp.clip(raw, 0.0, 1.0)
+    c_dot = jnp.where(inside, -psi_dot / gains.psi_max, 0.0)
+    AA = A @ A
+    n = jnp.sqrt(jnp.maximum(AA, _NORM_FLOOR**2))
+    n_dot = jnp.where(AA > _NORM_FLOOR**2, (A @ A_dot) / n, 0.0)
+    thesis_dot = c_dot * n + c * n_dot
+    del f
+    return jnp.where(gains.thrust_mode > 0.5, proj_dot, thesis_dot)
+
+
 def psi_error(R_c: Array, R: Array, k_R: Array) -> Array:
     """Attitude error function ``Psi = tr(K_R (I - R_c^T R))/2`` [-] (3.71), ``K_R`` diagonal."""
     return 0.5 * jnp.sum(k_R * (1.0 - jnp.diagonal(R_c.T @ R)))
@@ -198,16 +274,16 @@ def position_command(
     acc = GRAVITY * _E3 - (f / m) * (R @ _E3)  # model prediction (thesis D_f)
     A_dot = -k_x * e_v - k_v * (acc - ref.acc_E) + m * ref.jerk_E
     R_dot = R @ hat(meas.omega_B)
-    _, f_dot = jax.jvp(
-        lambda a, y, r: _thrust(a, y, r, gains, k_R), (A, ref.yaw, R), (A_dot, ref.yaw_rate, R_dot)
-    )
+    # R_c and its rate along (A, A_dot) give f_dot; A_ddot needs f_dot (the jerk), then the
+    # second derivative of R_c follows. Closed form (rc_from_force_derivatives) instead of
+    # nested forward-mode: same numbers, a third of the work (docs/benchmarks.md).
+    zero3 = jnp.zeros(3)
+    R_c1, Rc_dot1, _ = rc_from_force_derivatives(A, A_dot, zero3, ref.yaw, ref.yaw_rate, 0.0 * ref.yaw)
+    f_dot = _thrust_rate(A, A_dot, R, R_dot, R_c1, Rc_dot1, f, gains, k_R)
     jerk = -(f_dot * (R @ _E3) + f * (R_dot @ _E3)) / m
     A_ddot = -k_x * (acc - ref.acc_E) - k_v * (jerk - ref.jerk_E) + m * ref.snap_E
-    x = jnp.concatenate([A, jnp.atleast_1d(ref.yaw)])
-    x_dot = jnp.concatenate([A_dot, jnp.atleast_1d(ref.yaw_rate)])
-    x_ddot = jnp.concatenate([A_ddot, jnp.atleast_1d(ref.yaw_acc)])
-    R_c, Rc_dot, Rc_ddot = _curve_derivatives(
-        lambda z: rc_from_force(z[:3], z[3]), x, x_dot, x_ddot
+    R_c, Rc_dot, Rc_ddot = rc_from_force_derivatives(
+        A, A_dot, A_ddot, ref.yaw, ref.yaw_rate, ref.yaw_acc
     )
     omega_c = vee(R_c.T @ Rc_dot)  # (3.80)
     omega_c_dot = vee(R_c.T @ Rc_ddot - hat(omega_c) @ hat(omega_c))  # (3.80), corrected

@@ -1,8 +1,9 @@
 """Sensor model: the true state reaches the controller through a transport delay.
 
 The delay line runs at the physics rate and holds the ``d`` states before the current
-one, ``d = delay / dt`` (which must be an integer: the delay is exact in samples). The
-controller reads the oldest entry, i.e. the state of exactly ``d`` physics steps ago. Before the
+one, ``d = delay / dt`` (which must be an integer: the delay is exact in samples), as a
+ring buffer indexed by the step count. The controller reads the oldest entry, i.e. the
+state of exactly ``d`` physics steps ago. Before the
 line fills, it holds the initial state (the vehicle was at rest there before t = 0).
 
 Noise (off by default, as in the thesis scenarios) is white Gaussian plus a constant bias
@@ -53,21 +54,33 @@ def delay_init(x0: PlantState, delay_steps: int) -> Measurement:
     return jax.tree_util.tree_map(lambda a: jnp.broadcast_to(a, (n,) + a.shape), m)
 
 
-def delay_push(line: Measurement, x: PlantState, delay_steps: int) -> Measurement:
-    """Shift the line by one physics step and append ``x`` (the state being left behind)."""
+def delay_push(line: Measurement, x: PlantState, delay_steps: int, step: Array) -> Measurement:
+    """Store ``x``, the state of physics step ``step``, in the ring buffer.
+
+    The line is a ring of ``d = delay_steps`` slots: the state of step ``j`` lives in slot
+    ``j mod d``, so writing step ``k`` overwrites step ``k - d``, which :func:`delay_output`
+    has just read. One indexed write per step instead of shifting the whole line.
+    """
     if delay_steps == 0:
         return jax.tree_util.tree_map(lambda a: a[None], _as_measurement(x))
-    m = _as_measurement(x)
+    slot = jnp.mod(step, delay_steps)
     return jax.tree_util.tree_map(
-        lambda buf, new: jnp.concatenate([buf[1:], new[None]], axis=0), line, m
+        lambda buf, new: jax.lax.dynamic_update_index_in_dim(buf, new, slot, 0),
+        line,
+        _as_measurement(x),
     )
 
 
-def delay_output(line: Measurement, x: PlantState, delay_steps: int) -> Measurement:
-    """The delayed measurement: the oldest entry, or the true state when there is no delay."""
+def delay_output(line: Measurement, x: PlantState, delay_steps: int, step: Array) -> Measurement:
+    """The measurement at physics step ``step``: the state of step ``step - d`` (slot
+    ``step mod d``, the initial state before the line fills), or the true state when there
+    is no delay."""
     if delay_steps == 0:
         return _as_measurement(x)
-    return jax.tree_util.tree_map(lambda buf: buf[0], line)
+    slot = jnp.mod(step, delay_steps)
+    return jax.tree_util.tree_map(
+        lambda buf: jax.lax.dynamic_index_in_dim(buf, slot, 0, keepdims=False), line
+    )
 
 
 def _small_rotation_quat(v: Array) -> Array:
@@ -88,13 +101,15 @@ def measure(
     noise: SensorNoise | None,
     key: Array | None,
     bias: tuple[Array, Array] | None,
+    step: Array | int = 0,
 ) -> Measurement:
     """What the controller sees: delayed state plus (optional) noise and bias.
 
     ``bias`` is (gyro_bias (3,), att_bias (3,)) drawn once per run; ``key`` is this
-    sample's PRNG key. With ``noise=None`` the delayed true state is returned.
+    sample's PRNG key; ``step`` is the physics step (the ring buffer's read position). With
+    ``noise=None`` the delayed true state is returned.
     """
-    m = delay_output(line, x, delay_steps)
+    m = delay_output(line, x, delay_steps, step)
     if noise is None:
         return m
     k1, k2, k3, k4 = jax.random.split(key, 4)

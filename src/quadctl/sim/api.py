@@ -1,7 +1,9 @@
 """``simulate`` and ``simulate_batch``: the public entry points of the simulator.
 
 Both run in float64 (inside ``jax.enable_x64(True)``, so importing quadctl changes no
-global JAX setting) and reuse one compiled rollout per (controller, config, batch layout).
+global JAX setting), or in float32 when ``SimConfig.precision == "float32"`` (inside
+``jax.enable_x64(False)``, every input cast to float32: a deliberate override of the
+float64 the constructors produce) and reuse one compiled rollout per (controller, config, batch layout).
 """
 
 from __future__ import annotations
@@ -37,6 +39,9 @@ def compiled_rollout(controller: Controller, cfg: SimConfig, with_noise: bool, b
     carry a leading batch axis. Cached: a second call with the same settings reuses the
     compiled function (JAX compiles once per new argument shape).
     """
+    from quadctl.compilation_cache import enable_compilation_cache
+
+    enable_compilation_cache()  # before the first compilation (opt-out: QUADCTL_CACHE_DIR=off)
     fn = build_rollout(controller, cfg, with_noise)
     if batched:
         unknown = set(batched) - set(_ARGS)
@@ -88,14 +93,26 @@ def _check_finite(tree: Any, what: str) -> None:
             raise QuadctlError(f"{what}: non-finite value in {jax.tree_util.keystr(path)}")
 
 
-def _as_f64(tree: Any) -> Any:
-    """Cast floating leaves to float64 (inputs built outside the x64 context are float32)."""
+def _as_float(tree: Any, dtype: Any) -> Any:
+    """Cast floating leaves to ``dtype`` (float64, or float32 in the float32 mode)."""
 
     def cast(a: Any) -> Any:
+        if isinstance(a, np.ndarray) or np.isscalar(a):
+            a = np.asarray(a)
+            return jnp.asarray(a.astype(dtype) if np.issubdtype(a.dtype, np.floating) else a)
         a = jnp.asarray(a)
-        return a.astype(jnp.float64) if jnp.issubdtype(a.dtype, jnp.floating) else a
+        return a.astype(dtype) if jnp.issubdtype(a.dtype, jnp.floating) else a
 
     return jax.tree_util.tree_map(cast, tree)
+
+
+def _as_f64(tree: Any) -> Any:
+    """Cast floating leaves to float64 (inputs built outside the x64 context are float32)."""
+    return _as_float(tree, jnp.float64)
+
+
+def _dtype(cfg: SimConfig) -> Any:
+    return np.float32 if cfg.precision == "float32" else np.float64
 
 
 def _to_result(carry: Any, log: Any, meta: dict[str, Any]) -> SimResult:
@@ -194,6 +211,8 @@ def simulate(
         dist = no_disturbance() if disturbance is None else disturbance
         _check_finite((x0, reference, dist), "simulation input")
         args = _as_f64((x0, veh, g, reference, dist, noise or SensorNoise()))
+    with jax.enable_x64(cfg.precision == "float64"):
+        args = _as_float(args, _dtype(cfg))
         fn = compiled_rollout(ctrl, cfg, noise is not None)
         carry, log = fn(*args, jax.random.PRNGKey(seed))
         info = {
@@ -244,6 +263,8 @@ def simulate_batch(
         else:
             key = jax.random.PRNGKey(int(seed))
         args = _as_f64((x0, veh, g, reference, dist, noise or SensorNoise())) + (key,)
+    with jax.enable_x64(cfg.precision == "float64"):
+        args = _as_float(args[:-1], _dtype(cfg)) + (args[-1],)
         args = _shard_batch(args, b)
         fn = compiled_rollout(ctrl, cfg, noise is not None, b)
         carry, log = fn(*args)

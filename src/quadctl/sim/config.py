@@ -20,6 +20,13 @@ def _ratio(a: float, b: float, what: str) -> int:
     return int(n)
 
 
+PRECISIONS = ("float64", "float32")
+"""Accepted values of :attr:`SimConfig.precision`."""
+
+DEFAULT_LOG_DT = 0.005
+"""Default logging period [s]: 200 Hz, what a plot needs; the step runs at the physics rate."""
+
+
 @dataclass(frozen=True)
 class SimConfig:
     """Static settings of a run; hashable, so a compiled rollout is reused per config."""
@@ -33,7 +40,10 @@ class SimConfig:
     sensor_delay: float = 0.01
     """Transport delay from plant to controller [s] (thesis 4.1.1); a multiple of ``dt``."""
     log_dt: float | None = None
-    """Logging period [s] (decimation); default ``control_dt``. A multiple of it."""
+    """Logging period [s] (decimation), a multiple of the controller period. Default
+    (None): :data:`DEFAULT_LOG_DT` (200 Hz) rounded to a whole number of controller
+    periods (every update when the controller is slower). Every controller update:
+    ``log_dt = control_dt`` (or ``dt``)."""
     attitude_only: bool = False
     """Fly the attitude loop alone, thrust equal to the weight (thesis 4.2.1)."""
     impact_speed: float = 1.0
@@ -48,6 +58,11 @@ class SimConfig:
     """Saturation priority of the mixer: "thrust" (thrust, then roll/pitch, then yaw) or
     "attitude" (roll/pitch, then thrust, then yaw); see ``quadctl.actuators.mixer``."""
 
+    precision: str = "float64"
+    """Floating-point precision of the rollout: "float64" (default, the reference) or
+    "float32" (about twice the batch throughput; every input is cast to float32 on entry,
+    whatever the caller's JAX mode; its accuracy against float64 is in docs/benchmarks.md)."""
+
     def __post_init__(self) -> None:
         for name in ("duration", "dt", "impact_speed", "max_rate", "max_speed", "max_distance"):
             v = getattr(self, name)
@@ -55,6 +70,8 @@ class SimConfig:
                 raise SimError(f"'{name}' must be a positive finite number, got {v!r}")
         if self.mixer_priority not in ("thrust", "attitude"):
             raise SimError(f"'mixer_priority' must be 'thrust' or 'attitude', got {self.mixer_priority!r}")
+        if self.precision not in PRECISIONS:
+            raise SimError(f"'precision' must be one of {PRECISIONS}, got {self.precision!r}")
         if not (math.isfinite(self.sensor_delay) and self.sensor_delay >= 0):
             raise SimError(f"'sensor_delay' must be >= 0, got {self.sensor_delay!r}")
         # trigger the ratio checks early, with clear messages
@@ -81,7 +98,7 @@ class SimConfig:
     def log_every(self) -> int:
         """Controller updates per log sample."""
         if self.log_dt is None:
-            return 1
+            return max(1, round(DEFAULT_LOG_DT / self.control_period))
         return _ratio(self.log_dt, self.control_period, "log_dt (in controller periods)")
 
     @property

@@ -31,6 +31,7 @@ from quadctl.sensors.sensors import SensorNoise, delay_init, delay_push, measure
 from quadctl.sim.config import SimConfig
 from quadctl.sim.integrators import rk4_step
 from quadctl.sim.status import Status
+from quadctl.vehicle.derived import prepare_vehicle
 
 _OK = int(Status.OK)
 _DIVERGED = int(Status.DIVERGED)
@@ -76,7 +77,7 @@ def _is_bad(x: PlantState, cfg: SimConfig) -> Array:
     # (XLA:CPU pays a fixed cost per kernel): a component is bad when ``|a| <= limit`` is
     # False, which is also the case for NaN; the largest finite float bounds the leaves
     # without a limit of their own, so +-inf is caught there too.
-    big = float(jnp.finfo(jnp.float64).max)
+    big = float(jnp.finfo(x.pos_E.dtype).max)
     limits = (cfg.max_distance, cfg.max_speed, big, cfg.max_rate, big)
     leaves = (x.pos_E, x.vel_E, x.quat_wxyz, x.omega_B, x.rotor_speed)
     a = jnp.concatenate([jnp.abs(jnp.ravel(leaf)) for leaf in leaves])
@@ -113,13 +114,13 @@ def build_rollout(controller: Controller, cfg: SimConfig, with_noise: bool) -> A
         keep_new = running & ~bad
         x = _tree_where(keep_new, x_new, c.x)
         t_event = jnp.where(running & (event != _OK), t + dt, c.t_event)
-        line = delay_push(c.line, c.x, d)  # the line holds x_{k-d} .. x_{k-1} at step k
+        line = delay_push(c.line, c.x, d, c.step)  # the ring holds x_{k-d} .. x_{k-1} at step k
         return c._replace(x=x, line=line, status=status, t_event=t_event, step=c.step + 1)
 
     def tick(c: Carry, vehicle: Any, gains: Any, reference: Any, dist: Disturbance, noise: Any) -> tuple[Carry, LogRecord]:
         t = c.step * dt
         key, sub = jax.random.split(c.key) if with_noise else (c.key, c.key)
-        meas = measure(c.line, c.x, d, noise if with_noise else None, sub, c.bias)
+        meas = measure(c.line, c.x, d, noise if with_noise else None, sub, c.bias, c.step)
         ref = reference.at(t)
         out = controller.update(
             t, meas, ref, c.ctrl, gains, vehicle, dt=cfg.control_period, attitude_only=cfg.attitude_only
@@ -153,6 +154,7 @@ def build_rollout(controller: Controller, cfg: SimConfig, with_noise: bool) -> A
         return c, rec
 
     def rollout(x0: PlantState, vehicle: Any, gains: Any, reference: Any, dist: Disturbance, noise: Any, key: Array) -> tuple[Carry, LogRecord]:
+        vehicle = prepare_vehicle(vehicle)  # mixer, damping, ... once, not every step
         if with_noise:
             key, kb1, kb2 = jax.random.split(key, 3)
             bias = (
