@@ -7,7 +7,7 @@ motors, sensors with the delay line, logging) is run alone in a compiled ``fori_
 20,000 iterations whose carry depends on the stage's output (so XLA cannot hoist it), and
 the whole 20 s figure-8 rollout is timed with and without the delay, with full-rate and
 100 Hz logging, and with a constant-wrench controller. Medians over ``--repeats`` calls,
-after compilation, XLA:CPU with the small-loop setting (``quadctl.xla_flags``) on one
+after compilation, XLA:CPU with the small-loop setting (``quadctl.core.xla_flags``) on one
 device. Prints one Markdown table, in microseconds per physics step.
 """
 

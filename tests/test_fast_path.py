@@ -58,7 +58,7 @@ def test_opt_out_leaves_xla_flags_alone():
 def test_warns_once_when_jax_started_first():
     code = (
         "import jax; jax.numpy.zeros(1).block_until_ready(); import quadctl\n"
-        "from quadctl import xla_flags; print(xla_flags.apply_on_import())"
+        "from quadctl.core import xla_flags; print(xla_flags.apply_on_import())"
     )
     out = _python(code)
     assert out.returncode == 0, out.stderr
@@ -69,7 +69,7 @@ def test_warns_once_when_jax_started_first():
 
 def test_api_uses_the_persistent_cache(tmp_path):
     code = (
-        "import quadctl, jax\nfrom quadctl.compilation_cache import enable_compilation_cache\n"
+        "import quadctl, jax\nfrom quadctl.core.compilation_cache import enable_compilation_cache\n"
         "print(enable_compilation_cache()); print(jax.config.jax_compilation_cache_dir)"
     )
     on = _python(code, QUADCTL_CACHE_DIR=str(tmp_path / "c"), QUADCTL_FAST_CPU_LOOPS="0")
@@ -156,7 +156,7 @@ def test_closed_form_thrust_rate_equals_forward_mode(mode):
     g = dataclasses.replace(GeometricGains(), thrust_mode=np.float64(mode))
     _, _, k_R, _ = geo._gains(g)
     rng = np.random.default_rng(3)
-    from quadctl.lie import euler_zyx_to_R, hat
+    from quadctl.core.lie import euler_zyx_to_R, hat
 
     for _ in range(3):
         A = jnp.asarray(rng.normal(size=3) + np.array([0.0, 0.0, -9.0]))

@@ -19,9 +19,9 @@ import numpy as np
 from quadctl.controllers import get_controller
 from quadctl.controllers.base import Controller
 from quadctl.controllers.gains import gains_to_dict, validate_gains
+from quadctl.core.errors import QuadctlError
 from quadctl.dynamics.rigid_body import Disturbance, no_disturbance
 from quadctl.dynamics.state import PlantState, hover_state
-from quadctl.errors import QuadctlError
 from quadctl.sensors.sensors import SensorNoise
 from quadctl.sim.config import SimConfig
 from quadctl.sim.loop import build_rollout
@@ -39,7 +39,7 @@ def compiled_rollout(controller: Controller, cfg: SimConfig, with_noise: bool, b
     carry a leading batch axis. Cached: a second call with the same settings reuses the
     compiled function (JAX compiles once per new argument shape).
     """
-    from quadctl.compilation_cache import enable_compilation_cache
+    from quadctl.core.compilation_cache import enable_compilation_cache
 
     enable_compilation_cache()  # before the first compilation (opt-out: QUADCTL_CACHE_DIR=off)
     fn = build_rollout(controller, cfg, with_noise)
@@ -62,7 +62,7 @@ def _batch_size(args: tuple[Any, ...], batched: tuple[str, ...]) -> int | None:
 
 def _shard_batch(args: tuple[Any, ...], batched: tuple[str, ...]) -> tuple[Any, ...]:
     """Spread the batch axis over all local devices (e.g. several CPU host devices, see
-    :func:`quadctl.xla_flags.enable_fast_cpu_loops`) when it divides evenly; XLA then runs
+    :func:`quadctl.core.xla_flags.enable_fast_cpu_loops`) when it divides evenly; XLA then runs
     one share per device, i.e. per core. With one device the arguments are unchanged."""
     devices = jax.local_devices()
     n = _batch_size(args, batched)

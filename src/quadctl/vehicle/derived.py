@@ -13,7 +13,7 @@ from typing import Any
 
 from jax import Array
 
-from quadctl._pytree import pytree_dataclass
+from quadctl.core.pytree import pytree_dataclass
 from quadctl.vehicle.params import VehicleParams
 
 DERIVED = ("weight", "hover_rotor_speed", "max_throttle", "damping", "mixer", "mixer_inv")

@@ -1,6 +1,6 @@
 """``quadctl`` command line: a thin layer over the Python API.
 
-Every user error (a :class:`quadctl.errors.QuadctlError`) is printed as one line on stderr
+Every user error (a :class:`quadctl.core.errors.QuadctlError`) is printed as one line on stderr
 with exit status 2; no traceback reaches the user.
 """
 
@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from quadctl.errors import QuadctlError
+from quadctl.core.errors import QuadctlError
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -18,14 +18,14 @@ def build_parser() -> argparse.ArgumentParser:
         prog="quadctl", description="Nonlinear quadrotor control: simulate, tune, compare."
     )
     sub = parser.add_subparsers(dest="command", required=True)
-    from quadctl import cli_simulate
+    from quadctl.cli import simulate as simulate_cli
 
-    cli_simulate.add_parsers(sub)
-    from quadctl.campaigns import cli as campaign_cli
+    simulate_cli.add_parsers(sub)
+    from quadctl.cli import campaign as campaign_cli
 
     campaign_cli.add_parsers(sub)
     try:
-        from quadctl.tuning import cli as tuning_cli
+        from quadctl.cli import tune as tuning_cli
     except ImportError:  # tuning not installed in this build
         tuning_cli = None
     if tuning_cli is not None and hasattr(tuning_cli, "add_parsers"):
@@ -34,9 +34,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _enable_compilation_cache() -> None:
-    """Persistent JAX compilation cache (``quadctl.compilation_cache``), so a second
+    """Persistent JAX compilation cache (``quadctl.core.compilation_cache``), so a second
     invocation starts fast; says so when the folder cannot be used."""
-    from quadctl.compilation_cache import cache_problem, enable_compilation_cache
+    from quadctl.core.compilation_cache import cache_problem, enable_compilation_cache
 
     enable_compilation_cache()
     if cache_problem():
@@ -45,7 +45,9 @@ def _enable_compilation_cache() -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``quadctl`` console script; returns the exit status."""
-    import quadctl  # noqa: F401  (before JAX starts: the fast XLA:CPU loops, one host device per core)
+    from quadctl.core.xla_flags import apply_on_import
+
+    apply_on_import()  # done by `import quadctl` already: fast XLA:CPU loops, host devices
 
     parser = build_parser()
     args = parser.parse_args(argv)
