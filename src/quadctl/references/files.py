@@ -1,0 +1,332 @@
+"""Reference files: waypoints (CSV or TOML) and sampled trajectories (CSV).
+
+Waypoints become a minimum-snap trajectory, samples a quintic smoothing spline
+(:mod:`quadctl.references.piecewise`). Positions are NED [m] (z down: 2 m up is
+``z = -2``), times [s], yaw [rad] (column ``yaw``) or [deg] (column ``yaw_deg``).
+
+CSV (``#`` starts a comment line; a unit in brackets after a column name is ignored, so
+``t [s],x [m],...`` reads as ``t,x,...``)::
+
+    t,x,y,z,yaw_deg,vx,vy,vz
+    0,0,0,-1,0,,,
+    3,2,0,-1.5,45,1,0,0
+    6,2,2,-2,90,,,
+
+``vx, vy, vz`` (waypoints only) are optional, per row all three or none; an empty row
+leaves the velocity free inside and at rest at both ends. TOML waypoints::
+
+    [[waypoint]]
+    t = 0.0
+    position = [0.0, 0.0, -1.0]
+    yaw_deg = 0.0              # or yaw [rad]; optional
+    velocity = [0.0, 0.0, 0.0] # optional
+
+Every defect (missing or unknown column, a value that is not a finite number, time not
+strictly increasing, a point below the ground, too few points) raises one
+:class:`ReferenceFileError` naming the file and the line.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from quadctl.errors import QuadctlError
+from quadctl.references.piecewise import (
+    SMOOTHING_DEGREE,
+    FitReport,
+    PiecewisePolynomial,
+    minimum_snap,
+    smoothing_spline,
+)
+
+KINDS = ("waypoints", "samples")
+"""What a reference file holds: waypoints (minimum snap) or samples (smoothing spline)."""
+MAX_FILE_BYTES = 64 * 1024 * 1024
+"""Largest reference file read [bytes]."""
+MIN_POINTS = {"waypoints": 2, "samples": SMOOTHING_DEGREE + 3}
+"""Fewest points of each kind (two waypoints make one segment; a quintic spline needs more
+samples than its order to smooth anything)."""
+_REQUIRED = ("t", "x", "y", "z")
+_OPTIONAL = {"waypoints": ("yaw", "yaw_deg", "vx", "vy", "vz"), "samples": ("yaw", "yaw_deg")}
+
+
+class ReferenceFileError(QuadctlError):
+    """A reference file that cannot be read or describes an impossible reference."""
+
+
+@dataclass(frozen=True)
+class LoadedReference:
+    """A reference read from a file, with what it was made from."""
+
+    reference: PiecewisePolynomial
+    """The jittable reference (``reference.at(t)``)."""
+    kind: str
+    """"waypoints" or "samples"."""
+    path: Path
+    """The file read."""
+    times: np.ndarray
+    """Times of the points [s], (N,)."""
+    positions: np.ndarray
+    """The points, NED [m], (N, 3)."""
+    yaw: np.ndarray
+    """Yaw at the points [rad], (N,)."""
+    fit: FitReport | None = None
+    """Residuals of the smoothing spline at the samples (samples only)."""
+    settings: dict[str, Any] = field(default_factory=dict)
+    """Construction settings (smoothing tolerances)."""
+
+    @property
+    def t_end(self) -> float:
+        """End time of the reference [s]."""
+        return float(self.times[-1])
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-ready summary (for metrics, run settings and reports)."""
+        d: dict[str, Any] = {
+            "file": str(self.path),
+            "kind": self.kind,
+            "n_points": int(self.times.size),
+            "t_start_s": float(self.times[0]),
+            "t_end_s": float(self.times[-1]),
+            "segments": int(np.asarray(self.reference.breaks).size - 1),
+        }
+        d.update(self.settings)
+        if self.fit is not None:
+            d["fit_error"] = self.fit.as_dict()
+        return d
+
+
+def _err(path: Path, line: int | None, msg: str) -> ReferenceFileError:
+    where = f"{path}:{line}" if line is not None else str(path)
+    return ReferenceFileError(f"reference file {where}: {msg}")
+
+
+def _column_name(raw: str) -> str:
+    return re.sub(r"\s*\[[^\]]*\]\s*$", "", raw.strip()).strip().lower()
+
+
+def _number(path: Path, line: int, col: str, text: str, allow_empty: bool = False) -> float:
+    text = text.strip()
+    if text == "" and allow_empty:
+        return math.nan
+    try:
+        v = float(text)
+    except ValueError:
+        raise _err(path, line, f"column '{col}': '{text}' is not a number") from None
+    if not math.isfinite(v):
+        raise _err(path, line, f"column '{col}': {text} is not a finite number")
+    return v
+
+
+def _read_csv(path: Path, text: str, kind: str) -> tuple[list[int], dict[str, list[float]]]:
+    """Rows of a reference CSV as columns; returns (line number of each row, columns)."""
+    lines = [
+        (i + 1, ln)
+        for i, ln in enumerate(text.splitlines())
+        if ln.strip() and not ln.lstrip().startswith("#")
+    ]
+    if not lines:
+        raise _err(path, None, "is empty (expected a header line t,x,y,z[,yaw|yaw_deg]...)")
+    header_line, header = lines[0]
+    names = [_column_name(c) for c in next(csv.reader(io.StringIO(header)))]
+    allowed = _REQUIRED + _OPTIONAL[kind]
+    for n in names:
+        if n not in allowed:
+            raise _err(
+                path,
+                header_line,
+                f"unknown column '{n}' for {kind} (allowed: {', '.join(allowed)})",
+            )
+    if len(set(names)) != len(names):
+        raise _err(path, header_line, "a column appears twice")
+    missing = [c for c in _REQUIRED if c not in names]
+    if missing:
+        raise _err(
+            path, header_line, f"missing column(s) {', '.join(missing)} (header: {','.join(names)})"
+        )
+    if "yaw" in names and "yaw_deg" in names:
+        raise _err(path, header_line, "give yaw [rad] or yaw_deg [deg], not both")
+    vel = [c for c in ("vx", "vy", "vz") if c in names]
+    if vel and len(vel) != 3:
+        raise _err(path, header_line, "velocity needs all three columns vx, vy, vz")
+    cols: dict[str, list[float]] = {n: [] for n in names}
+    line_numbers = []
+    for line, raw in lines[1:]:
+        cells = next(csv.reader(io.StringIO(raw)))
+        if len(cells) != len(names):
+            raise _err(path, line, f"{len(cells)} values for {len(names)} columns")
+        row = {
+            n: _number(path, line, n, c, allow_empty=n in ("vx", "vy", "vz"))
+            for n, c in zip(names, cells)
+        }
+        if vel and len({math.isnan(row[c]) for c in vel}) > 1:
+            raise _err(path, line, "give all three of vx, vy, vz or leave all three empty")
+        for n in names:
+            cols[n].append(row[n])
+        line_numbers.append(line)
+    return line_numbers, cols
+
+
+def _read_toml(path: Path, text: str) -> tuple[list[int], dict[str, list[float]]]:
+    """Waypoints of a reference TOML file as columns (line of each ``[[waypoint]]``)."""
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        m = re.search(r"\(at line (\d+), column \d+\)", str(exc))
+        msg = re.sub(r"\s*\(at line \d+, column \d+\)", "", str(exc))
+        raise _err(path, int(m.group(1)) if m else None, f"not valid TOML: {msg}") from None
+    extra = sorted(set(doc) - {"waypoint"})
+    if extra:
+        raise _err(path, None, f"unknown key(s) {', '.join(extra)} (expected [[waypoint]] tables)")
+    wps = doc.get("waypoint")
+    if not isinstance(wps, list) or not all(isinstance(w, dict) for w in wps):
+        raise _err(
+            path, None, "expected [[waypoint]] tables with t, position[, yaw | yaw_deg][, velocity]"
+        )
+    headers = [
+        i + 1
+        for i, ln in enumerate(text.splitlines())
+        if re.match(r"\s*\[\[\s*waypoint\s*\]\]", ln)
+    ]
+    headers += [None] * (len(wps) - len(headers))
+    cols: dict[str, list[float]] = {c: [] for c in ("t", "x", "y", "z", "yaw", "vx", "vy", "vz")}
+    has_vel = has_yaw = False
+    for w, line in zip(wps, headers):
+        unknown = sorted(set(w) - {"t", "position", "yaw", "yaw_deg", "velocity"})
+        if unknown:
+            raise _err(path, line, f"unknown key(s) {', '.join(unknown)} in [[waypoint]]")
+        for key in ("t", "position"):
+            if key not in w:
+                raise _err(path, line, f"[[waypoint]] without '{key}'")
+        if "yaw" in w and "yaw_deg" in w:
+            raise _err(path, line, "give yaw [rad] or yaw_deg [deg], not both")
+
+        def num(name: str, v: Any) -> float:
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise _err(path, line, f"'{name}' must be a finite number, got {v!r}")
+            return float(v)
+
+        def vec(name: str, v: Any) -> list[float]:
+            if not isinstance(v, list) or len(v) != 3:
+                raise _err(
+                    path, line, f"'{name}' must be a list of 3 numbers [m or m/s, NED], got {v!r}"
+                )
+            return [num(name, x) for x in v]
+
+        cols["t"].append(num("t", w["t"]))
+        for c, v in zip("xyz", vec("position", w["position"])):
+            cols[c].append(v)
+        yaw = (
+            num("yaw", w["yaw"])
+            if "yaw" in w
+            else math.radians(num("yaw_deg", w["yaw_deg"]))
+            if "yaw_deg" in w
+            else 0.0
+        )
+        has_yaw |= "yaw" in w or "yaw_deg" in w
+        cols["yaw"].append(yaw)
+        v = vec("velocity", w["velocity"]) if "velocity" in w else [math.nan] * 3
+        has_vel |= "velocity" in w
+        for c, x in zip(("vx", "vy", "vz"), v):
+            cols[c].append(x)
+    if not has_vel:
+        for c in ("vx", "vy", "vz"):
+            del cols[c]
+    if not has_yaw:
+        del cols["yaw"]
+    return [h if h is not None else 0 for h in headers], cols
+
+
+def load_reference(
+    path: str | Path,
+    kind: str = "waypoints",
+    *,
+    tolerance_m: float = 0.001,
+    tolerance_rad: float = 0.001,
+) -> LoadedReference:
+    """Read a reference file and build its trajectory.
+
+    Parameters
+    ----------
+    path
+        CSV (waypoints or samples) or TOML (waypoints) file.
+    kind
+        "waypoints" (minimum snap through every point) or "samples" (smoothing spline).
+    tolerance_m, tolerance_rad
+        Samples only: RMS residual allowed per position axis [m] and for yaw [rad]; set
+        them to the noise level of the samples.
+
+    Raises
+    ------
+    ReferenceFileError
+        Unreadable file or any defect, naming the file and line.
+    """
+    path = Path(path)
+    if kind not in KINDS:
+        raise ReferenceFileError(f"unknown reference kind '{kind}' (known: {', '.join(KINDS)})")
+    for name, v in (("tolerance_m", tolerance_m), ("tolerance_rad", tolerance_rad)):
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+            raise ReferenceFileError(f"reference {name} must be a finite number >= 0, got {v!r}")
+    try:
+        if not path.is_file():
+            raise _err(path, None, "does not exist or is not a regular file")
+        if path.stat().st_size > MAX_FILE_BYTES:
+            raise _err(path, None, f"is larger than {MAX_FILE_BYTES // 2**20} MiB")
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise _err(path, None, f"cannot be read: {exc}") from None
+    suffix = path.suffix.lower()
+    if suffix == ".toml":
+        if kind != "waypoints":
+            raise _err(path, None, "TOML reference files hold waypoints; give samples as CSV")
+        lines, cols = _read_toml(path, text)
+    elif suffix in (".csv", ".txt"):
+        lines, cols = _read_csv(path, text, kind)
+    else:
+        raise _err(path, None, f"unknown reference file type '{suffix}' (expected .csv or .toml)")
+    n = len(cols["t"])
+    if n < MIN_POINTS[kind]:
+        raise _err(
+            path,
+            lines[-1] if lines else None,
+            f"{n} {kind} given, at least {MIN_POINTS[kind]} needed",
+        )
+    t = np.asarray(cols["t"])
+    for i in range(1, n):
+        if not t[i] > t[i - 1]:
+            raise _err(
+                path, lines[i], f"time {t[i]:g} s is not after the previous point's {t[i - 1]:g} s"
+            )
+    pos = np.stack([np.asarray(cols[c]) for c in "xyz"], axis=1)
+    below = np.nonzero(pos[:, 2] > 0.0)[0]
+    if below.size:
+        i = int(below[0])
+        raise _err(
+            path,
+            lines[i],
+            f"z = {pos[i, 2]:g} m is below the ground (NED: z <= 0, 2 m up is z = -2)",
+        )
+    if "yaw_deg" in cols:
+        yaw = np.radians(np.asarray(cols["yaw_deg"]))
+    else:
+        yaw = np.asarray(cols.get("yaw", np.zeros(n)), dtype=float)
+    if kind == "waypoints":
+        vel = (
+            np.stack([np.asarray(cols[c]) for c in ("vx", "vy", "vz")], axis=1)
+            if "vx" in cols
+            else None
+        )
+        ref = minimum_snap(t, pos, yaw=yaw, velocities=vel)
+        return LoadedReference(ref, kind, path, t, pos, yaw)
+    ref, fit = smoothing_spline(t, pos, yaw, tolerance_m=tolerance_m, tolerance_rad=tolerance_rad)
+    settings = {"tolerance_m": tolerance_m, "tolerance_rad": tolerance_rad}
+    return LoadedReference(ref, kind, path, t, pos, np.unwrap(yaw), fit=fit, settings=settings)
