@@ -3,10 +3,11 @@
     python benchmarks/bench_export.py [--repeats 7]
 
 Flies the 0.5 rad/s figure-8 with the geometric law for 10 s, RK4 and log at 1 kHz
-(10,000 samples), then times :func:`quadctl.export.mcap_log.write_mcap` and, when present,
-:func:`quadctl.export.view3d.write_view` (medians over ``--repeats`` writes), and prints the
+(10,000 samples), then times :func:`quadctl.sim.mcap_log.write_mcap` and, when present,
+:func:`quadctl.sim.view3d.write_view` (medians over ``--repeats`` writes), and prints the
 file sizes and the machine's load, as JSON. On a shared machine the process CPU time
-(``*_cpu_s``) is the steadier figure; the wall time is what a user waits. Target (issue 15): MCAP export <= 1 s.
+(``*_cpu_s``) is the steadier figure; the wall time is what a user waits. Target (issue
+15): MCAP export <= 1 s.
 """
 
 from __future__ import annotations
@@ -32,10 +33,10 @@ def main() -> int:
 
     jax.config.update("jax_enable_x64", True)
     from quadctl.controllers import get_controller
-    from quadctl.export.mcap_log import read_mcap, write_mcap
-    from quadctl.scenarios import build_scenario
     from quadctl.sim.api import simulate
     from quadctl.sim.config import SimConfig
+    from quadctl.sim.mcap_log import read_mcap, write_mcap
+    from quadctl.sim.scenarios import build_scenario
     from quadctl.vehicle import load_vehicle
 
     vehicle = load_vehicle("flyart")
@@ -71,7 +72,7 @@ def main() -> int:
         res.save_npz(tmp / "log.npz")
         out["npz_bytes"] = (tmp / "log.npz").stat().st_size
         try:
-            from quadctl.export.view3d import write_view
+            from quadctl.sim.view3d import write_view
         except ImportError:
             write_view = None
         if write_view is not None:

@@ -8,8 +8,8 @@ import json
 import numpy as np
 import pytest
 
-from quadctl.errors import QuadctlError
-from quadctl.export.mcap_log import GROUPS, LOG_TOPIC, STATUS_TOPIC, read_mcap, write_mcap
+from quadctl.core.errors import QuadctlError
+from quadctl.sim.mcap_log import GROUPS, LOG_TOPIC, STATUS_TOPIC, read_mcap, write_mcap
 from quadctl.sim.result import SimResult
 
 
@@ -17,9 +17,9 @@ from quadctl.sim.result import SimResult
 def flight(flyart, tmp_path_factory):
     """A 1.5 s figure-8 at 1 kHz (geometric law), saved as log.npz and log.mcap."""
     from quadctl.controllers import get_controller
-    from quadctl.scenarios import build_scenario
     from quadctl.sim.api import simulate
     from quadctl.sim.config import SimConfig
+    from quadctl.sim.scenarios import build_scenario
 
     sc = build_scenario("figure8", flyart, omega=0.5, duration=1.5)
     res = simulate(

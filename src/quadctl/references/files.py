@@ -39,7 +39,7 @@ from typing import Any
 
 import numpy as np
 
-from quadctl.errors import QuadctlError
+from quadctl.core.errors import QuadctlError
 from quadctl.references.piecewise import (
     SMOOTHING_DEGREE,
     FitReport,

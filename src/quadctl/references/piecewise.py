@@ -38,8 +38,8 @@ import scipy.sparse
 import scipy.sparse.linalg
 from jax import Array
 
-from quadctl._pytree import pytree_dataclass
-from quadctl.controllers.base import Reference
+from quadctl.core.pytree import pytree_dataclass
+from quadctl.core.signals import Reference
 
 N_DERIVATIVES = 5
 """Orders evaluated by the reference: position, velocity, acceleration, jerk, snap."""

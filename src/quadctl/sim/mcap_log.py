@@ -40,9 +40,9 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from quadctl.errors import QuadctlError
+from quadctl.core.errors import QuadctlError
+from quadctl.core.status import Status
 from quadctl.sim.result import SimResult, _atomic_write
-from quadctl.sim.status import Status
 
 PROFILE = ""
 """MCAP profile (none: JSON messages are self-describing through their schemas)."""
