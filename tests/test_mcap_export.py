@@ -26,7 +26,7 @@ def flight(flyart, tmp_path_factory):
         get_controller("geometric"),
         sc.reference,
         vehicle=flyart,
-        config=SimConfig(duration=1.5, dt=1e-3),
+        config=SimConfig(duration=1.5, dt=1e-3, log_dt=1e-3),  # every step
         meta={"scenario": sc.name},
     )
     out = tmp_path_factory.mktemp("mcap")
