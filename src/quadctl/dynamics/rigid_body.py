@@ -25,6 +25,7 @@ from jax import Array
 from quadctl._pytree import pytree_dataclass
 from quadctl.actuators.motor import motor_derivative
 from quadctl.conventions import GRAVITY
+from quadctl.dynamics.aero import aero_force_B
 from quadctl.dynamics.state import PlantState
 from quadctl.lie import quat_wxyz_derivative, quat_wxyz_to_R
 
@@ -65,7 +66,13 @@ def rotor_wrench(rotor_speed: Array, vehicle: Any) -> Array:
 
 
 def plant_derivative(
-    t: Array, x: PlantState, throttle: Array, vehicle: Any, disturbance: Disturbance
+    t: Array,
+    x: PlantState,
+    throttle: Array,
+    vehicle: Any,
+    disturbance: Disturbance,
+    wind_E: Array | None = None,
+    rotor_effectiveness: Array | None = None,
 ) -> PlantState:
     """Time derivative of the plant state (a ``PlantState`` of rates).
 
@@ -81,11 +88,22 @@ def plant_derivative(
         ``VehicleParams``.
     disturbance
         External force/moment.
+    wind_E
+        Wind velocity in NED [m/s], (3,), held over the step; ``None`` (the thesis plant)
+        leaves out the aerodynamic drag of :mod:`quadctl.dynamics.aero` altogether.
+    rotor_effectiveness
+        Fraction of its nominal thrust and drag torque each rotor produces, (4,) (a loss of
+        effectiveness fault, :mod:`quadctl.actuators.faults`); ``None`` means all 1.
     """
     R = quat_wxyz_to_R(x.quat_wxyz)
-    wrench = rotor_wrench(x.rotor_speed, vehicle)
+    if rotor_effectiveness is None:
+        wrench = rotor_wrench(x.rotor_speed, vehicle)
+    else:
+        wrench = vehicle.mixer @ (rotor_effectiveness * x.rotor_speed**2)
     f_dist_E, f_dist_B, m_dist_B = disturbance.at(t)
     thrust_B = jnp.array([0.0, 0.0, -wrench[0]])  # (2.35)-(2.36): along -z_B
+    if wind_E is not None:
+        f_dist_B = f_dist_B + aero_force_B(R.T @ (x.vel_E - wind_E), x.rotor_speed, vehicle)
     force_E = R @ (thrust_B + f_dist_B) + jnp.array([0.0, 0.0, vehicle.mass * GRAVITY]) + f_dist_E
     # Ground (4.1.1): at z >= 0 with a net downward (or zero) force, the vehicle rests.
     resting = (x.pos_E[2] >= 0.0) & (force_E[2] >= 0.0)

@@ -70,6 +70,20 @@ def delay_output(line: Measurement, x: PlantState, delay_steps: int) -> Measurem
     return jax.tree_util.tree_map(lambda buf: buf[0], line)
 
 
+def delay_read(line: Measurement, x: PlantState, buffer_steps: int, delay: Array) -> Measurement:
+    """The measurement ``delay`` physics steps old (a run-time int in [0, buffer_steps]).
+
+    ``line`` holds x_{k-D} .. x_{k-1} (D = ``buffer_steps``); delay 0 is the current state.
+    """
+    m = _as_measurement(x)
+    if buffer_steps == 0:
+        return m
+    idx = buffer_steps - jnp.clip(delay, 0, buffer_steps)
+    return jax.tree_util.tree_map(
+        lambda buf, now: jnp.concatenate([buf, now[None]], axis=0)[idx], line, m
+    )
+
+
 def _small_rotation_quat(v: Array) -> Array:
     half = 0.5 * v
     return jnp.concatenate([jnp.ones(1), half]) / jnp.sqrt(1.0 + half @ half)
@@ -88,13 +102,15 @@ def measure(
     noise: SensorNoise | None,
     key: Array | None,
     bias: tuple[Array, Array] | None,
+    delayed: Measurement | None = None,
 ) -> Measurement:
     """What the controller sees: delayed state plus (optional) noise and bias.
 
     ``bias`` is (gyro_bias (3,), att_bias (3,)) drawn once per run; ``key`` is this
     sample's PRNG key. With ``noise=None`` the delayed true state is returned.
+    ``delayed``, when given, is the already delayed state (:func:`delay_read`).
     """
-    m = delay_output(line, x, delay_steps)
+    m = delay_output(line, x, delay_steps) if delayed is None else delayed
     if noise is None:
         return m
     k1, k2, k3, k4 = jax.random.split(key, 4)

@@ -23,18 +23,19 @@ from quadctl.errors import QuadctlError
 from quadctl.sensors.sensors import SensorNoise
 from quadctl.sim.config import SimConfig
 from quadctl.sim.loop import build_rollout
+from quadctl.sim.perturbation import Perturbation
 from quadctl.sim.result import SimResult, quat_wxyz_to_euler_np
 from quadctl.vehicle.params import VehicleParams, load_vehicle
 
-_ARGS = ("x0", "vehicle", "gains", "reference", "disturbance", "noise", "key")
+_ARGS = ("x0", "vehicle", "gains", "reference", "disturbance", "noise", "key", "perturbation")
 
 
 @functools.lru_cache(maxsize=64)
 def compiled_rollout(controller: Controller, cfg: SimConfig, with_noise: bool, batched: tuple[str, ...] = ()) -> Any:
     """The jitted rollout for a controller and config, vmapped over the ``batched`` args.
 
-    ``batched`` names which of ``x0, vehicle, gains, reference, disturbance, noise, key``
-    carry a leading batch axis. Cached: a second call with the same settings reuses the
+    ``batched`` names which of ``x0, vehicle, gains, reference, disturbance, noise, key,
+    perturbation`` carry a leading batch axis. Cached: a second call with the same settings reuses the
     compiled function (JAX compiles once per new argument shape).
     """
     fn = build_rollout(controller, cfg, with_noise)
@@ -151,6 +152,7 @@ def simulate(
     noise: SensorNoise | None = None,
     seed: int = 0,
     meta: dict[str, Any] | None = None,
+    perturbation: Perturbation | None = None,
 ) -> SimResult:
     """Fly one closed-loop run.
 
@@ -174,9 +176,12 @@ def simulate(
     noise
         Sensor noise standard deviations; default noise-free.
     seed
-        PRNG seed of the noise.
+        PRNG seed of the noise (and of the turbulence).
     meta
         Extra settings to record in the result (scenario name, ...).
+    perturbation
+        Wind (with drag), faults, a run-time sensor delay (``quadctl.sim.perturbation``);
+        default none (the nominal loop).
 
     Returns
     -------
@@ -195,7 +200,7 @@ def simulate(
         _check_finite((x0, reference, dist), "simulation input")
         args = _as_f64((x0, veh, g, reference, dist, noise or SensorNoise()))
         fn = compiled_rollout(ctrl, cfg, noise is not None)
-        carry, log = fn(*args, jax.random.PRNGKey(seed))
+        carry, log = fn(*args, jax.random.PRNGKey(seed), _as_f64(perturbation))
         info = {
             "controller": ctrl.name,
             "vehicle": veh.name,
@@ -220,6 +225,7 @@ def simulate_batch(
     noise: SensorNoise | None = None,
     seed: int | np.ndarray = 0,
     meta: dict[str, Any] | None = None,
+    perturbation: Perturbation | None = None,
 ) -> SimResult:
     """Fly a batch of runs in one ``vmap``-ed call.
 
@@ -243,7 +249,7 @@ def simulate_batch(
             key = jax.vmap(jax.random.PRNGKey)(jnp.asarray(seed))
         else:
             key = jax.random.PRNGKey(int(seed))
-        args = _as_f64((x0, veh, g, reference, dist, noise or SensorNoise())) + (key,)
+        args = _as_f64((x0, veh, g, reference, dist, noise or SensorNoise())) + (key, _as_f64(perturbation))
         args = _shard_batch(args, b)
         fn = compiled_rollout(ctrl, cfg, noise is not None, b)
         carry, log = fn(*args)

@@ -32,6 +32,9 @@ class SimConfig:
     """Controller period [s] (zero-order hold); default ``dt``."""
     sensor_delay: float = 0.01
     """Transport delay from plant to controller [s] (thesis 4.1.1); a multiple of ``dt``."""
+    max_sensor_delay: float | None = None
+    """Capacity of the delay line [s] for runs whose delay is drawn or spikes
+    (``Perturbation``); default ``sensor_delay``. A multiple of ``dt``."""
     log_dt: float | None = None
     """Logging period [s] (decimation); default ``control_dt``. A multiple of it."""
     attitude_only: bool = False
@@ -58,7 +61,7 @@ class SimConfig:
         if not (math.isfinite(self.sensor_delay) and self.sensor_delay >= 0):
             raise SimError(f"'sensor_delay' must be >= 0, got {self.sensor_delay!r}")
         # trigger the ratio checks early, with clear messages
-        _ = self.substeps, self.delay_steps, self.log_every, self.n_log
+        _ = self.substeps, self.delay_steps, self.delay_buffer_steps, self.log_every, self.n_log
 
     @property
     def control_period(self) -> float:
@@ -76,6 +79,16 @@ class SimConfig:
         if self.sensor_delay == 0:
             return 0
         return _ratio(self.sensor_delay, self.dt, "sensor_delay")
+
+    @property
+    def delay_buffer_steps(self) -> int:
+        """Length of the delay line in physics steps: the largest delay a run can have."""
+        if self.max_sensor_delay is None:
+            return self.delay_steps
+        if not (math.isfinite(self.max_sensor_delay) and self.max_sensor_delay >= 0):
+            raise SimError(f"'max_sensor_delay' must be >= 0, got {self.max_sensor_delay!r}")
+        extra = 0 if self.max_sensor_delay == 0 else _ratio(self.max_sensor_delay, self.dt, "max_sensor_delay")
+        return max(self.delay_steps, extra)
 
     @property
     def log_every(self) -> int:

@@ -22,14 +22,17 @@ import jax.numpy as jnp
 from jax import Array
 from jax.flatten_util import ravel_pytree
 
+from quadctl.actuators.faults import faulty_throttle, rotor_effectiveness, sensor_delay_steps
 from quadctl.actuators.mixer import mix
 from quadctl.actuators.motor import throttle_command
 from quadctl.controllers.base import Controller, Measurement
 from quadctl.dynamics.rigid_body import Disturbance, ground_projection, plant_derivative
 from quadctl.dynamics.state import PlantState
-from quadctl.sensors.sensors import SensorNoise, delay_init, delay_push, measure
+from quadctl.dynamics.wind import dryden_discretise, wind_init, wind_step, wind_velocity
+from quadctl.sensors.sensors import SensorNoise, delay_init, delay_push, delay_read, measure
 from quadctl.sim.config import SimConfig
 from quadctl.sim.integrators import rk4_step
+from quadctl.sim.perturbation import Perturbation
 from quadctl.sim.status import Status
 
 _OK = int(Status.OK)
@@ -49,6 +52,8 @@ class Carry(NamedTuple):
     key: Array
     bias: tuple[Array, Array]
     sat_time: Array
+    aux: Any = ()
+    """State of the perturbations (``Perturbation``): Dryden filter state and its key."""
 
 
 class LogRecord(NamedTuple):
@@ -85,17 +90,29 @@ def _is_bad(x: PlantState, cfg: SimConfig) -> Array:
 
 
 def build_rollout(controller: Controller, cfg: SimConfig, with_noise: bool) -> Any:
-    """Return ``rollout(x0, vehicle, gains, reference, disturbance, noise, key)``.
+    """Return ``rollout(x0, vehicle, gains, reference, disturbance, noise, key, perturbation=None)``.
 
     The function is pure (not yet jitted): it returns ``(final Carry, LogRecord)`` with
     log arrays of leading length ``cfg.n_log``. ``reference`` is any pytree with a method
-    ``at(t) -> Reference``.
+    ``at(t) -> Reference``. ``perturbation`` (a :class:`Perturbation`, optional) adds wind
+    and drag, faults and a run-time sensor delay; without it the loop is the nominal one.
     """
     dt = cfg.dt
     n_sub = cfg.substeps
     d = cfg.delay_steps
+    d_buf = cfg.delay_buffer_steps  # == d unless a larger delay line was asked for
 
-    def physics_step(c: Carry, throttle: Array, vehicle: Any, dist: Disturbance, t: Array) -> Carry:
+    def physics_step(c: Carry, throttle: Array, vehicle: Any, dist: Disturbance, t: Array, env: Any = None) -> Carry:
+        pert, disc = env if env is not None else (Perturbation(), None)
+        extra: tuple[Any, ...] = ()
+        aux = c.aux
+        if pert.wind is not None or pert.faults is not None:
+            wind_E = None
+            if pert.wind is not None:
+                wind_E = wind_velocity(t, aux["wind"], pert.wind, disc)  # held over the step
+                aux = {**aux, "wind": wind_step(aux["wind"], disc, jax.random.fold_in(aux["wind_key"], c.step))}
+            eff = None if pert.faults is None else rotor_effectiveness(t, pert.faults)
+            extra = (wind_E, eff)
         # RK4 on the state as one flat vector: one fused kernel per stage update instead of
         # one per state leaf (XLA:CPU pays a fixed cost per kernel).
         x_flat, unravel = ravel_pytree(c.x)
@@ -103,7 +120,7 @@ def build_rollout(controller: Controller, cfg: SimConfig, with_noise: bool) -> A
         def f_flat(tt: Array, xf: Array, *args: Any) -> Array:
             return ravel_pytree(plant_derivative(tt, unravel(xf), *args))[0]
 
-        x_new = unravel(rk4_step(f_flat, t, x_flat, dt, throttle, vehicle, dist))
+        x_new = unravel(rk4_step(f_flat, t, x_flat, dt, throttle, vehicle, dist, *extra))
         x_new, impact = ground_projection(x_new)
         bad = _is_bad(x_new, cfg)
         hit = impact > cfg.impact_speed
@@ -113,13 +130,22 @@ def build_rollout(controller: Controller, cfg: SimConfig, with_noise: bool) -> A
         keep_new = running & ~bad
         x = _tree_where(keep_new, x_new, c.x)
         t_event = jnp.where(running & (event != _OK), t + dt, c.t_event)
-        line = delay_push(c.line, c.x, d)  # the line holds x_{k-d} .. x_{k-1} at step k
-        return c._replace(x=x, line=line, status=status, t_event=t_event, step=c.step + 1)
+        line = delay_push(c.line, c.x, d_buf)  # the line holds x_{k-D} .. x_{k-1} at step k
+        return c._replace(x=x, line=line, status=status, t_event=t_event, step=c.step + 1, aux=aux)
 
-    def tick(c: Carry, vehicle: Any, gains: Any, reference: Any, dist: Disturbance, noise: Any) -> tuple[Carry, LogRecord]:
+    def tick(
+        c: Carry, vehicle: Any, gains: Any, reference: Any, dist: Disturbance, noise: Any, env: Any = None
+    ) -> tuple[Carry, LogRecord]:
         t = c.step * dt
+        pert = env[0] if env is not None else Perturbation()
         key, sub = jax.random.split(c.key) if with_noise else (c.key, c.key)
-        meas = measure(c.line, c.x, d, noise if with_noise else None, sub, c.bias)
+        delayed = None
+        if pert.dynamic_delay or d_buf != d:
+            delay = d if pert.delay_steps is None else pert.delay_steps
+            if pert.faults is not None:
+                delay = sensor_delay_steps(t, delay, pert.faults)
+            delayed = delay_read(c.line, c.x, d_buf, delay)
+        meas = measure(c.line, c.x, d, noise if with_noise else None, sub, c.bias, delayed)
         ref = reference.at(t)
         out = controller.update(
             t, meas, ref, c.ctrl, gains, vehicle, dt=cfg.control_period, attitude_only=cfg.attitude_only
@@ -131,6 +157,8 @@ def build_rollout(controller: Controller, cfg: SimConfig, with_noise: bool) -> A
         ctrl = _tree_where(running & ~ctrl_bad, out.state, c.ctrl)
         rotor_cmd, saturated = mix(out.wrench, vehicle, cfg.mixer_priority)
         throttle = throttle_command(rotor_cmd, vehicle)
+        if pert.faults is not None:
+            throttle = faulty_throttle(t, throttle, pert.faults, vehicle)
         c = c._replace(ctrl=ctrl, status=status, t_event=t_event, key=key)
         c = c._replace(sat_time=c.sat_time + jnp.where(running & saturated, cfg.control_period, 0.0))
         rec = LogRecord(
@@ -147,12 +175,31 @@ def build_rollout(controller: Controller, cfg: SimConfig, with_noise: bool) -> A
             status=status,
         )
         if n_sub == 1:
-            c = physics_step(c, throttle, vehicle, dist, t)
+            c = physics_step(c, throttle, vehicle, dist, t, env)
         else:  # a loop, not Python unrolling: XLA:CPU runs large unrolled bodies slowly
-            c = jax.lax.fori_loop(0, n_sub, lambda i, cc: physics_step(cc, throttle, vehicle, dist, t + i * dt), c)
+            c = jax.lax.fori_loop(0, n_sub, lambda i, cc: physics_step(cc, throttle, vehicle, dist, t + i * dt, env), c)
         return c, rec
 
-    def rollout(x0: PlantState, vehicle: Any, gains: Any, reference: Any, dist: Disturbance, noise: Any, key: Array) -> tuple[Carry, LogRecord]:
+    def rollout(
+        x0: PlantState,
+        vehicle: Any,
+        gains: Any,
+        reference: Any,
+        dist: Disturbance,
+        noise: Any,
+        key: Array,
+        perturbation: Perturbation | None = None,
+    ) -> tuple[Carry, LogRecord]:
+        pert = Perturbation() if perturbation is None else perturbation
+        aux: dict[str, Any] = {}
+        disc = None
+        if pert.wind is not None:
+            wind_key = jax.random.fold_in(key, 0x57494E44)  # independent of the sensor-noise stream
+            if pert.wind.turbulence:
+                disc = dryden_discretise(pert.wind, dt)
+            init_key = jax.random.fold_in(key, 0x57494E45)
+            aux = {"wind": wind_init(disc, init_key), "wind_key": wind_key}
+        env = (pert, disc)
         if with_noise:
             key, kb1, kb2 = jax.random.split(key, 3)
             bias = (
@@ -164,25 +211,26 @@ def build_rollout(controller: Controller, cfg: SimConfig, with_noise: bool) -> A
         c0 = Carry(
             x=x0,
             ctrl=controller.init(gains, vehicle),
-            line=delay_init(x0, d),
+            line=delay_init(x0, d_buf),
             status=jnp.int32(_OK),
             t_event=jnp.asarray(jnp.inf),
             step=jnp.int32(0),
             key=key,
             bias=bias,
             sat_time=jnp.zeros(()),
+            aux=aux,
         )
 
         unravel_box: list[Any] = []  # filled while the scan body is traced (once)
 
         def block(c: Carry, _: Any) -> tuple[Carry, Array]:
-            c, rec = tick(c, vehicle, gains, reference, dist, noise)
+            c, rec = tick(c, vehicle, gains, reference, dist, noise, env)
             if cfg.log_every > 1:
                 sat0 = rec.saturation
 
                 def body(i: Any, cs: tuple[Carry, Array]) -> tuple[Carry, Array]:
                     cc, s = cs
-                    cc, r = tick(cc, vehicle, gains, reference, dist, noise)
+                    cc, r = tick(cc, vehicle, gains, reference, dist, noise, env)
                     return cc, s + r.saturation
 
                 c, sat = jax.lax.fori_loop(1, cfg.log_every, body, (c, sat0))

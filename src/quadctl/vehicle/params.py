@@ -7,6 +7,7 @@ here, as properties, so that they also work on traced (batched) parameters.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
 from importlib import resources
@@ -54,6 +55,12 @@ class VehicleParams:
     """Static gain of the motor model Omega/Th [rad/s per throttle unit] (4.1)."""
     motor_time_constant: Array
     """Motor time constant tau [s] (4.1)."""
+    drag_linear: Array = dataclasses.field(default_factory=lambda: np.zeros(3))
+    """Linear body drag per body axis [N s/m], (3,) (:mod:`quadctl.dynamics.aero`)."""
+    drag_quadratic: Array = dataclasses.field(default_factory=lambda: np.zeros(3))
+    """Quadratic body drag rho C_D A / 2 per body axis [N s^2/m^2], (3,)."""
+    rotor_drag: Array = dataclasses.field(default_factory=lambda: np.zeros(3))
+    """Rotor (induced) drag per body axis [N s/m per rad/s of summed rotor speed], (3,)."""
     name: str = static_field("custom")
     """Preset or file name (static)."""
 
@@ -152,7 +159,9 @@ _FLOAT_FIELDS = (
     "motor_time_constant",
     "torque_coefficient_KQ",
 )
-_ALLOWED = set(_FLOAT_FIELDS) | {
+_DRAG_FIELDS = ("drag_linear", "drag_quadratic", "rotor_drag")
+"""Optional per-axis drag coefficients (3 numbers >= 0 each); zero when absent."""
+_ALLOWED = set(_FLOAT_FIELDS) | set(_DRAG_FIELDS) | {
     "name",
     "description",
     "inertia",
@@ -204,6 +213,16 @@ def vehicle_from_dict(d: dict[str, Any], source: str = "vehicle") -> VehiclePara
             "(each principal moment must not exceed the sum of the other two)"
         )
 
+    drag = {}
+    for key in _DRAG_FIELDS:
+        vec = d.get(key, [0.0, 0.0, 0.0])
+        if not isinstance(vec, list) or len(vec) != 3:
+            raise VehicleError(f"{source}: '{key}' must be a list of 3 numbers (x, y, z body axes), got {vec!r}")
+        for x in vec:
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) or x < 0:
+                raise VehicleError(f"{source}: '{key}' entries must be finite numbers >= 0, got {vec!r}")
+        drag[key] = np.array(vec, dtype=np.float64)
+
     has_ct, has_kt = "thrust_coefficient" in d, "thrust_coefficient_KT" in d
     if has_ct == has_kt:
         raise VehicleError(
@@ -240,6 +259,7 @@ def vehicle_from_dict(d: dict[str, Any], source: str = "vehicle") -> VehiclePara
         max_rotor_speed=f(vals["max_rotor_speed"]),
         motor_gain=f(vals["motor_gain"]),
         motor_time_constant=f(vals["motor_time_constant"]),
+        **drag,
         name=name,
     )
 

@@ -1,0 +1,32 @@
+"""``Perturbation``: what a robustness run adds to the nominal loop (all optional).
+
+One pytree, so a population of perturbed flights is one ``vmap`` over it: wind (with the
+aerodynamic drag it brings, :mod:`quadctl.dynamics.wind`, :mod:`quadctl.dynamics.aero`),
+actuator/timing faults (:mod:`quadctl.actuators.faults`) and a per-run sensor delay. A
+field left ``None`` costs nothing: the loop is traced without it, and a run with
+``Perturbation()`` (or none) is the nominal thesis loop, bit for bit.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from quadctl._pytree import pytree_dataclass
+
+
+@pytree_dataclass
+class Perturbation:
+    """Optional perturbations of one run (``None``: absent)."""
+
+    wind: Any = None
+    """``Wind``: steady wind, gust and Dryden turbulence; switches the aerodynamic drag on."""
+    faults: Any = None
+    """``Faults``: loss of effectiveness, stuck rotors, speed cap, delay spike."""
+    delay_steps: Any = None
+    """Sensor delay of this run [physics steps] (int), at most the run's delay buffer
+    (``SimConfig.max_sensor_delay``); ``None`` uses ``SimConfig.sensor_delay``."""
+
+    @property
+    def dynamic_delay(self) -> bool:
+        """Whether the delay is read at a run-time index (a drawn delay or a spike)."""
+        return self.delay_steps is not None or self.faults is not None
