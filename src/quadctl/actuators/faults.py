@@ -24,7 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
-from quadctl._pytree import pytree_dataclass
+from quadctl.core.pytree import pytree_dataclass
 
 
 @pytree_dataclass

@@ -50,7 +50,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
-from quadctl._pytree import pytree_dataclass, static_field
+from quadctl.core.pytree import pytree_dataclass, static_field
 
 FT = 0.3048
 """One foot [m]."""

@@ -25,7 +25,9 @@ from jax.flatten_util import ravel_pytree
 from quadctl.actuators.faults import faulty_throttle, rotor_effectiveness, sensor_delay_steps
 from quadctl.actuators.mixer import mix
 from quadctl.actuators.motor import throttle_command
-from quadctl.controllers.base import Controller, Measurement
+from quadctl.controllers.base import Controller
+from quadctl.core.signals import Measurement
+from quadctl.core.status import Status
 from quadctl.dynamics.rigid_body import Disturbance, ground_projection, plant_derivative
 from quadctl.dynamics.state import PlantState
 from quadctl.dynamics.wind import dryden_discretise, wind_init, wind_step, wind_velocity
@@ -33,7 +35,6 @@ from quadctl.sensors.sensors import SensorNoise, delay_init, delay_push, delay_r
 from quadctl.sim.config import SimConfig
 from quadctl.sim.integrators import rk4_step
 from quadctl.sim.perturbation import Perturbation
-from quadctl.sim.status import Status
 
 _OK = int(Status.OK)
 _DIVERGED = int(Status.DIVERGED)
@@ -89,13 +90,14 @@ def _is_bad(x: PlantState, cfg: SimConfig) -> Array:
     return jnp.any(~(a <= lim))
 
 
-def build_rollout(controller: Controller, cfg: SimConfig, with_noise: bool) -> Any:
-    """Return ``rollout(x0, vehicle, gains, reference, disturbance, noise, key, perturbation=None)``.
+def build_period(controller: Controller, cfg: SimConfig, with_noise: bool) -> Any:
+    """Return ``period(carry, vehicle, gains, reference, disturbance, noise, env=None)``: one control period.
 
-    The function is pure (not yet jitted): it returns ``(final Carry, LogRecord)`` with
-    log arrays of leading length ``cfg.n_log``. ``reference`` is any pytree with a method
-    ``at(t) -> Reference``. ``perturbation`` (a :class:`Perturbation`, optional) adds wind
-    and drag, faults and a run-time sensor delay; without it the loop is the nominal one.
+    The function is pure (not jitted) and is the exact step the rollout scans: sensors
+    (delay line), controller update, mixer, throttle, then ``cfg.substeps`` RK4 physics
+    steps with the throttle held (zero-order hold). It returns ``(Carry, LogRecord)``;
+    the linearisation (:mod:`quadctl.analysis.linearise`) differentiates it. ``env`` is
+    ``(Perturbation, DrydenDiscrete | None)`` from :func:`perturbation_env` (default: none).
     """
     dt = cfg.dt
     n_sub = cfg.substeps
@@ -180,6 +182,66 @@ def build_rollout(controller: Controller, cfg: SimConfig, with_noise: bool) -> A
             c = jax.lax.fori_loop(0, n_sub, lambda i, cc: physics_step(cc, throttle, vehicle, dist, t + i * dt, env), c)
         return c, rec
 
+    return tick
+
+
+def initial_carry(
+    controller: Controller,
+    cfg: SimConfig,
+    x0: PlantState,
+    vehicle: Any,
+    gains: Any,
+    key: Array,
+    bias: tuple[Array, Array] = (jnp.zeros(3), jnp.zeros(3)),
+    aux: Any = (),
+) -> Carry:
+    """The loop state at t = 0: controller reset, delay line full of ``x0``, status OK.
+
+    ``aux`` is the perturbations' initial state (:func:`perturbation_env`).
+    """
+    return Carry(
+        x=x0,
+        ctrl=controller.init(gains, vehicle),
+        line=delay_init(x0, cfg.delay_buffer_steps),
+        status=jnp.int32(_OK),
+        t_event=jnp.asarray(jnp.inf),
+        step=jnp.int32(0),
+        key=key,
+        bias=bias,
+        sat_time=jnp.zeros(()),
+        aux=aux,
+    )
+
+
+def perturbation_env(perturbation: Perturbation | None, cfg: SimConfig, key: Array) -> tuple[Any, Any]:
+    """Prepare a run's perturbations: ``(env, aux0)`` for :func:`build_period` and the carry.
+
+    ``env = (perturbation, DrydenDiscrete | None)`` (the turbulence filters discretised once
+    per run at ``cfg.dt``); ``aux0`` their initial state: the stationary Dryden state and
+    the key of the turbulence noise, derived from ``key`` independently of the sensor noise.
+    """
+    pert = Perturbation() if perturbation is None else perturbation
+    aux: Any = ()
+    disc = None
+    if pert.wind is not None:
+        wind_key = jax.random.fold_in(key, 0x57494E44)
+        if pert.wind.turbulence:
+            disc = dryden_discretise(pert.wind, cfg.dt)
+        aux = {"wind": wind_init(disc, jax.random.fold_in(key, 0x57494E45)), "wind_key": wind_key}
+    return (pert, disc), aux
+
+
+def build_rollout(controller: Controller, cfg: SimConfig, with_noise: bool) -> Any:
+    """Return ``rollout(x0, vehicle, gains, reference, disturbance, noise, key, perturbation=None)``.
+
+    The function is pure (not yet jitted): it returns ``(final Carry, LogRecord)`` with
+    log arrays of leading length ``cfg.n_log``. ``reference`` is any pytree with a method
+    ``at(t) -> Reference``. It scans :func:`build_period`. ``perturbation`` (a
+    :class:`Perturbation`, optional) adds wind and drag, faults and a run-time sensor delay;
+    without it the loop is the nominal one, bit for bit.
+    """
+    tick = build_period(controller, cfg, with_noise)
+
     def rollout(
         x0: PlantState,
         vehicle: Any,
@@ -190,16 +252,7 @@ def build_rollout(controller: Controller, cfg: SimConfig, with_noise: bool) -> A
         key: Array,
         perturbation: Perturbation | None = None,
     ) -> tuple[Carry, LogRecord]:
-        pert = Perturbation() if perturbation is None else perturbation
-        aux: dict[str, Any] = {}
-        disc = None
-        if pert.wind is not None:
-            wind_key = jax.random.fold_in(key, 0x57494E44)  # independent of the sensor-noise stream
-            if pert.wind.turbulence:
-                disc = dryden_discretise(pert.wind, dt)
-            init_key = jax.random.fold_in(key, 0x57494E45)
-            aux = {"wind": wind_init(disc, init_key), "wind_key": wind_key}
-        env = (pert, disc)
+        env, aux0 = perturbation_env(perturbation, cfg, key)
         if with_noise:
             key, kb1, kb2 = jax.random.split(key, 3)
             bias = (
@@ -208,18 +261,7 @@ def build_rollout(controller: Controller, cfg: SimConfig, with_noise: bool) -> A
             )
         else:
             bias = (jnp.zeros(3), jnp.zeros(3))
-        c0 = Carry(
-            x=x0,
-            ctrl=controller.init(gains, vehicle),
-            line=delay_init(x0, d_buf),
-            status=jnp.int32(_OK),
-            t_event=jnp.asarray(jnp.inf),
-            step=jnp.int32(0),
-            key=key,
-            bias=bias,
-            sat_time=jnp.zeros(()),
-            aux=aux,
-        )
+        c0 = initial_carry(controller, cfg, x0, vehicle, gains, key, bias, aux0)
 
         unravel_box: list[Any] = []  # filled while the scan body is traced (once)
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from quadctl._pytree import pytree_dataclass
+from quadctl.core.pytree import pytree_dataclass
 
 
 @pytree_dataclass
