@@ -83,6 +83,29 @@ def delay_output(line: Measurement, x: PlantState, delay_steps: int, step: Array
     )
 
 
+def delay_read(
+    line: Measurement, x: PlantState, buffer_steps: int, delay: Array, step: Array
+) -> Measurement:
+    """The measurement ``delay`` physics steps old (a run-time int in [0, buffer_steps]).
+
+    ``line`` is the ring of :func:`delay_push` with ``D = buffer_steps`` slots at physics
+    step ``step``: the state of step ``step - delay`` is in slot ``(step - delay) mod D``
+    (the initial state before the line fills); delay 0 is the current state.
+    """
+    m = _as_measurement(x)
+    if buffer_steps == 0:
+        return m
+    delay = jnp.clip(delay, 0, buffer_steps)
+    slot = jnp.mod(step - delay, buffer_steps)
+    return jax.tree_util.tree_map(
+        lambda buf, now: jnp.where(
+            delay == 0, now, jax.lax.dynamic_index_in_dim(buf, slot, 0, keepdims=False)
+        ),
+        line,
+        m,
+    )
+
+
 def _small_rotation_quat(v: Array) -> Array:
     half = 0.5 * v
     return jnp.concatenate([jnp.ones(1), half]) / jnp.sqrt(1.0 + half @ half)
@@ -101,15 +124,17 @@ def measure(
     noise: SensorNoise | None,
     key: Array | None,
     bias: tuple[Array, Array] | None,
+    delayed: Measurement | None = None,
     step: Array | int = 0,
 ) -> Measurement:
     """What the controller sees: delayed state plus (optional) noise and bias.
 
     ``bias`` is (gyro_bias (3,), att_bias (3,)) drawn once per run; ``key`` is this
-    sample's PRNG key; ``step`` is the physics step (the ring buffer's read position). With
+    sample's PRNG key; ``step`` is the physics step (the ring buffer's read position).
+    ``delayed``, when given, is the already delayed state (:func:`delay_read`). With
     ``noise=None`` the delayed true state is returned.
     """
-    m = delay_output(line, x, delay_steps, step)
+    m = delay_output(line, x, delay_steps, step) if delayed is None else delayed
     if noise is None:
         return m
     k1, k2, k3, k4 = jax.random.split(key, 4)

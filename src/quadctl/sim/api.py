@@ -25,18 +25,19 @@ from quadctl.dynamics.state import PlantState, hover_state
 from quadctl.sensors.sensors import SensorNoise
 from quadctl.sim.config import SimConfig
 from quadctl.sim.loop import build_rollout
+from quadctl.sim.perturbation import Perturbation
 from quadctl.sim.result import SimResult, quat_wxyz_to_euler_np
 from quadctl.vehicle.params import VehicleParams, load_vehicle
 
-_ARGS = ("x0", "vehicle", "gains", "reference", "disturbance", "noise", "key")
+_ARGS = ("x0", "vehicle", "gains", "reference", "disturbance", "noise", "key", "perturbation")
 
 
 @functools.lru_cache(maxsize=64)
 def compiled_rollout(controller: Controller, cfg: SimConfig, with_noise: bool, batched: tuple[str, ...] = ()) -> Any:
     """The jitted rollout for a controller and config, vmapped over the ``batched`` args.
 
-    ``batched`` names which of ``x0, vehicle, gains, reference, disturbance, noise, key``
-    carry a leading batch axis. Cached: a second call with the same settings reuses the
+    ``batched`` names which of ``x0, vehicle, gains, reference, disturbance, noise, key,
+    perturbation`` carry a leading batch axis. Cached: a second call with the same settings reuses the
     compiled function (JAX compiles once per new argument shape).
     """
     from quadctl.core.compilation_cache import enable_compilation_cache
@@ -168,6 +169,7 @@ def simulate(
     noise: SensorNoise | None = None,
     seed: int = 0,
     meta: dict[str, Any] | None = None,
+    perturbation: Perturbation | None = None,
 ) -> SimResult:
     """Fly one closed-loop run.
 
@@ -191,9 +193,12 @@ def simulate(
     noise
         Sensor noise standard deviations; default noise-free.
     seed
-        PRNG seed of the noise.
+        PRNG seed of the noise (and of the turbulence).
     meta
         Extra settings to record in the result (scenario name, ...).
+    perturbation
+        Wind (with drag), faults, a run-time sensor delay (``quadctl.sim.perturbation``);
+        default none (the nominal loop).
 
     Returns
     -------
@@ -214,7 +219,7 @@ def simulate(
     with jax.enable_x64(cfg.precision == "float64"):
         args = _as_float(args, _dtype(cfg))
         fn = compiled_rollout(ctrl, cfg, noise is not None)
-        carry, log = fn(*args, jax.random.PRNGKey(seed))
+        carry, log = fn(*args, jax.random.PRNGKey(seed), _as_float(_as_f64(perturbation), _dtype(cfg)))
         info = {
             "controller": ctrl.name,
             "vehicle": veh.name,
@@ -239,6 +244,7 @@ def simulate_batch(
     noise: SensorNoise | None = None,
     seed: int | np.ndarray = 0,
     meta: dict[str, Any] | None = None,
+    perturbation: Perturbation | None = None,
 ) -> SimResult:
     """Fly a batch of runs in one ``vmap``-ed call.
 
@@ -262,9 +268,10 @@ def simulate_batch(
             key = jax.vmap(jax.random.PRNGKey)(jnp.asarray(seed))
         else:
             key = jax.random.PRNGKey(int(seed))
-        args = _as_f64((x0, veh, g, reference, dist, noise or SensorNoise())) + (key,)
+        args = _as_f64((x0, veh, g, reference, dist, noise or SensorNoise())) + (key, _as_f64(perturbation))
     with jax.enable_x64(cfg.precision == "float64"):
-        args = _as_float(args[:-1], _dtype(cfg)) + (args[-1],)
+        dtype = _dtype(cfg)
+        args = _as_float(args[:6], dtype) + (args[6], _as_float(args[7], dtype))
         args = _shard_batch(args, b)
         fn = compiled_rollout(ctrl, cfg, noise is not None, b)
         carry, log = fn(*args)
