@@ -23,7 +23,7 @@ def two_runs(flyart):
 
     sc = build_scenario("figure8", flyart, omega=0.5, duration=1.5)
     ctrl = get_controller("geometric")
-    cfg = SimConfig(duration=1.5, dt=1e-3)
+    cfg = SimConfig(duration=1.5, dt=1e-3, log_dt=1e-3)  # every step
     soft = ctrl.gains_type(kx=1.0, ky=1.0, kz=1.0)
     return [
         ("geometric", simulate(ctrl, sc.reference, vehicle=flyart, config=cfg)),
