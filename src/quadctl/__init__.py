@@ -5,14 +5,19 @@ names below are the public API; everything else is an implementation detail that
 Conventions (NED/FRD, rotor layout, units) are in :mod:`quadctl.core.conventions`; the
 layout of the package in ``docs/architecture.md``.
 
-The names are loaded on first use, so that ``import quadctl`` stays cheap and leaves JAX's
-backend unstarted (see :func:`enable_fast_cpu_loops`).
+Importing quadctl before JAX starts applies the fast XLA:CPU loop setting and one CPU host
+device per core (:mod:`quadctl.core.xla_flags`; opt out with ``QUADCTL_FAST_CPU_LOOPS=0``).
+The names are loaded on first use, so that ``import quadctl`` stays cheap.
 """
 
 from __future__ import annotations
 
 import importlib
 from typing import Any
+
+from quadctl.core import xla_flags as _xla_flags
+
+_xla_flags.apply_on_import()
 
 __version__ = "0.1.0"
 
