@@ -5,7 +5,12 @@ All functions act on one rotation; batch with ``jax.vmap``.
 
 from __future__ import annotations
 
+import math
+from typing import Any
+
+import jax
 import jax.numpy as jnp
+import numpy as np
 from jax import Array
 
 
@@ -122,5 +127,47 @@ def euler_rates_matrix_inv(phi: Array, theta: Array) -> Array:
 
 
 def wrap_angle(a: Array) -> Array:
-    """Wrap an angle [rad] to ``[-pi, pi)``."""
-    return (a + jnp.pi) % (2 * jnp.pi) - jnp.pi
+    """Wrap an angle [rad] to ``[-pi, pi)``: the one angle wrap of quadctl.
+
+    Written with operators only, so it keeps the type and precision of ``a`` (a float, a
+    numpy array or a JAX array, traced or not).
+    """
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+@jax.jit
+def _euler_of_quats(q: Array) -> Array:
+    flat = jnp.reshape(q, (-1, 4))
+    return jnp.reshape(jax.vmap(quat_wxyz_to_euler_zyx)(flat), q.shape[:-1] + (3,))
+
+
+def quats_to_euler_zyx(q_wxyz: Any) -> np.ndarray:
+    """ZYX Euler angles (phi, theta, psi) [rad] of quaternions (..., 4), as numpy float64.
+
+    :func:`quat_wxyz_to_euler_zyx` jitted and vmapped over every leading axis (a time
+    history ``(N, 4)`` or a batch ``(B, N, 4)``), evaluated in float64.
+    """
+    with jax.enable_x64(True):
+        return np.asarray(_euler_of_quats(jnp.asarray(np.asarray(q_wxyz, dtype=np.float64))))
+
+
+@jax.jit
+def _quats_of_eulers(e: Array) -> Array:
+    flat = jnp.reshape(e, (-1, 3))
+    return jnp.reshape(jax.vmap(euler_zyx_to_quat_wxyz)(flat), e.shape[:-1] + (4,))
+
+
+def eulers_to_quats(euler_zyx: Any) -> np.ndarray:
+    """Unit quaternions (wxyz) of ZYX Euler angles (..., 3) [rad], as numpy float64
+    (:func:`euler_zyx_to_quat_wxyz` jitted and vmapped over the leading axes)."""
+    with jax.enable_x64(True):
+        return np.asarray(_quats_of_eulers(jnp.asarray(np.asarray(euler_zyx, dtype=np.float64))))
+
+
+def unwrap_time(angles: Any, axis: int = -2) -> np.ndarray:
+    """Angles [rad] made continuous along the time axis (no jumps of 2 pi), numpy.
+
+    Time histories are ``(N, 3)`` or ``(B, N, 3)``: time is the second-last axis.
+    """
+    a = np.asarray(angles, dtype=np.float64)
+    return np.unwrap(a, axis=axis) if a.ndim >= 2 and a.shape[axis] > 1 else a

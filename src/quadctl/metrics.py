@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from quadctl.lie import wrap_angle
 from quadctl.sim.status import Status
 
 AXES_ATT = ("roll", "pitch", "yaw")
@@ -18,11 +19,16 @@ AXES_POS = ("x", "y", "z")
 
 
 def step_metrics(t: np.ndarray, y: np.ndarray, step_time: float, initial: float, final: float, band: float = 0.02) -> dict[str, float]:
-    """Rise time (0-90 %), overshoot [%], settling time (``band`` of the step) and
-    steady-state error of a step from ``initial`` to ``final`` at ``step_time``.
+    """Rise time, overshoot [%], settling time and steady-state error of a step response.
 
-    Times are measured from the step. A response that never reaches 90 % has rise time
-    NaN (reported as "not reached"); one that never settles has settling time NaN.
+    The one step-metric definition of quadctl (campaigns, ``simulate`` and the tuner's
+    linear step responses use it), as the thesis reads its figures (4.2): the **rise time
+    is the time from the step to the first 90 % crossing** (0-90 %), linearly
+    interpolated between samples; the settling time is the last exit from the ``band``
+    (2 %) around the final value; overshoot is the peak beyond the final value in % of
+    the step; the steady-state error is ``final`` minus the mean of the last 5 % of the
+    samples. Times are measured from ``step_time``. A response that never reaches 90 % has
+    rise time NaN ("not reached"); one that never settles has settling time NaN.
     """
     amp = final - initial
     if amp == 0:
@@ -30,7 +36,13 @@ def step_metrics(t: np.ndarray, y: np.ndarray, step_time: float, initial: float,
     after = t >= step_time
     ta, ya = t[after] - step_time, (y[after] - initial) / amp  # normalised: 0 -> 1
     reached = np.nonzero(ya >= 0.9)[0]
-    rise = float(ta[reached[0]]) if reached.size else math.nan
+    if not reached.size:
+        rise = math.nan
+    elif reached[0] == 0:
+        rise = float(ta[0])
+    else:
+        j = int(reached[0])
+        rise = float(ta[j - 1] + (0.9 - ya[j - 1]) * (ta[j] - ta[j - 1]) / (ya[j] - ya[j - 1]))
     overshoot = max(0.0, float(np.max(ya)) - 1.0) * 100.0
     outside = np.nonzero(np.abs(ya - 1.0) > band)[0]
     if outside.size == 0:
@@ -61,7 +73,7 @@ def sine_metrics(t: np.ndarray, y: np.ndarray, ref: np.ndarray, omega: float, sk
     (ay, by, _), *_ = np.linalg.lstsq(basis, y[sel], rcond=None)
     (ar, br, _), *_ = np.linalg.lstsq(basis, ref[sel], rcond=None)
     ph_y, ph_r = math.atan2(by, ay), math.atan2(br, ar)
-    lag = (ph_r - ph_y + math.pi) % (2 * math.pi) - math.pi
+    lag = wrap_angle(ph_r - ph_y)
     ratio = math.hypot(ay, by) / max(math.hypot(ar, br), 1e-300)
     return {"amplitude_ratio": ratio, "phase_lag_s": lag / omega, "phase_lag_deg": math.degrees(lag)}
 
@@ -71,52 +83,83 @@ def error_metrics(err: np.ndarray) -> dict[str, float]:
     return {"rms": float(np.sqrt(np.mean(err**2))), "peak": float(np.max(np.abs(err)))}
 
 
-def _wrap(a: np.ndarray) -> np.ndarray:
-    return (a + np.pi) % (2 * np.pi) - np.pi
+def saturation_time(result: Any, t_end: float) -> float:
+    """Time [s] the mixer saturated before ``t_end``, from the logged per-interval fractions."""
+    t = np.asarray(result.t)
+    period = float(t[1] - t[0]) if t.size > 1 else float(result.meta.get("config", {}).get("dt", 0.0))
+    return float(np.sum(np.asarray(result.saturation)[t < t_end - 1e-12]) * period)
 
 
-def scenario_metrics(result: Any, scenario: Any) -> dict[str, Any]:
-    """Per-axis metrics of a single run of ``scenario`` (see :mod:`quadctl.scenarios`)."""
-    t = result.t
+def _cut(result: Any, n: int) -> Any:
+    """The first ``n`` log samples of a single run (time-major arrays only)."""
+    import dataclasses
+
+    kw = {}
+    for f in dataclasses.fields(result):
+        v = getattr(result, f.name)
+        kw[f.name] = v[:n] if isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[0] == result.t.shape[0] else v
+    return type(result)(**kw)
+
+
+def scenario_metrics(result: Any, scenario: Any, criteria: Any = None) -> dict[str, Any]:
+    """Per-axis metrics of a single run of ``scenario`` (see :mod:`quadctl.scenarios`).
+
+    The run is first judged (:func:`quadctl.sim.assess.assess`); every metric is then
+    computed on the run's own samples up to its event (a crash, a loss of control),
+    whose time is reported apart as ``t_event_s``. Angles are unwrapped along time
+    (``SimResult.euler``), so a yaw spin reads as a growing error, not a bounded one.
+    """
+    from quadctl.sim.assess import DEFAULT_CRITERIA, assess, tilt_angle
+
+    crit = criteria or getattr(scenario, "criteria", None) or DEFAULT_CRITERIA
+    judged = assess(result, scenario.attitude_only, crit)
+    t_all = np.asarray(result.t)
+    t_end = judged.t_event if math.isfinite(judged.t_event) else float(t_all[-1]) + 1e-9
+    n = max(2, int(np.searchsorted(t_all, t_end, side="right")))
+    r = _cut(result, min(n, t_all.size))
+    t = r.t
     out: dict[str, Any] = {
-        "status": Status(int(result.status)).name.lower(),
-        "t_event_s": float(result.t_event) if np.isfinite(result.t_event) else None,
-        "saturation_time_s": float(result.saturation_time),
+        "status": judged.status.name.lower(),
+        "status_reason": judged.reason,
+        "t_event_s": judged.t_event if math.isfinite(judged.t_event) else None,
+        "duration_s": float(t_all[-1] + (t_all[1] - t_all[0] if t_all.size > 1 else 0.0)),
+        "metrics_until_s": float(t[-1]),
+        "saturation_time_s": saturation_time(result, t_end),
     }
     axes: dict[str, dict[str, float]] = {}
     if scenario.attitude_only:
-        err = _wrap(result.ref_euler - result.euler)
+        err = r.ref_euler - r.euler  # both continuous in time: no wrap
         for i, name in enumerate(AXES_ATT):
             m = {f"{k}_deg": math.degrees(v) for k, v in error_metrics(err[:, i]).items()}
             if i in scenario.axes and scenario.kind == "step":
                 amp = float(result.ref_euler[-1, i])
-                s = step_metrics(t, result.euler[:, i], scenario.step_time, 0.0, amp)
+                s = step_metrics(t, r.euler[:, i], scenario.step_time, 0.0, amp)
                 m.update({k: v for k, v in s.items() if k != "steady_state_error"})
                 m["steady_state_error_deg"] = math.degrees(s["steady_state_error"])
             if i in scenario.axes and scenario.kind == "sine":
-                m.update(sine_metrics(t, result.euler[:, i], result.ref_euler[:, i], scenario.params["omega"]))
+                m.update(sine_metrics(t, r.euler[:, i], r.ref_euler[:, i], scenario.params["omega"]))
             axes[name] = m
     else:
-        err = result.pos_E - result.ref_pos_E
+        err = r.pos_E - r.ref_pos_E
         for i, name in enumerate(AXES_POS):
             m = {f"{k}_m": v for k, v in error_metrics(err[:, i]).items()}
             tail = max(1, t.size // 10)
             m["final_error_m"] = float(np.mean(np.abs(err[-tail:, i])))
             axes[name] = m
-        att_err = _wrap(result.euler_des - result.euler)
+        att_err = r.euler_des - r.euler
         for i, name in enumerate(AXES_ATT):
             axes[name] = {f"{k}_deg": math.degrees(v) for k, v in error_metrics(att_err[:, i]).items()}
         out["position_rms_m"] = float(np.sqrt(np.mean(np.sum(err**2, axis=1))))
         if scenario.name == "upset":
-            tilt = np.degrees(np.arccos(np.clip(np.cos(result.euler[:, 0]) * np.cos(result.euler[:, 1]), -1, 1)))
-            ok = int(result.status) == Status.OK
+            tilt = np.degrees(tilt_angle(r.quat_wxyz))
+            ok = judged.status == Status.OK
             level = np.nonzero(tilt > 10.0)[0]
-            # recovered: the run ends OK (no crash) with the attitude back within 5 deg of
-            # level; the position error left by a slow outer loop is reported on its own
+            # recovered: the run ends OK with the attitude back within 5 deg of level; the
+            # position error left by a slow outer loop is reported on its own
             out["recovered"] = bool(ok and tilt[-1] < 5.0)
             out["final_position_error_m"] = float(np.linalg.norm(err[-1]))
             out["time_to_level_s"] = float(t[level[-1] + 1]) if ok and level.size and level[-1] + 1 < t.size else (0.0 if ok and not level.size else None)
-            out["altitude_lost_m"] = float(np.max(result.pos_E[:, 2] - result.pos_E[0, 2]))
+            out["altitude_lost_m"] = float(np.max(r.pos_E[:, 2] - r.pos_E[0, 2]))
     out["axes"] = axes
     return out
 

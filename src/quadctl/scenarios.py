@@ -23,6 +23,7 @@ thesis's attitude tests do (4.2.1): the ground holds the translation, the attitu
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -36,6 +37,7 @@ from quadctl.dynamics.state import PlantState, hover_state
 from quadctl.errors import QuadctlError
 from quadctl.references import Figure8
 from quadctl.references.attitude import AttitudeSignal
+from quadctl.sim.assess import DEFAULT_CRITERIA, ControlCriteria
 
 
 class ScenarioError(QuadctlError):
@@ -58,6 +60,8 @@ class Scenario:
     disturbance: Disturbance | None = None
     params: dict[str, Any] = field(default_factory=dict)
     step_time: float = 0.0
+    criteria: ControlCriteria = DEFAULT_CRITERIA
+    """Thresholds of the lost_control / unstable statuses (:mod:`quadctl.sim.assess`)."""
 
 
 SCENARIOS = (
@@ -201,6 +205,9 @@ def build_scenario(
         return Scenario(
             name, _hold(10.0), duration or 6.0, False, "regulation", (0, 1, 2), x0=x0,
             params={"initial_roll_deg": math.degrees(ang), "altitude_m": 10.0},
+            # the fall while turning over is part of the manoeuvre: the envelope is the
+            # altitude it starts from (leaving it means the ground anyway)
+            criteria=dataclasses.replace(DEFAULT_CRITERIA, position_envelope_m=10.0),
         )
     # disturbance: 10 % of the hover thrust of one rotor added on rotor 1, from t = 1 s
     dT = 0.10 * float(vehicle.weight) / 4.0

@@ -114,13 +114,13 @@ def _fly_group(spec: CampaignSpec, runs: list[RunSpec]) -> list[tuple[RunSpec, S
         dists = [s.disturbance if s.disturbance is not None else no_disturbance() for s in scs]
         res = simulate_batch(
             ctrl, _stack([s.reference for s in scs]), batched=["x0", "reference", "disturbance"], vehicle=vehicle,
-            gains=gains, x0=_stack(x0s), config=cfg, disturbance=_stack(dists),
+            gains=gains, x0=_stack(x0s), config=cfg, disturbance=_stack(dists), criteria=False,
         )
     out = []
     for i, (r, s) in enumerate(zip(runs, scs)):
         one = res.run(i)
         n = min(one.t.size, int(round(s.duration / log_dt)))
-        one = _truncate(one, n)
+        one = _truncate(one, n, s)
         one.meta = {**res.meta, "batched": [], "scenario": r.scenario, "scenario_id": r.scenario_id, "run_id": r.run_id,
                     "controller_label": r.controller, "controller": entry.name, "scenario_params": s.params,
                     "config": {**dataclasses.asdict(cfg), "duration": s.duration}}
@@ -128,7 +128,13 @@ def _fly_group(spec: CampaignSpec, runs: list[RunSpec]) -> list[tuple[RunSpec, S
     return out
 
 
-def _truncate(r: SimResult, n: int) -> SimResult:
+def _truncate(r: SimResult, n: int, scenario: Any) -> SimResult:
+    """The first ``n`` samples of a run flown in a longer batch, as if flown alone: the
+    loop's event is kept only if it falls inside, the saturation time is counted on these
+    samples only (up to the event), and the run is judged on them (:mod:`quadctl.sim.assess`)."""
+    from quadctl.metrics import saturation_time
+    from quadctl.sim.assess import with_assessment
+
     kw = {}
     for f in dataclasses.fields(r):
         v = getattr(r, f.name)
@@ -136,7 +142,9 @@ def _truncate(r: SimResult, n: int) -> SimResult:
     out = SimResult(**kw)
     if np.isfinite(out.t_event) and out.t_event > out.t[-1] + 1e-12:  # event after this run's end
         out.status, out.t_event = np.asarray(0), np.asarray(np.inf)
-    return out
+    t_end = float(out.t_event) if np.isfinite(out.t_event) else float(out.t[-1]) + 1e-9
+    out.saturation_time = np.asarray(saturation_time(out, t_end))
+    return with_assessment(out, scenario.attitude_only, scenario.criteria)
 
 
 def _write_run(out: Path, spec: CampaignSpec, run: RunSpec, res: SimResult | None, sc: Any, error: str | None) -> dict:

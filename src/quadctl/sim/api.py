@@ -21,9 +21,11 @@ from quadctl.dynamics.rigid_body import Disturbance, no_disturbance
 from quadctl.dynamics.state import PlantState, hover_state
 from quadctl.errors import QuadctlError
 from quadctl.sensors.sensors import SensorNoise
+from quadctl.sim.assess import DEFAULT_CRITERIA, ControlCriteria, with_assessment
 from quadctl.sim.config import SimConfig
 from quadctl.sim.loop import build_rollout
-from quadctl.sim.result import SimResult, quat_wxyz_to_euler_np
+from quadctl.lie import quats_to_euler_zyx, unwrap_time
+from quadctl.sim.result import SimResult
 from quadctl.vehicle.params import VehicleParams, load_vehicle
 
 _ARGS = ("x0", "vehicle", "gains", "reference", "disturbance", "noise", "key")
@@ -111,13 +113,13 @@ def _to_result(carry: Any, log: Any, meta: dict[str, Any]) -> SimResult:
         vel_E=np.asarray(x.vel_E),
         quat_wxyz=np.asarray(x.quat_wxyz),
         omega_B=np.asarray(x.omega_B),
-        euler=quat_wxyz_to_euler_np(np.asarray(x.quat_wxyz)),
+        euler=unwrap_time(quats_to_euler_zyx(x.quat_wxyz)),
         rotor_speed=np.asarray(x.rotor_speed),
         meas_pos_E=np.asarray(m.pos_E),
         meas_vel_E=np.asarray(m.vel_E),
         meas_quat_wxyz=np.asarray(m.quat_wxyz),
         meas_omega_B=np.asarray(m.omega_B),
-        meas_euler=quat_wxyz_to_euler_np(np.asarray(m.quat_wxyz)),
+        meas_euler=unwrap_time(quats_to_euler_zyx(m.quat_wxyz)),
         ref_pos_E=np.asarray(log.ref_pos_E),
         ref_vel_E=np.asarray(log.ref_vel_E),
         ref_euler=np.asarray(log.ref_euler),
@@ -151,6 +153,7 @@ def simulate(
     noise: SensorNoise | None = None,
     seed: int = 0,
     meta: dict[str, Any] | None = None,
+    criteria: ControlCriteria | None = None,
 ) -> SimResult:
     """Fly one closed-loop run.
 
@@ -177,11 +180,15 @@ def simulate(
         PRNG seed of the noise.
     meta
         Extra settings to record in the result (scenario name, ...).
+    criteria
+        Thresholds of the ``lost_control`` / ``unstable`` statuses
+        (:class:`quadctl.sim.assess.ControlCriteria`); default the documented ones.
 
     Returns
     -------
     SimResult
-        Time histories, status (never silent NaN) and settings.
+        Time histories, status (never silent NaN; judged by :func:`quadctl.sim.assess.assess`,
+        the reason in ``meta["status_reason"]``) and settings.
     """
     ctrl, veh, g = _prepare(controller, vehicle, gains)
     cfg = config or SimConfig()
@@ -204,7 +211,7 @@ def simulate(
             "noise": None if noise is None else {k: float(v) for k, v in dataclasses.asdict(noise).items()},
             **(meta or {}),
         }
-        return _to_result(carry, log, info)
+        return with_assessment(_to_result(carry, log, info), cfg.attitude_only, criteria or DEFAULT_CRITERIA)
 
 
 def simulate_batch(
@@ -220,6 +227,7 @@ def simulate_batch(
     noise: SensorNoise | None = None,
     seed: int | np.ndarray = 0,
     meta: dict[str, Any] | None = None,
+    criteria: ControlCriteria | None | bool = None,
 ) -> SimResult:
     """Fly a batch of runs in one ``vmap``-ed call.
 
@@ -227,7 +235,9 @@ def simulate_batch(
     ``vehicle``, ``gains``, ``reference``, ``disturbance``, ``noise``, ``key`` whose
     leaves carry a leading batch axis (stack single values with
     ``jax.tree_util.tree_map(lambda *a: np.stack(a), *items)``). ``x0`` must be given when
-    it is batched. With ``key`` batched, ``seed`` is an array of seeds.
+    it is batched. With ``key`` batched, ``seed`` is an array of seeds. Each run is judged
+    as in :func:`simulate` (``criteria=False`` skips that, for callers that cut the runs
+    to shorter durations first and judge them then, as campaigns do).
     """
     ctrl, veh, g = _prepare(controller, vehicle, gains)
     cfg = config or SimConfig()
@@ -249,4 +259,5 @@ def simulate_batch(
         carry, log = fn(*args)
         info = {"controller": ctrl.name, "vehicle": veh.name, "batched": list(b),
                 "config": dataclasses.asdict(cfg), **(meta or {})}
-        return _to_result(carry, log, info)
+        result = _to_result(carry, log, info)
+        return result if criteria is False else with_assessment(result, cfg.attitude_only, criteria or DEFAULT_CRITERIA)

@@ -1,7 +1,9 @@
 """``SimResult``: the time histories of a run (or a batch of runs), saved and loaded.
 
 Arrays are time-major ``(N, ...)`` for one run and ``(B, N, ...)`` for a batch.
-Angles are in radians; ``euler`` (ZYX, for display only) is computed from the quaternion.
+Angles are in radians; ``euler`` (ZYX, for display and metrics) is computed from the
+quaternion and unwrapped along time, so a yaw that turns past 180 deg reads 190 deg, not
+-170 deg (:func:`quadctl.lie.unwrap_time`).
 """
 
 from __future__ import annotations
@@ -51,15 +53,6 @@ _COMPONENTS = {
 }
 
 
-def quat_wxyz_to_euler_np(q: np.ndarray) -> np.ndarray:
-    """ZYX Euler angles (phi, theta, psi) [rad] of quaternions (..., 4), numpy."""
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    phi = np.arctan2(2 * (y * z + w * x), 1 - 2 * (x * x + y * y))
-    theta = np.arcsin(np.clip(-2 * (x * z - w * y), -1.0, 1.0))
-    psi = np.arctan2(2 * (x * y + w * z), 1 - 2 * (y * y + z * z))
-    return np.stack([phi, theta, psi], axis=-1)
-
-
 @dataclasses.dataclass
 class SimResult:
     """Time histories, status and settings of a run (or a batch)."""
@@ -75,7 +68,7 @@ class SimResult:
     omega_B: np.ndarray
     """True body rates [rad/s]."""
     euler: np.ndarray
-    """True ZYX Euler angles (phi, theta, psi) [rad], for display."""
+    """True ZYX Euler angles (phi, theta, psi) [rad], unwrapped along time."""
     rotor_speed: np.ndarray
     """Rotor speeds [rad/s], (..., N, 4)."""
     meas_pos_E: np.ndarray
@@ -87,7 +80,7 @@ class SimResult:
     meas_omega_B: np.ndarray
     """Measured body rates [rad/s]."""
     meas_euler: np.ndarray
-    """Measured Euler angles [rad]."""
+    """Measured Euler angles [rad], unwrapped along time."""
     ref_pos_E: np.ndarray
     """Reference position [m]."""
     ref_vel_E: np.ndarray

@@ -6,12 +6,18 @@ from enum import IntEnum
 
 
 class Status(IntEnum):
-    """Outcome of a run. The first event that is not OK freezes the state and is kept."""
+    """Outcome of a run. The first event that is not OK freezes the state and is kept.
+
+    DIVERGED, SINGULAR and HIT_GROUND are detected inside the jitted loop; LOST_CONTROL
+    and UNSTABLE are judged from the logged run by :func:`quadctl.sim.assess.assess`.
+    """
 
     OK = 0
     DIVERGED = 1
     SINGULAR = 2
     HIT_GROUND = 3
+    LOST_CONTROL = 4
+    UNSTABLE = 5
 
     @property
     def message(self) -> str:
@@ -35,4 +41,23 @@ MESSAGES = {
         "The vehicle struck the ground (z = 0) faster than the impact-speed limit; the "
         "run was stopped there."
     ),
+    Status.LOST_CONTROL: (
+        "The vehicle stayed finite but out of control: it left the envelope around the "
+        "reference, tilted beyond the tilt limit for too long in position mode, or kept "
+        "rotating about the vertical (see quadctl.sim.assess and docs/design.md, run "
+        "status). Metrics are computed up to that time. Check the gains, the actuator "
+        "limits and the feed-forward."
+    ),
+    Status.UNSTABLE: (
+        "The tracking error kept growing: its peak over the last quarter of the run is "
+        "well above its peak over the third quarter (an oscillation of growing amplitude, "
+        "see quadctl.sim.assess). Check the loop's margins (quadctl analyze)."
+    ),
 }
+
+LOOP_STATUSES = (Status.OK, Status.DIVERGED, Status.SINGULAR, Status.HIT_GROUND)
+"""Statuses the jitted loop sets; LOST_CONTROL and UNSTABLE are judged afterwards from the
+logged run (:mod:`quadctl.sim.assess`)."""
+
+FAILED = frozenset(s.name.lower() for s in Status if s is not Status.OK) | {"error"}
+"""Status names of runs that failed (any but ``ok``), plus ``error`` (the run raised)."""
