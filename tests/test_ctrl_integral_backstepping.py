@@ -127,9 +127,35 @@ def test_position_law_lyapunov_and_lam0(seed):
     )
 
 
+def _authority_by_lp(vehicle, axis):
+    """Largest moment about ``axis`` (1 L, 2 M, 3 N) at hover thrust, the other moments
+    zero, every squared rotor speed in [0, Omega_max^2]: a linear programme (scipy)."""
+    from scipy.optimize import linprog
+
+    chi = np.linalg.inv(np.asarray(vehicle.mixer_inv))  # wrench = chi @ w (2.37)
+    others = [i for i in (0, 1, 2, 3) if i != axis]
+    b = np.zeros(3)
+    b[0] = float(vehicle.mass) * 9.81
+    res = linprog(-chi[axis], A_eq=chi[others], b_eq=b, bounds=[(0, float(vehicle.max_rotor_speed) ** 2)] * 4)
+    assert res.status == 0
+    return -res.fun
+
+
+def test_moment_authority_matches_linear_programme(flyart):
+    from quadctl.actuators.mixer import moment_authority
+
+    lp = [_authority_by_lp(flyart, i) for i in (1, 2, 3)]
+    np.testing.assert_allclose(np.asarray(moment_authority(flyart)), lp, rtol=1e-6)
+    assert lp[2] == pytest.approx(0.1425, abs=5e-4)  # the yaw authority of flyart (issue figure)
+
+
 def test_integrators_clamp_and_reset(flyart):
-    """A constant 1 rad error integrates at dt per step and stops at xi_max (anti-windup);
-    init() is the zero (reset) state. Exact arithmetic on the clamp: atol 1e-12.
+    """A constant 1 rad error integrates at dt per step and stops at the anti-windup
+    clamp; init() is the zero (reset) state. Roll/pitch stop at xi_max (their clamp from
+    the authority, 1.73 / (0.012 * 0.01 * 7.3) = 1.98e4 rad s, is far above it); yaw stops
+    where the integral moment Izz lam_psi a6 xi equals the yaw authority (from a linear
+    programme on the mixer), 0.050 rad s instead of xi_max = 0.5. Exact arithmetic on the
+    clamp: atol 1e-12 (the authority to the LP's 1e-6).
     """
     meas = Measurement(
         pos_E=jnp.zeros(3),
@@ -147,7 +173,10 @@ def test_integrators_clamp_and_reset(flyart):
     np.testing.assert_allclose(s.xi_att, [0.01, -0.01, 0.005], atol=1e-12)
     for _ in range(200):
         s = step(s)
-    np.testing.assert_allclose(s.xi_att, [G.xi_max, -G.xi_max, G.xi_max], atol=1e-12)
+    yaw_clamp = _authority_by_lp(flyart, 3) / (float(flyart.inertia[2]) * float(G.lam_psi) * float(G.a6))
+    assert yaw_clamp == pytest.approx(0.0497, abs=2e-4)
+    np.testing.assert_allclose(s.xi_att[:2], [G.xi_max, -G.xi_max], atol=1e-12)
+    np.testing.assert_allclose(s.xi_att[2], yaw_clamp, rtol=1e-6)
     np.testing.assert_allclose(s.xi_pos, 0.0, atol=0)  # attitude-only: position integrators idle
 
 

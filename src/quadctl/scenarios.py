@@ -31,6 +31,7 @@ from typing import Any
 import jax.numpy as jnp
 import numpy as np
 
+from quadctl._precision import float64
 from quadctl.conventions import ROTOR_LAYOUT
 from quadctl.dynamics.rigid_body import Disturbance
 from quadctl.dynamics.state import PlantState, hover_state
@@ -80,6 +81,9 @@ SCENARIOS = (
 
 _AXIS = {"roll": 0, "pitch": 1, "yaw": 2}
 
+_NEAR = dataclasses.replace(DEFAULT_CRITERIA, position_envelope_m=2.0)
+"""Hover, figure-8 (1 m amplitude) and disturbance: 2 m off the reference is lost control."""
+
 
 def _positive(name: str, v: float | None) -> None:
     if v is not None and not (math.isfinite(v) and v > 0):
@@ -92,6 +96,7 @@ def _hold(altitude: float) -> Figure8:
     return Figure8(amplitude=np.float64(0.0), omega=np.float64(1.0), altitude=np.float64(altitude))
 
 
+@float64
 def rotor_bias_disturbance(rotor: int, delta_thrust: float, arm_length: float, t_start: float = 0.0) -> Disturbance:
     """Disturbance of an extra thrust ``delta_thrust`` [N] on rotor ``rotor`` (1..4).
 
@@ -108,6 +113,7 @@ def rotor_bias_disturbance(rotor: int, delta_thrust: float, arm_length: float, t
     )
 
 
+@float64
 def build_scenario(
     name: str,
     vehicle: Any,
@@ -190,13 +196,13 @@ def build_scenario(
             params={"amplitude_deg": math.degrees(amp), "omega": w, "accel_feedforward": accel_feedforward},
         )
     if name == "hover":
-        return Scenario(name, _hold(2.0), duration or 5.0, False, "regulation", (0, 1, 2))
+        return Scenario(name, _hold(2.0), duration or 5.0, False, "regulation", (0, 1, 2), criteria=_NEAR)
     if name == "figure8":
         w = 1.35 if omega is None else omega
         ref = Figure8(amplitude=np.float64(1.0), omega=np.float64(w), altitude=np.float64(2.0))
         return Scenario(
             name, ref, duration or 20.0, False, "trajectory", (0, 1, 2),
-            params={"omega": w, "amplitude_m": 1.0, "altitude_m": 2.0},
+            params={"omega": w, "amplitude_m": 1.0, "altitude_m": 2.0}, criteria=_NEAR,
         )
     if name == "upset":
         ang = math.radians(150.0 if amplitude_deg is None else amplitude_deg)
@@ -214,5 +220,5 @@ def build_scenario(
     dist = rotor_bias_disturbance(1, dT, float(vehicle.arm_length), t_start=1.0)
     return Scenario(
         name, _hold(2.0), duration or 15.0, False, "regulation", (0, 1, 2), disturbance=dist,
-        params={"rotor": 1, "delta_thrust_N": dT, "t_start_s": 1.0},
+        params={"rotor": 1, "delta_thrust_N": dT, "t_start_s": 1.0}, criteria=_NEAR,
     )

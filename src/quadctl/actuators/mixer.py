@@ -1,16 +1,21 @@
 """Mixer: (T, L, M, N) -> squared rotor speeds, inverting chi (2.37), with saturation.
 
-Two documented saturation priorities (DESIGN.md section 3); yaw is given up first in both:
+Two documented saturation priorities (docs/design.md, section 3); yaw is given up first in
+both:
 
-- ``"thrust"`` (default): thrust first, then roll and pitch moments, then yaw. The thrust
+- ``"attitude"`` (default, as flight stacks do): roll and pitch first, then thrust, then
+  yaw (described below);
+- ``"thrust"``: thrust first, then roll and pitch moments, then yaw. The thrust
   is clipped to what four rotors can give; the (L, M) part is scaled by the largest factor
   s1 in [0, 1] that keeps every rotor inside ``[0, Omega_max^2]``; the yaw part is then
   scaled by the largest s2 in [0, 1] that still fits.
-- ``"attitude"``: roll and pitch first, then thrust, then yaw ("air mode" in PX4's
-  terms). The (L, M) part is scaled only if its spread across the rotors exceeds the
+- ``"attitude"`` in detail: roll and pitch first, then thrust, then yaw ("air mode" in
+  PX4's terms). The (L, M) part is scaled only if its spread across the rotors exceeds the
   range; the collective thrust is then moved, as little as possible, into the interval
   that fits it; yaw is scaled last. This keeps moment authority when the thrust law asks
-  for more (or less) than the rotors can give, e.g. when inverted.
+  for more (or less) than the rotors can give, e.g. when inverted: with thrust first, an
+  inverted vehicle whose thrust law asks for zero thrust has no moment authority left
+  (every rotor at zero) and never turns over.
 
 Directions are preserved (no axis is distorted), only magnitudes are given up. A step is
 flagged saturated when any of these reductions is active.
@@ -23,6 +28,8 @@ from typing import Any
 import jax.numpy as jnp
 from jax import Array
 
+from quadctl.conventions import GRAVITY
+
 
 def _largest_feasible_scale(base: Array, delta: Array, hi: Array) -> Array:
     """Largest s in [0, 1] with 0 <= base + s delta <= hi for every rotor (base feasible)."""
@@ -31,10 +38,34 @@ def _largest_feasible_scale(base: Array, delta: Array, hi: Array) -> Array:
     return jnp.clip(jnp.min(room), 0.0, 1.0)
 
 
-PRIORITIES = ("thrust", "attitude")
+PRIORITIES = ("attitude", "thrust")
+"""Saturation priorities of :func:`mix`."""
+
+DEFAULT_PRIORITY = "attitude"
+"""The default saturation priority (roll/pitch, then thrust, then yaw)."""
 
 
-def mix(wrench: Array, vehicle: Any, priority: str = "thrust") -> tuple[Array, Array]:
+def moment_authority(vehicle: Any) -> Array:
+    """Largest |L|, |M|, |N| [N m] each axis can get alone at hover thrust, (3,).
+
+    For each axis i, the largest ``s`` with every squared rotor speed of
+    ``mixer_inv @ (m g, s e_i)`` inside ``[0, Omega_max^2]`` (the mixer's box, both signs
+    alike for the symmetric layouts). Anti-windup clamps are sized from it.
+    """
+    inv = vehicle.mixer_inv
+    hi = vehicle.max_rotor_speed**2
+    base = inv[:, 0] * vehicle.mass * GRAVITY
+    return jnp.stack([_room(base, inv[:, i], hi) for i in (1, 2, 3)])
+
+
+def _room(base: Array, delta: Array, hi: Array) -> Array:
+    """Largest s >= 0 with 0 <= base + s delta <= hi for every rotor."""
+    safe = jnp.where(delta == 0.0, 1.0, delta)
+    room = jnp.where(delta > 0.0, (hi - base) / safe, jnp.where(delta < 0.0, -base / safe, jnp.inf))
+    return jnp.maximum(jnp.min(room), 0.0)
+
+
+def mix(wrench: Array, vehicle: Any, priority: str = DEFAULT_PRIORITY) -> tuple[Array, Array]:
     """Rotor speed commands for a wrench, under saturation.
 
     Parameters
@@ -44,7 +75,7 @@ def mix(wrench: Array, vehicle: Any, priority: str = "thrust") -> tuple[Array, A
     vehicle
         ``VehicleParams``.
     priority
-        ``"thrust"`` or ``"attitude"`` (static; see the module docstring).
+        ``"attitude"`` (default) or ``"thrust"`` (static; see the module docstring).
 
     Returns
     -------

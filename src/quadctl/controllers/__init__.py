@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-from quadctl.controllers.base import (
-    ControlOutput as ControlOutput,
-    Controller as Controller,
-    ControllerError as ControllerError,
-    Measurement as Measurement,
-    Reference as Reference,
-)
+from quadctl.controllers.base import Controller as Controller
+from quadctl.controllers.base import ControllerError as ControllerError
+from quadctl.controllers.base import ControlOutput as ControlOutput
+from quadctl.controllers.base import Measurement as Measurement
+from quadctl.controllers.base import Reference as Reference
 
 
 def _registry() -> dict[str, Controller]:

@@ -30,7 +30,7 @@ from typing import Any
 import jax.numpy as jnp
 from jax import Array
 
-from quadctl.controllers.base import ControlOutput, Controller, Measurement, Reference
+from quadctl.controllers.base import Controller, ControlOutput, Measurement, Reference
 from quadctl.controllers.euler_common import (
     EULER_SINGULAR_LIMIT,
     angle_error,

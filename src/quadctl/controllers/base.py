@@ -21,6 +21,7 @@ from typing import Any, Callable
 import jax.numpy as jnp
 from jax import Array
 
+from quadctl._precision import float64
 from quadctl._pytree import pytree_dataclass
 from quadctl.errors import QuadctlError
 
@@ -71,6 +72,7 @@ class Reference:
     """Its second derivative [rad/s^2], (3,)."""
 
 
+@float64
 def hover_reference(pos_E: Array | None = None, yaw: float = 0.0) -> Reference:
     """A constant reference: hold ``pos_E`` (default origin at 0 m) with level attitude."""
     z3 = jnp.zeros(3)

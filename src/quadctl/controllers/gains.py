@@ -87,7 +87,10 @@ class IntegralBacksteppingGains:
     lam_y: Any = _f(0.0)
     lam_z: Any = _f(0.0)
     xi_max: Any = _f(0.5)
+    """Upper bound of each attitude integrator [rad s]; the clamp is also sized from the
+    vehicle's moment authority per axis (:mod:`quadctl.controllers.integral_backstepping`)."""
     xi_pos_max: Any = _f(2.0)
+    """Upper bound of each position integrator [m s] (also sized from the acceleration authority)."""
     tilt_max: Any = _f(math.radians(60.0))
 
 
@@ -144,6 +147,11 @@ class GeometricGains:
     attitude_error: Any = _f(0.0)
     """Attitude error: 0 the thesis's/Lee 2010 e_R (3.72); 1 the large-angle form of Lee
     (2012), e_R / sqrt(1 + tr(R_c^T R)), which recovers from near-inverted upsets."""
+    damping_compensation: Any = _f(0.0)
+    """Rotor-damping compensation: 0 the law as printed in (3.79), whose model (3.65) has no
+    damping; 1 adds ``- D_stab Omega`` to the moment (cancels the rotor damping (2.40), as
+    the Euler laws' printed laws do). Off by default: through the lagged, delayed
+    actuators that term destabilises the figure-8 at 0.5 rad/s."""
 
 
 @pytree_dataclass
@@ -179,9 +187,10 @@ class PIDGains:
     kd_z: Any = _f(4.0)
     ki_z: Any = _f(1.0)
     xi_max: Any = _f(0.5)
-    """Clamp of each attitude integrator [rad s] (anti-windup)."""
+    """Upper bound of each attitude integrator [rad s]; the clamp is also sized from the
+    vehicle's moment authority per axis (anti-windup, :mod:`quadctl.controllers.pid`)."""
     xi_pos_max: Any = _f(2.0)
-    """Clamp of each position integrator [m s] (anti-windup)."""
+    """Upper bound of each position integrator [m s] (also sized from the acceleration authority)."""
     tilt_max: Any = _f(math.radians(35.0))
     """Largest roll/pitch set-point [rad]; the small-angle mapping is meant for small tilt."""
 
@@ -205,7 +214,7 @@ GAIN_SOURCES: dict[str, str] = {
 
 # Gains that may be zero (integral actions); all others must be strictly positive.
 _MAY_BE_ZERO = {
-    "lam_x", "lam_y", "lam_z", "thrust_mode", "attitude_error",
+    "lam_x", "lam_y", "lam_z", "thrust_mode", "attitude_error", "damping_compensation",
     "ki_phi", "ki_theta", "ki_psi", "ki_x", "ki_y", "ki_z",
 }
 

@@ -18,7 +18,8 @@ Plant: ``dx/dt = v``, ``m dv/dt = m g e3 - f R e3``, ``dR/dt = R hat(Omega)``,
     e_R  = (R_c^T R - R^T R_c)^vee / (2 sqrt(1 + tr(R_c^T R)))   (attitude_error = 1, Lee 2012)
     e_Omega = Omega - R^T R_c Omega_c
     M    = -K_R e_R - K_Omega e_Omega + Omega x I_n Omega
-           - I_n (hat(Omega) R^T R_c Omega_c - R^T R_c dOmega_c/dt) - D_stab Omega  (3.79)
+           - I_n (hat(Omega) R^T R_c Omega_c - R^T R_c dOmega_c/dt)                (3.79)
+           [- D_stab Omega   only with damping_compensation = 1; (3.79) has none]
 
 ``Omega_c = (R_c^T dR_c/dt)^vee``, ``dOmega_c/dt = (R_c^T d^2R_c/dt^2 - hat(Omega_c)^2)^vee``
 (the thesis's (3.80) drops the square). The derivatives of ``R_c`` are exact: ``R_c`` is a
@@ -241,8 +242,8 @@ def attitude_moments(
         - k_w * e_w
         + jnp.cross(omega_B, inertia * omega_B)
         - inertia * (hat(omega_B) @ RtRc @ cmd.omega_c - RtRc @ cmd.omega_c_dot)
-        - vehicle.damping * omega_B
-    )  # (3.79) as [Lee2010], plus the rotor damping compensation
+        - jnp.where(gains.damping_compensation > 0.5, 1.0, 0.0) * vehicle.damping * omega_B
+    )  # (3.79) as [Lee2010]; the damping term only with damping_compensation = 1
 
 
 def init(gains: GeometricGains, vehicle: Any) -> tuple[()]:

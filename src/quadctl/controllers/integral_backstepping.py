@@ -37,11 +37,15 @@ expanded PID is ``lam a'``: with Table 3.3's ``a8 = 0.010`` the z integral is we
 Integrators and anti-windup. The integrators are the controller state
 (:class:`~quadctl.controllers.euler_common.IntegratorState`), advanced once per controller
 period ``dt`` by explicit Euler with the error of the current update (the law uses the
-integral accumulated up to the previous update). Each is clamped to ``±xi_max`` [rad s]
-(attitude) or ``±xi_pos_max`` [m s] (position): the integral's authority is then bounded
-by ``K_I xi_max`` however long an error persists. Conditional integration on actuator
-saturation is not possible, because the mixer's saturation is not visible to the
-controller. ``init(gains, vehicle)`` returns zero integrators; a user resets the controller
+integral accumulated up to the previous update). Each is clamped per axis, the clamp
+sized from the vehicle's actuator authority: the integral moment ``K_I xi = I lam a_even
+xi`` may reach at most the axis's moment authority at hover thrust
+(:func:`quadctl.actuators.mixer.moment_authority`; 1.73 N m roll/pitch, 0.143 N m yaw on
+``flyart``), and the position integral's acceleration ``lam a' xi`` at most the loop's
+acceleration authority (``g tan(tilt_max)`` horizontally, ``min(g, T_max/m - g)``
+vertically); ``xi_max`` [rad s] and ``xi_pos_max`` [m s] are upper bounds on top. With
+Table 3.5 the yaw clamp is 0.050 rad s instead of 0.5 (which allowed 1.43 N m of integral
+moment against 0.143 N m of authority, and 10 rad/s of rate demand). ``init(gains, vehicle)`` returns zero integrators; a user resets the controller
 by replacing its state with a fresh ``CONTROLLER.init(gains, vehicle)``. In attitude-only
 mode the position integrators stay at zero.
 
@@ -68,15 +72,18 @@ from typing import Any
 import jax.numpy as jnp
 from jax import Array
 
+from quadctl.actuators.mixer import moment_authority
 from quadctl.controllers.base import Controller, ControlOutput, Measurement, Reference
 from quadctl.controllers.euler_common import (
     EULER_SINGULAR_LIMIT,
     IntegratorState,
+    acceleration_authority,
     angle_error,
     euler_with_singularity,
     gyroscopic_terms,
     inner_setpoint,
     integral_backstepping_acceleration,
+    integral_limit,
     integrate_clamped,
     position_acceleration_integral,
     singular_fallback,
@@ -208,11 +215,16 @@ def cascade_update(
         )
         thrust, tilt_d = thrust_and_tilt(acc_star, euler, vehicle.mass, gains.tilt_max)
         euler_d, rate_d, acc_d = inner_setpoint(tilt_d, ref)
-        xi_pos = integrate_clamped(state.xi_pos, ref.pos_E - meas.pos_E, dt, gains.xi_pos_max)
+        # anti-windup: the integral's acceleration lam a' xi within the loop's authority
+        pos_limit = integral_limit(gains.xi_pos_max, acceleration_authority(vehicle, gains.tilt_max), p_lam * p_second)
+        xi_pos = integrate_clamped(state.xi_pos, ref.pos_E - meas.pos_E, dt, pos_limit)
     moments = moments_fn(
         euler, meas.omega_B, euler_d, rate_d, acc_d, state.xi_att, a_odd, a_even, lam, vehicle
     )
-    xi_att = integrate_clamped(state.xi_att, angle_error(euler_d, euler), dt, gains.xi_max)
+    # anti-windup: the integral's moment I lam a_even xi (the K_I of the expanded PID)
+    # within each axis's moment authority
+    att_limit = integral_limit(gains.xi_max, moment_authority(vehicle), vehicle.inertia * lam * a_even)
+    xi_att = integrate_clamped(state.xi_att, angle_error(euler_d, euler), dt, att_limit)
     wrench = jnp.concatenate([jnp.atleast_1d(jnp.asarray(thrust, float)), moments])
     wrench, status = singular_fallback(singular, wrench, vehicle)
     return ControlOutput(

@@ -43,8 +43,11 @@ How the gains were chosen (preset :class:`~quadctl.controllers.gains.PIDGains`):
   (no phase margin). Vertical: kp = 4, kd = 4, ki = 1 through the motor lag: crossover
   3.8 rad/s, 53 deg.
 
-Integrators: explicit Euler at the controller period, clamped to ``±xi_max`` /
-``±xi_pos_max`` (anti-windup); reset by a fresh ``init``. Like every Euler-angle law it
+Integrators: explicit Euler at the controller period, clamped per axis (anti-windup) so
+that the integral alone asks for at most the axis's authority: ``I ki xi`` within the
+moment authority at hover thrust (:func:`quadctl.actuators.mixer.moment_authority`) and
+``ki xi`` within the position loop's acceleration authority, ``xi_max`` / ``xi_pos_max``
+as upper bounds on top; reset by a fresh ``init``. Like every Euler-angle law it
 reports ``Status.SINGULAR`` beyond ``|theta| > 89 deg`` with a safe finite wrench.
 """
 
@@ -55,12 +58,15 @@ from typing import Any
 import jax.numpy as jnp
 from jax import Array
 
+from quadctl.actuators.mixer import moment_authority
 from quadctl.controllers.base import Controller, ControlOutput, Measurement, Reference
 from quadctl.controllers.euler_common import (
     EULER_SINGULAR_LIMIT,
     IntegratorState,
+    acceleration_authority,
     angle_error,
     euler_with_singularity,
+    integral_limit,
     integrate_clamped,
     singular_fallback,
     zero_integrators,
@@ -160,11 +166,13 @@ def update(
         )
         euler_d = jnp.stack([tilt_d[0], tilt_d[1], ref.yaw])
         rate_d = jnp.stack([0.0, 0.0, ref.yaw_rate])
-        xi_pos = integrate_clamped(state.xi_pos, ref.pos_E - meas.pos_E, dt, gains.xi_pos_max)
+        pos_limit = integral_limit(gains.xi_pos_max, acceleration_authority(vehicle, gains.tilt_max), ki_p)
+        xi_pos = integrate_clamped(state.xi_pos, ref.pos_E - meas.pos_E, dt, pos_limit)
     moments = attitude_moments(
         euler, meas.omega_B, euler_d, rate_d, state.xi_att, kp, kd, ki, vehicle
     )
-    xi_att = integrate_clamped(state.xi_att, angle_error(euler_d, euler), dt, gains.xi_max)
+    att_limit = integral_limit(gains.xi_max, moment_authority(vehicle), vehicle.inertia * ki)
+    xi_att = integrate_clamped(state.xi_att, angle_error(euler_d, euler), dt, att_limit)
     wrench = jnp.concatenate([jnp.atleast_1d(jnp.asarray(thrust, float)), moments])
     wrench, status = singular_fallback(singular, wrench, vehicle)
     return ControlOutput(

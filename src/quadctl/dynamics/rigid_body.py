@@ -22,6 +22,7 @@ from typing import Any
 import jax.numpy as jnp
 from jax import Array
 
+from quadctl._precision import float64
 from quadctl._pytree import pytree_dataclass
 from quadctl.actuators.motor import motor_derivative
 from quadctl.conventions import GRAVITY
@@ -53,6 +54,7 @@ class Disturbance:
         return on * self.force_E, on * self.force_B, on * self.torque_B
 
 
+@float64
 def no_disturbance() -> Disturbance:
     """A disturbance that is identically zero."""
     z3 = jnp.zeros(3)

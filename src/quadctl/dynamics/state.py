@@ -7,6 +7,7 @@ from typing import Any
 import jax.numpy as jnp
 from jax import Array
 
+from quadctl._precision import float64
 from quadctl._pytree import pytree_dataclass
 from quadctl.lie import euler_zyx_to_quat_wxyz
 
@@ -27,6 +28,7 @@ class PlantState:
     """Rotor speeds Omega_1..4 [rad/s], (4,)."""
 
 
+@float64
 def hover_state(
     vehicle: Any,
     pos_E: Array | None = None,

@@ -20,11 +20,11 @@ from quadctl.controllers.gains import gains_to_dict, validate_gains
 from quadctl.dynamics.rigid_body import Disturbance, no_disturbance
 from quadctl.dynamics.state import PlantState, hover_state
 from quadctl.errors import QuadctlError
+from quadctl.lie import quats_to_euler_zyx, unwrap_time
 from quadctl.sensors.sensors import SensorNoise
 from quadctl.sim.assess import DEFAULT_CRITERIA, ControlCriteria, with_assessment
 from quadctl.sim.config import SimConfig
 from quadctl.sim.loop import build_rollout
-from quadctl.lie import quats_to_euler_zyx, unwrap_time
 from quadctl.sim.result import SimResult
 from quadctl.vehicle.params import VehicleParams, load_vehicle
 

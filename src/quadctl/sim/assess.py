@@ -7,7 +7,8 @@ spins in yaw, one that lies on its side at hover altitude, one whose oscillation
 (the first one to hold sets the status and the event time):
 
 ``lost_control``
-    * **envelope**: the tracking error leaves the envelope around the reference: the
+    * **envelope**: the tracking error leaves the envelope around the reference (or,
+      starting outside it, never comes in): the
       attitude error angle (the rotation between the reference attitude and the true
       one) exceeds ``attitude_envelope_deg`` (attitude-only runs), or the position
       error ``|pos_E - ref_pos_E|`` exceeds ``position_envelope_m`` (position runs);
@@ -48,8 +49,9 @@ class ControlCriteria:
 
     attitude_envelope_deg: float = 90.0
     """Attitude-only runs: largest attitude error angle [deg] before ``lost_control``."""
-    position_envelope_m: float = 2.0
-    """Position runs: largest position error [m] before ``lost_control``."""
+    position_envelope_m: float = 5.0
+    """Position runs: largest position error [m] before ``lost_control`` (the hover,
+    figure-8 and disturbance scenarios use 2 m, the upset 10 m: :mod:`quadctl.scenarios`)."""
     tilt_limit_deg: float = 90.0
     """Position runs: tilt [deg] beyond which the thrust no longer holds altitude."""
     tilt_hold_s: float = 1.0
@@ -158,12 +160,18 @@ def assess(result: Any, attitude_only: bool, criteria: ControlCriteria = DEFAULT
         return Assessment(status, t_ev, f"{status.name.lower()} at t = {t_ev:.3g} s")
     t = np.asarray(result.t)
     err, unit = tracking_error(result, attitude_only)
+    n = t.size
     found: list[tuple[int, Status, str]] = []
 
     limit = criteria.attitude_envelope_deg if attitude_only else criteria.position_envelope_m
-    i = _first(err > limit)
-    if i is not None:
-        found.append((i, Status.LOST_CONTROL, f"tracking error {err[i]:.3g} {unit} beyond the {limit:g} {unit} envelope"))
+    inside = _first(err <= limit)
+    if inside is None:  # started outside and never came in
+        found.append((n - 1, Status.LOST_CONTROL, f"tracking error never within the {limit:g} {unit} envelope"))
+    else:
+        i = _first(err[inside:] > limit)
+        if i is not None:
+            i += inside
+            found.append((i, Status.LOST_CONTROL, f"tracking error {err[i]:.3g} {unit} beyond the {limit:g} {unit} envelope"))
     if not attitude_only:
         tilt = np.degrees(tilt_angle(result.quat_wxyz))
         i = _held(tilt > criteria.tilt_limit_deg, t, criteria.tilt_hold_s)
@@ -174,7 +182,6 @@ def assess(result: Any, attitude_only: bool, criteria: ControlCriteria = DEFAULT
     i = _first(excess > criteria.yaw_rotation_deg)
     if i is not None:
         found.append((i, Status.LOST_CONTROL, f"turned {excess[i]:.0f}° about the vertical beyond the reference (continuous yaw rotation)"))
-    n = t.size
     if n >= 8:
         q3, q4 = slice(n // 2, (3 * n) // 4), slice((3 * n) // 4, n)
         p3, p4 = float(np.max(err[q3])), float(np.max(err[q4]))

@@ -5,7 +5,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from quadctl.actuators.mixer import DEFAULT_PRIORITY, PRIORITIES
 from quadctl.errors import QuadctlError
+from quadctl.references.feedforward import MODES as FEEDFORWARD
 
 
 class SimError(QuadctlError):
@@ -44,17 +46,27 @@ class SimConfig:
     """|vel_E| beyond which the run is flagged DIVERGED [m/s]."""
     max_distance: float = 1.0e4
     """|pos_E| beyond which the run is flagged DIVERGED [m]."""
-    mixer_priority: str = "thrust"
-    """Saturation priority of the mixer: "thrust" (thrust, then roll/pitch, then yaw) or
-    "attitude" (roll/pitch, then thrust, then yaw); see ``quadctl.actuators.mixer``."""
+    mixer_priority: str = DEFAULT_PRIORITY
+    """Saturation priority of the mixer: "attitude" (default: roll/pitch, then thrust, then
+    yaw, as flight stacks do) or "thrust" (thrust, then roll/pitch, then yaw); see
+    ``quadctl.actuators.mixer``."""
+    feedforward: str = "rate+acc"
+    """Which derivatives of the reference the controller is given (:data:`FEEDFORWARD`):
+    "rate+acc" (all: velocity and acceleration, jerk and snap, the attitude set-point's
+    rate and acceleration), "rate" (first derivatives only: the second and higher are
+    zeroed, as the thesis does on its sines, 3.2.1) or "none" (every derivative zeroed:
+    the laws see a reference that is constant at each instant, which reproduces the
+    thesis's 0.2 s lag on the 2 rad/s sines). See :func:`quadctl.references.feedforward`."""
 
     def __post_init__(self) -> None:
         for name in ("duration", "dt", "impact_speed", "max_rate", "max_speed", "max_distance"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise SimError(f"'{name}' must be a positive finite number, got {v!r}")
-        if self.mixer_priority not in ("thrust", "attitude"):
-            raise SimError(f"'mixer_priority' must be 'thrust' or 'attitude', got {self.mixer_priority!r}")
+        if self.mixer_priority not in PRIORITIES:
+            raise SimError(f"'mixer_priority' must be one of {PRIORITIES}, got {self.mixer_priority!r}")
+        if self.feedforward not in FEEDFORWARD:
+            raise SimError(f"'feedforward' must be one of {FEEDFORWARD}, got {self.feedforward!r}")
         if not (math.isfinite(self.sensor_delay) and self.sensor_delay >= 0):
             raise SimError(f"'sensor_delay' must be >= 0, got {self.sensor_delay!r}")
         # trigger the ratio checks early, with clear messages

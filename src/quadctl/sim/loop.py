@@ -27,6 +27,7 @@ from quadctl.actuators.motor import throttle_command
 from quadctl.controllers.base import Controller, Measurement
 from quadctl.dynamics.rigid_body import Disturbance, ground_projection, plant_derivative
 from quadctl.dynamics.state import PlantState
+from quadctl.references.feedforward import feedforward
 from quadctl.sensors.sensors import SensorNoise, delay_init, delay_push, measure
 from quadctl.sim.config import SimConfig
 from quadctl.sim.integrators import rk4_step
@@ -122,7 +123,8 @@ def build_rollout(controller: Controller, cfg: SimConfig, with_noise: bool) -> A
         meas = measure(c.line, c.x, d, noise if with_noise else None, sub, c.bias)
         ref = reference.at(t)
         out = controller.update(
-            t, meas, ref, c.ctrl, gains, vehicle, dt=cfg.control_period, attitude_only=cfg.attitude_only
+            t, meas, feedforward(ref, cfg.feedforward), c.ctrl, gains, vehicle,
+            dt=cfg.control_period, attitude_only=cfg.attitude_only,
         )
         running = c.status == _OK
         ctrl_bad = out.status != _OK

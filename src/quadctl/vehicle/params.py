@@ -17,6 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
+from quadctl._precision import float64
 from quadctl._pytree import pytree_dataclass, static_field
 from quadctl.conventions import AIR_DENSITY, GRAVITY, ROTOR_LAYOUT
 from quadctl.errors import QuadctlError
@@ -176,6 +177,7 @@ def _number(d: dict[str, Any], key: str, src: str) -> float:
     return v
 
 
+@float64
 def vehicle_from_dict(d: dict[str, Any], source: str = "vehicle") -> VehicleParams:
     """Validate a vehicle table (TOML keys, SI units) and build ``VehicleParams``.
 
@@ -250,6 +252,7 @@ def list_presets() -> list[str]:
     return sorted(p.name[:-5] for p in files if p.name.endswith(".toml"))
 
 
+@float64
 def load_vehicle(name_or_path: str | Path = "flyart") -> VehicleParams:
     """Load a preset by name (``flyart``, ``crazyflie``) or a user TOML file by path.
 

@@ -1,0 +1,170 @@
+"""Run status judged from the logged run (lost_control, unstable) and metrics that mean what
+they say: unwrapped angles, the run's own duration, nothing after the event.
+
+The criteria are checked on synthetic runs whose event times are known in closed form,
+then on the issue's real case (integral backstepping spinning on a 30 deg yaw step).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from quadctl.lie import eulers_to_quats, quats_to_euler_zyx, wrap_angle
+from quadctl.sim.assess import DEFAULT_CRITERIA, assess
+from quadctl.sim.result import SimResult
+from quadctl.sim.status import Status
+
+DT = 0.005
+
+
+def _run(t, euler=None, ref_euler=None, pos_E=None, ref_pos_E=None, omega_B=None, status=0, t_event=math.inf,
+         saturation=None, attitude_only=True):
+    """A single-run SimResult from a few time histories (the others zero)."""
+    n = t.size
+    z3 = np.zeros((n, 3))
+    euler = z3 if euler is None else euler
+    quat = eulers_to_quats(euler)
+    return SimResult(
+        t=t, pos_E=z3 if pos_E is None else pos_E, vel_E=z3, quat_wxyz=quat, omega_B=z3 if omega_B is None else omega_B,
+        euler=euler, rotor_speed=np.zeros((n, 4)), meas_pos_E=z3, meas_vel_E=z3, meas_quat_wxyz=quat,
+        meas_omega_B=z3, meas_euler=euler, ref_pos_E=z3 if ref_pos_E is None else ref_pos_E, ref_vel_E=z3,
+        ref_euler=z3 if ref_euler is None else ref_euler, euler_des=z3 if ref_euler is None else ref_euler,
+        wrench=np.zeros((n, 4)), throttle=np.zeros((n, 4)), saturation=np.zeros(n) if saturation is None else saturation,
+        status=np.asarray(status), t_event=np.asarray(t_event), saturation_time=np.asarray(0.0),
+        meta={"config": {"attitude_only": attitude_only, "dt": 1e-3}},
+    )
+
+
+def test_yaw_spin_in_attitude_mode_leaves_the_envelope():
+    # yaw spins at -3 rad/s, reference +30 deg: the error angle 30 deg + 3 t passes 90 deg at
+    # t = (pi/3) / 3 = 0.349 s; the event is the first sample beyond it (within DT)
+    t = np.arange(0, 4, DT)
+    euler = np.zeros((t.size, 3))
+    euler[:, 2] = -3.0 * t
+    ref = np.zeros_like(euler)
+    ref[:, 2] = math.radians(30.0)
+    omega = np.zeros_like(euler)
+    omega[:, 2] = -3.0
+    a = assess(_run(t, euler, ref, omega_B=omega), attitude_only=True)
+    assert a.status == Status.LOST_CONTROL
+    assert a.t_event == pytest.approx((math.pi / 3) / 3.0, abs=DT)
+    assert "envelope" in a.reason
+
+
+def test_yaw_rotation_at_hover_in_position_mode():
+    # position held exactly, level, yawing at 2 rad/s about the vertical: one full turn
+    # beyond the (constant) reference after pi s
+    t = np.arange(0, 5, DT)
+    euler = np.zeros((t.size, 3))
+    euler[:, 2] = wrap_angle(2.0 * t)  # wrapped on purpose: the criterion integrates the rate
+    omega = np.zeros_like(euler)
+    omega[:, 2] = 2.0
+    a = assess(_run(t, euler, omega_B=omega, attitude_only=False), attitude_only=False)
+    assert a.status == Status.LOST_CONTROL and "yaw rotation" in a.reason
+    assert a.t_event == pytest.approx(math.pi, abs=2 * DT)
+
+
+def test_tilt_beyond_limit_held_in_position_mode():
+    # on the reference position, rolled to 95 deg from t = 1 s: lost control 1 s later
+    t = np.arange(0, 4, DT)
+    euler = np.zeros((t.size, 3))
+    euler[t >= 1.0, 0] = math.radians(95.0)
+    a = assess(_run(t, euler, attitude_only=False), attitude_only=False)
+    assert a.status == Status.LOST_CONTROL and "tilt" in a.reason
+    assert a.t_event == pytest.approx(1.0 + DEFAULT_CRITERIA.tilt_hold_s, abs=2 * DT)
+    # a brief excursion (0.5 s) beyond the limit that comes back is no loss of control
+    euler[t >= 1.5, 0] = 0.0
+    assert assess(_run(t, euler, attitude_only=False), attitude_only=False).status == Status.OK
+
+
+def test_growing_oscillation_is_unstable_and_a_steady_one_is_not():
+    t = np.arange(0, 10, DT)
+    ref = np.zeros((t.size, 3))
+    ref[:, 1] = math.radians(10.0) * np.sin(2.0 * t)
+    steady = ref.copy()
+    steady[:, 1] = math.radians(10.0) * np.sin(2.0 * t - 0.2)  # 0.1 s lag, constant error
+    assert assess(_run(t, steady, ref), attitude_only=True).status == Status.OK
+    growing = ref.copy()
+    growing[:, 2] = math.radians(0.5) * np.exp(0.4 * t) * np.sin(6.0 * t)  # e-folding 2.5 s
+    a = assess(_run(t, growing, ref), attitude_only=True)
+    assert a.status == Status.UNSTABLE and a.t_event >= 7.5
+
+
+def test_loop_status_is_kept():
+    t = np.arange(0, 2, DT)
+    a = assess(_run(t, status=int(Status.HIT_GROUND), t_event=1.2), attitude_only=False)
+    assert a.status == Status.HIT_GROUND and a.t_event == 1.2
+
+
+def test_metrics_stop_at_the_event_and_saturation_counts_the_own_duration():
+    from quadctl.scenarios import build_scenario
+    from quadctl.sim.metrics import scenario_metrics
+
+    sc = build_scenario("hover", None if False else _FLYART())
+    t = np.arange(0, 3, DT)
+    pos = np.zeros((t.size, 3))
+    ref = np.zeros_like(pos)
+    ref[:, 2] = -2.0
+    pos[:, 2] = -2.0
+    pos[t >= 1.0, 0] = 4.2  # the frozen wreck after the event at 1 s
+    sat = np.ones(t.size)  # saturated all the time
+    r = _run(t, pos_E=pos, ref_pos_E=ref, status=int(Status.HIT_GROUND), t_event=1.0, saturation=sat,
+             attitude_only=False)
+    m = scenario_metrics(r, sc)
+    assert m["status"] == "hit_ground" and m["t_event_s"] == 1.0
+    assert m["axes"]["x"]["rms_m"] == 0.0  # nothing after the event enters the metrics
+    assert m["saturation_time_s"] == pytest.approx(1.0, abs=1e-9)  # not the 3 s of the log
+
+
+def _FLYART():
+    from quadctl.vehicle import load_vehicle
+
+    return load_vehicle("flyart")
+
+
+def test_truncated_batch_run_counts_its_own_saturation():
+    # a run cut from a longer batch (3 s) to its own 1 s: saturation time 1 s, not 3 s
+    from quadctl.campaigns.run import _truncate
+    from quadctl.scenarios import build_scenario
+
+    t = np.arange(0, 3, DT)
+    r = _run(t, saturation=np.ones(t.size))
+    r = dataclasses.replace(r, saturation_time=np.asarray(3.0))
+    one = _truncate(r, int(round(1.0 / DT)), build_scenario("pitch-step", _FLYART(), duration=1.0))
+    assert one.t.size == 200 and float(one.saturation_time) == pytest.approx(1.0, abs=1e-9)
+
+
+def test_euler_of_quaternions_matches_scipy():
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(0)
+    q = rng.normal(size=(2, 50, 4))
+    q /= np.linalg.norm(q, axis=-1, keepdims=True)
+    ours = quats_to_euler_zyx(q)  # (2, 50, 3), jitted + vmapped
+    xyzw = q[..., [1, 2, 3, 0]].reshape(-1, 4)
+    ref = Rotation.from_quat(xyzw).as_euler("ZYX")[:, ::-1].reshape(2, 50, 3)  # (psi, theta, phi) -> (phi, theta, psi)
+    np.testing.assert_allclose(ours, ref, atol=1e-12)
+    assert ours.dtype == np.float64
+
+
+def test_integral_backstepping_yaw_spin_is_flagged_and_unwrapped(flyart):
+    """The issue's case: Table 3.5 on a 30 deg yaw step spun (ok on the old status). Its
+    Euler yaw is logged unwrapped (the error grows instead of wrapping) and the run is
+    lost_control, with metrics up to the event."""
+    from quadctl.scenarios import build_scenario
+    from quadctl.sim.api import simulate
+    from quadctl.sim.config import SimConfig
+    from quadctl.sim.metrics import scenario_metrics
+
+    sc = build_scenario("yaw-step", flyart, amplitude_deg=30.0, duration=4.0)
+    cfg = SimConfig(duration=4.0, log_dt=0.005, attitude_only=True, mixer_priority="thrust")
+    r = simulate("integral-backstepping", sc.reference, vehicle=flyart, config=cfg)
+    yaw = r.euler[:, 2]
+    assert np.max(np.abs(np.diff(yaw))) < 1.0  # continuous: no 2 pi jumps
+    m = scenario_metrics(r, sc)
+    assert m["status"] in ("lost_control", "unstable"), m["status_reason"]
+    assert m["t_event_s"] is not None and m["metrics_until_s"] <= m["t_event_s"] + 1e-9
