@@ -13,10 +13,10 @@ import math
 import numpy as np
 import pytest
 
-from quadctl.lie import eulers_to_quats, quats_to_euler_zyx, wrap_angle
+from quadctl.core.lie import eulers_to_quats, quats_to_euler_zyx, wrap_angle
 from quadctl.sim.assess import DEFAULT_CRITERIA, assess
 from quadctl.sim.result import SimResult
-from quadctl.sim.status import Status
+from quadctl.core.status import Status
 
 DT = 0.005
 
@@ -101,7 +101,7 @@ def test_loop_status_is_kept():
 
 
 def test_metrics_stop_at_the_event_and_saturation_counts_the_own_duration():
-    from quadctl.scenarios import build_scenario
+    from quadctl.sim.scenarios import build_scenario
     from quadctl.sim.metrics import scenario_metrics
 
     sc = build_scenario("hover", None if False else _FLYART())
@@ -129,7 +129,7 @@ def _FLYART():
 def test_truncated_batch_run_counts_its_own_saturation():
     # a run cut from a longer batch (3 s) to its own 1 s: saturation time 1 s, not 3 s
     from quadctl.campaigns.run import _truncate
-    from quadctl.scenarios import build_scenario
+    from quadctl.sim.scenarios import build_scenario
 
     t = np.arange(0, 3, DT)
     r = _run(t, saturation=np.ones(t.size))
@@ -151,20 +151,37 @@ def test_euler_of_quaternions_matches_scipy():
     assert ours.dtype == np.float64
 
 
-def test_integral_backstepping_yaw_spin_is_flagged_and_unwrapped(flyart):
-    """The issue's case: Table 3.5 on a 30 deg yaw step spun (ok on the old status). Its
-    Euler yaw is logged unwrapped (the error grows instead of wrapping) and the run is
-    lost_control, with metrics up to the event."""
-    from quadctl.scenarios import build_scenario
+def test_integral_backstepping_yaw_limit_cycle_is_unstable(flyart):
+    """The issue's case: Table 3.5 on a 30 deg yaw step (flagged ok before). With the
+    anti-windup sized from the yaw authority it no longer spins, but it still cycles
+    about the set-point by about +-20 deg: unstable (no decay), metrics up to the event."""
     from quadctl.sim.api import simulate
     from quadctl.sim.config import SimConfig
     from quadctl.sim.metrics import scenario_metrics
+    from quadctl.sim.scenarios import build_scenario
 
     sc = build_scenario("yaw-step", flyart, amplitude_deg=30.0, duration=4.0)
-    cfg = SimConfig(duration=4.0, log_dt=0.005, attitude_only=True, mixer_priority="thrust")
-    r = simulate("integral-backstepping", sc.reference, vehicle=flyart, config=cfg)
-    yaw = r.euler[:, 2]
-    assert np.max(np.abs(np.diff(yaw))) < 1.0  # continuous: no 2 pi jumps
+    r = simulate("integral-backstepping", sc.reference, vehicle=flyart,
+                 config=SimConfig(duration=4.0, log_dt=0.005, attitude_only=True))
     m = scenario_metrics(r, sc)
-    assert m["status"] in ("lost_control", "unstable"), m["status_reason"]
-    assert m["t_event_s"] is not None and m["metrics_until_s"] <= m["t_event_s"] + 1e-9
+    assert m["status"] == "unstable" and "sustained oscillation" in m["status_reason"]
+    assert m["t_event_s"] is not None and m["metrics_until_s"] < m["t_event_s"]
+
+
+def test_spinning_vehicle_logs_unwrapped_yaw_and_is_lost_control(flyart):
+    """0.5 N m of yaw torque against 0.14 N m of yaw authority spins the vehicle: the
+    logged Euler yaw is continuous (it passes -180 deg instead of jumping to +180 deg)
+    and the run is lost_control (envelope, then yaw rotation)."""
+    from quadctl.dynamics.rigid_body import Disturbance
+    from quadctl.references import AttitudeStep
+    from quadctl.sim.api import simulate
+    from quadctl.sim.config import SimConfig
+
+    dist = Disturbance(force_E=np.zeros(3), torque_B=np.array([0.0, 0.0, -0.5]), force_B=np.zeros(3),
+                       t_start=np.float64(0.0))
+    r = simulate("backstepping", AttitudeStep(amplitude=np.zeros(3)), vehicle=flyart, disturbance=dist,
+                 config=SimConfig(duration=3.0, log_dt=0.005, attitude_only=True))
+    yaw = r.euler[:, 2]
+    assert yaw.min() < -2 * math.pi  # more than a full turn, read as such
+    assert np.max(np.abs(np.diff(yaw))) < 0.5  # no 2 pi jumps
+    assert r.status_name == "lost_control"

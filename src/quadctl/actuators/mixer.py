@@ -28,7 +28,7 @@ from typing import Any
 import jax.numpy as jnp
 from jax import Array
 
-from quadctl.conventions import GRAVITY
+from quadctl.core.conventions import GRAVITY
 
 
 def _largest_feasible_scale(base: Array, delta: Array, hi: Array) -> Array:

@@ -4,9 +4,6 @@ from __future__ import annotations
 
 from quadctl.controllers.base import Controller as Controller
 from quadctl.controllers.base import ControllerError as ControllerError
-from quadctl.controllers.base import ControlOutput as ControlOutput
-from quadctl.controllers.base import Measurement as Measurement
-from quadctl.controllers.base import Reference as Reference
 
 
 def _registry() -> dict[str, Controller]:

@@ -17,26 +17,27 @@ import numpy as np
 from quadctl.controllers import get_controller
 from quadctl.controllers.base import Controller
 from quadctl.controllers.gains import gains_to_dict, validate_gains
+from quadctl.core.errors import QuadctlError
 from quadctl.dynamics.rigid_body import Disturbance, no_disturbance
 from quadctl.dynamics.state import PlantState, hover_state
-from quadctl.errors import QuadctlError
-from quadctl.lie import quats_to_euler_zyx, unwrap_time
+from quadctl.core.lie import quats_to_euler_zyx, unwrap_time
 from quadctl.sensors.sensors import SensorNoise
 from quadctl.sim.assess import DEFAULT_CRITERIA, ControlCriteria, with_assessment
 from quadctl.sim.config import SimConfig
 from quadctl.sim.loop import build_rollout
+from quadctl.sim.perturbation import Perturbation
 from quadctl.sim.result import SimResult
 from quadctl.vehicle.params import VehicleParams, load_vehicle
 
-_ARGS = ("x0", "vehicle", "gains", "reference", "disturbance", "noise", "key")
+_ARGS = ("x0", "vehicle", "gains", "reference", "disturbance", "noise", "key", "perturbation")
 
 
 @functools.lru_cache(maxsize=64)
 def compiled_rollout(controller: Controller, cfg: SimConfig, with_noise: bool, batched: tuple[str, ...] = ()) -> Any:
     """The jitted rollout for a controller and config, vmapped over the ``batched`` args.
 
-    ``batched`` names which of ``x0, vehicle, gains, reference, disturbance, noise, key``
-    carry a leading batch axis. Cached: a second call with the same settings reuses the
+    ``batched`` names which of ``x0, vehicle, gains, reference, disturbance, noise, key,
+    perturbation`` carry a leading batch axis. Cached: a second call with the same settings reuses the
     compiled function (JAX compiles once per new argument shape).
     """
     fn = build_rollout(controller, cfg, with_noise)
@@ -59,7 +60,7 @@ def _batch_size(args: tuple[Any, ...], batched: tuple[str, ...]) -> int | None:
 
 def _shard_batch(args: tuple[Any, ...], batched: tuple[str, ...]) -> tuple[Any, ...]:
     """Spread the batch axis over all local devices (e.g. several CPU host devices, see
-    :func:`quadctl.xla_flags.enable_fast_cpu_loops`) when it divides evenly; XLA then runs
+    :func:`quadctl.core.xla_flags.enable_fast_cpu_loops`) when it divides evenly; XLA then runs
     one share per device, i.e. per core. With one device the arguments are unchanged."""
     devices = jax.local_devices()
     n = _batch_size(args, batched)
@@ -153,6 +154,7 @@ def simulate(
     noise: SensorNoise | None = None,
     seed: int = 0,
     meta: dict[str, Any] | None = None,
+    perturbation: Perturbation | None = None,
     criteria: ControlCriteria | None = None,
 ) -> SimResult:
     """Fly one closed-loop run.
@@ -177,9 +179,12 @@ def simulate(
     noise
         Sensor noise standard deviations; default noise-free.
     seed
-        PRNG seed of the noise.
+        PRNG seed of the noise (and of the turbulence).
     meta
         Extra settings to record in the result (scenario name, ...).
+    perturbation
+        Wind (with drag), faults, a run-time sensor delay (``quadctl.sim.perturbation``);
+        default none (the nominal loop).
     criteria
         Thresholds of the ``lost_control`` / ``unstable`` statuses
         (:class:`quadctl.sim.assess.ControlCriteria`); default the documented ones.
@@ -202,7 +207,7 @@ def simulate(
         _check_finite((x0, reference, dist), "simulation input")
         args = _as_f64((x0, veh, g, reference, dist, noise or SensorNoise()))
         fn = compiled_rollout(ctrl, cfg, noise is not None)
-        carry, log = fn(*args, jax.random.PRNGKey(seed))
+        carry, log = fn(*args, jax.random.PRNGKey(seed), _as_f64(perturbation))
         info = {
             "controller": ctrl.name,
             "vehicle": veh.name,
@@ -227,6 +232,7 @@ def simulate_batch(
     noise: SensorNoise | None = None,
     seed: int | np.ndarray = 0,
     meta: dict[str, Any] | None = None,
+    perturbation: Perturbation | None = None,
     criteria: ControlCriteria | None | bool = None,
 ) -> SimResult:
     """Fly a batch of runs in one ``vmap``-ed call.
@@ -253,7 +259,7 @@ def simulate_batch(
             key = jax.vmap(jax.random.PRNGKey)(jnp.asarray(seed))
         else:
             key = jax.random.PRNGKey(int(seed))
-        args = _as_f64((x0, veh, g, reference, dist, noise or SensorNoise())) + (key,)
+        args = _as_f64((x0, veh, g, reference, dist, noise or SensorNoise())) + (key, _as_f64(perturbation))
         args = _shard_batch(args, b)
         fn = compiled_rollout(ctrl, cfg, noise is not None, b)
         carry, log = fn(*args)

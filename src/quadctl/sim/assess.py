@@ -18,14 +18,19 @@ spins in yaw, one that lies on its side at hover altitude, one whose oscillation
       ``yaw_rotation_deg`` beyond the turn the reference asked for (continuous yaw
       rotation; the turn is the integral of the vertical component of the angular
       velocity in E, so it does not depend on an Euler-angle representation).
-``unstable``
-    * **growth**: the peak tracking error over the last quarter of the run is more than
+``unstable`` (judged on the tracking error and, in position runs, also on the attitude
+error against the inner loop's set-point)
+    * **growth**: the peak error over the last quarter of the run is more than
       ``growth_ratio`` times its peak over the third quarter, and above
       ``growth_floor_deg`` (attitude) or ``growth_floor_m`` (position): an oscillation
-      or a drift whose amplitude keeps growing.
+      or a drift whose amplitude keeps growing;
+    * **no decay**: with a reference constant over the second half of the run (steps,
+      hover, disturbance, upset), the error still swings by more than
+      ``settle_floor_deg`` / ``settle_floor_m`` over the last quarter, with a peak at least
+      ``decay_ratio`` times the third quarter's: a sustained (limit-cycle) oscillation.
 
 The event time is the first time the criterion holds; metrics are computed up to it
-(:func:`quadctl.metrics.scenario_metrics`). A run the loop already stopped keeps its
+(:func:`quadctl.sim.metrics.scenario_metrics`). A run the loop already stopped keeps its
 status. The criteria and their defaults are stated in docs/design.md (run status) and
 printed in every campaign report.
 """
@@ -39,8 +44,8 @@ from typing import Any
 
 import numpy as np
 
-from quadctl.lie import eulers_to_quats
-from quadctl.sim.status import Status
+from quadctl.core.lie import eulers_to_quats
+from quadctl.core.status import Status
 
 
 @dataclass(frozen=True)
@@ -51,7 +56,7 @@ class ControlCriteria:
     """Attitude-only runs: largest attitude error angle [deg] before ``lost_control``."""
     position_envelope_m: float = 5.0
     """Position runs: largest position error [m] before ``lost_control`` (the hover,
-    figure-8 and disturbance scenarios use 2 m, the upset 10 m: :mod:`quadctl.scenarios`)."""
+    figure-8 and disturbance scenarios use 2 m, the upset 10 m: :mod:`quadctl.sim.scenarios`)."""
     tilt_limit_deg: float = 90.0
     """Position runs: tilt [deg] beyond which the thrust no longer holds altitude."""
     tilt_hold_s: float = 1.0
@@ -64,6 +69,13 @@ class ControlCriteria:
     """Attitude errors below this [deg] never count as growth."""
     growth_floor_m: float = 0.1
     """Position errors below this [m] never count as growth."""
+    settle_floor_deg: float = 3.0
+    """Constant reference: an attitude error swinging by more than this [deg] over the last
+    quarter, ..."""
+    settle_floor_m: float = 0.15
+    """... or a position error swinging by more than this [m], ..."""
+    decay_ratio: float = 0.8
+    """... whose peak is at least this fraction of the third quarter's, is ``unstable``."""
 
     def describe(self) -> list[tuple[str, str]]:
         """(status, criterion) rows in words, for reports and docs."""
@@ -72,8 +84,12 @@ class ControlCriteria:
                              f"or position error beyond {self.position_envelope_m:g} m (position runs)"),
             ("lost_control", f"tilt beyond {self.tilt_limit_deg:g}° for more than {self.tilt_hold_s:g} s (position runs)"),
             ("lost_control", f"turned more than {self.yaw_rotation_deg:g}° about the vertical beyond the reference"),
-            ("unstable", f"peak tracking error over the last quarter of the run more than {self.growth_ratio:g} × "
-                         f"its peak over the third quarter, and above {self.growth_floor_deg:g}° / {self.growth_floor_m:g} m"),
+            ("unstable", f"peak tracking error (or, in position runs, attitude error) over the last quarter of the "
+                         f"run more than {self.growth_ratio:g} × its peak over the third quarter, and above "
+                         f"{self.growth_floor_deg:g}° / {self.growth_floor_m:g} m (growing oscillation)"),
+            ("unstable", f"reference constant over the second half, error swinging by more than {self.settle_floor_deg:g}° "
+                         f"/ {self.settle_floor_m:g} m over the last quarter with a peak at least {self.decay_ratio:g} × "
+                         f"the third quarter's (sustained oscillation, no decay)"),
         ]
 
 
@@ -157,7 +173,8 @@ def assess(result: Any, attitude_only: bool, criteria: ControlCriteria = DEFAULT
     status = Status(int(result.status))
     if status is not Status.OK:
         t_ev = float(result.t_event)
-        return Assessment(status, t_ev, f"{status.name.lower()} at t = {t_ev:.3g} s")
+        known = getattr(result, "meta", {}).get("status_reason")  # judged before
+        return Assessment(status, t_ev, known if isinstance(known, str) and known else f"{status.name.lower()} at t = {t_ev:.3g} s")
     t = np.asarray(result.t)
     err, unit = tracking_error(result, attitude_only)
     n = t.size
@@ -182,18 +199,44 @@ def assess(result: Any, attitude_only: bool, criteria: ControlCriteria = DEFAULT
     i = _first(excess > criteria.yaw_rotation_deg)
     if i is not None:
         found.append((i, Status.LOST_CONTROL, f"turned {excess[i]:.0f}° about the vertical beyond the reference (continuous yaw rotation)"))
-    if n >= 8:
-        q3, q4 = slice(n // 2, (3 * n) // 4), slice((3 * n) // 4, n)
-        p3, p4 = float(np.max(err[q3])), float(np.max(err[q4]))
-        floor = criteria.growth_floor_deg if attitude_only else criteria.growth_floor_m
-        if p4 > criteria.growth_ratio * p3 and p4 > floor:
-            i = (3 * n) // 4 + int(np.flatnonzero(err[q4] > max(criteria.growth_ratio * p3, floor))[0])
-            found.append((i, Status.UNSTABLE, f"tracking error grew from a peak of {p3:.3g} {unit} (third quarter) "
-                                              f"to {p4:.3g} {unit} (last quarter)"))
+    signals = [(err, unit, "tracking error", ref_constant(result, attitude_only, n))]
+    if not attitude_only:  # the inner loop too: an attitude oscillation under a held position
+        att = np.degrees(attitude_error_angle(result.quat_wxyz, result.euler_des))
+        signals.append((att, "deg", "attitude error", ref_constant(result, False, n)))
+    for e, u, what, constant in signals:
+        found += _growth(e, u, what, constant, t, criteria)
     if not found:
         return Assessment(Status.OK, math.inf, "")
     i, st, why = min(found, key=lambda f: f[0])
     return Assessment(st, float(t[i]), f"{why}, at t = {t[i]:.3g} s")
+
+
+def ref_constant(result: Any, attitude_only: bool, n: int) -> bool:
+    """True when the reference (attitude or position) is constant over the run's second half."""
+    name = "ref_euler" if attitude_only else "ref_pos_E"
+    half = np.asarray(getattr(result, name))[n // 2 :]
+    return bool(np.all(np.ptp(half, axis=0) < 1e-9)) if half.size else False
+
+
+def _growth(e: np.ndarray, unit: str, what: str, constant: bool, t: np.ndarray, c: ControlCriteria) -> list:
+    """``unstable`` findings of one error signal: growth, or (constant reference) no decay."""
+    n = e.size
+    if n < 8:
+        return []
+    q3, q4 = slice(n // 2, (3 * n) // 4), slice((3 * n) // 4, n)
+    p3, p4 = float(np.max(e[q3])), float(np.max(e[q4]))
+    floor = c.growth_floor_deg if unit == "deg" else c.growth_floor_m
+    out = []
+    if p4 > c.growth_ratio * p3 and p4 > floor:
+        i = (3 * n) // 4 + int(np.flatnonzero(e[q4] > max(c.growth_ratio * p3, floor))[0])
+        out.append((i, Status.UNSTABLE, f"{what} grew from a peak of {p3:.3g} {unit} (third quarter) to {p4:.3g} {unit} (last quarter)"))
+    swing = float(np.ptp(e[q4]))
+    settle = c.settle_floor_deg if unit == "deg" else c.settle_floor_m
+    if constant and swing > settle and p4 >= c.decay_ratio * p3:
+        i = (3 * n) // 4
+        out.append((i, Status.UNSTABLE, f"{what} swings by {swing:.3g} {unit} over the last quarter under a constant "
+                                         f"reference and does not decay (sustained oscillation)"))
+    return out
 
 
 def with_assessment(result: Any, attitude_only: bool, criteria: ControlCriteria = DEFAULT_CRITERIA) -> Any:

@@ -3,7 +3,7 @@
 Arrays are time-major ``(N, ...)`` for one run and ``(B, N, ...)`` for a batch.
 Angles are in radians; ``euler`` (ZYX, for display and metrics) is computed from the
 quaternion and unwrapped along time, so a yaw that turns past 180 deg reads 190 deg, not
--170 deg (:func:`quadctl.lie.unwrap_time`).
+-170 deg (:func:`quadctl.core.lie.unwrap_time`).
 """
 
 from __future__ import annotations
@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from quadctl.errors import QuadctlError
-from quadctl.sim.status import Status
+from quadctl.core.errors import QuadctlError
+from quadctl.core.status import Status
 
 _ARRAYS = (
     ("t", "s"),

@@ -11,8 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from quadctl.lie import wrap_angle
-from quadctl.sim.status import Status
+from quadctl.core.lie import wrap_angle
+from quadctl.core.status import Status
 
 AXES_ATT = ("roll", "pitch", "yaw")
 AXES_POS = ("x", "y", "z")
@@ -102,7 +102,7 @@ def _cut(result: Any, n: int) -> Any:
 
 
 def scenario_metrics(result: Any, scenario: Any, criteria: Any = None) -> dict[str, Any]:
-    """Per-axis metrics of a single run of ``scenario`` (see :mod:`quadctl.scenarios`).
+    """Per-axis metrics of a single run of ``scenario`` (see :mod:`quadctl.sim.scenarios`).
 
     The run is first judged (:func:`quadctl.sim.assess.assess`); every metric is then
     computed on the run's own samples up to its event (a crash, a loss of control),
@@ -115,7 +115,7 @@ def scenario_metrics(result: Any, scenario: Any, criteria: Any = None) -> dict[s
     judged = assess(result, scenario.attitude_only, crit)
     t_all = np.asarray(result.t)
     t_end = judged.t_event if math.isfinite(judged.t_event) else float(t_all[-1]) + 1e-9
-    n = max(2, int(np.searchsorted(t_all, t_end, side="right")))
+    n = max(2, int(np.searchsorted(t_all, t_end - 1e-12, side="left")))  # samples before the event
     r = _cut(result, min(n, t_all.size))
     t = r.t
     out: dict[str, Any] = {

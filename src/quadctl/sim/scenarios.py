@@ -31,11 +31,11 @@ from typing import Any
 import jax.numpy as jnp
 import numpy as np
 
-from quadctl._precision import float64
-from quadctl.conventions import ROTOR_LAYOUT
+from quadctl.core.conventions import ROTOR_LAYOUT
+from quadctl.core.errors import QuadctlError
+from quadctl.core.precision import float64
 from quadctl.dynamics.rigid_body import Disturbance
 from quadctl.dynamics.state import PlantState, hover_state
-from quadctl.errors import QuadctlError
 from quadctl.references import Figure8
 from quadctl.references.attitude import AttitudeSignal
 from quadctl.sim.assess import DEFAULT_CRITERIA, ControlCriteria
