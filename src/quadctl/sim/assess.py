@@ -25,9 +25,10 @@ error against the inner loop's set-point)
       ``growth_floor_deg`` (attitude) or ``growth_floor_m`` (position): an oscillation
       or a drift whose amplitude keeps growing;
     * **no decay**: with a reference constant over the second half of the run (steps,
-      hover, disturbance, upset), the error still swings by more than
-      ``settle_floor_deg`` / ``settle_floor_m`` over the last quarter, with a peak at least
-      ``decay_ratio`` times the third quarter's: a sustained (limit-cycle) oscillation.
+      hover, disturbance, upset), the error shows at least two swings (peaks of
+      prominence above ``settle_floor_deg`` / ``settle_floor_m``) in the second half, the
+      last at least ``decay_ratio`` times the largest: a sustained (limit-cycle)
+      oscillation rather than a decaying transient.
 
 The event time is the first time the criterion holds; metrics are computed up to it
 (:func:`quadctl.sim.metrics.scenario_metrics`). A run the loop already stopped keeps its
@@ -43,6 +44,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from scipy.signal import find_peaks
 
 from quadctl.core.lie import eulers_to_quats
 from quadctl.core.status import Status
@@ -70,12 +72,13 @@ class ControlCriteria:
     growth_floor_m: float = 0.1
     """Position errors below this [m] never count as growth."""
     settle_floor_deg: float = 3.0
-    """Constant reference: an attitude error swinging by more than this [deg] over the last
-    quarter, ..."""
+    """Constant reference: swings of the attitude error of more than this [deg] (peak
+    prominence), ..."""
     settle_floor_m: float = 0.15
-    """... or a position error swinging by more than this [m], ..."""
+    """... or of the position error of more than this [m], at least two in the run's second
+    half, ..."""
     decay_ratio: float = 0.8
-    """... whose peak is at least this fraction of the third quarter's, is ``unstable``."""
+    """... the last at least this fraction of the largest, make the run ``unstable``."""
 
     def describe(self) -> list[tuple[str, str]]:
         """(status, criterion) rows in words, for reports and docs."""
@@ -87,9 +90,9 @@ class ControlCriteria:
             ("unstable", f"peak tracking error (or, in position runs, attitude error) over the last quarter of the "
                          f"run more than {self.growth_ratio:g} × its peak over the third quarter, and above "
                          f"{self.growth_floor_deg:g}° / {self.growth_floor_m:g} m (growing oscillation)"),
-            ("unstable", f"reference constant over the second half, error swinging by more than {self.settle_floor_deg:g}° "
-                         f"/ {self.settle_floor_m:g} m over the last quarter with a peak at least {self.decay_ratio:g} × "
-                         f"the third quarter's (sustained oscillation, no decay)"),
+            ("unstable", f"reference constant over the second half: at least two swings of the error of more than "
+                         f"{self.settle_floor_deg:g}° / {self.settle_floor_m:g} m (peak prominence) in the second half, the "
+                         f"last at least {self.decay_ratio:g} × the largest (sustained oscillation, no decay)"),
         ]
 
 
@@ -230,12 +233,16 @@ def _growth(e: np.ndarray, unit: str, what: str, constant: bool, t: np.ndarray, 
     if p4 > c.growth_ratio * p3 and p4 > floor:
         i = (3 * n) // 4 + int(np.flatnonzero(e[q4] > max(c.growth_ratio * p3, floor))[0])
         out.append((i, Status.UNSTABLE, f"{what} grew from a peak of {p3:.3g} {unit} (third quarter) to {p4:.3g} {unit} (last quarter)"))
-    swing = float(np.ptp(e[q4]))
     settle = c.settle_floor_deg if unit == "deg" else c.settle_floor_m
-    if constant and swing > settle and p4 >= c.decay_ratio * p3:
-        i = (3 * n) // 4
-        out.append((i, Status.UNSTABLE, f"{what} swings by {swing:.3g} {unit} over the last quarter under a constant "
-                                         f"reference and does not decay (sustained oscillation)"))
+    if constant:
+        half = e[n // 2 :]
+        peaks, props = find_peaks(half, prominence=settle)
+        heights = half[peaks]
+        if peaks.size >= 2 and heights[-1] >= c.decay_ratio * heights.max():
+            i = n // 2 + int(peaks[1])
+            out.append((i, Status.UNSTABLE, f"{what} keeps swinging under a constant reference ({peaks.size} swings "
+                                             f"of more than {settle:g} {unit} in the second half, the last "
+                                             f"{heights[-1]:.3g} {unit}: sustained oscillation)"))
     return out
 
 
