@@ -26,12 +26,22 @@ from quadctl.actuators.faults import faulty_throttle, rotor_effectiveness, senso
 from quadctl.actuators.mixer import mix
 from quadctl.actuators.motor import throttle_command
 from quadctl.controllers.base import Controller
+from quadctl.core.lie import quat_wxyz_to_R
 from quadctl.core.signals import Measurement
 from quadctl.core.status import Status
+from quadctl.dynamics.aero import aero_force_B
 from quadctl.dynamics.rigid_body import Disturbance, ground_projection, plant_derivative
 from quadctl.dynamics.state import PlantState
 from quadctl.dynamics.wind import dryden_discretise, wind_init, wind_step, wind_velocity
-from quadctl.sensors.sensors import SensorNoise, delay_init, delay_push, delay_read, measure
+from quadctl.sensors.imu import sensors_init, sensors_measure
+from quadctl.sensors.sensors import (
+    SensorNoise,
+    delay_init,
+    delay_output,
+    delay_push,
+    delay_read,
+    measure,
+)
 from quadctl.sim.config import SimConfig
 from quadctl.sim.integrators import rk4_step
 from quadctl.sim.perturbation import Perturbation
@@ -147,7 +157,17 @@ def build_period(controller: Controller, cfg: SimConfig, with_noise: bool) -> An
             if pert.faults is not None:
                 delay = sensor_delay_steps(t, delay, pert.faults)
             delayed = delay_read(c.line, c.x, d_buf, delay)
-        meas = measure(c.line, c.x, d, noise if with_noise else None, sub, c.bias, delayed)
+        if pert.sensors is None:
+            meas = measure(c.line, c.x, d, noise if with_noise else None, sub, c.bias, delayed)
+        else:  # IMU + motion capture (quadctl.sensors.imu) instead of the simple noise
+            model = pert.sensors
+            imu = delay_output(c.line, c.x, d) if delayed is None else delayed
+            mocap = delay_read(c.line, c.x, d_buf, model.mocap_latency_steps)
+            fresh = (c.step % model.mocap_period_steps) < n_sub
+            f_B = _specific_force_B(t, c, vehicle, dist, env)
+            skey = jax.random.fold_in(c.aux["sens_key"], c.step)
+            meas, sens = sensors_measure(model, c.aux["sens"], imu, mocap, f_B, fresh, cfg.control_period, skey)
+            c = c._replace(aux={**c.aux, "sens": sens})
         ref = reference.at(t)
         out = controller.update(
             t, meas, ref, c.ctrl, gains, vehicle, dt=cfg.control_period, attitude_only=cfg.attitude_only
@@ -185,6 +205,23 @@ def build_period(controller: Controller, cfg: SimConfig, with_noise: bool) -> An
     return tick
 
 
+def _specific_force_B(t: Array, c: Carry, vehicle: Any, dist: Disturbance, env: Any) -> Array:
+    """True specific force on the vehicle now, body axes [m/s^2]: non-gravity forces / m."""
+    pert, disc = env
+    x = c.x
+    R = quat_wxyz_to_R(x.quat_wxyz)
+    omega2 = x.rotor_speed**2
+    if pert.faults is not None:
+        omega2 = rotor_effectiveness(t, pert.faults) * omega2
+    thrust = vehicle.K_T * jnp.sum(omega2)
+    f_dist_E, f_dist_B, _ = dist.at(t)
+    force_B = jnp.array([0.0, 0.0, -thrust]) + f_dist_B + R.T @ f_dist_E
+    if pert.wind is not None:
+        wind_E = wind_velocity(t, c.aux["wind"], pert.wind, disc)
+        force_B = force_B + aero_force_B(R.T @ (x.vel_E - wind_E), x.rotor_speed, vehicle)
+    return force_B / vehicle.mass
+
+
 def initial_carry(
     controller: Controller,
     cfg: SimConfig,
@@ -213,12 +250,15 @@ def initial_carry(
     )
 
 
-def perturbation_env(perturbation: Perturbation | None, cfg: SimConfig, key: Array) -> tuple[Any, Any]:
+def perturbation_env(
+    perturbation: Perturbation | None, cfg: SimConfig, key: Array, x0: PlantState | None = None
+) -> tuple[Any, Any]:
     """Prepare a run's perturbations: ``(env, aux0)`` for :func:`build_period` and the carry.
 
     ``env = (perturbation, DrydenDiscrete | None)`` (the turbulence filters discretised once
     per run at ``cfg.dt``); ``aux0`` their initial state: the stationary Dryden state and
-    the key of the turbulence noise, derived from ``key`` independently of the sensor noise.
+    the key of the turbulence noise, derived from ``key`` independently of the sensor noise;
+    the IMU/motion-capture state (needs ``x0``) and its key.
     """
     pert = Perturbation() if perturbation is None else perturbation
     aux: Any = ()
@@ -228,6 +268,12 @@ def perturbation_env(perturbation: Perturbation | None, cfg: SimConfig, key: Arr
         if pert.wind.turbulence:
             disc = dryden_discretise(pert.wind, cfg.dt)
         aux = {"wind": wind_init(disc, jax.random.fold_in(key, 0x57494E45)), "wind_key": wind_key}
+    if pert.sensors is not None:
+        if x0 is None:
+            raise ValueError("perturbation_env needs x0 for a sensor model")
+        m0 = delay_output(delay_init(x0, 0), x0, 0)
+        aux = {**(aux or {}), "sens": sensors_init(pert.sensors, m0, jax.random.fold_in(key, 0x53454E53)),
+               "sens_key": jax.random.fold_in(key, 0x53454E54)}
     return (pert, disc), aux
 
 
@@ -252,7 +298,7 @@ def build_rollout(controller: Controller, cfg: SimConfig, with_noise: bool) -> A
         key: Array,
         perturbation: Perturbation | None = None,
     ) -> tuple[Carry, LogRecord]:
-        env, aux0 = perturbation_env(perturbation, cfg, key)
+        env, aux0 = perturbation_env(perturbation, cfg, key, x0)
         if with_noise:
             key, kb1, kb2 = jax.random.split(key, 3)
             bias = (

@@ -2,7 +2,8 @@
 
 One pytree, so a population of perturbed flights is one ``vmap`` over it: wind (with the
 aerodynamic drag it brings, :mod:`quadctl.dynamics.wind`, :mod:`quadctl.dynamics.aero`),
-actuator/timing faults (:mod:`quadctl.actuators.faults`) and a per-run sensor delay. A
+actuator/timing faults (:mod:`quadctl.actuators.faults`), an IMU and motion-capture
+model (:mod:`quadctl.sensors.imu`) and a per-run sensor delay. A
 field left ``None`` costs nothing: the loop is traced without it, and a run with
 ``Perturbation()`` (or none) is the nominal thesis loop, bit for bit.
 """
@@ -22,6 +23,9 @@ class Perturbation:
     """``Wind``: steady wind, gust and Dryden turbulence; switches the aerodynamic drag on."""
     faults: Any = None
     """``Faults``: loss of effectiveness, stuck rotors, speed cap, delay spike."""
+    sensors: Any = None
+    """``SensorModel``: IMU and motion capture (``quadctl.sensors.imu``); replaces the
+    simple ``SensorNoise`` of the run when given."""
     delay_steps: Any = None
     """Sensor delay of this run [physics steps] (int), at most the run's delay buffer
     (``SimConfig.max_sensor_delay``); ``None`` uses ``SimConfig.sensor_delay``."""
@@ -29,4 +33,4 @@ class Perturbation:
     @property
     def dynamic_delay(self) -> bool:
         """Whether the delay is read at a run-time index (a drawn delay or a spike)."""
-        return self.delay_steps is not None or self.faults is not None
+        return self.delay_steps is not None or self.faults is not None or self.sensors is not None

@@ -1,0 +1,83 @@
+"""IMU and motion capture: noise density, bias random walk, rate and latency, the filter."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from quadctl.dynamics.wind import make_wind
+from quadctl.references.trajectories import Hover
+from quadctl.sensors.imu import SensorError, SensorModel, load_sensors, sensors_from_dict
+from quadctl.sim.api import simulate
+from quadctl.sim.config import SimConfig
+from quadctl.sim.perturbation import Perturbation
+from test_wind import _open_loop
+
+
+def _fly(vehicle, model, duration=2.0, wind=None, seed=3, **cfg):
+    config = SimConfig(duration=duration, sensor_delay=0.0, max_sensor_delay=0.01, **cfg)
+    pert = Perturbation(sensors=model, wind=wind)
+    return simulate(
+        _open_loop(vehicle), Hover(), vehicle=vehicle, config=config, perturbation=pert, seed=seed
+    )
+
+
+def test_gyro_noise_density_and_bias_walk(flyart):
+    # Level open-loop hover: the true rates are 0, so the gyro reads its errors alone.
+    # 1 kHz: per-sample std = density / sqrt(1 ms); 3 x 2000 samples: 2 % scatter, 5 % bound.
+    r = _fly(flyart, SensorModel(gyro_noise=np.float64(0.002)))
+    np.testing.assert_allclose(np.std(r.meas_omega_B), 0.002 / np.sqrt(1e-3), rtol=0.05)
+    # Random walk alone: increments of std walk * sqrt(1 ms).
+    r = _fly(flyart, SensorModel(gyro_bias_walk=np.float64(0.01)))
+    np.testing.assert_allclose(
+        np.std(np.diff(r.meas_omega_B, axis=0)), 0.01 * np.sqrt(1e-3), rtol=0.05
+    )
+
+
+def test_mocap_rate_and_latency(flyart):
+    # Open-loop drift in wind; motion capture every 8 steps, 5 steps late, no noise: the
+    # position held from sample k (k % 8 == 0) is the true position at k - 5, exactly.
+    model = SensorModel(mocap_period_steps=np.int32(8), mocap_latency_steps=np.int32(5))
+    r = _fly(flyart, model, duration=0.5, wind=make_wind((0.0, 6.0, 0.0)))
+    k = np.arange(len(r.t))
+    sample = (k // 8) * 8
+    np.testing.assert_array_equal(r.meas_pos_E, r.pos_E[np.maximum(sample - 5, 0)])
+    assert np.ptp(r.pos_E[:, 1]) > 1e-3
+
+
+def test_complementary_filter_steady_error_is_bias_over_gain(flyart):
+    # Passive complementary filter without bias estimation (Mahony 2008): a constant gyro
+    # bias b leaves an attitude error +b/k per axis (the estimate leans with the bias), k = k_acc (roll), k_acc + k_heading
+    # (pitch: both directions see it), k_heading (yaw). Level hover, no other errors.
+    k_a, k_h = 5.0, 2.0
+    model = SensorModel(
+        gyro_bias=np.float64(0.02),
+        comp_gain_acc=np.float64(k_a),
+        comp_gain_heading=np.float64(k_h),
+        attitude="complementary",
+    )
+    r = _fly(flyart, model, duration=4.0, log_dt=0.01)
+    bias = r.meas_omega_B[-1]  # true rates are zero: the gyro reads its bias
+    q = r.meas_quat_wxyz[-1]
+    rotvec = 2.0 * q[1:] * np.sign(q[0])  # small angles
+    # 4 s = 8 time constants of the slowest axis: transient < 0.1 %; small-angle error < 1e-3.
+    np.testing.assert_allclose(rotvec, bias / np.array([k_a, k_a + k_h, k_h]), rtol=0.01)
+    assert np.all(np.abs(bias) > 1e-4)
+
+
+def test_sensors_file_validation():
+    m = load_sensors("optitrack-imu")
+    assert (
+        int(m.mocap_period_steps) == 8 and int(m.mocap_latency_steps) == 5 and m.attitude == "mocap"
+    )
+    with pytest.raises(SensorError, match="unknown key"):
+        sensors_from_dict({"gyro_nose": 1.0}, 1e-3)
+    with pytest.raises(SensorError, match=">= 0"):
+        sensors_from_dict({"gyro_noise": -1.0}, 1e-3)
+    with pytest.raises(SensorError, match="multiple"):
+        sensors_from_dict({"mocap_rate_hz": 300.0}, 1e-3)
+    with pytest.raises(SensorError, match="attitude"):
+        sensors_from_dict({"attitude": "kalman"}, 1e-3)
+    assert dataclasses.replace(m, attitude="complementary").attitude == "complementary"
