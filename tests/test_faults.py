@@ -68,7 +68,7 @@ def test_delay_spike_and_run_time_delay(flyart):
     # Open-loop drift in wind (a moving position to read). Base delay 3 ms (a per-run
     # delay), 12 ms between t = 0.2 s and 0.3 s; the delay line holds 20 ms.
     dt = 1e-3
-    cfg = SimConfig(duration=0.4, sensor_delay=0.0, max_sensor_delay=0.02)
+    cfg = SimConfig(duration=0.4, sensor_delay=0.0, max_sensor_delay=0.02, log_dt=1e-3)
     f = dataclasses.replace(
         no_faults(),
         spike_delay_steps=np.int32(12),

@@ -17,6 +17,7 @@ from test_wind import _open_loop
 
 
 def _fly(vehicle, model, duration=2.0, wind=None, seed=3, **cfg):
+    cfg = {"log_dt": 1e-3, **cfg}  # log every physics step
     config = SimConfig(duration=duration, sensor_delay=0.0, max_sensor_delay=0.01, **cfg)
     pert = Perturbation(sensors=model, wind=wind)
     return simulate(

@@ -45,6 +45,7 @@ from quadctl.sensors.sensors import (
 from quadctl.sim.config import SimConfig
 from quadctl.sim.integrators import rk4_step
 from quadctl.sim.perturbation import Perturbation
+from quadctl.vehicle.derived import prepare_vehicle
 
 _OK = int(Status.OK)
 _DIVERGED = int(Status.DIVERGED)
@@ -92,7 +93,7 @@ def _is_bad(x: PlantState, cfg: SimConfig) -> Array:
     # (XLA:CPU pays a fixed cost per kernel): a component is bad when ``|a| <= limit`` is
     # False, which is also the case for NaN; the largest finite float bounds the leaves
     # without a limit of their own, so +-inf is caught there too.
-    big = float(jnp.finfo(jnp.float64).max)
+    big = float(jnp.finfo(x.pos_E.dtype).max)
     limits = (cfg.max_distance, cfg.max_speed, big, cfg.max_rate, big)
     leaves = (x.pos_E, x.vel_E, x.quat_wxyz, x.omega_B, x.rotor_speed)
     a = jnp.concatenate([jnp.abs(jnp.ravel(leaf)) for leaf in leaves])
@@ -142,7 +143,7 @@ def build_period(controller: Controller, cfg: SimConfig, with_noise: bool) -> An
         keep_new = running & ~bad
         x = _tree_where(keep_new, x_new, c.x)
         t_event = jnp.where(running & (event != _OK), t + dt, c.t_event)
-        line = delay_push(c.line, c.x, d_buf)  # the line holds x_{k-D} .. x_{k-1} at step k
+        line = delay_push(c.line, c.x, d_buf, c.step)  # the ring holds x_{k-D} .. x_{k-1} at step k
         return c._replace(x=x, line=line, status=status, t_event=t_event, step=c.step + 1, aux=aux)
 
     def tick(
@@ -156,13 +157,13 @@ def build_period(controller: Controller, cfg: SimConfig, with_noise: bool) -> An
             delay = d if pert.delay_steps is None else pert.delay_steps
             if pert.faults is not None:
                 delay = sensor_delay_steps(t, delay, pert.faults)
-            delayed = delay_read(c.line, c.x, d_buf, delay)
+            delayed = delay_read(c.line, c.x, d_buf, delay, c.step)
         if pert.sensors is None:
-            meas = measure(c.line, c.x, d, noise if with_noise else None, sub, c.bias, delayed)
+            meas = measure(c.line, c.x, d, noise if with_noise else None, sub, c.bias, delayed, step=c.step)
         else:  # IMU + motion capture (quadctl.sensors.imu) instead of the simple noise
             model = pert.sensors
-            imu = delay_output(c.line, c.x, d) if delayed is None else delayed
-            mocap = delay_read(c.line, c.x, d_buf, model.mocap_latency_steps)
+            imu = delay_output(c.line, c.x, d, c.step) if delayed is None else delayed
+            mocap = delay_read(c.line, c.x, d_buf, model.mocap_latency_steps, c.step)
             fresh = (c.step % model.mocap_period_steps) < n_sub
             f_B = _specific_force_B(t, c, vehicle, dist, env)
             skey = jax.random.fold_in(c.aux["sens_key"], c.step)
@@ -271,7 +272,7 @@ def perturbation_env(
     if pert.sensors is not None:
         if x0 is None:
             raise ValueError("perturbation_env needs x0 for a sensor model")
-        m0 = delay_output(delay_init(x0, 0), x0, 0)
+        m0 = delay_output(delay_init(x0, 0), x0, 0, 0)
         aux = {**(aux or {}), "sens": sensors_init(pert.sensors, m0, jax.random.fold_in(key, 0x53454E53)),
                "sens_key": jax.random.fold_in(key, 0x53454E54)}
     return (pert, disc), aux
@@ -299,6 +300,7 @@ def build_rollout(controller: Controller, cfg: SimConfig, with_noise: bool) -> A
         perturbation: Perturbation | None = None,
     ) -> tuple[Carry, LogRecord]:
         env, aux0 = perturbation_env(perturbation, cfg, key, x0)
+        vehicle = prepare_vehicle(vehicle)  # mixer, damping, ... once, not every step
         if with_noise:
             key, kb1, kb2 = jax.random.split(key, 3)
             bias = (
