@@ -27,6 +27,17 @@ def add_parsers(sub: Any) -> None:
     p.add_argument("--plugin", action="append", default=[], metavar="FILE",
                    help="Python file defining a Controller to register (repeatable); see examples/custom_controller.py")
     p.add_argument("--scenario", default="figure8", choices=SCENARIOS)
+    p.add_argument("--reference", default=None, metavar="FILE",
+                   help="fly the reference in FILE instead of --scenario: waypoints (CSV or TOML, minimum snap) "
+                        "or samples (CSV, smoothing spline); NED [m], t [s], yaw [rad] or yaw_deg [deg]")
+    p.add_argument("--reference-kind", default="waypoints", choices=("waypoints", "samples"),
+                   help="what --reference holds (default waypoints)")
+    p.add_argument("--reference-tolerance", type=float, default=0.001, metavar="M",
+                   help="samples: RMS fit residual allowed per position axis [m] (set it to the noise level), default 0.001")
+    p.add_argument("--reference-yaw-tolerance", type=float, default=0.001, metavar="RAD",
+                   help="samples: RMS fit residual allowed for yaw [rad], default 0.001")
+    p.add_argument("--mcap", action="store_true",
+                   help="also write log.mcap (Foxglove / PlotJuggler: JSON messages with units, 3D poses)")
     p.add_argument("--vehicle", default="flyart", help="preset name (flyart, crazyflie) or TOML file")
     p.add_argument("--gains", default=None, help="gains file (TOML) or shipped gain preset name (e.g. backstepping-cascade-tuned); default the thesis preset")
     p.add_argument("--omega", type=float, default=None, help="sine / figure-8 frequency [rad/s]")
@@ -77,7 +88,15 @@ def run_simulate(args: argparse.Namespace) -> int:
     from quadctl.controllers.gain_presets import resolve_gains_path
 
     gains = load_gains(ctrl.name, resolve_gains_path(args.gains)) if args.gains else None
-    sc = build_scenario(args.scenario, vehicle, amplitude_deg=args.amplitude, omega=args.omega, duration=args.duration)
+    if args.reference is not None:
+        from quadctl.sim.scenarios import file_scenario
+
+        sc = file_scenario(
+            args.reference, vehicle, kind=args.reference_kind, duration=args.duration,
+            tolerance_m=args.reference_tolerance, tolerance_rad=args.reference_yaw_tolerance,
+        )
+    else:
+        sc = build_scenario(args.scenario, vehicle, amplitude_deg=args.amplitude, omega=args.omega, duration=args.duration)
     dt = 1.0 / args.rate
     cfg = SimConfig(
         duration=sc.duration,
@@ -97,11 +116,28 @@ def run_simulate(args: argparse.Namespace) -> int:
     res.save_npz(out / "log.npz")
     res.save_csv(out / "log.csv")
     metrics = scenario_metrics(res, sc)
+    if args.reference is not None:
+        metrics["reference"] = {k: v for k, v in sc.params.items() if k != "waypoints"}
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2, default=str))
     plots = plot_run(res, out, float(vehicle.max_rotor_speed))
+    from quadctl.sim.view3d import write_view
+
+    written = [out / "log.npz", out / "log.csv", out / "metrics.json", *plots]
+    written.append(write_view(
+        [(ctrl.name, res)], out / "view3d.html", title=f"{ctrl.name} on {sc.name}",
+        arm_length=float(vehicle.arm_length), waypoints=sc.params.get("waypoints"),
+    ))
+    if args.mcap:
+        from quadctl.sim.mcap_log import write_mcap
+
+        written.append(write_mcap(res, out / "log.mcap"))
     print(f"{ctrl.name} on {sc.name} ({vehicle.name}, {sc.duration:g} s): status {res.status_name}")
+    if "fit_error" in sc.params:
+        fit = sc.params["fit_error"]
+        print("reference fit to the samples: RMS " + ", ".join(f"{k} {v:.3g}" for k, v in fit["rms"].items())
+              + "; max " + ", ".join(f"{k} {v:.3g}" for k, v in fit["max"].items()))
     print(format_metrics(metrics))
-    print(f"wrote {out / 'log.npz'}, {out / 'log.csv'}, {out / 'metrics.json'}, " + ", ".join(p.name for p in plots))
+    print("wrote " + ", ".join(str(p) if i == 0 else p.name for i, p in enumerate(written)))
     if int(res.status) != 0:
         print(f"note: the run ended {res.status_name} at t = {float(res.t_event):.3f} s; the log and plots show it")
         return 3 if args.fail_on_status else 0

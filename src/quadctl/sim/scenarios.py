@@ -209,3 +209,54 @@ def build_scenario(
         name, _hold(2.0), duration or 15.0, False, "regulation", (0, 1, 2), disturbance=dist,
         params={"rotor": 1, "delta_thrust_N": dT, "t_start_s": 1.0},
     )
+
+
+SETTLE_AFTER_REFERENCE_S = 2.0
+"""Default time flown after a file reference ends [s] (the reference then holds its end)."""
+
+
+def file_scenario(
+    path: str | Any,
+    vehicle: Any,
+    *,
+    kind: str = "waypoints",
+    duration: float | None = None,
+    tolerance_m: float = 0.001,
+    tolerance_rad: float = 0.001,
+) -> Scenario:
+    """A position scenario flying the reference in ``path`` (see :mod:`quadctl.references.files`).
+
+    The vehicle starts hovering at the reference's first point and yaw; the run lasts until
+    the reference ends plus :data:`SETTLE_AFTER_REFERENCE_S` unless ``duration`` [s] is
+    given. ``params`` records the file, its kind, its segments and, for samples, the fit
+    error of the smoothing spline.
+
+    Raises
+    ------
+    ReferenceFileError
+        A defect of the file, naming its line.
+    ScenarioError
+        A non-positive duration.
+    """
+    from quadctl.references.files import load_reference
+    from quadctl.references.piecewise import evaluate
+
+    _positive("duration", duration)
+    loaded = load_reference(path, kind, tolerance_m=tolerance_m, tolerance_rad=tolerance_rad)
+    start = evaluate(loaded.reference, np.array([loaded.reference.t_start]))[0]
+    x0 = hover_state(
+        vehicle, pos_E=start[0, :3], euler=np.array([0.0, 0.0, start[0, 3]]), vel_E=start[1, :3]
+    )
+    params = loaded.describe()
+    return Scenario(
+        name=f"file:{loaded.path.name}",
+        reference=loaded.reference,
+        duration=duration or loaded.t_end + SETTLE_AFTER_REFERENCE_S,
+        attitude_only=False,
+        kind="trajectory",
+        axes=(0, 1, 2),
+        x0=x0,
+        params={**params, "waypoints": loaded.positions.tolist()}
+        if kind == "waypoints"
+        else params,
+    )

@@ -1,0 +1,91 @@
+"""``quadctl simulate --reference FILE``: four waypoints flown, logged, viewed; bad files."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import numpy as np
+import pytest
+
+from quadctl.cli import main
+from quadctl.sim.mcap_log import read_mcap
+from quadctl.sim.result import SimResult
+
+FOUR = """\
+[[waypoint]]
+t = 0.0
+position = [0.0, 0.0, -2.0]
+
+[[waypoint]]
+t = 1.0
+position = [0.5, 0.0, -2.2]
+yaw_deg = 20
+
+[[waypoint]]
+t = 2.0
+position = [0.5, 0.5, -2.4]
+yaw_deg = 40
+
+[[waypoint]]
+t = 3.0
+position = [0.0, 0.5, -2.0]
+yaw_deg = 40
+"""
+
+
+def test_simulate_flies_four_waypoints_and_writes_mcap_and_view(tmp_path, capsys):
+    wp = tmp_path / "four.toml"
+    wp.write_text(FOUR)
+    out = tmp_path / "run"
+    argv = ["simulate", "--controller", "geometric", "--reference", str(wp), "--log-rate", "200"]
+    rc = main([*argv, "--mcap", "--out", str(out)])
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "geometric on file:four.toml" in text and "status ok" in text
+    for name in ("log.npz", "log.csv", "metrics.json", "view3d.html", "log.mcap"):
+        assert (out / name).stat().st_size > 0, name
+    res = SimResult.load_npz(out / "log.npz")
+    assert res.t[-1] == pytest.approx(5.0 - 0.005)  # 3 s of reference + 2 s to settle
+    # the reference passes through the waypoints; the vehicle follows it closely
+    for t, p in ((1.0, [0.5, 0.0, -2.2]), (2.0, [0.5, 0.5, -2.4]), (3.0, [0.0, 0.5, -2.0])):
+        i = int(np.argmin(np.abs(res.t - t)))
+        np.testing.assert_allclose(res.ref_pos_E[i], p, atol=1e-12)
+        assert np.linalg.norm(res.pos_E[i] - res.ref_pos_E[i]) < 0.1  # Table 3.8 gains: ~7 cm lag
+    assert np.degrees(res.euler[-1, 2]) == pytest.approx(40.0, abs=1.0)
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["reference"]["kind"] == "waypoints" and m["reference"]["segments"] == 3
+    back = read_mcap(out / "log.mcap")
+    np.testing.assert_array_equal(back.pos_E, res.pos_E)
+    assert "four.toml" in (out / "view3d.html").read_text()
+
+
+@pytest.mark.parametrize(
+    "text, kind, match",
+    [
+        (
+            "t,x,y,z\n0,0,0,-1\n1,1,0,-1\n1,2,0,-1\n",
+            "waypoints",
+            r"bad\.csv:4: time 1 s is not after",
+        ),
+        ("t,x,y\n0,0,0\n", "waypoints", r"bad\.csv:1: missing column\(s\) z"),
+        ("t,x,y,z\n0,0,0,-1\n0.1,inf,0,-1\n", "samples", r"bad\.csv:3: column 'x': inf"),
+    ],
+)
+def test_bad_reference_file_is_one_line_error(tmp_path, capsys, text, kind, match):
+    bad = tmp_path / "bad.csv"
+    bad.write_text(text)
+    argv = [
+        "simulate",
+        "--reference",
+        str(bad),
+        "--reference-kind",
+        kind,
+        "--out",
+        str(tmp_path / "o"),
+    ]
+    rc = main(argv)
+    err = capsys.readouterr().err
+    assert rc == 2 and len(err.strip().splitlines()) == 1
+    assert re.search(match, err)
+    assert not (tmp_path / "o").exists()
