@@ -11,7 +11,9 @@ from pathlib import Path
 
 from quadctl.campaigns import figures as figs
 from quadctl.campaigns.run import RUNS_DIR, load_run_metrics
-from quadctl.campaigns.spec import CampaignSpec
+from quadctl.campaigns.spec import REFERENCE_SCENARIO, CampaignSpec
+from quadctl.campaigns.runpages import write_run_page
+from quadctl.campaigns.views import trajectory_view
 from quadctl.campaigns.tables import _fmt, claims_rows, scenario_table, to_csv, to_markdown
 from quadctl.sim.result import SimResult, _atomic_write
 
@@ -49,8 +51,9 @@ def _table_html(header: list[str], rows: list[list], cls: str = "") -> str:
     return f"<table{attr}><thead><tr>{h}</tr></thead><tbody>{''.join(body)}</tbody></table>"
 
 
-def build_report(spec: CampaignSpec, out: str | Path) -> Path:
-    """Write ``out/index.html``, ``out/comparison.md``, ``out/tables/*`` and ``out/figures/*``."""
+def build_report(spec: CampaignSpec, out: str | Path, mcap: bool = False) -> Path:
+    """Write ``out/index.html``, ``out/comparison.md``, ``out/tables/*``, ``out/figures/*``
+    and a page per run (``out/runs/<run_id>/index.html``, with ``log.mcap`` if ``mcap``)."""
     out = Path(out)
     metrics = load_run_metrics(out, spec)
     fig_dir, tab_dir = out / "figures", out / "tables"
@@ -68,11 +71,11 @@ def build_report(spec: CampaignSpec, out: str | Path) -> Path:
             p = out / RUNS_DIR / m["run_id"] / "result.npz"
             if m["status"] != "error" and p.is_file():
                 runs.append(SimResult.load_npz(p))
-        images = []
+        images, view = [], ""
         if runs:
             if scenario.endswith(("-step", "-sine")):
                 images = figs.attitude_figures(scenario, runs, order, fig_dir, sid)
-            elif scenario == "figure8":
+            elif scenario in ("figure8", REFERENCE_SCENARIO):
                 sweep = len({m.get("omega_rad_s") for m in ms}) > 1
                 if sweep:
                     images = [figs.sweep_figure(ms, order, fig_dir, sid)]
@@ -83,8 +86,10 @@ def build_report(spec: CampaignSpec, out: str | Path) -> Path:
                         if lab not in best or w < best[lab].meta["scenario_params"]["omega"]:
                             best[lab] = r
                     images += figs.trajectory_figures(list(best.values()), order, fig_dir, sid)
+                    view = trajectory_view(list(best.values()), sid, spec)
                 else:
                     images = figs.trajectory_figures(runs, order, fig_dir, sid)
+                    view = trajectory_view(runs, sid, spec)
             else:
                 images = figs.regulation_figures(scenario, runs, order, fig_dir, sid)
         header, rows = scenario_table(sid, metrics, spec)
@@ -94,11 +99,21 @@ def build_report(spec: CampaignSpec, out: str | Path) -> Path:
         md.append(f"## {sid} ({scenario})\n\n" + to_markdown(header, rows) + "\n")
         parts = [f'<h2 id="{html.escape(sid)}">{html.escape(sid)} <span class="note">({html.escape(scenario)})</span></h2>']
         parts += [_img(p) for p in images]
+        if view:
+            parts.append(f"<p><b>3D view</b> <span class=\"note\">(every controller overlaid; drag to orbit, play or "
+                         f"slide through time)</span></p>{view}")
         parts.append(_table_html(header, rows))
         if claim_rows:
             ch = ["run", "thesis says", "where", "measured", "verdict"]
             parts.append("<p><b>The thesis's statements next to the measured numbers</b></p>" + _table_html(ch, claim_rows, "text"))
             md.append("Thesis statements:\n\n" + to_markdown(ch, claim_rows) + "\n")
+        links = []
+        for m in ms:
+            run = next(r for r in spec.runs if r.run_id == m["run_id"])
+            page = write_run_page(out, spec, run, m, mcap=mcap).relative_to(out)
+            links.append(f'<a href="{html.escape(page.as_posix())}">{html.escape(m["run_id"])}</a>')
+        parts.append('<p class="note">Run pages (plots, settings, files, the command that reproduces the run): '
+                     + " · ".join(links) + "</p>")
         errors = [m for m in ms if m["status"] == "error"]
         for m in errors:
             parts.append(f'<p class="bad">{html.escape(m["run_id"])}: {html.escape(m.get("error", ""))}</p>')

@@ -75,8 +75,26 @@ def _gains(entry: Any) -> Any:
     return base
 
 
+def scenario_for(run: RunSpec, vehicle: Any) -> Any:
+    """The :class:`~quadctl.sim.scenarios.Scenario` a run flies (named, or from its file)."""
+    from quadctl.sim.scenarios import build_scenario, file_scenario
+
+    if run.reference_file is not None:
+        return file_scenario(
+            run.reference_file, vehicle, kind=run.reference_kind, duration=run.duration_s,
+            tolerance_m=run.reference_tolerance_m, tolerance_rad=run.reference_tolerance_rad,
+        )
+    return build_scenario(
+        run.scenario, vehicle, amplitude_deg=run.amplitude_deg, omega=run.omega_rad_s,
+        duration=run.duration_s, accel_feedforward=run.accel_feedforward,
+    )
+
+
 def _group_key(run: RunSpec, sc: Any) -> tuple:
-    return (run.controller, type(sc.reference).__name__, sc.attitude_only)
+    # references of one type and shape stack into one batch (e.g. two waypoint files with
+    # as many segments)
+    shapes = tuple(np.shape(leaf) for leaf in jax.tree_util.tree_leaves(sc.reference))
+    return (run.controller, type(sc.reference).__name__, shapes, sc.attitude_only)
 
 
 def _stack(items: list[Any]) -> Any:
@@ -90,14 +108,13 @@ def _fly_group(spec: CampaignSpec, runs: list[RunSpec]) -> list[tuple[RunSpec, S
     from quadctl.dynamics.state import hover_state
     from quadctl.sim.api import simulate_batch
     from quadctl.sim.config import SimConfig
-    from quadctl.sim.scenarios import build_scenario
     from quadctl.vehicle import load_vehicle
 
     vehicle = load_vehicle(spec.vehicle)
     entry = _entry(spec, runs[0])
     ctrl = get_controller(entry.name)
     gains = _gains(entry)
-    scs = [build_scenario(r.scenario, vehicle, amplitude_deg=r.amplitude_deg, omega=r.omega_rad_s, duration=r.duration_s, accel_feedforward=r.accel_feedforward) for r in runs]
+    scs = [scenario_for(r, vehicle) for r in runs]
     duration = max(s.duration for s in scs)
     dt = 1.0 / spec.rate_hz
     log_dt = max(dt, round((1.0 / spec.log_rate_hz) / dt) * dt)
@@ -187,13 +204,12 @@ def _do_group(spec: CampaignSpec, runs: list[RunSpec], out: Path) -> list[str]:
 
 def plan_groups(spec: CampaignSpec, pending: list[RunSpec]) -> list[list[RunSpec]]:
     """Group pending runs that can share one batched call."""
-    from quadctl.sim.scenarios import build_scenario
     from quadctl.vehicle import load_vehicle
 
     vehicle = load_vehicle(spec.vehicle)
     groups: OrderedDict[tuple, list[RunSpec]] = OrderedDict()
     for r in pending:
-        sc = build_scenario(r.scenario, vehicle, amplitude_deg=r.amplitude_deg, omega=r.omega_rad_s, duration=r.duration_s, accel_feedforward=r.accel_feedforward)
+        sc = scenario_for(r, vehicle)
         groups.setdefault(_group_key(r, sc), []).append(r)
     return list(groups.values())
 

@@ -47,6 +47,16 @@ class RunSpec:
     omega_rad_s: float | None
     duration_s: float | None
     accel_feedforward: bool = True
+    reference_file: str | None = None
+    """Reference file flown instead of a named scenario (``scenario == "reference"``)."""
+    reference_kind: str = "waypoints"
+    """"waypoints" (minimum snap) or "samples" (smoothing spline)."""
+    reference_tolerance_m: float = 0.001
+    """Samples: RMS fit residual allowed per position axis [m]."""
+    reference_tolerance_rad: float = 0.001
+    """Samples: RMS fit residual allowed for yaw [rad]."""
+    reference_sha256: str | None = None
+    """Digest of the reference file's contents (an edited file is flown again)."""
 
     def key(self) -> str:
         """Stable hash of the run's settings (a resumed campaign only reuses equal runs)."""
@@ -74,7 +84,11 @@ class CampaignSpec:
 _TOP = {"name", "description", "notes", "vehicle", "settings", "controllers", "scenarios", "metrics"}
 _SETTINGS = {"rate_hz", "sensor_delay_s", "log_rate_hz"}
 _CTRL = {"name", "label", "gains_file", "gains", "mixer_priority"}
-_SCEN = {"id", "scenario", "amplitude_deg", "omega_rad_s", "duration_s", "controllers", "accel_feedforward"}
+_SCEN = {"id", "scenario", "reference", "amplitude_deg", "omega_rad_s", "duration_s", "controllers",
+         "accel_feedforward"}
+_REFERENCE = {"file", "kind", "tolerance_m", "tolerance_rad"}
+REFERENCE_SCENARIO = "reference"
+"""Scenario name of a run that flies a reference file."""
 KNOWN_METRICS = {
     "rise_time_s", "overshoot_pct", "settling_time_s", "steady_state_error_deg", "rms", "peak",
     "phase_lag_s", "phase_lag_deg", "amplitude_ratio", "saturation_time_s", "status", "recovered",
@@ -92,6 +106,55 @@ def _num(v: Any, where: str, positive: bool = True) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or (positive and v <= 0):
         raise CampaignError(f"{where}: expected a {'positive ' if positive else ''}number, got {v!r}")
     return float(v)
+
+
+def _campaign_folder(src: str) -> Path:
+    """Folder a campaign's relative paths start from (the presets folder for shipped ones)."""
+    p = Path(src)
+    if p.is_file():
+        return p.resolve().parent
+    return Path(str(resources.files("quadctl.campaigns").joinpath("presets"))).resolve()
+
+
+def _reference_entry(ref: Any, src: str, where: str) -> dict[str, Any]:
+    """Validate ``reference = { file = ..., kind = ..., tolerance_m = ..., tolerance_rad = ... }``.
+
+    The file is read relative to the campaign file's folder and must lie inside it (after
+    resolving links), so that a campaign cannot read files elsewhere; it is loaded here,
+    so that its defects stop the campaign before any run.
+    """
+    from quadctl.references.files import KINDS, load_reference
+
+    if not isinstance(ref, dict):
+        raise CampaignError(f"{where}: expected a table {{ file = \"...\" }}, got {ref!r}")
+    _check_keys(ref, _REFERENCE, where)
+    if not isinstance(ref.get("file"), str) or not ref["file"]:
+        raise CampaignError(f"{where}.file: expected the path of a waypoints or samples file")
+    kind = ref.get("kind", "waypoints")
+    if kind not in KINDS:
+        raise CampaignError(f"{where}.kind: expected one of {list(KINDS)}, got {kind!r}")
+    tol_m = _num(ref.get("tolerance_m", 0.001), f"{where}.tolerance_m", positive=False)
+    tol_rad = _num(ref.get("tolerance_rad", 0.001), f"{where}.tolerance_rad", positive=False)
+    if tol_m < 0 or tol_rad < 0:
+        raise CampaignError(f"{where}: tolerances must be >= 0")
+    folder = _campaign_folder(src)
+    path = (folder / ref["file"]).resolve()
+    if not path.is_relative_to(folder):
+        raise CampaignError(
+            f"{where}.file: '{ref['file']}' is outside the campaign's folder {folder}; "
+            "put reference files beside the campaign file (or below it)"
+        )
+    try:
+        load_reference(path, kind, tolerance_m=tol_m, tolerance_rad=tol_rad)
+        digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    except QuadctlError as exc:
+        raise CampaignError(f"{where}: {exc}") from None
+    except OSError as exc:
+        raise CampaignError(f"{where}: cannot read {path}: {exc}") from None
+    return {
+        "reference_file": str(path), "reference_kind": kind, "reference_tolerance_m": tol_m,
+        "reference_tolerance_rad": tol_rad, "reference_sha256": digest,
+    }
 
 
 def list_campaigns() -> list[str]:
@@ -186,10 +249,18 @@ def campaign_from_dict(doc: dict[str, Any], src: str = "campaign") -> CampaignSp
         if not isinstance(sdoc, dict):
             raise CampaignError(f"{where}: expected a table")
         _check_keys(sdoc, _SCEN, where)
+        ref: dict[str, Any] = {}
+        if "reference" in sdoc:
+            if sdoc.get("scenario", REFERENCE_SCENARIO) != REFERENCE_SCENARIO:
+                raise CampaignError(f"{where}: give 'scenario' or 'reference', not both")
+            if isinstance(sdoc.get("amplitude_deg"), list) or isinstance(sdoc.get("omega_rad_s"), list):
+                raise CampaignError(f"{where}: a reference file cannot be swept (amplitude_deg, omega_rad_s)")
+            ref = _reference_entry(sdoc["reference"], src, f"{where}.reference")
+            sdoc = {**sdoc, "scenario": REFERENCE_SCENARIO}
         if "scenario" not in sdoc:
-            raise CampaignError(f"{where}: missing key 'scenario'")
+            raise CampaignError(f"{where}: missing key 'scenario' (or 'reference = {{ file = ... }}')")
         sc = str(sdoc["scenario"])
-        if sc not in SCENARIOS:
+        if sc not in SCENARIOS and not ref:
             raise CampaignError(f"{where}: unknown scenario '{sc}'; known: {', '.join(SCENARIOS)}")
         sid = str(sdoc.get("id", sc))
         if sid in ids:
@@ -225,6 +296,7 @@ def campaign_from_dict(doc: dict[str, Any], src: str = "campaign") -> CampaignSp
                         run_id=f"{sid}{suffix}__{label}", scenario_id=sid, scenario=sc, controller=label,
                         amplitude_deg=None if a is None else float(a),
                         omega_rad_s=None if w is None else float(w), duration_s=dur, accel_feedforward=ff,
+                        **ref,
                     ))
     metrics = tuple(doc.get("metrics", sorted(KNOWN_METRICS)))
     bad = sorted(set(metrics) - KNOWN_METRICS)

@@ -14,7 +14,7 @@ _STEP = ("rise_time_s", "overshoot_pct", "settling_time_s", "steady_state_error_
 _SINE = ("rms_deg", "peak_deg", "phase_lag_s", "amplitude_ratio")
 _POS = ("rms_m", "peak_m")
 _KIND = {"pitch-step": "step", "roll-step": "step", "roll-pitch-step": "step", "yaw-step": "step", "pitch-sine": "sine", "yaw-sine": "sine",
-         "pitch-yaw-sine": "sine", "figure8": "trajectory", "hover": "regulation", "upset": "regulation",
+         "pitch-yaw-sine": "sine", "figure8": "trajectory", "reference": "trajectory", "hover": "regulation", "upset": "regulation",
          "disturbance": "regulation"}
 _EXCITED = {"pitch-step": ("pitch",), "roll-step": ("roll",), "roll-pitch-step": ("roll", "pitch"), "yaw-step": ("yaw",), "pitch-sine": ("pitch",),
             "yaw-sine": ("yaw",), "pitch-yaw-sine": ("pitch", "yaw")}

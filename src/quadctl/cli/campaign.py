@@ -14,6 +14,8 @@ def add_parsers(sub: Any) -> None:
     p.add_argument("--out", default=None, help="output folder (default out/<campaign name>)")
     p.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--mcap", action="store_true",
+                   help="also write each run's log as runs/<run_id>/log.mcap (Foxglove / PlotJuggler)")
     p.add_argument("--plugin", action="append", default=[], metavar="FILE", help="Python file defining a Controller to register")
     p.set_defaults(func=run)
 
@@ -35,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     counts = run_campaign(spec, out, jobs=args.jobs, progress=not args.no_progress)
     t1 = time.perf_counter()
-    index = build_report(spec, out)
+    index = build_report(spec, out, mcap=args.mcap)
     t2 = time.perf_counter()
     done = ", ".join(f"{k} {v}" for k, v in sorted(counts.items())) or "nothing new to run"
     print(f"campaign {spec.name}: {len(spec.runs)} runs ({done}); flown in {t1 - t0:.1f} s, report in {t2 - t1:.1f} s")

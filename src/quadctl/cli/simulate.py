@@ -36,6 +36,8 @@ def add_parsers(sub: Any) -> None:
                    help="samples: RMS fit residual allowed per position axis [m] (set it to the noise level), default 0.001")
     p.add_argument("--reference-yaw-tolerance", type=float, default=0.001, metavar="RAD",
                    help="samples: RMS fit residual allowed for yaw [rad], default 0.001")
+    p.add_argument("--no-accel-feedforward", action="store_true",
+                   help="sines: drop the reference's second derivative from the law, as the thesis does")
     p.add_argument("--mcap", action="store_true",
                    help="also write log.mcap (Foxglove / PlotJuggler: JSON messages with units, 3D poses)")
     p.add_argument("--vehicle", default="flyart", help="preset name (flyart, crazyflie) or TOML file")
@@ -96,7 +98,8 @@ def run_simulate(args: argparse.Namespace) -> int:
             tolerance_m=args.reference_tolerance, tolerance_rad=args.reference_yaw_tolerance,
         )
     else:
-        sc = build_scenario(args.scenario, vehicle, amplitude_deg=args.amplitude, omega=args.omega, duration=args.duration)
+        sc = build_scenario(args.scenario, vehicle, amplitude_deg=args.amplitude, omega=args.omega, duration=args.duration,
+                            accel_feedforward=not args.no_accel_feedforward)
     dt = 1.0 / args.rate
     cfg = SimConfig(
         duration=sc.duration,
