@@ -22,6 +22,7 @@ from typing import Any
 import jax.numpy as jnp
 from jax import Array
 
+from quadctl.core.precision import float64
 from quadctl.actuators.motor import motor_derivative
 from quadctl.core.conventions import GRAVITY
 from quadctl.core.lie import quat_wxyz_derivative, quat_wxyz_to_R
@@ -54,6 +55,7 @@ class Disturbance:
         return on * self.force_E, on * self.force_B, on * self.torque_B
 
 
+@float64
 def no_disturbance() -> Disturbance:
     """A disturbance that is identically zero."""
     z3 = jnp.zeros(3)
