@@ -45,6 +45,7 @@ def view_data(
     arm_length: float,
     waypoints: np.ndarray | None = None,
     max_rate: float = 50.0,
+    colours: Sequence[str] | None = None,
 ) -> dict[str, Any]:
     """The JSON document the page draws (positions NED [m], quaternions wxyz, times [s]).
 
@@ -58,6 +59,8 @@ def view_data(
         Points to mark on the reference, NED [m], (K, 3).
     max_rate
         Most frames per second of flight kept [Hz].
+    colours
+        CSS colour of each run; default :data:`COLOURS` in order.
     """
     if not runs:
         raise QuadctlError("the 3D view needs at least one run")
@@ -75,7 +78,7 @@ def view_data(
         out_runs.append(
             {
                 "label": str(label),
-                "color": COLOURS[n % len(COLOURS)],
+                "color": colours[n] if colours is not None else COLOURS[n % len(COLOURS)],
                 "status": str(res.status_name),
                 "t": np.round(np.asarray(res.t, dtype=float)[idx], 4).tolist(),
                 "pos": np.round(pos, 4).tolist(),
