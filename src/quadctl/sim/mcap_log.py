@@ -246,6 +246,7 @@ STATUS_SCHEMA = {
         "t": {"type": "number", "description": "time of the message [s]"},
         "status": {"type": "string", "description": "ok, diverged, singular or hit_ground"},
         "status_code": {"type": "integer"},
+        "status_dtype": {"type": "string", "description": "numpy dtype of the status code"},
         "message": {"type": "string"},
         "t_event": {
             "type": ["number", "null"],
@@ -418,6 +419,7 @@ def write_mcap(result: SimResult, path: str | Path, viz_rate: float = 100.0) -> 
             "t": float(t[-1]),
             "status": Status(code).name.lower(),
             "status_code": code,
+            "status_dtype": str(np.asarray(result.status).dtype),
             "message": Status(code).message,
             "t_event": t_event if math.isfinite(t_event) else None,
             "saturation_time": float(result.saturation_time),
@@ -482,7 +484,9 @@ def read_mcap(path: str | Path, validate: bool = True) -> SimResult:
             j += n
     return SimResult(
         **kw,
-        status=np.asarray(status["status_code"], dtype=np.int32),
+        status=np.asarray(
+            status["status_code"], dtype=np.dtype(status.get("status_dtype", "int32"))
+        ),
         t_event=np.asarray(math.inf if status["t_event"] is None else status["t_event"]),
         saturation_time=np.asarray(status["saturation_time"]),
         meta=meta,
