@@ -134,3 +134,22 @@ def test_feedforward_mode_validated(mode):
     assert SimConfig(feedforward=mode).feedforward == mode
     with pytest.raises(SimError, match="feedforward"):
         SimConfig(feedforward="acc")
+
+
+def test_each_command_says_its_sensor_delay(tmp_path, capsys):
+    """simulate (0.01 s) and tune/analyze (0.02 s) differ on purpose: each prints the delay
+    it uses, and --help says why."""
+    from quadctl.cli import main
+
+    rc = main(["simulate", "--controller", "backstepping", "--scenario", "pitch-step", "--duration", "1",
+               "--out", str(tmp_path / "ps")])
+    assert rc == 0
+    out = capsys.readouterr().out
+    assert "sensor delay 0.01 s" in out and "mixer priority attitude" in out and "feed-forward rate+acc" in out
+    main(["analyze", "--controller", "backstepping", "--axis", "roll"])
+    assert "sensor delay 0.02 s" in capsys.readouterr().out
+    for cmd, other in (("simulate", "0.02"), ("tune", "0.01"), ("analyze", "0.01")):
+        with pytest.raises(SystemExit):
+            main([cmd, "--help"])
+        text = " ".join(capsys.readouterr().out.split())
+        assert other in text and "thesis" in text, cmd

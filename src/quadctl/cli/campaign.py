@@ -32,6 +32,7 @@ def run(args: argparse.Namespace) -> int:
         raise QuadctlError(f"--jobs must be at least 1, got {args.jobs}")
     spec = load_campaign(args.campaign)
     out = args.out or f"out/{spec.name}"
+    print(f"campaign {spec.name}: sensor delay {spec.sensor_delay_s:g} s (the campaign's settings.sensor_delay_s)")
     t0 = time.perf_counter()
     counts = run_campaign(spec, out, jobs=args.jobs, progress=not args.no_progress)
     t1 = time.perf_counter()

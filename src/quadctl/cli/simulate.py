@@ -20,6 +20,8 @@ def _controller_names() -> list[str]:
 
 def add_parsers(sub: Any) -> None:
     """Register ``simulate`` and ``controllers`` on an argparse sub-parser set."""
+    from quadctl.actuators.mixer import DEFAULT_PRIORITY, PRIORITIES
+    from quadctl.references.feedforward import MODES as FEEDFORWARD
     from quadctl.sim.scenarios import SCENARIOS
 
     p = sub.add_parser("simulate", help="fly one scenario and write its log, plots and metrics")
@@ -45,10 +47,17 @@ def add_parsers(sub: Any) -> None:
     p.add_argument("--duration", type=float, default=None, help="simulated time [s]")
     p.add_argument("--rate", type=float, default=1000.0, help="physics rate [Hz] (RK4), default 1000")
     p.add_argument("--control-rate", type=float, default=None, help="controller rate [Hz]; default the physics rate")
-    p.add_argument("--delay", type=float, default=0.01, help="sensor transport delay [s], default 0.01")
+    p.add_argument("--delay", type=float, default=0.01,
+                   help="sensor transport delay [s], default 0.01: the thesis's simulation value (4.1.1), also "
+                        "the campaigns' default; `quadctl tune` and `analyze` default to 0.02 s, the value the "
+                        "thesis tuned its gains for, a margin over the 0.01 s it flies them with")
     p.add_argument("--log-rate", type=float, default=None, help="logging rate [Hz] (decimation; default 200 Hz, at most the control rate)")
-    p.add_argument("--mixer-priority", default="thrust", choices=("thrust", "attitude"),
-                   help="what the saturated mixer keeps first: thrust (default) or roll/pitch moments")
+    p.add_argument("--mixer-priority", default=DEFAULT_PRIORITY, choices=PRIORITIES,
+                   help=f"what the saturated mixer keeps first: attitude (roll/pitch, then thrust, then yaw) or "
+                        f"thrust (thrust, then roll/pitch, then yaw); default {DEFAULT_PRIORITY}")
+    p.add_argument("--feedforward", default="rate+acc", choices=FEEDFORWARD,
+                   help="which derivatives of the reference the controller is given: rate+acc (all, default), "
+                        "rate (first derivatives only, as the thesis on its sines) or none (no feed-forward)")
     p.add_argument("--out", default="out/simulate", help="output folder")
     p.add_argument("--fail-on-status", action="store_true",
                    help="exit with status 3 when the run did not end OK (diverged, singular, hit the ground)")
@@ -106,6 +115,7 @@ def run_simulate(args: argparse.Namespace) -> int:
         log_dt=None if args.log_rate is None else 1.0 / args.log_rate,
         attitude_only=sc.attitude_only,
         mixer_priority=args.mixer_priority,
+        feedforward=args.feedforward,
     )
     res = simulate(
         ctrl, sc.reference, vehicle=vehicle, gains=gains, x0=sc.x0, config=cfg, disturbance=sc.disturbance,
@@ -132,6 +142,9 @@ def run_simulate(args: argparse.Namespace) -> int:
 
         written.append(write_mcap(res, out / "log.mcap"))
     print(f"{ctrl.name} on {sc.name} ({vehicle.name}, {sc.duration:g} s): status {res.status_name}")
+    print(f"sensor delay {cfg.sensor_delay:g} s, mixer priority {cfg.mixer_priority}, feed-forward {cfg.feedforward}")
+    if res.meta.get("status_reason"):
+        print(f"status: {res.meta['status_reason']}")
     if "fit_error" in sc.params:
         fit = sc.params["fit_error"]
         print("reference fit to the samples: RMS " + ", ".join(f"{k} {v:.3g}" for k, v in fit["rms"].items())

@@ -42,7 +42,7 @@ def add_parsers(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--weights", default=None, metavar="FILE", help="TOML weights file (docs/tuning.md)"
     )
-    p.add_argument("--delay", default="0.02", metavar="S", help="sensor delay [s] (default 0.02)")
+    p.add_argument("--delay", default="0.02", metavar="S", help="sensor delay [s] (default 0.02: the value the thesis tuned for, a margin over the 0.01 s that `simulate` and the campaigns fly with)")
     p.add_argument("--out", default="quadctl-tune", metavar="DIR", help="output directory")
     p.add_argument(
         "--inner", default="unit",
@@ -67,7 +67,7 @@ def add_parsers(subparsers: argparse._SubParsersAction) -> None:
     )
     a.add_argument("--controller", required=True, help=" | ".join(_ANALYZE_CONTROLLERS))
     a.add_argument("--gains", default=None, metavar="FILE", help="gains file (default: preset)")
-    a.add_argument("--delay", default="0.02", metavar="S", help="sensor delay [s] (default 0.02)")
+    a.add_argument("--delay", default="0.02", metavar="S", help="sensor delay [s] (default 0.02: the value the thesis tuned for, a margin over the 0.01 s that `simulate` and the campaigns fly with)")
     a.add_argument("--axis", default=None, help="one axis (default: all six)")
     a.add_argument("--vehicle", default="flyart", help="vehicle preset or file (geometric only)")
     a.set_defaults(func=analyze_command)
@@ -128,6 +128,7 @@ def tune_command(args: argparse.Namespace) -> int:
     except ValueError:
         raise TuningError(f"--seed must be an integer, got '{args.seed}'") from None
     delay = _delay(args.delay)
+    print(f"sensor delay {delay:g} s (tuning default 0.02 s; simulate and campaigns fly 0.01 s by default)")
     base, base_src = _gains(args.controller, args.gains)
     default_w = thesis_weights(args.controller, args.loop)
     weights = (
