@@ -185,3 +185,16 @@ def test_spinning_vehicle_logs_unwrapped_yaw_and_is_lost_control(flyart):
     assert yaw.min() < -2 * math.pi  # more than a full turn, read as such
     assert np.max(np.abs(np.diff(yaw))) < 0.5  # no 2 pi jumps
     assert r.status_name == "lost_control"
+
+
+def test_one_step_metric_definition_in_the_tuner_too():
+    # T(s) = 1 / (tau s + 1): the tuner's linear step response reads the same 0-90 % rise
+    # time as the simulator's metric, tau ln 10 (it used to report 10-90 %, tau ln 9)
+    from quadctl.tuning.metrics import step_metrics as linear_step_metrics
+    from quadctl.tuning.quasipoly import DelayTF
+
+    tau = 0.25
+    m = linear_step_metrics(DelayTF.rational([1.0], [tau, 1.0]), bandwidth=1.0 / tau)
+    assert m.rise_time == pytest.approx(tau * math.log(10.0), rel=2e-3)
+    assert m.settling_time == pytest.approx(tau * math.log(50.0), rel=5e-3)
+    assert m.overshoot == pytest.approx(0.0, abs=1e-9)

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from quadctl.sim.assess import attitude_error_angle, tilt_angle
 from quadctl.sim.result import SimResult
 
 COLOURS = {
@@ -40,10 +41,6 @@ def _plt():
     return plt
 
 
-def _wrap_deg(a: np.ndarray) -> np.ndarray:
-    return (a + 180.0) % 360.0 - 180.0
-
-
 def _lbl(meta: dict, res: SimResult) -> str:
     s = meta.get("controller_label", meta.get("controller", "?"))
     p = meta.get("scenario_params", {})
@@ -73,8 +70,9 @@ def attitude_figures(scenario: str, runs: list[SimResult], order: list[str], out
                 ax.plot(r.t, np.degrees(r.ref_euler[:, i]), "k--", lw=1.1, alpha=0.8, label="reference" if len(refs) == 1 else None)
         for r in runs:
             k_ref = next(j for j, q in enumerate(refs) if np.array_equal(r.ref_euler[:, i], q))
-            ax.plot(r.t, np.degrees(np.unwrap(r.euler[:, i]) if an == "yaw" else r.euler[:, i]),
+            ax.plot(r.t, np.degrees(r.euler[:, i]),  # unwrapped along time (SimResult.euler)
                     color=colour(r.meta["controller_label"], order), lw=1.4, ls=styles[k_ref % 4], label=_lbl(r.meta, r))
+        _clip_to_reference(ax, refs)
         ax.set_ylabel(f"{an} [deg]")
         ax.grid(alpha=0.3)
     axs[0, 0].legend(fontsize=8, loc="best")
@@ -91,7 +89,7 @@ def attitude_figures(scenario: str, runs: list[SimResult], order: list[str], out
         ax = axs[k, 0]
         i = _AX[an]
         for r in runs:
-            ax.plot(r.t, _wrap_deg(np.degrees(r.ref_euler[:, i] - r.euler[:, i])), color=colour(r.meta["controller_label"], order), lw=1.2, label=_lbl(r.meta, r))
+            ax.plot(r.t, np.degrees(r.ref_euler[:, i] - r.euler[:, i]), color=colour(r.meta["controller_label"], order), lw=1.2, label=_lbl(r.meta, r))
         ax.set_ylabel(f"{an} error [deg]")
         ax.grid(alpha=0.3)
     axs[0, 0].legend(fontsize=8, loc="best")
@@ -141,7 +139,7 @@ def trajectory_figures(runs: list[SimResult], order: list[str], out: Path, stem:
         e = r.pos_E - r.ref_pos_E
         for i, name in enumerate(("x", "y", "z")):
             axs[i].plot(r.t, e[:, i], color=c, lw=1.1, label=_lbl(r.meta, r))
-        tilt_err = np.degrees(np.linalg.norm(_wrap_deg_rad(r.euler_des - r.euler)[:, :2], axis=1))
+        tilt_err = np.degrees(np.linalg.norm((r.euler_des - r.euler)[:, :2], axis=1))
         axs[3].plot(r.t, tilt_err, color=c, lw=1.1)
     for i, name in enumerate(("x, North", "y, East", "z, Down")):
         axs[i].set_ylabel(f"e {name} [m]")
@@ -160,8 +158,39 @@ def trajectory_figures(runs: list[SimResult], order: list[str], out: Path, stem:
     return [p1, p2]
 
 
-def _wrap_deg_rad(a: np.ndarray) -> np.ndarray:
-    return (a + np.pi) % (2 * np.pi) - np.pi
+def _clip_to_reference(ax: object, refs: list[np.ndarray]) -> None:
+    """Keep the reference's range in view (a spinning run leaves the plot, its label says so)."""
+    lo = min(float(np.degrees(q).min()) for q in refs)
+    hi = max(float(np.degrees(q).max()) for q in refs)
+    pad = max(0.6 * (hi - lo), 10.0)
+    ax.set_ylim(lo - pad, hi + pad)
+
+
+def setpoint_figure(runs: list[SimResult], order: list[str], out: Path, stem: str) -> Path:
+    """Inner-loop attitude set-points (from the position loop) against the response, and the
+    attitude error, in position runs: thesis Figs. 4.30-4.33 (geometric on the figure-8)."""
+    plt = _plt()
+    fig, axs = plt.subplots(4, 1, figsize=(8.5, 10), sharex=True)
+    for r in runs:
+        c = colour(r.meta["controller_label"], order)
+        for i in range(3):
+            axs[i].plot(r.t, np.degrees(r.euler_des[:, i]), color=c, lw=1.0, ls="--")
+            axs[i].plot(r.t, np.degrees(r.euler[:, i]), color=c, lw=1.3, label=_lbl(r.meta, r))
+        err = attitude_error_angle(r.quat_wxyz, r.euler_des)
+        axs[3].plot(r.t, np.degrees(err), color=c, lw=1.1)
+    for i, name in enumerate(("roll φ", "pitch θ", "yaw ψ")):
+        axs[i].set_ylabel(f"{name} [deg]")
+        axs[i].grid(alpha=0.3)
+    axs[3].set_ylabel("attitude error [deg]")
+    axs[3].grid(alpha=0.3)
+    axs[3].set_xlabel("time [s]")
+    axs[0].legend(fontsize=7, loc="upper right")
+    axs[0].set_title(f"{stem}: attitude set-point (dashed) from the position loop and response (solid)", fontsize=10)
+    fig.tight_layout()
+    p = out / f"{stem}_setpoints.png"
+    fig.savefig(p, dpi=100)
+    plt.close(fig)
+    return p
 
 
 def sweep_figure(metrics: list[dict], order: list[str], out: Path, stem: str) -> Path:
@@ -173,7 +202,7 @@ def sweep_figure(metrics: list[dict], order: list[str], out: Path, stem: str) ->
         if not ms:
             continue
         w = [m["omega_rad_s"] for m in ms]
-        rms = [m.get("position_rms_m", np.nan) if m["status"] == "ok" else np.nan for m in ms]
+        rms = [m.get("position_rms_m", np.nan) if m["status"] == "ok" else np.nan for m in ms]  # failed: not plotted
         ax.plot(w, rms, "o-", color=colour(label, order), label=label)
         bad = [m["omega_rad_s"] for m in ms if m["status"] != "ok"]
         if bad:
@@ -197,7 +226,7 @@ def regulation_figures(scenario: str, runs: list[SimResult], order: list[str], o
     fig, axs = plt.subplots(3, 1, figsize=(8.5, 8), sharex=True)
     for r in runs:
         c = colour(r.meta["controller_label"], order)
-        tilt = np.degrees(np.arccos(np.clip(np.cos(r.euler[:, 0]) * np.cos(r.euler[:, 1]), -1, 1)))
+        tilt = np.degrees(tilt_angle(r.quat_wxyz))
         axs[0].plot(r.t, tilt, color=c, lw=1.3, label=_lbl(r.meta, r))
         axs[1].plot(r.t, -r.pos_E[:, 2], color=c, lw=1.3)
         axs[2].plot(r.t, np.linalg.norm(r.pos_E - r.ref_pos_E, axis=1), color=c, lw=1.3)

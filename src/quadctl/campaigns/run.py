@@ -42,7 +42,7 @@ def _settings_key(spec: CampaignSpec, run: RunSpec, entry: Any) -> str:
     blob = json.dumps(
         {"run": run.key(), "vehicle": spec.vehicle, "rate": spec.rate_hz, "delay": spec.sensor_delay_s,
          "log": spec.log_rate_hz, "gains_file": entry.gains_file, "gains": entry.gains,
-         "mixer": entry.mixer_priority},
+         "mixer": entry.mixer_priority, "feedforward": run.feedforward},
         sort_keys=True,
     )
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
@@ -76,7 +76,7 @@ def _gains(entry: Any) -> Any:
 
 
 def _group_key(run: RunSpec, sc: Any) -> tuple:
-    return (run.controller, type(sc.reference).__name__, sc.attitude_only)
+    return (run.controller, type(sc.reference).__name__, sc.attitude_only, run.feedforward)
 
 
 def _stack(items: list[Any]) -> Any:
@@ -97,12 +97,13 @@ def _fly_group(spec: CampaignSpec, runs: list[RunSpec]) -> list[tuple[RunSpec, S
     entry = _entry(spec, runs[0])
     ctrl = get_controller(entry.name)
     gains = _gains(entry)
-    scs = [build_scenario(r.scenario, vehicle, amplitude_deg=r.amplitude_deg, omega=r.omega_rad_s, duration=r.duration_s, accel_feedforward=r.accel_feedforward) for r in runs]
+    scs = [build_scenario(r.scenario, vehicle, amplitude_deg=r.amplitude_deg, omega=r.omega_rad_s, duration=r.duration_s) for r in runs]
     duration = max(s.duration for s in scs)
     dt = 1.0 / spec.rate_hz
     log_dt = max(dt, round((1.0 / spec.log_rate_hz) / dt) * dt)
     cfg = SimConfig(duration=duration, dt=dt, sensor_delay=spec.sensor_delay_s, log_dt=log_dt,
-                    attitude_only=scs[0].attitude_only, mixer_priority=entry.mixer_priority)
+                    attitude_only=scs[0].attitude_only, mixer_priority=entry.mixer_priority,
+                    feedforward=runs[0].feedforward)
     with jax.enable_x64(True):
         x0s = []
         for s in scs:
@@ -201,7 +202,7 @@ def plan_groups(spec: CampaignSpec, pending: list[RunSpec]) -> list[list[RunSpec
     vehicle = load_vehicle(spec.vehicle)
     groups: OrderedDict[tuple, list[RunSpec]] = OrderedDict()
     for r in pending:
-        sc = build_scenario(r.scenario, vehicle, amplitude_deg=r.amplitude_deg, omega=r.omega_rad_s, duration=r.duration_s, accel_feedforward=r.accel_feedforward)
+        sc = build_scenario(r.scenario, vehicle, amplitude_deg=r.amplitude_deg, omega=r.omega_rad_s, duration=r.duration_s)
         groups.setdefault(_group_key(r, sc), []).append(r)
     return list(groups.values())
 

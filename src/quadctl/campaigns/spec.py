@@ -17,7 +17,9 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from quadctl.actuators.mixer import DEFAULT_PRIORITY, PRIORITIES
 from quadctl.core.errors import QuadctlError
+from quadctl.references.feedforward import MODES as FEEDFORWARD
 
 
 class CampaignError(QuadctlError):
@@ -32,7 +34,11 @@ class ControllerEntry:
     label: str
     gains_file: str | None = None
     gains: dict[str, float] = field(default_factory=dict)
-    mixer_priority: str = "thrust"
+    mixer_priority: str = DEFAULT_PRIORITY
+    """Saturation priority of the mixer (``quadctl.actuators.mixer``)."""
+    feedforward: str | None = None
+    """Reference feed-forward of this entry (``quadctl.references.feedforward``); None: the
+    scenario's (default ``rate+acc``)."""
 
 
 @dataclass(frozen=True)
@@ -46,7 +52,8 @@ class RunSpec:
     amplitude_deg: float | None
     omega_rad_s: float | None
     duration_s: float | None
-    accel_feedforward: bool = True
+    feedforward: str = "rate+acc"
+    """Reference feed-forward of the run: the controller entry's, else the scenario's."""
 
     def key(self) -> str:
         """Stable hash of the run's settings (a resumed campaign only reuses equal runs)."""
@@ -73,8 +80,8 @@ class CampaignSpec:
 
 _TOP = {"name", "description", "notes", "vehicle", "settings", "controllers", "scenarios", "metrics"}
 _SETTINGS = {"rate_hz", "sensor_delay_s", "log_rate_hz"}
-_CTRL = {"name", "label", "gains_file", "gains", "mixer_priority"}
-_SCEN = {"id", "scenario", "amplitude_deg", "omega_rad_s", "duration_s", "controllers", "accel_feedforward"}
+_CTRL = {"name", "label", "gains_file", "gains", "mixer_priority", "feedforward"}
+_SCEN = {"id", "scenario", "amplitude_deg", "omega_rad_s", "duration_s", "controllers", "feedforward"}
 KNOWN_METRICS = {
     "rise_time_s", "overshoot_pct", "settling_time_s", "steady_state_error_deg", "rms", "peak",
     "phase_lag_s", "phase_lag_deg", "amplitude_ratio", "saturation_time_s", "status", "recovered",
@@ -170,11 +177,14 @@ def campaign_from_dict(doc: dict[str, Any], src: str = "campaign") -> CampaignSp
         gains = c.get("gains", {})
         if gains and name in GAIN_TYPES:
             gains_from_dict(GAIN_TYPES[name], gains, f"{where}.gains")
-        prio = c.get("mixer_priority", "thrust")
-        if prio not in ("thrust", "attitude"):
-            raise CampaignError(f"{where}.mixer_priority: must be 'thrust' or 'attitude', got {prio!r}")
+        prio = c.get("mixer_priority", DEFAULT_PRIORITY)
+        if prio not in PRIORITIES:
+            raise CampaignError(f"{where}.mixer_priority: must be one of {PRIORITIES}, got {prio!r}")
+        ff = c.get("feedforward")
+        if ff is not None and ff not in FEEDFORWARD:
+            raise CampaignError(f"{where}.feedforward: must be one of {FEEDFORWARD}, got {ff!r}")
         ctrls.append(ControllerEntry(name=name, label=str(c.get("label", name)), gains_file=gfile, gains=dict(gains),
-                                     mixer_priority=prio))
+                                     mixer_priority=prio, feedforward=ff))
     names = [c.label for c in ctrls]
     if len(set(names)) != len(names):
         raise CampaignError(f"{src}: controller labels must be unique, got {names}")
@@ -203,9 +213,10 @@ def campaign_from_dict(doc: dict[str, Any], src: str = "campaign") -> CampaignSp
         omegas = sdoc.get("omega_rad_s")
         amps = amps if isinstance(amps, list) else [amps]
         omegas = omegas if isinstance(omegas, list) else [omegas]
-        ff = sdoc.get("accel_feedforward", True)
-        if not isinstance(ff, bool):
-            raise CampaignError(f"{where}.accel_feedforward: expected true or false, got {ff!r}")
+        ff = sdoc.get("feedforward", "rate+acc")
+        if ff not in FEEDFORWARD:
+            raise CampaignError(f"{where}.feedforward: must be one of {FEEDFORWARD}, got {ff!r}")
+        entry_ff = {c.label: c.feedforward for c in ctrls}
         dur = sdoc.get("duration_s")
         if dur is not None:
             dur = _num(dur, f"{where}.duration_s")
@@ -224,7 +235,8 @@ def campaign_from_dict(doc: dict[str, Any], src: str = "campaign") -> CampaignSp
                     runs.append(RunSpec(
                         run_id=f"{sid}{suffix}__{label}", scenario_id=sid, scenario=sc, controller=label,
                         amplitude_deg=None if a is None else float(a),
-                        omega_rad_s=None if w is None else float(w), duration_s=dur, accel_feedforward=ff,
+                        omega_rad_s=None if w is None else float(w), duration_s=dur,
+                        feedforward=entry_ff[label] or ff,
                     ))
     metrics = tuple(doc.get("metrics", sorted(KNOWN_METRICS)))
     bad = sorted(set(metrics) - KNOWN_METRICS)

@@ -54,7 +54,8 @@ class AttitudeStep:
 
 @pytree_dataclass
 class AttitudeSine:
-    """``amplitude * sin(omega t)`` per axis, with analytic rate and acceleration."""
+    """``amplitude * sin(omega t)`` per axis, with analytic rate and acceleration (which of
+    them the law is given is ``SimConfig.feedforward``)."""
 
     amplitude: Any
     """Amplitude per axis (phi, theta, psi) [rad], (3,)."""
@@ -62,9 +63,6 @@ class AttitudeSine:
     """Angular frequency [rad/s] (thesis: 2 rad/s)."""
     pos_E: Any = dataclasses.field(default_factory=lambda: np.zeros(3))
     """Position reference held meanwhile [m], (3,)."""
-    acc_feedforward: Any = np.float64(1.0)
-    """1 passes the analytic second derivative to the law; 0 drops it, as the thesis does
-    ("it is possible to assume phi_ddot_des = 0 since it is only a feed-forward term", 3.2.1)."""
 
     def at(self, t: Array) -> Reference:
         """The reference at time ``t`` [s]."""
@@ -74,7 +72,7 @@ class AttitudeSine:
             jnp.asarray(self.pos_E),
             a * jnp.sin(w * t),
             a * w * jnp.cos(w * t),
-            -self.acc_feedforward * a * w**2 * jnp.sin(w * t),
+            -a * w**2 * jnp.sin(w * t),
         )
 
 
@@ -94,8 +92,6 @@ class AttitudeSignal:
     """Sine angular frequency [rad/s]."""
     step_time: Any = np.float64(0.5)
     """Time of the step [s]."""
-    acc_feedforward: Any = np.float64(1.0)
-    """1 passes the sine's second derivative to the law, 0 drops it (as the thesis)."""
     pos_E: Any = dataclasses.field(default_factory=lambda: np.zeros(3))
     """Position reference held meanwhile [m], (3,)."""
 
@@ -108,5 +104,5 @@ class AttitudeSignal:
             jnp.asarray(self.pos_E),
             on * jnp.asarray(self.step_amplitude) + a * jnp.sin(w * t),
             a * w * jnp.cos(w * t),
-            -self.acc_feedforward * a * w**2 * jnp.sin(w * t),
+            -a * w**2 * jnp.sin(w * t),
         )

@@ -25,10 +25,6 @@ def _plt() -> Any:
     return plt
 
 
-def _wrap_deg(a: np.ndarray) -> np.ndarray:
-    return (a + 180.0) % 360.0 - 180.0
-
-
 def _title(result: Any, what: str) -> str:
     meta = result.meta
     status = Status(int(result.status)).name.lower()
@@ -76,7 +72,7 @@ def plot_errors(result: Any, path: Path) -> Path:
     plt = _plt()
     att_only = bool(result.meta.get("config", {}).get("attitude_only", False))
     if att_only:
-        err = _wrap_deg(np.degrees(result.ref_euler - result.euler))
+        err = np.degrees(result.ref_euler - result.euler)  # unwrapped: a spin reads as a growing error
         fig, ax = plt.subplots(1, 1, figsize=(8, 3.6))
         for i, name in enumerate(("roll", "pitch", "yaw")):
             ax.plot(result.t, err[:, i], color=_AXIS_COLOURS[i], label=f"e_{name}")
@@ -94,7 +90,7 @@ def plot_errors(result: Any, path: Path) -> Path:
         a1.set_ylabel("position error (response − ref) [m]")
         a1.legend(fontsize=8)
         a1.grid(alpha=0.3)
-        att = _wrap_deg(np.degrees(result.euler_des - result.euler))
+        att = np.degrees(result.euler_des - result.euler)
         for i, name in enumerate(("roll", "pitch", "yaw")):
             a2.plot(result.t, att[:, i], color=_AXIS_COLOURS[i], label=f"e_{name}")
         a2.set_ylabel("attitude error (set-point − response) [deg]")

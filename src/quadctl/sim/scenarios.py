@@ -121,7 +121,6 @@ def build_scenario(
     amplitude_deg: float | None = None,
     omega: float | None = None,
     duration: float | None = None,
-    accel_feedforward: bool = True,
 ) -> Scenario:
     """Build scenario ``name`` for ``vehicle`` (see the module table for the defaults).
 
@@ -138,9 +137,6 @@ def build_scenario(
         Sine or figure-8 angular frequency [rad/s].
     duration
         Simulated time [s].
-    accel_feedforward
-        Sines only: pass the reference's second derivative to the law (False reproduces
-        the thesis, which drops it).
 
     Raises
     ------
@@ -187,13 +183,12 @@ def build_scenario(
             name=name,
             reference=AttitudeSignal(
                 step_amplitude=np.zeros(3), sine_amplitude=a, omega=np.float64(w),
-                acc_feedforward=np.float64(1.0 if accel_feedforward else 0.0),
             ),
             duration=duration or 10.0,
             attitude_only=True,
             kind="sine",
             axes=axes,
-            params={"amplitude_deg": math.degrees(amp), "omega": w, "accel_feedforward": accel_feedforward},
+            params={"amplitude_deg": math.degrees(amp), "omega": w},
         )
     if name == "hover":
         return Scenario(name, _hold(2.0), duration or 5.0, False, "regulation", (0, 1, 2), criteria=_NEAR)

@@ -131,9 +131,8 @@ class StepMetrics:
     Attributes
     ----------
     rise_time
-        10-90 % rise time [s].
-    t90
-        Time to first reach 90 % [s] (the thesis's 4.2 reading).
+        Rise time [s]: time to first reach 90 % (0-90 %, the thesis's 4.2 reading and
+        :func:`quadctl.sim.metrics.step_metrics`, the one definition); inf if never.
     overshoot
         Peak overshoot [%].
     settling_time
@@ -143,7 +142,6 @@ class StepMetrics:
     """
 
     rise_time: float
-    t90: float
     overshoot: float
     settling_time: float
     horizon: float
@@ -168,25 +166,12 @@ def step_metrics(t_cl: DelayTF, bandwidth: float, pade_order: int = PADE_ORDER_S
     y = np.asarray(y, float)
     yf = float(np.polyval(num, 0.0) / np.polyval(den, 0.0))
 
-    def first_cross(level: float) -> float:
-        i = np.flatnonzero(y >= level * yf)
-        if i.size == 0:
-            return float("inf")
-        j = int(i[0])
-        if j == 0:
-            return 0.0
-        return float(t[j - 1] + (level * yf - y[j - 1]) * (t[j] - t[j - 1]) / (y[j] - y[j - 1]))
+    from quadctl.sim.metrics import step_metrics as response_metrics
 
-    t10, t90 = first_cross(0.1), first_cross(0.9)
-    overshoot = max(0.0, 100.0 * (float(np.max(y)) - yf) / abs(yf))
-    outside = np.flatnonzero(np.abs(y - yf) > 0.02 * abs(yf))
-    if outside.size == 0:
-        ts = 0.0
-    elif outside[-1] == y.size - 1:
-        ts = float("inf")
-    else:
-        ts = float(t[outside[-1] + 1])
-    return StepMetrics(t90 - t10, t90, overshoot, ts, horizon)
+    m = response_metrics(t, y, 0.0, 0.0, yf)  # the one step-metric definition (0-90 % rise)
+    rise = m["rise_time_s"] if math.isfinite(m["rise_time_s"]) else float("inf")
+    ts = m["settling_time_s"] if math.isfinite(m["settling_time_s"]) else float("inf")
+    return StepMetrics(rise, m["overshoot_pct"], ts, horizon)
 
 
 @dataclass(frozen=True)

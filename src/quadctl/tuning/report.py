@@ -56,7 +56,7 @@ def describe_weights(ws: WeightSet) -> str:
 
 METRIC_HEADER = [
     "w_c[rad/s]", "GM[dB]", "GMlow[dB]", "PM[deg]", "DM[ms]",
-    "w_BW[rad/s]", "w_B[rad/s]", "Ms", "t_r[s]", "t90[s]", "OS[%]", "t_s[s]",
+    "w_BW[rad/s]", "w_B[rad/s]", "Ms", "t_r[s]", "OS[%]", "t_s[s]",
 ]  # fmt: skip
 
 
@@ -76,7 +76,6 @@ def metric_cells(m: LoopMetrics) -> list[str]:
         _f(m.bandwidth_s, ".3g"),
         _f(m.peak_so, ".2f"),
         _f(st.rise_time if st else float("nan"), ".3g"),
-        _f(st.t90 if st else float("nan"), ".3g"),
         _f(st.overshoot if st else float("nan"), ".1f"),
         _f(st.settling_time if st else float("nan"), ".3g"),
     ]
@@ -156,7 +155,7 @@ def format_analysis(
         "",
         "w_c gain crossover, GM/GMlow upper/lower gain margin, PM phase margin, DM delay margin,",
         "w_BW -3 dB bandwidth of T, w_B -3 dB crossing of S, Ms peak of 1/(1+L),",
-        "t_r 10-90 % rise time, t90 time to 90 %, OS overshoot, t_s 2 % settling",
+        "t_r rise time (0-90 %), OS overshoot, t_s 2 % settling",
         "(step response of T, each delay as a (6,6) Pade approximant).",
     ]
     return "\n".join(lines)
