@@ -20,8 +20,8 @@ SMALL = {
     "settings": {"rate_hz": 1000.0, "sensor_delay_s": 0.01, "log_rate_hz": 100.0},
     "controllers": [{"name": "backstepping"}, {"name": "backstepping", "label": "soft", "gains": {"a3": 3.0, "a4": 3.0}}],
     "scenarios": [
-        {"id": "ps", "scenario": "pitch-step", "amplitude_deg": 20.0, "duration_s": 1.5},
-        {"id": "ys", "scenario": "yaw-step", "amplitude_deg": 20.0, "duration_s": 1.0},
+        {"id": "ps", "scenario": "pitch-step", "amplitude_deg": 30.0, "duration_s": 2.0},
+        {"id": "ys", "scenario": "yaw-step", "amplitude_deg": 30.0, "duration_s": 1.5},
         {"id": "sine", "scenario": "pitch-sine", "amplitude_deg": 10.0, "omega_rad_s": [2.0, 4.0], "duration_s": 4.0,
          "controllers": ["backstepping"]},
     ],
@@ -48,7 +48,7 @@ def _doc(**changes):
     ],
 )
 def test_bad_campaigns_fail_before_any_run(doc, match, tmp_path):
-    with pytest.raises(CampaignError if "finite" not in match else Exception, match=match):
+    with pytest.raises(CampaignError, match=match):
         spec = campaign_from_dict(doc, "test")
         run_campaign(spec, tmp_path)  # never reached
     assert not (tmp_path / "runs").exists()
@@ -103,6 +103,19 @@ def test_report_tables_and_claims(full_run):
     assert "| run | pitch rise_time_s" in md and "soft" in md
     csv = (out / "tables" / "ps.csv").read_text().splitlines()
     assert len(csv) == 3  # header + two controllers
+    # the 30 deg steps carry the thesis's claims for backstepping (preset gains), not for
+    # 'soft' (its own gains): Fig. 4.4's rise and settling, Fig. 4.5's comparison with pitch
+    from quadctl.campaigns.run import load_run_metrics
+    from quadctl.campaigns.tables import claims_rows
+
+    ms = load_run_metrics(out, spec)
+    ps, ys = claims_rows("ps", ms), claims_rows("ys", ms)
+    assert [r[0] for r in ps] == ["backstepping @ 30°"] * 2 and len(ys) == 1
+    assert all(r[4] in ("agrees", "differs") for r in ps + ys)  # both runs are ok: a verdict each
+    rise = next(m for m in ms if m["run_id"] == "ps__backstepping")["axes"]["pitch"]["rise_time_s"]
+    assert ps[0][4] == ("agrees" if 0.35 <= rise <= 0.65 else "differs")
+    assert " vs backstepping (pitch-step) pitch rise_time_s = " in ys[0][3]  # both sides shown
+    assert "Thesis statements" in md
 
 
 def test_step_metrics_first_order():
@@ -147,12 +160,64 @@ def test_report_in_headless_chromium(full_run):
         page.goto(index.resolve().as_uri())
         page.wait_for_load_state("load")
         n_img = page.evaluate("document.images.length")
+        # every table's and cell's class as the browser parsed it (the old formatter wrote
+        # <table class=" class="ok"">: no table.text, no td.ok survived)
+        text_tables = page.evaluate("document.querySelectorAll('table.text').length")
+        status_cells = page.evaluate(
+            "Array.from(document.querySelectorAll('tbody tr')).flatMap(tr => Array.from(tr.cells))"
+            ".filter(td => ['ok', 'unstable', 'lost_control', 'hit_ground', 'diverged'].includes(td.textContent))"
+            ".map(td => [td.textContent, td.className])")
+        odd = page.evaluate("Array.from(document.querySelectorAll('[class]')).filter(e => e.className.includes('\"') "
+                            "|| e.className.includes('=')).length")
         broken = page.evaluate("Array.from(document.images).filter(i => !(i.complete && i.naturalWidth > 0)).length")
         title = page.title()
         shot = out / "report_screenshot.png"
         page.screenshot(path=str(shot), full_page=True)
         browser.close()
     assert errors == []
+    assert text_tables >= 3 and odd == 0  # criteria, settings, controllers (+ claims)
+    assert status_cells and all(cls == ("ok" if txt == "ok" else "bad") for txt, cls in status_cells), status_cells
     assert n_img >= 5 and broken == 0
     assert "small" in title
     assert shot.stat().st_size > 50_000  # a rendered page, not a blank one
+
+
+def _m(run, controller, scenario, status="ok", amp=30.0, omega=None, **axes):
+    return {"run_id": run, "scenario_id": scenario, "scenario": scenario, "controller": controller,
+            "controller_name": controller, "preset_gains": True, "feedforward": "rate+acc", "status": status,
+            "amplitude_deg": amp, "omega_rad_s": omega, "axes": axes}
+
+
+def test_verdicts_follow_the_run_status_and_show_both_sides():
+    """A failed run cannot agree (the old verdict read 'agrees' for a spin's 498 % yaw
+    overshoot); a comparative claim shows both values and is not comparable when the other
+    side failed (the old verdict read 'see value')."""
+    from quadctl.campaigns.claims import claims_for, verdict
+
+    spin = _m("ys__ib", "integral-backstepping", "yaw-step", status="lost_control", yaw={"overshoot_pct": 498.0})
+    (c,) = claims_for(spin)
+    assert verdict(c, spin, [spin])[1] == "run failed (lost_control): cannot agree"
+    ok_spin = dict(spin, status="ok")
+    assert verdict(c, ok_spin, [ok_spin])[1] == "agrees"  # > 2 % overshoot, as the thesis says
+
+    coupled = _m("ps__cib", "coupled-integral-backstepping", "pitch-step", pitch={"rise_time_s": 0.30})
+    others = [_m(f"ps__{n}", n, "pitch-step", pitch={"rise_time_s": 0.45}) for n in
+              ("backstepping", "integral-backstepping", "geometric", "pid")]
+    (c,) = [c for c in claims_for(coupled)]
+    shown, v = verdict(c, coupled, [coupled, *others])
+    assert v == "differs"  # the fastest rise, where the thesis says slower
+    assert "0.3 vs backstepping (pitch-step) pitch rise_time_s = 0.45" in shown and "pid" in shown
+    crashed = [dict(others[0], status="hit_ground"), *others[1:]]
+    assert verdict(c, coupled, [coupled, *crashed])[1] == "not comparable: backstepping hit_ground"
+
+    geo = _m("f8__geo", "geometric", "figure8", amp=None, omega=0.5, x={"rms_m": 0.05}, status="hit_ground")
+    (c,) = claims_for(geo)
+    assert verdict(c, geo, [geo])[1].startswith("run failed (hit_ground)")
+
+
+def test_report_cells_carry_their_class():
+    from quadctl.campaigns.report import cell_class
+
+    assert cell_class("ok", "ok") == "ok" and cell_class("unstable", "unstable") == "bad"
+    assert cell_class("lost_control", "lost_control") == "bad" and cell_class(None, "agrees") == "agrees"
+    assert cell_class(None, "run failed (hit_ground): cannot agree") == "bad" and cell_class(0.4, "0.4") == ""

@@ -17,7 +17,8 @@ COLOURS = {
     "pid": "#9467bd",
     "backstepping-cascade-tuned": "#17becf",
     "geometric-large-angle": "#8c564b",
-    "backstepping-attitude-priority": "#e377c2",
+    "backstepping-thrust-priority": "#e377c2",
+    "backstepping-no-ff": "#aec7e8",
 }
 _EXTRA = ("#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf")
 _AX = {"roll": 0, "pitch": 1, "yaw": 2}

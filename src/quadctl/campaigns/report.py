@@ -5,15 +5,27 @@ from __future__ import annotations
 
 import base64
 import datetime as _dt
-import html
 import json
+import platform
 from pathlib import Path
+from typing import Any
+
+import jinja2
+
 
 from quadctl.campaigns import figures as figs
 from quadctl.campaigns.run import RUNS_DIR, load_run_metrics
 from quadctl.campaigns.spec import CampaignSpec
 from quadctl.campaigns.tables import _fmt, claims_rows, scenario_table, to_csv, to_markdown
+from quadctl.core.status import FAILED, LOOP_STATUSES, Status
+from quadctl.sim.assess import DEFAULT_CRITERIA
 from quadctl.sim.result import SimResult, _atomic_write
+
+_CAPTIONS = {
+    "figure8": "With the position loop closed the inner loop tracks the attitude set-points the position law computes: "
+                "the set-point figure and the roll/pitch/yaw rms_deg columns are the thesis's geometric set-point "
+                "tracking (4.5.1, Figs. 4.30-4.33), shown for every controller.",
+}
 
 _CSS = """
 body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;margin:2em auto;max-width:1150px;color:#222;line-height:1.4}
@@ -23,30 +35,47 @@ th{background:#f3f3f3} td:first-child,th:first-child{text-align:left} table.text
 img{max-width:100%;border:1px solid #eee;margin:.4em 0}
 .ok{color:#1a7f37} .bad{color:#b42318} .note{color:#555;font-size:.9em}
 .agrees{color:#1a7f37;font-weight:600} .differs{color:#b42318;font-weight:600}
+.summary{font-size:1.05em} ul.failed{font-size:.85em}
 """
 
 
-def _img(p: Path) -> str:
-    data = base64.b64encode(p.read_bytes()).decode()
-    return f'<img src="data:image/png;base64,{data}" alt="{html.escape(p.stem)}" title="{html.escape(p.name)}">'
+_BAD = FAILED | {"no", "differs"}
 
 
-def _table_html(header: list[str], rows: list[list], cls: str = "") -> str:
-    h = "".join(f"<th>{html.escape(str(c))}</th>" for c in header)
-    body = []
-    for r in rows:
-        cells = []
-        for c in r:
-            txt = _fmt(c)
-            cls = ""
-            if txt in ("ok", "agrees") or (isinstance(c, bool) and c):
-                cls = ' class="ok"' if txt != "agrees" else ' class="agrees"'
-            elif txt in ("diverged", "singular", "hit_ground", "differs") or txt.startswith("error") or (isinstance(c, bool) and not c):
-                cls = ' class="bad"' if txt != "differs" else ' class="differs"'
-            cells.append(f"<td{cls}>{html.escape(txt)}</td>")
-        body.append("<tr>" + "".join(cells) + "</tr>")
-    attr = f' class="{cls}"' if cls else ""
-    return f"<table{attr}><thead><tr>{h}</tr></thead><tbody>{''.join(body)}</tbody></table>"
+def cell_class(value: Any, text: str) -> str:
+    """CSS class of a table cell: ``ok`` / ``bad`` for statuses and yes/no, ``agrees`` /
+    ``differs`` for verdicts, ``bad`` for a verdict that a failed run cannot agree."""
+    if text == "agrees":
+        return "agrees"
+    if text == "differs":
+        return "differs"
+    if text == "ok" or value is True:
+        return "ok"
+    if text in _BAD or value is False or text.startswith(("error", "run failed", "not comparable")):
+        return "bad"
+    return ""
+
+
+def _table(header: list[str], rows: list[list[Any]], cls: str = "") -> dict[str, Any]:
+    """A table for the template: header, rows of {text, cls}, the table's own class."""
+    return {"header": header, "cls": cls,
+            "rows": [[{"text": _fmt(c), "cls": cell_class(c, _fmt(c))} for c in r] for r in rows]}
+
+
+def _image(p: Path) -> dict[str, str]:
+    return {"data": base64.b64encode(p.read_bytes()).decode(), "alt": p.stem, "title": p.name}
+
+
+def _environment() -> jinja2.Environment:
+    return jinja2.Environment(
+        loader=jinja2.PackageLoader("quadctl.campaigns", "templates"),
+        autoescape=True, undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True,
+    )
+
+
+def render_page(context: dict[str, Any]) -> str:
+    """The report page from ``templates/report.html.j2`` (autoescaped)."""
+    return _environment().get_template("report.html.j2").render(css=_CSS, **context)
 
 
 def build_report(spec: CampaignSpec, out: str | Path) -> Path:
@@ -85,6 +114,7 @@ def build_report(spec: CampaignSpec, out: str | Path) -> Path:
                     images += figs.trajectory_figures(list(best.values()), order, fig_dir, sid)
                 else:
                     images = figs.trajectory_figures(runs, order, fig_dir, sid)
+                    images.append(figs.setpoint_figure(runs, order, fig_dir, sid))
             else:
                 images = figs.regulation_figures(scenario, runs, order, fig_dir, sid)
         header, rows = scenario_table(sid, metrics, spec)
@@ -92,43 +122,38 @@ def build_report(spec: CampaignSpec, out: str | Path) -> Path:
         (tab_dir / f"{sid}.md").write_text(to_markdown(header, rows) + "\n")
         claim_rows = claims_rows(sid, metrics)
         md.append(f"## {sid} ({scenario})\n\n" + to_markdown(header, rows) + "\n")
-        parts = [f'<h2 id="{html.escape(sid)}">{html.escape(sid)} <span class="note">({html.escape(scenario)})</span></h2>']
-        parts += [_img(p) for p in images]
-        parts.append(_table_html(header, rows))
+        ch = ["run", "thesis says", "where", "measured", "verdict"]
         if claim_rows:
-            ch = ["run", "thesis says", "where", "measured", "verdict"]
-            parts.append("<p><b>The thesis's statements next to the measured numbers</b></p>" + _table_html(ch, claim_rows, "text"))
             md.append("Thesis statements:\n\n" + to_markdown(ch, claim_rows) + "\n")
-        errors = [m for m in ms if m["status"] == "error"]
-        for m in errors:
-            parts.append(f'<p class="bad">{html.escape(m["run_id"])}: {html.escape(m.get("error", ""))}</p>')
-        sections.append("\n".join(parts))
+        failed = [{"run": m["run_id"], "status": m["status"], "reason": m.get("status_reason") or m.get("error", "")}
+                  for m in ms if m["status"] != "ok"]
+        sections.append({
+            "id": sid, "scenario": scenario, "caption": _CAPTIONS.get(scenario, ""),
+            "images": [_image(p) for p in images], "table": _table(header, rows),
+            "claims": _table(ch, claim_rows, "text") if claim_rows else None, "failed": failed,
+        })
     settings = [
         ["campaign", spec.name], ["source", spec.source], ["vehicle", spec.vehicle],
         ["physics", f"RK4 at {spec.rate_hz:g} Hz, controller at the physics rate"],
         ["sensor delay", f"{spec.sensor_delay_s:g} s"], ["log rate", f"{spec.log_rate_hz:g} Hz"],
-        ["controllers", ", ".join(f"{c.label} ({c.name}{', ' + Path(c.gains_file).name if c.gains_file else ''}{', ' + json.dumps(c.gains) if c.gains else ', preset gains'}, mixer priority {c.mixer_priority})" for c in spec.controllers)],
         ["runs", f"{len(metrics)} of {len(spec.runs)} finished"],
-        ["generated", _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")],
     ]
+    ctrl_rows = [[c.label, c.name, (Path(c.gains_file).name if c.gains_file else "") + (json.dumps(c.gains) if c.gains else "")
+                  or "preset", c.mixer_priority, c.feedforward or "per scenario"] for c in spec.controllers]
     counts: dict[str, int] = {}
     for m in metrics:
         counts[m["status"]] = counts.get(m["status"], 0) + 1
-    toc = " · ".join(f'<a href="#{html.escape(s)}">{html.escape(s)}</a>' for s in spec.scenario_ids)
-    page = f"""<!doctype html>
-<html lang="en"><head><meta charset="utf-8"><title>quadctl campaign: {html.escape(spec.name)}</title>
-<style>{_CSS}</style></head><body>
-<h1>quadctl campaign: {html.escape(spec.name)}</h1>
-<p>{html.escape(spec.description)}</p>
-{f'<p class="note"><b>Read this first.</b> {html.escape(spec.notes)}</p>' if spec.notes else ""}
-<p class="note">Run status: {html.escape(", ".join(f"{k} {v}" for k, v in sorted(counts.items())))}. Angles in degrees, positions in metres,
-times in seconds. Rise time is 0–90 % of the step, settling time to within 2 %, phase lag from a least-squares sine fit
-after the first period. Colours: one per controller throughout.</p>
-<h2>Settings</h2>{_table_html(["setting", "value"], settings, "text")}
-<p>{toc}</p>
-{"".join(sections)}
-</body></html>
-"""
+    crit = [[name, text] for name, text in DEFAULT_CRITERIA.describe()]
+    crit = [[s.name.lower(), s.message] for s in LOOP_STATUSES if s is not Status.OK] + crit
+    page = render_page({
+        "spec": spec, "counts": sorted(counts.items(), key=lambda kv: (kv[0] != "ok", kv[0])),
+        "criteria": _table(["status", "criterion"], crit, "text"),
+        "overrides": "the hover, figure-8 and disturbance scenarios use a 2 m position envelope, the upset its 10 m of altitude",
+        "settings": _table(["setting", "value"], settings, "text"),
+        "controllers": _table(["controller", "law", "gains", "mixer priority", "feed-forward"], ctrl_rows, "text"),
+        "sections": sections, "command": f"quadctl campaign {spec.source if spec.source not in ('thesis', 'envelope') else spec.name}", "host": platform.node() or "unknown host",
+        "generated": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+    })
     index = out / "index.html"
     _atomic_write(index, lambda fh: fh.write(page.encode()))
     _atomic_write(out / "comparison.md", lambda fh: fh.write("\n".join(md).encode()))

@@ -158,6 +158,9 @@ def _write_run(out: Path, spec: CampaignSpec, run: RunSpec, res: SimResult | Non
         m = scenario_metrics(res, sc)
     else:
         m = {"status": "error", "error": error, "axes": {}}
+    entry = _entry(spec, run)
+    m.update({"controller_name": entry.name, "preset_gains": not entry.gains_file and not entry.gains,
+              "mixer_priority": entry.mixer_priority, "feedforward": run.feedforward})
     m.update({"run_id": run.run_id, "scenario_id": run.scenario_id, "scenario": run.scenario, "controller": run.controller,
               "amplitude_deg": run.amplitude_deg, "omega_rad_s": run.omega_rad_s,
               "settings_key": _settings_key(spec, run, _entry(spec, run))})

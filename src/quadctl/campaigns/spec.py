@@ -172,11 +172,17 @@ def campaign_from_dict(doc: dict[str, Any], src: str = "campaign") -> CampaignSp
             gpath = resolve_gains_path(gfile)
             if str(gfile) not in list_gain_presets() and not gpath.is_absolute() and Path(src).is_file():
                 gpath = Path(src).parent / gpath  # relative to the campaign file
-            load_gains(name, gpath)
+            try:
+                load_gains(name, gpath)
+            except QuadctlError as exc:  # one error type per file kind: the campaign's
+                raise CampaignError(f"{where}.gains_file: {exc}") from None
             gfile = str(gpath)
         gains = c.get("gains", {})
         if gains and name in GAIN_TYPES:
-            gains_from_dict(GAIN_TYPES[name], gains, f"{where}.gains")
+            try:
+                gains_from_dict(GAIN_TYPES[name], gains, f"{where}.gains")
+            except QuadctlError as exc:
+                raise CampaignError(str(exc)) from None
         prio = c.get("mixer_priority", DEFAULT_PRIORITY)
         if prio not in PRIORITIES:
             raise CampaignError(f"{where}.mixer_priority: must be one of {PRIORITIES}, got {prio!r}")

@@ -39,12 +39,18 @@ def columns(scenario: str, spec: CampaignSpec) -> list[tuple[str, str | None, st
             for m in _POS:
                 if _want(m, spec):
                     cols.append((f"{ax} {m}", ax, m))
+        if kind == "trajectory":  # the inner loop's set-point tracking (thesis Fig. 4.33)
+            for ax in ("roll", "pitch", "yaw"):
+                if _want("rms_deg", spec):
+                    cols.append((f"{ax} rms_deg", ax, "rms_deg"))
         for m in ("position_rms_m", "recovered", "time_to_level_s", "altitude_lost_m", "final_position_error_m"):
             if m in spec.metrics and (m == "position_rms_m" or scenario == "upset"):
                 cols.append((m, None, m))
-    for m in ("saturation_time_s", "status"):
-        if m in spec.metrics:
-            cols.append((m, None, m))
+    if "saturation_time_s" in spec.metrics:
+        cols.append(("saturation_time_s", None, "saturation_time_s"))
+    cols += [("mixer", None, "mixer_priority"), ("feed-forward", None, "feedforward")]
+    if "status" in spec.metrics:
+        cols += [("status", None, "status"), ("t_event_s", None, "t_event_s")]
     return cols
 
 
@@ -103,13 +109,13 @@ def to_csv(header: list[str], rows: list[list[Any]]) -> str:
 
 
 def claims_rows(scenario_id: str, metrics: list[dict]) -> list[list[str]]:
-    """(controller, thesis statement, where, measured, verdict) for a scenario id."""
+    """(run, thesis statement, where, measured, verdict) for a scenario id; comparative
+    claims show the measured values of both sides."""
     rows = []
     for m in metrics:
         if m["scenario_id"] != scenario_id:
             continue
-        for c in claims_for(m["scenario"], m["controller"], m.get("amplitude_deg"), m.get("omega_rad_s")):
-            v, verdict_text = verdict(c, m)
-            what = "" if c.metric is None else f"{c.metric[0]} {c.metric[1]} = {_fmt(v)}"
+        for c in claims_for(m):
+            what, verdict_text = verdict(c, m, metrics)
             rows.append([_label(m), c.text, c.where, what, verdict_text])
     return rows
