@@ -11,11 +11,14 @@ from pathlib import Path
 from typing import Any
 
 import jinja2
+from markupsafe import Markup
 
 
 from quadctl.campaigns import figures as figs
 from quadctl.campaigns.run import RUNS_DIR, load_run_metrics
-from quadctl.campaigns.spec import CampaignSpec
+from quadctl.campaigns.spec import REFERENCE_SCENARIO, CampaignSpec
+from quadctl.campaigns.runpages import write_run_page
+from quadctl.campaigns.views import trajectory_view
 from quadctl.campaigns.tables import _fmt, claims_rows, scenario_table, to_csv, to_markdown
 from quadctl.core.status import FAILED, LOOP_STATUSES, Status
 from quadctl.sim.assess import DEFAULT_CRITERIA
@@ -78,8 +81,9 @@ def render_page(context: dict[str, Any]) -> str:
     return _environment().get_template("report.html.j2").render(css=_CSS, **context)
 
 
-def build_report(spec: CampaignSpec, out: str | Path) -> Path:
-    """Write ``out/index.html``, ``out/comparison.md``, ``out/tables/*`` and ``out/figures/*``."""
+def build_report(spec: CampaignSpec, out: str | Path, mcap: bool = False) -> Path:
+    """Write ``out/index.html``, ``out/comparison.md``, ``out/tables/*``, ``out/figures/*``
+    and a page per run (``out/runs/<run_id>/index.html``, with ``log.mcap`` if ``mcap``)."""
     out = Path(out)
     metrics = load_run_metrics(out, spec)
     fig_dir, tab_dir = out / "figures", out / "tables"
@@ -97,11 +101,11 @@ def build_report(spec: CampaignSpec, out: str | Path) -> Path:
             p = out / RUNS_DIR / m["run_id"] / "result.npz"
             if m["status"] != "error" and p.is_file():
                 runs.append(SimResult.load_npz(p))
-        images = []
+        images, view = [], ""
         if runs:
             if scenario.endswith(("-step", "-sine")):
                 images = figs.attitude_figures(scenario, runs, order, fig_dir, sid)
-            elif scenario == "figure8":
+            elif scenario in ("figure8", REFERENCE_SCENARIO):
                 sweep = len({m.get("omega_rad_s") for m in ms}) > 1
                 if sweep:
                     images = [figs.sweep_figure(ms, order, fig_dir, sid)]
@@ -112,8 +116,10 @@ def build_report(spec: CampaignSpec, out: str | Path) -> Path:
                         if lab not in best or w < best[lab].meta["scenario_params"]["omega"]:
                             best[lab] = r
                     images += figs.trajectory_figures(list(best.values()), order, fig_dir, sid)
+                    view = trajectory_view(list(best.values()), sid, spec)
                 else:
                     images = figs.trajectory_figures(runs, order, fig_dir, sid)
+                    view = trajectory_view(runs, sid, spec)
                     images.append(figs.setpoint_figure(runs, order, fig_dir, sid))
             else:
                 images = figs.regulation_figures(scenario, runs, order, fig_dir, sid)
@@ -127,9 +133,15 @@ def build_report(spec: CampaignSpec, out: str | Path) -> Path:
             md.append("Thesis statements:\n\n" + to_markdown(ch, claim_rows) + "\n")
         failed = [{"run": m["run_id"], "status": m["status"], "reason": m.get("status_reason") or m.get("error", "")}
                   for m in ms if m["status"] != "ok"]
+        links = []
+        for m in ms:
+            run = next(r for r in spec.runs if r.run_id == m["run_id"])
+            page = write_run_page(out, spec, run, m, mcap=mcap).relative_to(out)
+            links.append({"href": page.as_posix(), "text": m["run_id"]})
         sections.append({
             "id": sid, "scenario": scenario, "caption": _CAPTIONS.get(scenario, ""),
-            "images": [_image(p) for p in images], "table": _table(header, rows),
+            "images": [_image(p) for p in images], "view": Markup(view) if view else "",
+            "table": _table(header, rows), "links": links,
             "claims": _table(ch, claim_rows, "text") if claim_rows else None, "failed": failed,
         })
     settings = [
