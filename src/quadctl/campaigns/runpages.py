@@ -150,6 +150,12 @@ def _metrics_table(m: dict[str, Any]) -> str:
     return _table(("axis", *cols), rows)
 
 
+def _show(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    return "" if v is None else str(v)
+
+
 def _stale(path: Path, source: Path) -> bool:
     return not path.is_file() or path.stat().st_mtime < source.stat().st_mtime
 
@@ -223,9 +229,7 @@ def write_run_page(
             for k, v in metrics.items()
             if k not in ("axes", "settings_key") and not isinstance(v, dict)
         }
-        parts.append(
-            _table(("metric", "value"), [(k, json.dumps(v)) for k, v in other.items()], "text")
-        )
+        parts.append(_table(("metric", "value"), [(k, _show(v)) for k, v in other.items()], "text"))
         parts.append(
             '<h2>Plots</h2><img src="errors.png" alt="tracking errors">'
             '<img src="rotors.png" alt="rotors">'
