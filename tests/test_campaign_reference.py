@@ -117,3 +117,12 @@ def test_run_page_command_reproduces_the_run(flown, tmp_path, monkeypatch):
     mb = json.loads((tmp_path / "out" / "rerun" / "four__geometric" / "metrics.json").read_text())
     assert mb["position_rms_m"] == pytest.approx(ma["position_rms_m"], rel=1e-9)
     assert mb["status"] == ma["status"] == "ok"
+
+
+def test_example_campaign_validates():
+    from pathlib import Path
+
+    example = Path(__file__).resolve().parent.parent / "examples" / "waypoints" / "campaign.toml"
+    spec = load_campaign(example)
+    assert [r.run_id for r in spec.runs] == ["four-waypoints__geometric", "four-waypoints__pid"]
+    assert spec.runs[0].reference_file == str(example.parent / "four.toml")
