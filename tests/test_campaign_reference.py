@@ -7,6 +7,7 @@ import html
 import json
 import re
 import shlex
+import shutil
 
 import numpy as np
 import pytest
@@ -126,3 +127,35 @@ def test_example_campaign_validates():
     spec = load_campaign(example)
     assert [r.run_id for r in spec.runs] == ["four-waypoints__geometric", "four-waypoints__pid"]
     assert spec.runs[0].reference_file == str(example.parent / "four.toml")
+
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+@pytest.mark.skipif(
+    CHROMIUM is None, reason="Chromium not installed (.ci/run installs Debian's chromium)"
+)
+def test_report_and_run_page_render_in_headless_chromium(flown):
+    playwright = pytest.importorskip("playwright.sync_api")
+    _, out, index = flown
+    errors: list[str] = []
+    with playwright.sync_playwright() as p:
+        browser = p.chromium.launch(
+            executable_path=CHROMIUM, args=["--no-sandbox", "--disable-gpu"]
+        )
+        page = browser.new_page(viewport={"width": 1200, "height": 900})
+        page.on("console", lambda msg: errors.append(msg.text) if msg.type == "error" else None)
+        page.on("pageerror", lambda exc: errors.append(str(exc)))
+        page.goto(index.resolve().as_uri())
+        view = next(f for f in page.frames if f != page.main_frame)
+        view.wait_for_function("window.quadctlView && window.quadctlView.draws() > 0")
+        assert view.evaluate("window.quadctlView.runs") == 1
+        page.click('a[href="runs/four__geometric/index.html"]')
+        page.wait_for_load_state("load")
+        broken = page.evaluate(
+            "Array.from(document.images).filter(i => !(i.complete && i.naturalWidth > 0)).length"
+        )
+        n_img = page.evaluate("document.images.length")
+        browser.close()
+    assert errors == []
+    assert n_img == 2 and broken == 0

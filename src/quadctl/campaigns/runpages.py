@@ -1,5 +1,4 @@
-"""One small page per campaign run: plots, metrics, settings, files, the command that
-reproduces it alone.
+"""One small page per campaign run, with the command that reproduces it alone.
 
 ``runs/<run_id>/index.html`` holds the run's status and metrics, the settings that made it
 (controller and every gain as flown, vehicle, scenario parameters, simulator settings),

@@ -159,7 +159,7 @@ def from_coefficients(breaks: np.ndarray, coeffs: np.ndarray) -> PiecewisePolyno
 
 
 def _falling(j: int, r: int) -> float:
-    """j (j - 1) ... (j - r + 1): the r-th derivative factor of s^j (0 when r > j)."""
+    """Falling factorial j (j - 1) ... (j - r + 1): the r-th derivative factor of s^j."""
     return float(math.prod(range(j - r + 1, j + 1))) if r <= j else 0.0
 
 
