@@ -197,7 +197,9 @@ def assess(result: Any, attitude_only: bool, criteria: ControlCriteria = DEFAULT
         i = _held(tilt > criteria.tilt_limit_deg, t, criteria.tilt_hold_s)
         if i is not None:
             found.append((i, Status.LOST_CONTROL, f"tilt beyond {criteria.tilt_limit_deg:g}° for more than {criteria.tilt_hold_s:g} s"))
-    yaw_ref = np.asarray(result.ref_euler if attitude_only else result.euler_des)[:, 2]
+    # the inner set-point's yaw is wrapped to (-pi, pi]; a reference turning past 180 deg is
+    # a turn asked for, not a jump
+    yaw_ref = np.unwrap(np.asarray(result.ref_euler if attitude_only else result.euler_des)[:, 2])
     excess = np.degrees(np.abs(vertical_turn(t, result.quat_wxyz, result.omega_B) - (yaw_ref - yaw_ref[0])))
     i = _first(excess > criteria.yaw_rotation_deg)
     if i is not None:

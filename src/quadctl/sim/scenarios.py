@@ -240,8 +240,9 @@ def file_scenario(
     """A position scenario flying the reference in ``path`` (see :mod:`quadctl.references.files`).
 
     The vehicle starts hovering at the reference's first point and yaw; the run lasts until
-    the reference ends plus :data:`SETTLE_AFTER_REFERENCE_S` unless ``duration`` [s] is
-    given. ``params`` records the file, its kind, its segments and, for samples, the fit
+    the reference ends, plus :data:`SETTLE_AFTER_REFERENCE_S` if it ends at rest (a
+    smoothing spline of samples may not, and holding its end point would be a step of its
+    velocity), unless ``duration`` [s] is given. ``params`` records the file, its kind, its segments and, for samples, the fit
     error of the smoothing spline.
 
     Raises
@@ -261,10 +262,13 @@ def file_scenario(
         vehicle, pos_E=start[0, :3], euler=np.array([0.0, 0.0, start[0, 3]]), vel_E=start[1, :3]
     )
     params = loaded.describe()
+    end = evaluate(loaded.reference, np.array([loaded.reference.t_end]))[0]
+    at_rest = bool(np.all(np.abs(end[1:4]) < 1e-9))  # minimum snap ends at rest; samples may not
+    settle = SETTLE_AFTER_REFERENCE_S if at_rest else 0.0
     return Scenario(
         name=f"file:{loaded.path.name}",
         reference=loaded.reference,
-        duration=duration or loaded.t_end + SETTLE_AFTER_REFERENCE_S,
+        duration=duration or loaded.t_end + settle,
         attitude_only=False,
         kind="trajectory",
         axes=(0, 1, 2),
