@@ -1,5 +1,4 @@
-"""One small page per campaign run: plots, metrics, settings, files, the command that
-reproduces it alone.
+"""One small page per campaign run, with the command that reproduces it alone.
 
 ``runs/<run_id>/index.html`` holds the run's status and metrics, the settings that made it
 (controller and every gain as flown, vehicle, scenario parameters, simulator settings),
@@ -93,8 +92,6 @@ def simulate_argv(
             argv += ["--amplitude", repr(run.amplitude_deg)]
         if run.omega_rad_s is not None:
             argv += ["--omega", repr(run.omega_rad_s)]
-        if not run.accel_feedforward:
-            argv += ["--no-accel-feedforward"]
     argv += [
         "--duration",
         repr(float(cfg["duration"])),
@@ -106,6 +103,8 @@ def simulate_argv(
         repr(spec.log_rate_hz),
         "--mixer-priority",
         entry.mixer_priority,
+        "--feedforward",
+        run.feedforward,
         "--out",
         out,
     ]
@@ -148,6 +147,12 @@ def _metrics_table(m: dict[str, Any]) -> str:
         for ax, a in axes.items()
     ]
     return _table(("axis", *cols), rows)
+
+
+def _show(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    return "" if v is None else str(v)
 
 
 def _stale(path: Path, source: Path) -> bool:
@@ -223,9 +228,7 @@ def write_run_page(
             for k, v in metrics.items()
             if k not in ("axes", "settings_key") and not isinstance(v, dict)
         }
-        parts.append(
-            _table(("metric", "value"), [(k, json.dumps(v)) for k, v in other.items()], "text")
-        )
+        parts.append(_table(("metric", "value"), [(k, _show(v)) for k, v in other.items()], "text"))
         parts.append(
             '<h2>Plots</h2><img src="errors.png" alt="tracking errors">'
             '<img src="rotors.png" alt="rotors">'
