@@ -22,7 +22,13 @@ from quadctl.controllers.plugins import load_plugin
 from quadctl.core.errors import QuadctlError
 
 PLUGIN = Path(__file__).resolve().parent.parent / "examples" / "custom_controller.py"
-SHIPPED = ("backstepping", "integral-backstepping", "coupled-integral-backstepping", "geometric", "pid")
+SHIPPED = (
+    "backstepping",
+    "integral-backstepping",
+    "coupled-integral-backstepping",
+    "geometric",
+    "pid",
+)
 
 
 @pytest.fixture(scope="module")
@@ -46,14 +52,21 @@ def test_records_are_complete_and_consistent():
         assert set(rec.tables) <= {"attitude", "position"}
 
 
-@pytest.mark.parametrize("name", ["backstepping", "integral-backstepping", "coupled-integral-backstepping", "pid"])
+@pytest.mark.parametrize(
+    "name", ["backstepping", "integral-backstepping", "coupled-integral-backstepping", "pid"]
+)
 def test_jacfwd_linearisation_equals_the_analytic_one(name, flyart):
     """The default (jax.jacfwd at trim) and each law's printed linearisation agree at the preset."""
     rec = get_controller(name)
     g = gains_to_dict(rec.default_gains())
     for axis in AXES:
-        np.testing.assert_allclose(jacobian_pid(rec, axis, g, flyart), rec.axis_pid(axis, g, flyart),
-                                   rtol=1e-9, atol=1e-9, err_msg=f"{name} {axis}")
+        np.testing.assert_allclose(
+            jacobian_pid(rec, axis, g, flyart),
+            rec.axis_pid(axis, g, flyart),
+            rtol=1e-9,
+            atol=1e-9,
+            err_msg=f"{name} {axis}",
+        )
 
 
 def test_plugin_linearisation_is_its_pd(my_pd, flyart):
@@ -62,9 +75,13 @@ def test_plugin_linearisation_is_its_pd(my_pd, flyart):
     inertia, damping = np.asarray(flyart.inertia), np.asarray(flyart.damping)
     for i, axis in enumerate(("roll", "pitch", "yaw")):
         kd = g["kd_att"] - damping[i] / inertia[i]
-        np.testing.assert_allclose(my_pd.axis_pid(axis, g, flyart), (g["kp_att"], kd, 0.0), rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(
+            my_pd.axis_pid(axis, g, flyart), (g["kp_att"], kd, 0.0), rtol=1e-9, atol=1e-12
+        )
     for axis in ("x", "y", "z"):
-        np.testing.assert_allclose(my_pd.axis_pid(axis, g, flyart), (g["kp_pos"], g["kd_pos"], 0.0), rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(
+            my_pd.axis_pid(axis, g, flyart), (g["kp_pos"], g["kd_pos"], 0.0), rtol=1e-9, atol=1e-12
+        )
 
 
 def _write(path: Path, text: str) -> Path:
@@ -75,13 +92,45 @@ def _write(path: Path, text: str) -> Path:
 def test_plugin_gains_file_is_read_and_checked(my_pd, tmp_path, capsys):
     good = _write(tmp_path / "pd.toml", 'controller = "my-pd"\n[gains]\nkp_att = 30.0\n')
     out = tmp_path / "run"
-    assert cli_main(["simulate", "--plugin", str(PLUGIN), "--controller", "my-pd", "--gains", str(good),
-                     "--scenario", "pitch-step", "--duration", "1.0", "--out", str(out)]) == 0
+    assert (
+        cli_main(
+            [
+                "simulate",
+                "--plugin",
+                str(PLUGIN),
+                "--controller",
+                "my-pd",
+                "--gains",
+                str(good),
+                "--scenario",
+                "pitch-step",
+                "--duration",
+                "1.0",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     meta = np.load(out / "log.npz", allow_pickle=False)
     assert "my-pd on pitch-step" in capsys.readouterr().out and meta is not None
-    bad = _write(tmp_path / "bad.toml", '[gains]\nkp_att = -5.0\n')
-    assert cli_main(["simulate", "--plugin", str(PLUGIN), "--controller", "my-pd", "--gains", str(bad),
-                     "--out", str(tmp_path / "bad")]) == 2
+    bad = _write(tmp_path / "bad.toml", "[gains]\nkp_att = -5.0\n")
+    assert (
+        cli_main(
+            [
+                "simulate",
+                "--plugin",
+                str(PLUGIN),
+                "--controller",
+                "my-pd",
+                "--gains",
+                str(bad),
+                "--out",
+                str(tmp_path / "bad"),
+            ]
+        )
+        == 2
+    )
     assert "gain 'kp_att' must be positive" in capsys.readouterr().err
 
 
@@ -107,13 +156,17 @@ def test_plugin_flies_a_campaign_with_its_own_gains(my_pd, tmp_path):
     from quadctl.campaigns.run import run_campaign
     from quadctl.campaigns.spec import campaign_from_dict
 
-    doc = _campaign('[[controllers]]\nname = "my-pd"\n\n[[controllers]]\nname = "my-pd"\nlabel = "my-pd-soft"\n'
-                    'gains = {kp_att = 15.0, kd_att = 6.0}\n')
+    doc = _campaign(
+        '[[controllers]]\nname = "my-pd"\n\n[[controllers]]\nname = "my-pd"\nlabel = "my-pd-soft"\n'
+        "gains = {kp_att = 15.0, kd_att = 6.0}\n"
+    )
     spec = campaign_from_dict(doc)
     counts = run_campaign(spec, tmp_path, progress=False)
     assert counts == {"ok": 2}
-    m = {lab: json.loads((tmp_path / "runs" / f"pitch-step__{lab}" / "metrics.json").read_text())
-         for lab in ("my-pd", "my-pd-soft")}
+    m = {
+        lab: json.loads((tmp_path / "runs" / f"pitch-step__{lab}" / "metrics.json").read_text())
+        for lab in ("my-pd", "my-pd-soft")
+    }
     rise = {lab: m[lab]["axes"]["pitch"]["rise_time_s"] for lab in m}
     # second-order attitude loops: kp 40, kd 10 rises faster than kp 15, kd 6 (kd above
     # includes the rotor damping the plant adds); the soft gains were flown, not the preset
@@ -121,12 +174,27 @@ def test_plugin_flies_a_campaign_with_its_own_gains(my_pd, tmp_path):
 
 
 def test_plugin_analyze_and_tune(my_pd, tmp_path, capsys):
-    assert cli_main(["analyze", "--plugin", str(PLUGIN), "--controller", "my-pd", "--axis", "z"]) == 0
+    assert (
+        cli_main(["analyze", "--plugin", str(PLUGIN), "--controller", "my-pd", "--axis", "z"]) == 0
+    )
     out = capsys.readouterr().out
     row = next(line for line in out.splitlines() if line.split()[:1] == ["z"])
     assert row.split()[2:5] == ["1", "1.5", "0"], row  # K_P = kp_pos, K_D = kd_pos, K_I = 0
-    rc = cli_main(["tune", "--plugin", str(PLUGIN), "--controller", "my-pd", "--loop", "attitude", "--axis", "roll",
-                   "--out", str(tmp_path / "tune")])
+    rc = cli_main(
+        [
+            "tune",
+            "--plugin",
+            str(PLUGIN),
+            "--controller",
+            "my-pd",
+            "--loop",
+            "attitude",
+            "--axis",
+            "roll",
+            "--out",
+            str(tmp_path / "tune"),
+        ]
+    )
     assert rc == 0
     text = (tmp_path / "tune" / "gains.toml").read_text()
     assert 'controller = "my-pd"' in text and "kp_att" in text and "kd_att" in text

@@ -66,7 +66,9 @@ def _imported_packages(module: Path) -> list[tuple[int, str]]:
             else:
                 names = [node.module]
         elif isinstance(node, ast.ImportFrom) and node.level > 0:
-            raise AssertionError(f"{module}:{node.lineno}: relative import; quadctl uses absolute ones")
+            raise AssertionError(
+                f"{module}:{node.lineno}: relative import; quadctl uses absolute ones"
+            )
         for name in names:
             parts = name.split(".")
             if parts[0] != "quadctl":
@@ -88,7 +90,9 @@ def test_every_package_has_a_layer() -> None:
     assert packages <= set(LAYER_OF), sorted(packages - set(LAYER_OF))
 
 
-@pytest.mark.parametrize("module", sorted(PACKAGE.rglob("*.py")), ids=lambda p: str(p.relative_to(PACKAGE)))
+@pytest.mark.parametrize(
+    "module", sorted(PACKAGE.rglob("*.py")), ids=lambda p: str(p.relative_to(PACKAGE))
+)
 def test_imports_point_downwards(module: Path) -> None:
     own = _package_of(module)
     bad = [
@@ -102,5 +106,16 @@ def test_imports_point_downwards(module: Path) -> None:
 def test_the_checker_sees_an_upward_import(tmp_path: Path) -> None:
     """The walker itself: an upward import inside a function is found."""
     src = tmp_path / "m.py"
-    src.write_text("def f():\n    from quadctl.sim.api import simulate\n    import quadctl.core.lie\n")
+    src.write_text(
+        "def f():\n    from quadctl.sim.api import simulate\n    import quadctl.core.lie\n"
+    )
     assert _imported_packages(src) == [(2, "sim"), (3, "core")]
+
+
+def test_every_folder_says_what_it_holds_and_may_import() -> None:
+    for pkg in sorted(set(LAYER_OF) - {"__init__"}):
+        readme = PACKAGE / pkg / "README.md"
+        assert readme.is_file(), f"{pkg}/ has no README.md"
+        assert "May import" in readme.read_text(), (
+            f"{pkg}/README.md does not say what it may import"
+        )

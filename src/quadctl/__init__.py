@@ -75,7 +75,7 @@ _API: dict[str, str] = {
 __all__ = sorted(_API)
 
 
-def __getattr__(name: str) -> Any:
+def __getattr__(name: str) -> Any:  # noqa: ANN401 (any public object)
     """Load a public name from its module on first use (PEP 562)."""
     module = _API.get(name)
     if module is None:
@@ -86,5 +86,5 @@ def __getattr__(name: str) -> Any:
 
 
 def __dir__() -> list[str]:
-    """The public names (for tab completion)."""
+    """List the public names (for tab completion)."""
     return sorted([*__all__, "__version__"])

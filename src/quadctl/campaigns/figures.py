@@ -7,12 +7,12 @@ from pathlib import Path
 import numpy as np
 
 from quadctl.sim.assess import attitude_error_angle, tilt_angle
+from quadctl.sim.plots import pyplot
 from quadctl.sim.result import SimResult
+from quadctl.sim.scenarios import scenario_type
 
 _EXTRA = ("#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf")
 _AX = {"roll": 0, "pitch": 1, "yaw": 2}
-_EXCITED = {"pitch-step": ("pitch",), "roll-step": ("roll",), "roll-pitch-step": ("roll", "pitch"), "yaw-step": ("yaw",), "pitch-sine": ("pitch",),
-            "yaw-sine": ("yaw",), "pitch-yaw-sine": ("pitch", "yaw")}
 
 
 def colour(label: str, order: list[str]) -> str:
@@ -29,20 +29,13 @@ def colour(label: str, order: list[str]) -> str:
     return _EXTRA[order.index(label) % len(_EXTRA)] if label in order else "#333333"
 
 
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def _lbl(meta: dict, res: SimResult) -> str:
     s = meta.get("controller_label", meta.get("controller", "?"))
     p = meta.get("scenario_params", {})
     sweep = "@" in meta.get("run_id", "").split("__")[0]
-    if "omega" in p and (meta.get("scenario") == "figure8" or sweep):
+    if "omega" in p and (scenario_type(meta.get("scenario", "")).kind == "trajectory" or sweep):
         s += f" ({p['omega']:g} rad/s)"
     elif "amplitude_deg" in p and sweep:
         s += f" ({p['amplitude_deg']:g}°)"
@@ -52,8 +45,8 @@ def _lbl(meta: dict, res: SimResult) -> str:
 
 def attitude_figures(scenario: str, runs: list[SimResult], order: list[str], out: Path, stem: str) -> list[Path]:
     """Response against reference and tracking error of the excited axes [deg]."""
-    plt = _plt()
-    axes_names = _EXCITED[scenario]
+    plt = pyplot()
+    axes_names = scenario_type(scenario).axes
     paths = []
     fig, axs = plt.subplots(len(axes_names), 1, figsize=(8.5, 3.2 * len(axes_names)), sharex=True, squeeze=False)
     for k, an in enumerate(axes_names):
@@ -102,7 +95,7 @@ def attitude_figures(scenario: str, runs: list[SimResult], order: list[str], out
 
 def trajectory_figures(runs: list[SimResult], order: list[str], out: Path, stem: str) -> list[Path]:
     """Plan view (x-y) and altitude (z) of the figure-8, position and attitude errors."""
-    plt = _plt()
+    plt = pyplot()
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.8), gridspec_kw={"width_ratios": [1, 1.4]})
     r0 = runs[0]
     a1.plot(r0.ref_pos_E[:, 1], r0.ref_pos_E[:, 0], "k--", lw=1.3, label="reference")
@@ -166,7 +159,7 @@ def _clip_to_reference(ax: object, refs: list[np.ndarray]) -> None:
 def setpoint_figure(runs: list[SimResult], order: list[str], out: Path, stem: str) -> Path:
     """Inner-loop attitude set-points (from the position loop) against the response, and the
     attitude error, in position runs: thesis Figs. 4.30-4.33 (geometric on the figure-8)."""
-    plt = _plt()
+    plt = pyplot()
     fig, axs = plt.subplots(4, 1, figsize=(8.5, 10), sharex=True)
     for r in runs:
         c = colour(r.meta["controller_label"], order)
@@ -192,7 +185,7 @@ def setpoint_figure(runs: list[SimResult], order: list[str], out: Path, stem: st
 
 def sweep_figure(metrics: list[dict], order: list[str], out: Path, stem: str) -> Path:
     """Position RMS error against figure-8 frequency, per controller; failures marked."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(1, 1, figsize=(8, 4))
     for label in order:
         ms = sorted((m for m in metrics if m["controller"] == label and m.get("omega_rad_s") is not None), key=lambda m: m["omega_rad_s"])
@@ -219,7 +212,7 @@ def sweep_figure(metrics: list[dict], order: list[str], out: Path, stem: str) ->
 
 def regulation_figures(scenario: str, runs: list[SimResult], order: list[str], out: Path, stem: str) -> list[Path]:
     """Tilt [deg], altitude [m] and position error [m] against time (upset, disturbance)."""
-    plt = _plt()
+    plt = pyplot()
     fig, axs = plt.subplots(3, 1, figsize=(8.5, 8), sharex=True)
     for r in runs:
         c = colour(r.meta["controller_label"], order)

@@ -16,13 +16,14 @@ from markupsafe import Markup
 
 from quadctl.campaigns import figures as figs
 from quadctl.campaigns.run import RUNS_DIR, load_run_metrics
-from quadctl.campaigns.spec import REFERENCE_SCENARIO, CampaignSpec
 from quadctl.campaigns.runpages import write_run_page
-from quadctl.campaigns.views import trajectory_view
+from quadctl.campaigns.spec import CampaignSpec
 from quadctl.campaigns.tables import _fmt, claims_rows, scenario_table, to_csv, to_markdown
 from quadctl.core.status import FAILED, LOOP_STATUSES, Status
 from quadctl.sim.assess import DEFAULT_CRITERIA
+from quadctl.campaigns.views import trajectory_view
 from quadctl.sim.result import SimResult, _atomic_write
+from quadctl.sim.scenarios import scenario_type
 
 _CAPTIONS = {
     "figure8": "With the position loop closed the inner loop tracks the attitude set-points the position law computes: "
@@ -83,7 +84,22 @@ def render_page(context: dict[str, Any]) -> str:
 
 def build_report(spec: CampaignSpec, out: str | Path, mcap: bool = False) -> Path:
     """Write ``out/index.html``, ``out/comparison.md``, ``out/tables/*``, ``out/figures/*``
-    and a page per run (``out/runs/<run_id>/index.html``, with ``log.mcap`` if ``mcap``)."""
+    and a page per run (``out/runs/<run_id>/index.html``, with ``log.mcap`` if ``mcap``).
+
+    Parameters
+    ----------
+    spec
+        The campaign whose runs are in ``out``.
+    out
+        The campaign's output folder (as given to :func:`quadctl.campaigns.run_campaign`).
+    mcap
+        Also export each run as MCAP.
+
+    Returns
+    -------
+    Path
+        The HTML report.
+    """
     out = Path(out)
     metrics = load_run_metrics(out, spec)
     fig_dir, tab_dir = out / "figures", out / "tables"
@@ -103,9 +119,10 @@ def build_report(spec: CampaignSpec, out: str | Path, mcap: bool = False) -> Pat
                 runs.append(SimResult.load_npz(p))
         images, view = [], ""
         if runs:
-            if scenario.endswith(("-step", "-sine")):
+            shown_as = scenario_type(scenario).figures
+            if shown_as == "attitude":
                 images = figs.attitude_figures(scenario, runs, order, fig_dir, sid)
-            elif scenario in ("figure8", REFERENCE_SCENARIO):
+            elif shown_as == "trajectory":
                 sweep = len({m.get("omega_rad_s") for m in ms}) > 1
                 if sweep:
                     images = [figs.sweep_figure(ms, order, fig_dir, sid)]

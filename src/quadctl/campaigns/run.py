@@ -20,14 +20,17 @@ import time
 import traceback
 from collections import OrderedDict
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
 import jax
 import numpy as np
 
-from quadctl.campaigns.spec import CampaignSpec, RunSpec
+from quadctl.campaigns.spec import CampaignSpec, ControllerEntry, RunSpec
 from quadctl.sim.result import SimResult, _atomic_write
+from quadctl.sim.scenarios import Scenario
+from quadctl.vehicle import VehicleParams, load_vehicle
 
 RUNS_DIR = "runs"
 
@@ -64,7 +67,8 @@ def _entry(spec: CampaignSpec, run: RunSpec) -> Any:
     return next(c for c in spec.controllers if c.label == run.controller)
 
 
-def _gains(entry: Any) -> Any:
+def resolve_gains(entry: ControllerEntry) -> Any:
+    """The gain set a campaign entry flies: its gains file (or the preset), then its table."""
     from quadctl.controllers import get_controller
     from quadctl.controllers.gains import gains_from_dict, gains_to_dict, load_gains
 
@@ -90,79 +94,99 @@ def scenario_for(run: RunSpec, vehicle: Any) -> Any:
     )
 
 
-def _group_key(run: RunSpec, sc: Any) -> tuple:
-    # references of one type and shape stack into one batch (e.g. two waypoint files with
-    # as many segments)
-    shapes = tuple(np.shape(leaf) for leaf in jax.tree_util.tree_leaves(sc.reference))
-    return (run.controller, type(sc.reference).__name__, shapes, sc.attitude_only, run.feedforward)
+@dataclass(frozen=True)
+class PlannedRun:
+    """A run with its scenario built (once, at planning)."""
+
+    run: RunSpec
+    scenario: Scenario
+
+
+@dataclass(frozen=True)
+class Group:
+    """Runs of one controller entry that fly in one batched rollout."""
+
+    entry: ControllerEntry
+    gains: Any
+    runs: tuple[PlannedRun, ...]
+
+
+@dataclass(frozen=True)
+class FlownRun:
+    """A run's outcome: its result cut to its own duration, or the error that stopped it."""
+
+    planned: PlannedRun
+    result: SimResult | None
+    error: str | None = None
 
 
 def _stack(items: list[Any]) -> Any:
     return jax.tree_util.tree_map(lambda *a: np.stack([np.asarray(x) for x in a]), *items)
 
 
-def _fly_group(spec: CampaignSpec, runs: list[RunSpec]) -> list[tuple[RunSpec, SimResult | None, Any, str | None]]:
-    """Fly one group of runs in one batched call; returns (run, result, scenario, error)."""
+def plan_groups(spec: CampaignSpec, pending: list[RunSpec], vehicle: VehicleParams | None = None) -> list[Group]:
+    """Build each pending run's scenario once and group the runs that share a rollout.
+
+    Runs group by controller entry, feed-forward and the scenario's own
+    :meth:`Scenario.batch_key` (loop and reference structure); each entry's gains are
+    resolved once.
+    """
+    vehicle = load_vehicle(spec.vehicle) if vehicle is None else vehicle
+    entries = {c.label: c for c in spec.controllers}
+    gains = {label: resolve_gains(c) for label, c in entries.items() if any(r.controller == label for r in pending)}
+    groups: OrderedDict[tuple, list[PlannedRun]] = OrderedDict()
+    for r in pending:
+        sc = scenario_for(r, vehicle)
+        groups.setdefault((r.controller, r.feedforward, sc.batch_key()), []).append(PlannedRun(r, sc))
+    return [Group(entries[runs[0].run.controller], gains[runs[0].run.controller], tuple(runs))
+            for runs in groups.values()]
+
+
+def fly_group(spec: CampaignSpec, group: Group, vehicle: VehicleParams) -> list[FlownRun]:
+    """Fly one group in one batched call, at its longest duration; cut each run to its own."""
     from quadctl.controllers import get_controller
     from quadctl.dynamics.rigid_body import no_disturbance
-    from quadctl.dynamics.state import hover_state
-    from quadctl.sim.api import simulate_batch
+    from quadctl.sim.api import flying_start, simulate_batch
     from quadctl.sim.config import SimConfig
-    from quadctl.vehicle import load_vehicle
 
-    vehicle = load_vehicle(spec.vehicle)
-    entry = _entry(spec, runs[0])
-    ctrl = get_controller(entry.name)
-    gains = _gains(entry)
-    scs = [scenario_for(r, vehicle) for r in runs]
+    scs = [p.scenario for p in group.runs]
     duration = max(s.duration for s in scs)
     dt = 1.0 / spec.rate_hz
     log_dt = max(dt, round((1.0 / spec.log_rate_hz) / dt) * dt)
     cfg = SimConfig(duration=duration, dt=dt, sensor_delay=spec.sensor_delay_s, log_dt=log_dt,
-                    attitude_only=scs[0].attitude_only, mixer_priority=entry.mixer_priority,
-                    feedforward=runs[0].feedforward)
+                    attitude_only=scs[0].attitude_only, mixer_priority=group.entry.mixer_priority,
+                    feedforward=group.runs[0].run.feedforward)
     with jax.enable_x64(True):
-        x0s = []
-        for s in scs:
-            if s.x0 is not None:
-                x0s.append(s.x0)
-            else:
-                r0 = jax.tree_util.tree_map(np.asarray, s.reference.at(np.float64(0.0)))
-                x0s.append(hover_state(vehicle, pos_E=r0.pos_E, vel_E=r0.vel_E))
+        x0s = [s.x0 if s.x0 is not None else flying_start(vehicle, s.reference) for s in scs]
         dists = [s.disturbance if s.disturbance is not None else no_disturbance() for s in scs]
         res = simulate_batch(
-            ctrl, _stack([s.reference for s in scs]), batched=["x0", "reference", "disturbance"], vehicle=vehicle,
-            gains=gains, x0=_stack(x0s), config=cfg, disturbance=_stack(dists), criteria=False,
+            get_controller(group.entry.name), _stack([s.reference for s in scs]),
+            batched=["x0", "reference", "disturbance"], vehicle=vehicle, gains=group.gains, x0=_stack(x0s),
+            config=cfg, disturbance=_stack(dists), criteria=False,
         )
-    out = []
-    for i, (r, s) in enumerate(zip(runs, scs)):
-        one = res.run(i)
-        n = min(one.t.size, int(round(s.duration / log_dt)))
-        one = _truncate(one, n, s)
-        one.meta = {**res.meta, "batched": [], "scenario": r.scenario, "scenario_id": r.scenario_id, "run_id": r.run_id,
-                    "controller_label": r.controller, "controller": entry.name, "scenario_params": s.params,
-                    "config": {**dataclasses.asdict(cfg), "duration": s.duration}}
-        out.append((r, one, s, None))
-    return out
+    flown = []
+    for i, p in enumerate(group.runs):
+        r, s = p.run, p.scenario
+        meta = {**res.meta, "batched": [], "scenario": r.scenario, "scenario_id": r.scenario_id, "run_id": r.run_id,
+                "controller_label": r.controller, "controller": group.entry.name, "scenario_params": s.params,
+                "config": {**dataclasses.asdict(cfg), "duration": s.duration}}
+        one = dataclasses.replace(_as_flown_alone(res.run(i).until(s.duration), s), meta=meta)
+        flown.append(FlownRun(p, one))
+    return flown
 
 
-def _truncate(r: SimResult, n: int, scenario: Any) -> SimResult:
-    """The first ``n`` samples of a run flown in a longer batch, as if flown alone: the
-    loop's event is kept only if it falls inside, the saturation time is counted on these
-    samples only (up to the event), and the run is judged on them (:mod:`quadctl.sim.assess`)."""
-    from quadctl.sim.metrics import saturation_time
+def _as_flown_alone(r: SimResult, scenario: Scenario) -> SimResult:
+    """A run cut from a longer batch, judged as if flown alone: the loop's event is kept
+    only if it falls inside, the saturation time is counted on its samples only (up to the
+    event), and the run is judged on them (:mod:`quadctl.sim.assess`)."""
     from quadctl.sim.assess import with_assessment
+    from quadctl.sim.metrics import saturation_time
 
-    kw = {}
-    for f in dataclasses.fields(r):
-        v = getattr(r, f.name)
-        kw[f.name] = v[:n] if isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[0] == r.t.shape[0] else v
-    out = SimResult(**kw)
-    if np.isfinite(out.t_event) and out.t_event > out.t[-1] + 1e-12:  # event after this run's end
-        out.status, out.t_event = np.asarray(0), np.asarray(np.inf)
-    t_end = float(out.t_event) if np.isfinite(out.t_event) else float(out.t[-1]) + 1e-9
-    out.saturation_time = np.asarray(saturation_time(out, t_end))
-    return with_assessment(out, scenario.attitude_only, scenario.criteria)
+    if np.isfinite(r.t_event) and r.t_event > r.t[-1] + 1e-12:  # event after this run's end
+        r = dataclasses.replace(r, status=np.asarray(0), t_event=np.asarray(np.inf))
+    t_end = float(r.t_event) if np.isfinite(r.t_event) else float(r.t[-1]) + 1e-9
+    r = dataclasses.replace(r, saturation_time=np.asarray(saturation_time(r, t_end)))
+    return with_assessment(r, scenario.attitude_only, scenario.criteria)
 
 
 def _write_run(out: Path, spec: CampaignSpec, run: RunSpec, res: SimResult | None, sc: Any, error: str | None) -> dict:
@@ -194,36 +218,25 @@ def _json_default(o: Any) -> Any:
     return str(o)
 
 
-def _group_worker(args: tuple[CampaignSpec, list[RunSpec], str]) -> list[str]:
-    spec, runs, out = args
-    return _do_group(spec, runs, Path(out))
+def _group_worker(args: tuple[CampaignSpec, Group, VehicleParams, str]) -> list[str]:
+    spec, group, vehicle, out = args
+    return _do_group(spec, group, vehicle, Path(out))
 
 
-def _do_group(spec: CampaignSpec, runs: list[RunSpec], out: Path) -> list[str]:
+def _do_group(spec: CampaignSpec, group: Group, vehicle: VehicleParams, out: Path) -> list[str]:
+    """Fly a group and write its runs; an exception is recorded run by run."""
     try:
-        flown = _fly_group(spec, runs)
+        flown = fly_group(spec, group, vehicle)
     except Exception as exc:  # recorded per run; the campaign goes on
         msg = f"{type(exc).__name__}: {exc}"
         if os.environ.get("QUADCTL_DEBUG"):
             traceback.print_exc()
-        flown = [(r, None, None, msg) for r in runs]
+        flown = [FlownRun(p, None, msg) for p in group.runs]
     statuses = []
-    for r, res, sc, err in flown:
-        m = _write_run(out, spec, r, res, sc, err)
+    for f in flown:
+        m = _write_run(out, spec, f.planned.run, f.result, f.planned.scenario, f.error)
         statuses.append(str(m["status"]))
     return statuses
-
-
-def plan_groups(spec: CampaignSpec, pending: list[RunSpec]) -> list[list[RunSpec]]:
-    """Group pending runs that can share one batched call."""
-    from quadctl.vehicle import load_vehicle
-
-    vehicle = load_vehicle(spec.vehicle)
-    groups: OrderedDict[tuple, list[RunSpec]] = OrderedDict()
-    for r in pending:
-        sc = scenario_for(r, vehicle)
-        groups.setdefault(_group_key(r, sc), []).append(r)
-    return list(groups.values())
 
 
 class Progress:
@@ -271,7 +284,8 @@ def run_campaign(spec: CampaignSpec, out: str | Path, jobs: int = 1, progress: b
     bar = Progress(len(spec.runs), len(spec.runs) - len(pending)) if progress else None
     if bar and not pending:
         bar.update(0)
-    groups = plan_groups(spec, pending)
+    vehicle = load_vehicle(spec.vehicle)
+    groups = plan_groups(spec, pending, vehicle)
     counts: dict[str, int] = {}
 
     def account(statuses: list[str]) -> None:
@@ -284,12 +298,12 @@ def run_campaign(spec: CampaignSpec, out: str | Path, jobs: int = 1, progress: b
 
     if jobs <= 1 or len(groups) <= 1:
         for g in groups:
-            account(_do_group(spec, g, out))
+            account(_do_group(spec, g, vehicle, out))
     else:
         import multiprocessing as mp
 
         with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
-            for statuses in pool.map(_group_worker, [(spec, g, str(out)) for g in groups]):
+            for statuses in pool.map(_group_worker, [(spec, g, vehicle, str(out)) for g in groups]):
                 account(statuses)
     return counts
 

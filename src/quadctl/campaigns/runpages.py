@@ -50,22 +50,12 @@ def write_gains_file(path: Path, controller: str, gains: dict[str, Any]) -> Path
     return path
 
 
-def flown_gains(spec: CampaignSpec, run: RunSpec) -> dict[str, Any] | None:
-    """Every gain of the run's controller as the campaign flew it (None: no gains type)."""
-    from quadctl.campaigns.run import _entry, _gains
-    from quadctl.controllers import get_controller
+def flown_gains(spec: CampaignSpec, run: RunSpec) -> dict[str, Any]:
+    """Every gain of the run's controller as the campaign flew it."""
+    from quadctl.campaigns.run import _entry, resolve_gains
     from quadctl.controllers.gains import gains_to_dict
 
-    entry = _entry(spec, run)
-    g = _gains(entry)
-    if g is None:
-        ctrl = get_controller(entry.name)
-        try:
-            g = ctrl.default_gains()
-            return gains_to_dict(g)
-        except Exception:  # a plugin's gains that the gains files do not describe
-            return None
-    return gains_to_dict(g)
+    return gains_to_dict(resolve_gains(_entry(spec, run)))
 
 
 def simulate_argv(

@@ -173,6 +173,16 @@ def list_campaigns() -> list[str]:
 def load_campaign(name_or_path: str | Path) -> CampaignSpec:
     """Load a shipped campaign by name (``thesis``, ``envelope``) or a TOML file, validated.
 
+    Parameters
+    ----------
+    name_or_path
+        A shipped campaign's name or the path of a campaign TOML file.
+
+    Returns
+    -------
+    CampaignSpec
+        The validated campaign.
+
     Raises
     ------
     CampaignError

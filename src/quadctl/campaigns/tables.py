@@ -9,15 +9,7 @@ from typing import Any
 
 from quadctl.campaigns.claims import claims_for, verdict
 from quadctl.campaigns.spec import CampaignSpec
-
-_STEP = ("rise_time_s", "overshoot_pct", "settling_time_s", "steady_state_error_deg", "rms_deg", "peak_deg")
-_SINE = ("rms_deg", "peak_deg", "phase_lag_s", "amplitude_ratio")
-_POS = ("rms_m", "peak_m")
-_KIND = {"pitch-step": "step", "roll-step": "step", "roll-pitch-step": "step", "yaw-step": "step", "pitch-sine": "sine", "yaw-sine": "sine",
-         "pitch-yaw-sine": "sine", "figure8": "trajectory", "reference": "trajectory", "hover": "regulation", "upset": "regulation",
-         "disturbance": "regulation"}
-_EXCITED = {"pitch-step": ("pitch",), "roll-step": ("roll",), "roll-pitch-step": ("roll", "pitch"), "yaw-step": ("yaw",), "pitch-sine": ("pitch",),
-            "yaw-sine": ("yaw",), "pitch-yaw-sine": ("pitch", "yaw")}
+from quadctl.sim.scenarios import scenario_type
 
 
 def _want(name: str, spec: CampaignSpec) -> bool:
@@ -26,26 +18,19 @@ def _want(name: str, spec: CampaignSpec) -> bool:
 
 
 def columns(scenario: str, spec: CampaignSpec) -> list[tuple[str, str | None, str]]:
-    """(header, axis or None, metric) columns of a scenario's table."""
-    kind = _KIND[scenario]
+    """(header, axis or None, metric) columns of a scenario's table, from its record."""
+    rec = scenario_type(scenario)
     cols: list[tuple[str, str | None, str]] = []
-    if kind in ("step", "sine"):
-        for ax in _EXCITED[scenario]:
-            for m in (_STEP if kind == "step" else _SINE):
-                if _want(m, spec):
-                    cols.append((f"{ax} {m}", ax, m))
-    else:
-        for ax in ("x", "y", "z"):
-            for m in _POS:
-                if _want(m, spec):
-                    cols.append((f"{ax} {m}", ax, m))
-        if kind == "trajectory":  # the inner loop's set-point tracking (thesis Fig. 4.33)
-            for ax in ("roll", "pitch", "yaw"):
-                if _want("rms_deg", spec):
-                    cols.append((f"{ax} rms_deg", ax, "rms_deg"))
-        for m in ("position_rms_m", "recovered", "time_to_level_s", "altitude_lost_m", "final_position_error_m"):
-            if m in spec.metrics and (m == "position_rms_m" or scenario == "upset"):
-                cols.append((m, None, m))
+    for ax in rec.axes:
+        for m in rec.axis_metrics:
+            if _want(m, spec):
+                cols.append((f"{ax} {m}", ax, m))
+    for ax in rec.setpoint_axes:  # the inner loop's set-point tracking (thesis Fig. 4.33)
+        if _want("rms_deg", spec):
+            cols.append((f"{ax} rms_deg", ax, "rms_deg"))
+    for m in rec.run_metrics:
+        if m in spec.metrics:
+            cols.append((m, None, m))
     if "saturation_time_s" in spec.metrics:
         cols.append(("saturation_time_s", None, "saturation_time_s"))
     cols += [("mixer", None, "mixer_priority"), ("feed-forward", None, "feedforward")]

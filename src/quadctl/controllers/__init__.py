@@ -41,6 +41,16 @@ CONTROLLERS: dict[str, Controller] = {}
 def get_controller(name: str) -> Controller:
     """The registered controller called ``name``.
 
+    Parameters
+    ----------
+    name
+        Registry name, e.g. ``"backstepping"``.
+
+    Returns
+    -------
+    Controller
+        Its record.
+
     Raises
     ------
     ControllerError
@@ -54,7 +64,18 @@ def get_controller(name: str) -> Controller:
 
 
 def register_controller(controller: Controller) -> Controller:
-    """Add a user controller to the registry (so the CLI and campaigns can fly it)."""
+    """Add a user controller to the registry (so the CLI and campaigns can fly it).
+
+    Parameters
+    ----------
+    controller
+        Its record; a controller of the same name is replaced.
+
+    Returns
+    -------
+    Controller
+        ``controller``.
+    """
     if not isinstance(controller, Controller):
         raise ControllerError(f"register_controller expects a Controller, got {type(controller).__name__}")
     if not CONTROLLERS:
@@ -64,7 +85,7 @@ def register_controller(controller: Controller) -> Controller:
 
 
 def controller_names() -> list[str]:
-    """Names of every registered controller, sorted."""
+    """Return the names of every registered controller, sorted."""
     if not CONTROLLERS:
         CONTROLLERS.update(_registry())
     return sorted(CONTROLLERS)

@@ -63,7 +63,7 @@ Linearise = Callable[[str, Mapping[str, float], Any], AxisPID]
 
 
 def _meta(default: Any = None, factory: Any = None) -> Any:
-    """A descriptive field of the record: not part of its identity (hash, equality)."""
+    """Declare a descriptive field of the record: not part of its identity (hash, equality)."""
     if factory is not None:
         return field(default_factory=factory, compare=False)
     return field(default=default, compare=False)
@@ -107,7 +107,7 @@ class Controller:
     where they come from; loops left out use the thesis's backstepping ones (3.3.1)."""
 
     def default_gains(self) -> Any:
-        """The shipped preset gains."""
+        """Return the shipped preset gains."""
         return self.gains_type()
 
     @property

@@ -162,10 +162,10 @@ class PIDGains:
     ``I (ki xi + kp e + kd de/dt)`` and the acceleration command ``acc_d + ki xi + kp e +
     kd de/dt``. Attitude: the hover linearisation of the backstepping preset (Table 3.2,
     the PD (3.44)): kp = 1 + a1 a2, kd = a1 + a2 + (dL/dp)/Ixx, the last term because the
-    PID leaves the rotor damping (2.40) in the plant where backstepping cancels it
-    (-3.04 1/s on ``flyart``; 0 for yaw), plus a small integral ki = 0.05 kp. Position:
-    x, y crossover 1.5 rad/s (38 deg of phase margin with the attitude loop, motor lag and
-    10 ms delay), z 3.8 rad/s (53 deg). See :mod:`quadctl.controllers.pid`.
+    PID leaves the rotor damping (2.40) in the plant where backstepping cancels it (0 for
+    yaw), plus a small integral ki = 0.05 kp. Position: crossovers placed well below the
+    attitude loop's bandwidth. The design and its measured margins: docs/controllers.md
+    (``quadctl analyze --controller pid --delay 0.01`` regenerates the position ones).
     """
 
     kp_phi: Any = _f(1.0 + 6.271 * 6.271)  # [1/s^2] = 1 + a1 a2 (Table 3.2)
@@ -203,7 +203,18 @@ _MAY_BE_ZERO = {
 
 
 def gains_to_dict(gains: Any) -> dict[str, float]:
-    """Field name -> float of a gain set."""
+    """Field name -> float of a gain set.
+
+    Parameters
+    ----------
+    gains
+        A gain set (a pytree dataclass of float leaves).
+
+    Returns
+    -------
+    dict
+        Gain name -> value.
+    """
     return {f.name: float(getattr(gains, f.name)) for f in dataclasses.fields(gains)}
 
 
@@ -236,6 +247,18 @@ def load_gains(controller: str, path: str | Path) -> Any:
 
     The gains type is the controller record's (:func:`quadctl.controllers.get_controller`),
     so a plugin controller reads gains files as the shipped ones do.
+
+    Parameters
+    ----------
+    controller
+        Registry name of the controller.
+    path
+        The gains file (TOML).
+
+    Returns
+    -------
+    Any
+        A gain set of the controller's gains type.
 
     Raises
     ------

@@ -51,11 +51,8 @@ cannot (their thrust (3.36) divides by ``cos(phi) cos(theta)``). ``thrust_mode =
 commands zero thrust while the vehicle is inverted, and a thrust-first mixer then has no
 moment authority either: prefer ``thrust_mode = 0`` for upset recovery.
 
-Table 3.8 on ``flyart``: behind the 0.092 s motor lag and the 10 ms delay those gains
-leave the roll/pitch loop a 5.5 deg phase margin and the yaw loop -1.7 deg, so a yaw step
-grows into a saturation-bounded oscillation with ``attitude_error = 0``; with
-``attitude_error = 1`` (half the small-angle stiffness) the margins are 30 and 18 deg
-(docs/controllers.md).
+What Table 3.8 does on ``flyart`` behind the motor lag and the sensor delay (margins, the
+yaw oscillation with ``attitude_error = 0``): docs/controllers.md.
 
 Gains (Tables 3.7, 3.8): ``K_x = diag(kx, ky, kz)``, ``K_v = diag(kvx, kvy, kvz)``,
 ``K_R = diag(kR1, kR2, kR3)``, ``K_Omega = diag(kw1, kw2, kw3)``, ``Psi_max``.

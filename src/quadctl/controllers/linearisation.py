@@ -20,7 +20,7 @@ its ``update`` at hover trim.
 from __future__ import annotations
 
 import functools
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import TYPE_CHECKING, Any
 
 import jax
@@ -35,6 +35,7 @@ from quadctl.core.signals import Measurement, Reference
 
 if TYPE_CHECKING:
     from quadctl.controllers.base import Controller
+    from quadctl.vehicle import VehicleParams
 
 LYAPUNOV_PAIRS = {
     "roll": ("a1", "a2"),
@@ -58,7 +59,7 @@ INTEGRAL_GAIN = {
 
 
 def lyapunov_tunable(integral: bool) -> dict[str, tuple[TunableGain, ...]]:
-    """The tunable gains of the backstepping family per axis (Tables 3.2, 3.3, 3.5).
+    """Return the tunable gains of the backstepping family per axis (Tables 3.2, 3.3, 3.5).
 
     Each axis has its pair of Lyapunov parameters [1/s]; with ``integral`` the attitude axes
     also their lambda [1/s^2] (the position lambdas stay 0, as in the thesis).
@@ -85,7 +86,9 @@ def integral_backstepping_pid(a_odd: float, a_even: float, lam: float) -> AxisPI
     return AxisPID(kp=1.0 + lam + a_odd * a_even, kd=a_odd + a_even, ki=lam * a_even)  # (3.56)
 
 
-def linearise_backstepping(axis: str, gains: Mapping[str, float], vehicle: Any) -> AxisPID:
+def linearise_backstepping(
+    axis: str, gains: Mapping[str, float], vehicle: VehicleParams | None
+) -> AxisPID:
     """Hover linearisation of the backstepping law on ``axis`` (3.44)."""
     del vehicle
     a_odd, a_even = (float(gains[n]) for n in LYAPUNOV_PAIRS[axis])
@@ -93,7 +96,7 @@ def linearise_backstepping(axis: str, gains: Mapping[str, float], vehicle: Any) 
 
 
 def linearise_integral_backstepping(
-    axis: str, gains: Mapping[str, float], vehicle: Any
+    axis: str, gains: Mapping[str, float], vehicle: VehicleParams | None
 ) -> AxisPID:
     """Hover linearisation of (coupled) integral backstepping on ``axis`` (3.56).
 
@@ -109,7 +112,7 @@ def linearise_integral_backstepping(
     return integral_backstepping_pid(a_odd, a_even, lam)
 
 
-def _inertia_or_mass(axis: str, vehicle: Any) -> float:
+def _inertia_or_mass(axis: str, vehicle: VehicleParams | None) -> float:
     from quadctl.core.errors import QuadctlError
 
     if vehicle is None:
@@ -120,7 +123,11 @@ def _inertia_or_mass(axis: str, vehicle: Any) -> float:
 
 
 def jacobian_pid(
-    controller: Controller, axis: str, gains: Mapping[str, float], vehicle: Any, dt: float = 1e-3
+    controller: Controller,
+    axis: str,
+    gains: Mapping[str, float],
+    vehicle: VehicleParams,
+    dt: float = 1e-3,
 ) -> AxisPID:
     """Per-axis PID of any law from ``jax.jacfwd`` of its ``update`` at hover trim.
 
@@ -181,10 +188,10 @@ def jacobian_pid(
 
 
 @functools.lru_cache(maxsize=32)
-def _trim_jacobians(controller: Controller, dt: float) -> Any:
+def _trim_jacobians(controller: Controller, dt: float) -> Callable[..., tuple[jax.Array, ...]]:
     """Jitted ``(gains, vehicle) -> (dW/dx, d eta_d/dx, dW/dx via the state / dt, idem)``."""
 
-    def jacobians(g: Any, vehicle: Any) -> tuple[jax.Array, ...]:
+    def jacobians(g: Any, vehicle: VehicleParams) -> tuple[jax.Array, ...]:  # noqa: ANN401
         pos0 = jnp.array([0.0, 0.0, -2.0])
         z3 = jnp.zeros(3)
         zero = jnp.zeros(())

@@ -24,24 +24,16 @@ How the gains were chosen (preset :class:`~quadctl.controllers.gains.PIDGains`):
 
 - Attitude. The backstepping law (3.30), linearised at hover with the reference's
   derivatives zero, is the PD ``I [(1 + a1 a2) e + (a1 + a2) de/dt]`` (3.44) plus the
-  cancellation ``-(dL/dp) p`` of the rotor damping. The PID takes ``kp = 1 + a1 a2 =
-  40.33 1/s^2`` and ``kd = a1 + a2 + (dL/dp)/Ixx = 12.54 - 3.04 = 9.50 1/s`` of Table 3.2
-  (yaw: 33.67 and 11.43, ``dN/dr = 0``): a linear design keeps the damping in the plant
-  ``Ixx s^2 - (dL/dp) s`` and lowers kd by it, so that the loop seen at the actuator
-  input is the backstepping loop itself. On ``flyart`` with the motor lag and the 10 ms
-  delay, ``(kp + kd s + ki/s) / ((1 + 0.092 s)(s^2 + 3.04 s)) e^{-0.01 s}`` crosses over at
-  8.1 rad/s with 42 deg of phase margin, and the closed loop at hover has the backstepping
-  poles (-6.27 twice for roll/pitch). The integral is small, ``ki = 0.05 kp`` (zero at
-  0.05 rad/s): larger values (0.2-0.5 kp) add a PI-zero overshoot of 6-13 % and a slow
-  tail on a 30 deg step; this one costs 1.5 % of overshoot and removes steady-state
-  errors over tens of seconds.
-- Position. The closed attitude loop has a bandwidth of about 7 rad/s; the horizontal
-  loop ``(kp + kd s + ki/s) T_att(s) / s^2`` is placed well below it: kp = 1.0, kd = 1.5,
-  ki = 0.15 give a crossover of 1.5 rad/s with 38 deg of phase margin (closed-loop
-  bandwidth 1.4 rad/s). Matching the backstepping preset's outer loop (Table 3.3,
-  ``kd = a9 + a10 = 7.9``) would put the outer crossover on top of the attitude loop
-  (no phase margin). Vertical: kp = 4, kd = 4, ki = 1 through the motor lag: crossover
-  3.8 rad/s, 53 deg.
+  cancellation ``-(dL/dp) p`` of the rotor damping. The PID takes ``kp = 1 + a1 a2`` and
+  ``kd = a1 + a2 + (dL/dp)/Ixx`` of Table 3.2 (yaw: ``dN/dr = 0``): a linear design keeps
+  the damping in the plant ``Ixx s^2 - (dL/dp) s`` and lowers kd by it, so that the loop
+  seen at the actuator input is the backstepping loop itself. The integral is small,
+  ``ki = 0.05 kp``.
+- Position. The horizontal loop ``(kp + kd s + ki/s) T_att(s) / s^2`` is placed well
+  below the closed attitude loop's bandwidth; matching the backstepping preset's outer
+  loop (Table 3.3) would put the outer crossover on top of the attitude loop.
+
+The crossovers, margins and step figures measured on ``flyart``: docs/controllers.md.
 
 Integrators: explicit Euler at the controller period, clamped per axis (anti-windup) so
 that the integral alone asks for at most the axis's authority: ``I ki xi`` within the

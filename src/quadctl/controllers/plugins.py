@@ -17,6 +17,16 @@ from quadctl.core.errors import QuadctlError
 def load_plugin(path: str | Path) -> list[str]:
     """Import ``path`` and register its controllers; returns their names.
 
+    Parameters
+    ----------
+    path
+        A Python file defining :class:`quadctl.Controller` records at module level.
+
+    Returns
+    -------
+    list of str
+        The names registered.
+
     Raises
     ------
     QuadctlError

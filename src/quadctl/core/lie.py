@@ -57,7 +57,18 @@ def quat_wxyz_derivative(q: Array, omega_B: Array) -> Array:
 
 
 def euler_zyx_to_quat_wxyz(euler: Array) -> Array:
-    """Quaternion (wxyz) of ZYX Euler angles ``(phi, theta, psi)`` [rad]."""
+    """Quaternion (wxyz) of ZYX Euler angles ``(phi, theta, psi)`` [rad].
+
+    Parameters
+    ----------
+    euler
+        ``(phi, theta, psi)`` [rad], (3,).
+
+    Returns
+    -------
+    Array
+        The unit quaternion, scalar first, (4,).
+    """
     hphi, htheta, hpsi = 0.5 * euler[0], 0.5 * euler[1], 0.5 * euler[2]
     cr, sr = jnp.cos(hphi), jnp.sin(hphi)
     cp, sp = jnp.cos(htheta), jnp.sin(htheta)
@@ -96,7 +107,18 @@ def R_to_euler_zyx(R: Array) -> Array:
 
 
 def quat_wxyz_to_euler_zyx(q: Array) -> Array:
-    """ZYX Euler angles ``(phi, theta, psi)`` [rad] of a unit quaternion (wxyz)."""
+    """ZYX Euler angles ``(phi, theta, psi)`` [rad] of a unit quaternion (wxyz).
+
+    Parameters
+    ----------
+    q
+        Unit quaternion, scalar first, (4,).
+
+    Returns
+    -------
+    Array
+        ``(phi, theta, psi)`` [rad], (3,).
+    """
     return R_to_euler_zyx(quat_wxyz_to_R(q))
 
 
@@ -131,6 +153,16 @@ def wrap_angle(a: Array) -> Array:
 
     Written with operators only, so it keeps the type and precision of ``a`` (a float, a
     numpy array or a JAX array, traced or not).
+
+    Parameters
+    ----------
+    a
+        Angle(s) [rad].
+
+    Returns
+    -------
+    Array
+        The same angle(s) in ``[-pi, pi)``.
     """
     return (a + math.pi) % (2 * math.pi) - math.pi
 

@@ -83,8 +83,9 @@ def _shard_batch(args: tuple[Any, ...], batched: tuple[str, ...]) -> tuple[Any, 
     return tuple(out)
 
 
-def _flying_start(vehicle: VehicleParams, reference: Any) -> PlantState:
-    """Level, rotors at hover, at the reference's position and velocity at t = 0."""
+def flying_start(vehicle: VehicleParams, reference: Any) -> PlantState:
+    """The initial state of a flying start: level, rotors at hover, at the reference's
+    position and velocity at t = 0 (what :func:`simulate` starts from by default)."""
     r0 = reference.at(jnp.asarray(0.0))
     return hover_state(vehicle, pos_E=jnp.asarray(r0.pos_E), vel_E=jnp.asarray(r0.vel_E))
 
@@ -219,7 +220,7 @@ def simulate(
     validate_gains(g, f"gains of '{ctrl.name}'")
     with jax.enable_x64(True):
         if x0 is None:
-            x0 = _flying_start(veh, reference)
+            x0 = flying_start(veh, reference)
         dist = no_disturbance() if disturbance is None else disturbance
         _check_finite((x0, reference, dist), "simulation input")
         args = _as_f64((x0, veh, g, reference, dist, noise or SensorNoise()))
@@ -271,7 +272,7 @@ def simulate_batch(
         if x0 is None:
             if "reference" in b:
                 raise QuadctlError("give x0 when the reference is batched")
-            x0 = _flying_start(veh, reference)
+            x0 = flying_start(veh, reference)
         dist = no_disturbance() if disturbance is None else disturbance
         _check_finite((x0, reference, dist, g), "simulation input")
         if "key" in b:

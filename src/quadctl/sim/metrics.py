@@ -150,7 +150,7 @@ def scenario_metrics(result: Any, scenario: Any, criteria: Any = None) -> dict[s
         for i, name in enumerate(AXES_ATT):
             axes[name] = {f"{k}_deg": math.degrees(v) for k, v in error_metrics(att_err[:, i]).items()}
         out["position_rms_m"] = float(np.sqrt(np.mean(np.sum(err**2, axis=1))))
-        if scenario.name == "upset":
+        if "recovered" in scenario.type.run_metrics:  # a recovery from far off hover
             tilt = np.degrees(tilt_angle(r.quat_wxyz))
             ok = judged.status == Status.OK
             level = np.nonzero(tilt > 10.0)[0]
@@ -165,21 +165,23 @@ def scenario_metrics(result: Any, scenario: Any, criteria: Any = None) -> dict[s
 
 
 def format_metrics(metrics: dict[str, Any]) -> str:
-    """A plain-text table of :func:`scenario_metrics` (one row per axis)."""
+    """A plain-text table of :func:`scenario_metrics` (one row per axis), then the run's
+    own metrics on one line."""
+    from quadctl.core.text import text_table
+
     axes = metrics["axes"]
     cols: list[str] = []
     for m in axes.values():
         for k in m:
             if k not in cols:
                 cols.append(k)
-    width = max(12, *(len(c) for c in cols))
-    lines = ["axis    " + "".join(f"{c:>{width + 1}}" for c in cols)]
-    for name, m in axes.items():
-        cells = []
-        for c in cols:
-            v = m.get(c)
-            cells.append(f"{'':>{width + 1}}" if v is None else (f"{'n/a':>{width + 1}}" if isinstance(v, float) and math.isnan(v) else f"{v:>{width + 1}.4g}"))
-        lines.append(f"{name:<8}" + "".join(cells))
+
+    def cell(v: Any) -> str:
+        if v is None:
+            return ""
+        return "n/a" if isinstance(v, float) and math.isnan(v) else f"{v:.4g}"
+
+    rows = [[name] + [cell(m.get(c)) for c in cols] for name, m in axes.items()]
     extra = {k: v for k, v in metrics.items() if k != "axes"}
-    lines.append("  ".join(f"{k}={v if not isinstance(v, float) else format(v, '.4g')}" for k, v in extra.items()))
-    return "\n".join(lines)
+    summary = "  ".join(f"{k}={v if not isinstance(v, float) else format(v, '.4g')}" for k, v in extra.items())
+    return text_table(["axis", *cols], rows) + "\n" + summary

@@ -16,7 +16,8 @@ from quadctl.core.status import Status
 _AXIS_COLOURS = ("tab:blue", "tab:orange", "tab:green")
 
 
-def _plt() -> Any:
+def pyplot() -> Any:
+    """``matplotlib.pyplot`` on the non-interactive Agg backend (files only, no display)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -47,7 +48,7 @@ def _shade_saturation(ax: Any, result: Any) -> None:
 
 def plot_attitude(result: Any, path: Path) -> Path:
     """Roll, pitch, yaw [deg] against their references (attitude set-point or inner set-point)."""
-    plt = _plt()
+    plt = pyplot()
     att_only = bool(result.meta.get("config", {}).get("attitude_only", False))
     ref = result.ref_euler if att_only else result.euler_des
     fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
@@ -69,7 +70,7 @@ def plot_attitude(result: Any, path: Path) -> Path:
 
 def plot_errors(result: Any, path: Path) -> Path:
     """Tracking errors: attitude [deg] (attitude-only runs) or position [m] and attitude [deg]."""
-    plt = _plt()
+    plt = pyplot()
     att_only = bool(result.meta.get("config", {}).get("attitude_only", False))
     if att_only:
         err = np.degrees(result.ref_euler - result.euler)  # unwrapped: a spin reads as a growing error
@@ -108,7 +109,7 @@ def plot_errors(result: Any, path: Path) -> Path:
 
 def plot_trajectory(result: Any, path: Path) -> Path:
     """Plan view (East right, North up) [m] and altitude (−z) [m] against time."""
-    plt = _plt()
+    plt = pyplot()
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.6), gridspec_kw={"width_ratios": [1.1, 1.4]})
     a1.plot(result.ref_pos_E[:, 1], result.ref_pos_E[:, 0], "k--", lw=1.2, label="reference")
     a1.plot(result.pos_E[:, 1], result.pos_E[:, 0], color="tab:blue", lw=1.4, label="response")
@@ -135,7 +136,7 @@ def plot_trajectory(result: Any, path: Path) -> Path:
 
 def plot_position(result: Any, path: Path) -> Path:
     """x, y, z [m] against their references over time."""
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
     for i, (ax, name) in enumerate(zip(axes, ("x, North [m]", "y, East [m]", "z, Down [m]"))):
         ax.plot(result.t, result.ref_pos_E[:, i], "k--", lw=1.2, label="reference")
@@ -154,7 +155,7 @@ def plot_position(result: Any, path: Path) -> Path:
 
 def plot_rotors(result: Any, path: Path, max_rotor_speed: float | None = None) -> Path:
     """Rotor speeds [rad/s], with the limit and the saturated intervals shaded."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(1, 1, figsize=(8, 3.6))
     for i in range(4):
         ax.plot(result.t, result.rotor_speed[:, i], lw=1.2, label=f"rotor {i + 1}")

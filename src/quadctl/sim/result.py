@@ -53,6 +53,10 @@ _COMPONENTS = {
 }
 
 
+RUN_SUMMARY = ("status", "t_event", "saturation_time", "meta")
+"""The fields of :class:`SimResult` that are not time histories (one value per run)."""
+
+
 @dataclasses.dataclass
 class SimResult:
     """Time histories, status and settings of a run (or a batch)."""
@@ -120,6 +124,24 @@ class SimResult:
     def __len__(self) -> int:
         """Number of runs in a batch (1 for a single run)."""
         return self.pos_E.shape[0] if self.batched else 1
+
+    def until(self, t_end: float) -> SimResult:
+        """A new single-run result holding the log samples before ``t_end`` [s].
+
+        Time histories are cut; the run summary (status, event time, saturation time) and
+        the settings are carried over as they are: a caller that cuts a longer flight
+        re-judges them for the shorter one.
+        """
+        if self.batched:
+            raise QuadctlError("until() takes a single run; use result.run(i) on a batch")
+        half = 0.5 * float(self.t[1] - self.t[0]) if self.t.size > 1 else 0.0
+        n = int(np.count_nonzero(self.t < t_end - half))
+        cut = {
+            f.name: np.asarray(getattr(self, f.name))[:n]
+            for f in dataclasses.fields(self)
+            if f.name not in RUN_SUMMARY
+        }
+        return dataclasses.replace(self, **cut)
 
     def run(self, i: int) -> SimResult:
         """The i-th run of a batch as a single-run result."""

@@ -36,13 +36,103 @@ from quadctl.core.errors import QuadctlError
 from quadctl.core.precision import float64
 from quadctl.dynamics.rigid_body import Disturbance
 from quadctl.dynamics.state import PlantState, hover_state
-from quadctl.references import Figure8
+from quadctl.references import Figure8, Hover
 from quadctl.references.attitude import AttitudeSignal
 from quadctl.sim.assess import DEFAULT_CRITERIA, ControlCriteria
 
 
 class ScenarioError(QuadctlError):
     """Unknown scenario or impossible scenario parameters."""
+
+
+STEP_METRICS = ("rise_time_s", "overshoot_pct", "settling_time_s", "steady_state_error_deg", "rms_deg", "peak_deg")
+"""Per-axis metrics of a step (the excited axes)."""
+SINE_METRICS = ("rms_deg", "peak_deg", "phase_lag_s", "amplitude_ratio")
+"""Per-axis metrics of a sine (the excited axes)."""
+POSITION_METRICS = ("rms_m", "peak_m")
+"""Per-axis metrics of a position scenario (x, y, z)."""
+RECOVERY_METRICS = ("position_rms_m", "recovered", "time_to_level_s", "altitude_lost_m", "final_position_error_m")
+"""Whole-run metrics of a recovery from far off hover."""
+
+
+@dataclass(frozen=True)
+class ScenarioType:
+    """What a named scenario is: the one record the runner, metrics, tables, figures and
+    report read (never its name).
+
+    Runs of one controller batch into one compiled rollout when their references share a
+    pytree structure and leaf shapes and they fly the same loop (:meth:`Scenario.batch_key`).
+    """
+
+    name: str
+    """Name used by ``simulate --scenario`` and campaigns."""
+    description: str
+    """One line for tables and ``--help``."""
+    kind: str
+    """``"step"``, ``"sine"``, ``"trajectory"`` or ``"regulation"``: which metrics apply."""
+    loop: str
+    """``"attitude"`` (attitude loop alone, thrust = weight) or ``"position"``."""
+    axes: tuple[str, ...]
+    """The axes its tables and figures show: the excited ones (roll, pitch, yaw) of an
+    attitude scenario, x, y, z of a position one."""
+    axis_metrics: tuple[str, ...]
+    """Metrics reported per axis of ``axes``."""
+    run_metrics: tuple[str, ...]
+    """Metrics reported once per run (besides saturation time and status)."""
+    figures: str
+    """Which figures show it: ``"attitude"``, ``"trajectory"`` or ``"regulation"``."""
+    setpoint_axes: tuple[str, ...] = ()
+    """Attitude axes whose set-point tracking its tables also show (thesis Fig. 4.33)."""
+
+    @property
+    def attitude_only(self) -> bool:
+        """True if it flies the attitude loop alone."""
+        return self.loop == "attitude"
+
+
+def _attitude(name: str, kind: str, axes: tuple[str, ...], description: str) -> ScenarioType:
+    metrics = STEP_METRICS if kind == "step" else SINE_METRICS
+    return ScenarioType(name, description, kind, "attitude", axes, metrics, (), "attitude")
+
+
+def _position(name: str, kind: str, description: str, run_metrics: tuple[str, ...] = ("position_rms_m",)) -> ScenarioType:
+    figures = "trajectory" if kind == "trajectory" else "regulation"
+    setpoints = ("roll", "pitch", "yaw") if kind == "trajectory" else ()
+    return ScenarioType(
+        name, description, kind, "position", ("x", "y", "z"), POSITION_METRICS, run_metrics, figures, setpoints
+    )
+
+
+SCENARIO_TYPES: dict[str, ScenarioType] = {
+    t.name: t
+    for t in (
+        _attitude("pitch-step", "step", ("pitch",), "step of the amplitude (30 deg) on pitch at 0.5 s"),
+        _attitude("roll-step", "step", ("roll",), "the same on roll"),
+        _attitude("yaw-step", "step", ("yaw",), "the same on yaw"),
+        _attitude("roll-pitch-step", "step", ("roll", "pitch"), "the same on roll and pitch at once"),
+        _attitude("pitch-sine", "sine", ("pitch",), "sine of the amplitude (30 deg) at omega (2 rad/s) on pitch"),
+        _attitude("yaw-sine", "sine", ("yaw",), "the same on yaw"),
+        _attitude("pitch-yaw-sine", "sine", ("pitch", "yaw"), "10 deg sine at 2 rad/s on pitch and yaw together"),
+        _position("hover", "regulation", "hold 2 m altitude"),
+        _position("figure8", "trajectory", "lemniscate, A = 1 m, omega (1.35 rad/s), 2 m up"),
+        _position("upset", "regulation", "start at the amplitude (150 deg) of roll, recover", RECOVERY_METRICS),
+        _position("disturbance", "regulation", "hover under a thrust bias on rotor 1 (force + torque)"),
+    )
+}
+"""Every named scenario's record, by name."""
+
+FILE_REFERENCE = _position("reference", "trajectory", "a position reference read from a file")
+"""The record of a scenario flying a reference file (:func:`file_scenario`)."""
+
+
+def scenario_type(name: str) -> ScenarioType:
+    """The record of the scenario called ``name`` (``reference`` or ``file:...`` for a
+    reference file)."""
+    if name in SCENARIO_TYPES:
+        return SCENARIO_TYPES[name]
+    if name == FILE_REFERENCE.name or name.startswith("file:"):
+        return FILE_REFERENCE
+    raise ScenarioError(f"unknown scenario '{name}'; known: {', '.join(SCENARIO_TYPES)}")
 
 
 @dataclass(frozen=True)
@@ -63,21 +153,25 @@ class Scenario:
     step_time: float = 0.0
     criteria: ControlCriteria = DEFAULT_CRITERIA
     """Thresholds of the lost_control / unstable statuses (:mod:`quadctl.sim.assess`)."""
+    record: ScenarioType | None = None
+    """What kind of scenario this is (:data:`SCENARIO_TYPES`); set by the builders."""
+
+    @property
+    def type(self) -> ScenarioType:
+        """The scenario's record (:func:`scenario_type` of its name if none was set)."""
+        return self.record if self.record is not None else scenario_type(self.name)
+
+    def batch_key(self) -> tuple:
+        """Runs with equal keys fly in one batched rollout: the same loop, and references
+        of one pytree structure and leaf shapes (so that they stack)."""
+        import jax
+
+        leaves, tree = jax.tree_util.tree_flatten(self.reference)
+        return (self.attitude_only, tree, tuple(np.shape(x) for x in leaves))
 
 
-SCENARIOS = (
-    "pitch-step",
-    "roll-step",
-    "yaw-step",
-    "roll-pitch-step",
-    "pitch-sine",
-    "yaw-sine",
-    "pitch-yaw-sine",
-    "hover",
-    "figure8",
-    "upset",
-    "disturbance",
-)
+SCENARIOS = tuple(SCENARIO_TYPES)
+"""The names of the scenarios, in table order."""
 
 _AXIS = {"roll": 0, "pitch": 1, "yaw": 2}
 
@@ -90,10 +184,9 @@ def _positive(name: str, v: float | None) -> None:
         raise ScenarioError(f"'{name}' must be a positive finite number, got {v}")
 
 
-def _hold(altitude: float) -> Figure8:
-    """Hover at (0, 0, -altitude) as a figure-8 of zero amplitude: every position scenario
-    then has one reference type, so a campaign batches them into one compiled rollout."""
-    return Figure8(amplitude=np.float64(0.0), omega=np.float64(1.0), altitude=np.float64(altitude))
+def _hold(altitude: float) -> Hover:
+    """Hover at (0, 0, -altitude) [m], yaw 0."""
+    return Hover(pos_E=np.array([0.0, 0.0, -altitude]), yaw=np.float64(0.0))
 
 
 @float64
@@ -143,22 +236,22 @@ def build_scenario(
     ScenarioError
         Unknown name or non-positive parameters.
     """
-    if name not in SCENARIOS:
+    if name not in SCENARIO_TYPES:
         raise ScenarioError(f"unknown scenario '{name}'; known: {', '.join(SCENARIOS)}")
+    rec = SCENARIO_TYPES[name]
     _positive("omega", omega)
     _positive("duration", duration)
     if amplitude_deg is not None and not math.isfinite(amplitude_deg):
         raise ScenarioError(f"'amplitude' must be finite, got {amplitude_deg}")
-    if amplitude_deg is not None and name.endswith(("step", "sine")) and abs(amplitude_deg) >= 90.0 and not name.startswith("yaw"):
+    if amplitude_deg is not None and rec.attitude_only and abs(amplitude_deg) >= 90.0 and set(rec.axes) & {"roll", "pitch"}:
         raise ScenarioError(
             f"a {abs(amplitude_deg)} deg roll/pitch set-point passes through the Euler singularity "
             "(|angle| must be below 90 deg); use 'upset' to start far from hover"
         )
-    axis_name = name.split("-")[0]
-    if name.endswith("-step"):
+    if rec.kind == "step":
         amp = math.radians(30.0 if amplitude_deg is None else amplitude_deg)
         a = np.zeros(3)
-        axes = (0, 1) if name == "roll-pitch-step" else (_AXIS[axis_name],)
+        axes = tuple(_AXIS[n] for n in rec.axes)
         for i in axes:
             a[i] = amp
         return Scenario(
@@ -166,17 +259,18 @@ def build_scenario(
             reference=AttitudeSignal(step_amplitude=a, sine_amplitude=np.zeros(3), step_time=np.float64(0.5)),
             duration=duration or 4.0,
             attitude_only=True,
-            kind="step",
+            kind=rec.kind,
             axes=axes,
             params={"amplitude_deg": math.degrees(amp)},
             step_time=0.5,
+            record=rec,
         )
-    if name in ("pitch-sine", "yaw-sine", "pitch-yaw-sine"):
-        two = name == "pitch-yaw-sine"
+    if rec.kind == "sine":
+        two = len(rec.axes) == 2
         amp = math.radians((10.0 if two else 30.0) if amplitude_deg is None else amplitude_deg)
         w = 2.0 if omega is None else omega
         a = np.zeros(3)
-        axes = (1, 2) if two else (_AXIS[axis_name],)
+        axes = tuple(_AXIS[n] for n in rec.axes)
         for i in axes:
             a[i] = amp
         return Scenario(
@@ -186,25 +280,26 @@ def build_scenario(
             ),
             duration=duration or 10.0,
             attitude_only=True,
-            kind="sine",
+            kind=rec.kind,
             axes=axes,
             params={"amplitude_deg": math.degrees(amp), "omega": w},
+            record=rec,
         )
     if name == "hover":
-        return Scenario(name, _hold(2.0), duration or 5.0, False, "regulation", (0, 1, 2), criteria=_NEAR)
+        return Scenario(name, _hold(2.0), duration or 5.0, False, rec.kind, (0, 1, 2), criteria=_NEAR, record=rec)
     if name == "figure8":
         w = 1.35 if omega is None else omega
         ref = Figure8(amplitude=np.float64(1.0), omega=np.float64(w), altitude=np.float64(2.0))
         return Scenario(
-            name, ref, duration or 20.0, False, "trajectory", (0, 1, 2),
-            params={"omega": w, "amplitude_m": 1.0, "altitude_m": 2.0}, criteria=_NEAR,
+            name, ref, duration or 20.0, False, rec.kind, (0, 1, 2),
+            params={"omega": w, "amplitude_m": 1.0, "altitude_m": 2.0}, criteria=_NEAR, record=rec,
         )
     if name == "upset":
         ang = math.radians(150.0 if amplitude_deg is None else amplitude_deg)
         pos = np.array([0.0, 0.0, -10.0])
         x0 = hover_state(vehicle, pos_E=pos, euler=np.array([ang, 0.0, 0.0]))
         return Scenario(
-            name, _hold(10.0), duration or 6.0, False, "regulation", (0, 1, 2), x0=x0,
+            name, _hold(10.0), duration or 6.0, False, rec.kind, (0, 1, 2), x0=x0, record=rec,
             params={"initial_roll_deg": math.degrees(ang), "altitude_m": 10.0},
             # the fall while turning over is part of the manoeuvre: the envelope is the
             # altitude it starts from (leaving it means the ground anyway)
@@ -214,8 +309,8 @@ def build_scenario(
     dT = 0.10 * float(vehicle.weight) / 4.0
     dist = rotor_bias_disturbance(1, dT, float(vehicle.arm_length), t_start=1.0)
     return Scenario(
-        name, _hold(2.0), duration or 15.0, False, "regulation", (0, 1, 2), disturbance=dist,
-        params={"rotor": 1, "delta_thrust_N": dT, "t_start_s": 1.0}, criteria=_NEAR,
+        name, _hold(2.0), duration or 15.0, False, rec.kind, (0, 1, 2), disturbance=dist,
+        params={"rotor": 1, "delta_thrust_N": dT, "t_start_s": 1.0}, criteria=_NEAR, record=rec,
     )
 
 
@@ -265,9 +360,10 @@ def file_scenario(
         reference=loaded.reference,
         duration=duration or loaded.t_end + settle,
         attitude_only=False,
-        kind="trajectory",
+        kind=FILE_REFERENCE.kind,
         axes=(0, 1, 2),
         x0=x0,
+        record=FILE_REFERENCE,
         params={**params, "waypoints": loaded.positions.tolist()}
         if kind == "waypoints"
         else params,

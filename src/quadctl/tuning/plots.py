@@ -67,11 +67,9 @@ def plot_sigma(
     Path
         The written file.
     """
-    import matplotlib
+    from quadctl.sim.plots import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     if w is None:
         freqs = [sp.w for sp in weights.specs.values() if sp is not None] or [1.0]
         w = log_grid(min(freqs) * 1e-2, max(freqs) * 1e2, 150)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 
+from quadctl.core.text import text_table
 from quadctl.tuning.design import AxisAnalysis, LoopTuning
 from quadctl.tuning.metrics import LoopMetrics
 from quadctl.tuning.weights import WeightSet
@@ -21,19 +22,6 @@ def _f(x: float, fmt: str = ".3g") -> str:
     if math.isinf(x):
         return "inf" if x > 0 else "-inf"
     return format(x, fmt)
-
-
-def _table(header: list[str], rows: list[list[str]]) -> str:
-    widths = [
-        max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(header)
-    ]
-
-    def line(cells: list[str]) -> str:
-        return "  ".join(
-            c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(cells, widths))
-        )
-
-    return "\n".join([line(header), line(["-" * w for w in widths])] + [line(r) for r in rows])
 
 
 def describe_weights(ws: WeightSet) -> str:
@@ -104,7 +92,7 @@ def format_tuning(lt: LoopTuning) -> str:
             flag = " (at bound)" if n in at.result.at_bound else ""
             rows.append([n, ax, f"{v:.4g}{flag}", f"{at.reference[n]:.4g}"])
     lines += ["", f"Tuned parameters (cf. thesis {table}) [1/s; lam in 1/s^2]",
-              _table(["parameter", "axis", "tuned", ref], rows)]  # fmt: skip
+              text_table(["parameter", "axis", "tuned", ref], rows)]  # fmt: skip
     rows = []
     for ax, at in lt.axes.items():
         r = at.result
@@ -118,7 +106,7 @@ def format_tuning(lt: LoopTuning) -> str:
             + [_f(rg.get(n, float("nan")), ".4f") for n in ("S", "T", "KS")]
         )
     lines += ["", "Requirements ||W S||, ||W T||, ||W KS|| (gamma = max; <= 1 meets every bound)",
-              _table(["axis", "set", "gamma", "|W_S S|", "|W_T T|", "|W_K KS|"], rows)]  # fmt: skip
+              text_table(["axis", "set", "gamma", "|W_S S|", "|W_T T|", "|W_K KS|"], rows)]  # fmt: skip
     rows = []
     for ax, at in lt.axes.items():
         model = "model" if lt.loop == "attitude" or ax == "z" else f"{lt.inner}"
@@ -129,7 +117,7 @@ def format_tuning(lt: LoopTuning) -> str:
         if at.reference_cascade_metrics is not None:
             rows.append([ax, ref, "cascade"] + metric_cells(at.reference_cascade_metrics))
     lines += ["", "Loop metrics (exact delay; 'cascade' = x/y closed around the attitude loop)",
-              _table(["axis", "set", "loop"] + METRIC_HEADER, rows)]  # fmt: skip
+              text_table(["axis", "set", "loop"] + METRIC_HEADER, rows)]  # fmt: skip
     times = ", ".join(f"{ax} {at.result.seconds:.2f} s" for ax, at in lt.axes.items())
     lines += ["", f"solver time: {times}"]
     return "\n".join(lines)
@@ -152,7 +140,7 @@ def format_analysis(
         rows.append(head + metric_cells(a.metrics))
         if a.unit_metrics is not None:
             rows.append([ax, "unit", "", "", ""] + metric_cells(a.unit_metrics))
-    lines.append(_table(["axis", "loop", "K_P", "K_D", "K_I"] + METRIC_HEADER, rows))
+    lines.append(text_table(["axis", "loop", "K_P", "K_D", "K_I"] + METRIC_HEADER, rows))
     lines += [
         "",
         "w_c gain crossover, GM/GMlow upper/lower gain margin, PM phase margin, DM delay margin,",

@@ -276,6 +276,16 @@ def list_presets() -> list[str]:
 def load_vehicle(name_or_path: str | Path = "flyart") -> VehicleParams:
     """Load a preset by name (``flyart``, ``crazyflie``) or a user TOML file by path.
 
+    Parameters
+    ----------
+    name_or_path
+        A preset's name or the path of a vehicle TOML file.
+
+    Returns
+    -------
+    VehicleParams
+        The validated vehicle.
+
     Raises
     ------
     VehicleError
