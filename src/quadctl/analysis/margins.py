@@ -1,0 +1,303 @@
+"""Margins, bandwidth and sensitivity peaks of the linearised simulated loop, per axis.
+
+Each axis's loop is broken at the wrench channel that drives it, the other channels
+closed (:meth:`quadctl.analysis.linearise.LinearLoop.loop_gain`):
+
+=================  =====================  =======================  ==================
+loop               axis                   broken at                tracked output
+=================  =====================  =======================  ==================
+attitude (4.2.1)   roll, pitch, yaw       L, M, N                  phi, theta, psi
+position           x, y, z, yaw           M, L, T, N               x, y, z, psi
+=================  =====================  =======================  ==================
+
+(``x`` is realised through pitch and ``y`` through roll, so breaking M in position mode
+gives the whole x cascade as the actuator sees it.) The frequency responses are taken on
+the unit circle, ``z = exp(j w dt)``, up to the Nyquist frequency ``pi/dt``; the margins
+use :func:`quadctl.tuning.metrics.margins` (the same crossover and phase-crossover
+search as the thesis model). Disk margin (balanced, skew 0; Seiler, Packard and
+Gahinet, IEEE CSM 2020): ``alpha = 1 / max_w |S - T| / 2`` ... precisely
+``alpha = 1 / ||S - 1/2||_inf`` with the input sensitivity ``S = 1/(1 + L)``; it
+guarantees simultaneous gain changes in ``[(2 - alpha)/(2 + alpha), (2 + alpha)/(2 - alpha)]``
+and phase changes of ``± 2 atan(alpha/2)``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from threadpoolctl import threadpool_limits
+
+from quadctl.analysis.linearise import LinearLoop, linearise
+from quadctl.sim.config import SimConfig
+from quadctl.tuning.metrics import Margins, margins
+
+LOOPS = {
+    "attitude": (("roll", "L", "ref_phi", "phi"), ("pitch", "M", "ref_theta", "theta"), ("yaw", "N", "ref_psi", "psi")),
+    "position": (("x", "M", "ref_x", "x"), ("y", "L", "ref_y", "y"), ("z", "T", "ref_z", "z"), ("yaw", "N", "ref_psi", "psi")),
+}
+"""Per loop: (axis, broken channel, reference input, tracked output)."""
+
+POINTS_PER_DECADE = 100
+
+
+@dataclass(frozen=True)
+class UnstablePole:
+    """A closed-loop pole outside the unit circle, as a continuous-time equivalent."""
+
+    growth_rate: float
+    """``Re(ln z)/dt`` [1/s] (>= 0): the amplitude grows as ``exp(growth_rate t)``."""
+    frequency: float
+    """``|Im(ln z)|/dt`` [rad/s]: the frequency of the growing oscillation (0: monotonic)."""
+
+
+@dataclass(frozen=True)
+class AxisAnalysis:
+    """Linear metrics of one axis of the sampled loop.
+
+    Attributes
+    ----------
+    loop, axis, channel
+        Loop name, axis and the wrench channel where it is broken.
+    stable
+        Every closed-loop pole of this axis's loop (the states its channel reaches and
+        its command sees) strictly inside the unit circle.
+    unstable_poles
+        The unstable poles this axis's channel sees (largest growth rate first).
+    margins
+        Classical margins of ``L`` (crossover [rad/s], phase margin [deg], gain margins
+        [dB], delay margin [s]).
+    disk_alpha, disk_gain_margin, disk_phase_margin
+        Balanced disk margin ``alpha`` [-], its gain margin [dB] and phase margin [deg].
+    peak_s, peak_t
+        ``||S||_inf`` and ``||T||_inf`` of the input sensitivity at the broken channel [-].
+    bandwidth
+        Closed-loop bandwidth [rad/s]: where ``|ref -> output|`` first falls below
+        ``1/sqrt 2`` of its static gain (nan if it never does below Nyquist).
+    """
+
+    loop: str
+    axis: str
+    channel: str
+    stable: bool
+    unstable_poles: tuple[UnstablePole, ...]
+    margins: Margins
+    disk_alpha: float
+    disk_gain_margin: float
+    disk_phase_margin: float
+    peak_s: float
+    peak_t: float
+    bandwidth: float
+
+
+def frequency_grid(dt: float, lo: float = 1e-2, per_decade: int = POINTS_PER_DECADE) -> np.ndarray:
+    """Log grid from ``lo`` to just below the Nyquist frequency ``pi/dt`` [rad/s]."""
+    hi = 0.999 * math.pi / dt
+    n = max(int(per_decade * math.log10(hi / lo)), 50)
+    return np.geomspace(lo, hi, n)
+
+
+def structural_reduction(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Indices of the states both reachable from ``b`` and seen by ``c`` through ``a``.
+
+    Graph reachability on the pattern of entries above ``1e-13`` times the largest
+    (round-off of exactly cancelling terms counts as zero): the other states do not
+    affect the input-output map, e.g. delay-line entries of unused channels.
+    """
+    adj = np.abs(a) > 1e-13 * np.max(np.abs(a))
+    reach = np.any(np.abs(b) > 1e-13 * max(np.max(np.abs(b)), 1e-300), axis=1)
+    while True:
+        nxt = reach | np.any(adj[:, reach], axis=1)
+        if np.array_equal(nxt, reach):
+            break
+        reach = nxt
+    seen = np.any(np.abs(c) > 1e-13 * max(np.max(np.abs(c)), 1e-300), axis=0)
+    while True:
+        nxt = seen | np.any(adj[seen, :], axis=0)
+        if np.array_equal(nxt, seen):
+            break
+        seen = nxt
+    return np.flatnonzero(reach & seen)
+
+
+class _DiscreteResponse:
+    """Frequency response of ``(A, B, C, D, dt)`` at ``z = exp(j w dt)``.
+
+    The states that cannot affect the map are dropped (:func:`structural_reduction`),
+    ``A`` is reduced to Hessenberg form once, and ``(zI - H) X = B`` is solved for all
+    frequencies together by Gaussian elimination with adjacent-row pivoting (O(n^2) per
+    frequency instead of O(n^3)).
+    """
+
+    def __init__(self, a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, dt: float) -> None:
+        import scipy.linalg
+
+        keep = structural_reduction(a, b, c)
+        a, b, c = a[np.ix_(keep, keep)], b[keep, :], c[:, keep]
+        h, q = scipy.linalg.hessenberg(a, calc_q=True) if keep.size else (a, np.eye(0))
+        self.h, self.b, self.c, self.d, self.dt = h, q.T @ b, c @ q, np.asarray(d), dt
+
+    def matrix(self, w: np.ndarray) -> np.ndarray:
+        """Response ``(len(w), n_out, n_in)`` at ``z = exp(j w dt)``."""
+        z = np.exp(1j * np.atleast_1d(np.asarray(w, float)) * self.dt)
+        n = self.h.shape[0]
+        out = np.empty((z.size, self.c.shape[0], self.b.shape[1]), complex)
+        if z.size < 4:  # single points (margin refinement): one LAPACK solve each
+            for k, zk in enumerate(z):
+                out[k] = self.c @ np.linalg.solve(zk * np.eye(n) - self.h, self.b) + self.d
+            return out
+        chunk = max(1, int(2e6 // max(n * n, 1)))
+        for i in range(0, z.size, chunk):
+            x = _hessenberg_solve(self.h, self.b, z[i : i + chunk])
+            out[i : i + chunk] = np.einsum("ij,kjm->kim", self.c, x) + self.d
+        return out
+
+
+def _hessenberg_solve(h: np.ndarray, b: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """Solve ``(z_k I - H) X_k = B`` for every ``z_k`` (``H`` upper Hessenberg)."""
+    n = h.shape[0]
+    m = np.broadcast_to(-h, (z.size, n, n)).astype(complex)
+    idx = np.arange(n)
+    m[:, idx, idx] += z[:, None]
+    r = np.broadcast_to(b, (z.size,) + b.shape).astype(complex)
+    rows = np.arange(z.size)
+    for k in range(n - 1):
+        swap = np.abs(m[:, k + 1, k]) > np.abs(m[:, k, k])
+        if np.any(swap):
+            sw = rows[swap]
+            m[sw, k:k + 2, k:] = m[sw, k + 1:k - 1 if k else None:-1, k:]
+            r[sw, k:k + 2] = r[sw, k + 1:k - 1 if k else None:-1]
+        f = m[:, k + 1, k] / m[:, k, k]
+        m[:, k + 1, k:] -= f[:, None] * m[:, k, k:]
+        r[:, k + 1] -= f[:, None] * r[:, k]
+    x = np.empty_like(r)
+    for k in range(n - 1, -1, -1):
+        acc = r[:, k] - np.einsum("zj,zjm->zm", m[:, k, k + 1:], x[:, k + 1:])
+        x[:, k] = acc / m[:, k, k][:, None]
+    return x
+
+
+def _closed_loop_response(lin: LinearLoop, w: np.ndarray, inputs: list[str], outputs: list[str]) -> np.ndarray:
+    iu = [lin.input_names.index(n) for n in inputs]
+    iy = [lin.output_names.index(n) for n in outputs]
+    resp = _DiscreteResponse(lin.A, lin.B[:, iu], lin.C[iy, :], lin.D[np.ix_(iy, iu)], lin.dt)
+    return resp.matrix(w)
+
+
+class _LoopGain:
+    """``L(e^{j w dt})`` of one broken channel, for :func:`quadctl.tuning.metrics.margins`."""
+
+    def __init__(self, lin: LinearLoop, channel: str) -> None:
+        ss = lin.loop_gain((channel,))
+        self.resp = _DiscreteResponse(ss.A, ss.B, ss.C, ss.D, lin.dt)
+
+    def freqresp(self, w: np.ndarray) -> np.ndarray:
+        return self.resp.matrix(np.atleast_1d(w))[:, 0, 0]
+
+
+def unstable_poles(lin: LinearLoop, channel: str | None = None, tol: float = 1e-9) -> tuple[UnstablePole, ...]:
+    """Closed-loop poles with ``|z| > 1 + tol``, as growth rate and frequency.
+
+    With ``channel``, only the poles that the channel's input sensitivity sees: modal
+    residue ``(c v_i)(w_i^H b)/(w_i^H v_i)`` above ``1e-8`` of the largest one (right and
+    left eigenvectors ``v_i``, ``w_i`` of the states the channel reaches and sees).
+    """
+    import scipy.linalg
+
+    if channel is None:
+        vals = np.linalg.eigvals(lin.A)
+        vals = vals[np.abs(vals) > 1.0 + tol]
+    else:
+        b = lin.B[:, [lin.input_names.index(f"u_{channel}")]]
+        c = lin.C[[lin.output_names.index(f"cmd_{channel}")], :]
+        keep = structural_reduction(lin.A, b, c)
+        if keep.size == 0:
+            return ()
+        vals, left, right = scipy.linalg.eig(lin.A[np.ix_(keep, keep)], left=True, right=True)
+        res = np.abs((c[:, keep] @ right).ravel() * (left.conj().T @ b[keep]).ravel())
+        res /= np.maximum(np.abs(np.einsum("ij,ij->j", left.conj(), right)), 1e-300)
+        vals = vals[(np.abs(vals) > 1.0 + tol) & (res > 1e-8 * np.max(res))]
+    s = np.log(vals.astype(complex)) / lin.dt
+    poles = {(round(float(p.real), 6), round(abs(float(p.imag)), 6)) for p in s}
+    return tuple(UnstablePole(g, f) for g, f in sorted(poles, reverse=True))
+
+
+def _disk(s_mag_minus_half: float) -> tuple[float, float, float]:
+    alpha = 1.0 / s_mag_minus_half
+    if alpha >= 2.0:
+        return alpha, float("inf"), 90.0
+    gm = 20.0 * math.log10((2.0 + alpha) / (2.0 - alpha))
+    return alpha, gm, math.degrees(2.0 * math.atan(alpha / 2.0))
+
+
+def _bandwidth(mag: np.ndarray, w: np.ndarray) -> float:
+    dc = mag[0]
+    below = np.flatnonzero(mag < dc / math.sqrt(2.0))
+    if below.size == 0 or below[0] == 0:
+        return float("nan")
+    i = int(below[0])
+    x0, x1 = math.log(w[i - 1]), math.log(w[i])
+    y0, y1 = math.log(mag[i - 1] / dc), math.log(mag[i] / dc)
+    lvl = -0.5 * math.log(2.0)
+    return float(math.exp(x0 + (lvl - y0) * (x1 - x0) / (y1 - y0)))
+
+
+def analyse_axes(lin: LinearLoop, loop: str, w: np.ndarray | None = None) -> list[AxisAnalysis]:
+    """Per-axis metrics of a linearised loop (``loop``: ``"attitude"`` or ``"position"``)."""
+    with threadpool_limits(limits=1, user_api="blas"):  # small matrices: threads only cost
+        return _analyse_axes(lin, loop, frequency_grid(lin.dt) if w is None else w)
+
+
+def _analyse_axes(lin: LinearLoop, loop: str, w: np.ndarray) -> list[AxisAnalysis]:
+    axes = LOOPS[loop]
+    u = [f"u_{ch}" for _, ch, _, _ in axes]
+    cmd = [f"cmd_{ch}" for _, ch, _, _ in axes]
+    refs = [r for _, _, r, _ in axes]
+    outs = [o for _, _, _, o in axes]
+    g = _closed_loop_response(lin, w, u + refs, cmd + outs)
+    out = []
+    for k, (axis, ch, _, _) in enumerate(axes):
+        s_in = 1.0 + g[:, k, k]  # input sensitivity u -> cmd + u
+        t_in = 1.0 - s_in
+        tr = np.abs(g[:, len(axes) + k, len(axes) + k])
+        mg = margins(_LoopGain(lin, ch), w)
+        alpha, dgm, dpm = _disk(float(np.max(np.abs(s_in - 0.5))))
+        poles = unstable_poles(lin, ch, tol=-1e-12)  # on or outside the unit circle
+        out.append(
+            AxisAnalysis(
+                loop=loop,
+                axis=axis,
+                channel=ch,
+                stable=not poles,
+                unstable_poles=poles,
+                margins=mg,
+                disk_alpha=alpha,
+                disk_gain_margin=dgm,
+                disk_phase_margin=dpm,
+                peak_s=float(np.max(np.abs(s_in))),
+                peak_t=float(np.max(np.abs(t_in))),
+                bandwidth=_bandwidth(tr, w),
+            )
+        )
+    return out
+
+
+def loop_config(base: SimConfig, loop: str) -> SimConfig:
+    """``base`` in the mode of ``loop`` (attitude-only for ``"attitude"``)."""
+    import dataclasses
+
+    return dataclasses.replace(base, attitude_only=(loop == "attitude"))
+
+
+def analyse(
+    controller: Any,  # noqa: ANN401
+    vehicle: Any = "flyart",  # noqa: ANN401
+    gains: Any = None,  # noqa: ANN401
+    config: SimConfig | None = None,
+    loops: tuple[str, ...] = ("attitude", "position"),
+) -> dict[str, list[AxisAnalysis]]:
+    """Linearise the simulated loop (per loop mode) and analyse every axis of it."""
+    base = config or SimConfig()
+    return {lp: analyse_axes(linearise(controller, vehicle, gains, loop_config(base, lp)), lp) for lp in loops}
