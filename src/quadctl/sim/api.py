@@ -1,7 +1,9 @@
 """``simulate`` and ``simulate_batch``: the public entry points of the simulator.
 
 Both run in float64 (inside ``jax.enable_x64(True)``, so importing quadctl changes no
-global JAX setting) and reuse one compiled rollout per (controller, config, batch layout).
+global JAX setting), or in float32 when ``SimConfig.precision == "float32"`` (inside
+``jax.enable_x64(False)``, every input cast to float32: a deliberate override of the
+float64 the constructors produce) and reuse one compiled rollout per (controller, config, batch layout).
 """
 
 from __future__ import annotations
@@ -17,26 +19,30 @@ import numpy as np
 from quadctl.controllers import get_controller
 from quadctl.controllers.base import Controller
 from quadctl.controllers.gains import gains_to_dict, validate_gains
+from quadctl.core.errors import QuadctlError
 from quadctl.dynamics.rigid_body import Disturbance, no_disturbance
 from quadctl.dynamics.state import PlantState, hover_state
-from quadctl.errors import QuadctlError
 from quadctl.sensors.sensors import SensorNoise
 from quadctl.sim.config import SimConfig
 from quadctl.sim.loop import build_rollout
+from quadctl.sim.perturbation import Perturbation
 from quadctl.sim.result import SimResult, quat_wxyz_to_euler_np
 from quadctl.vehicle.params import VehicleParams, load_vehicle
 
-_ARGS = ("x0", "vehicle", "gains", "reference", "disturbance", "noise", "key")
+_ARGS = ("x0", "vehicle", "gains", "reference", "disturbance", "noise", "key", "perturbation")
 
 
 @functools.lru_cache(maxsize=64)
 def compiled_rollout(controller: Controller, cfg: SimConfig, with_noise: bool, batched: tuple[str, ...] = ()) -> Any:
     """The jitted rollout for a controller and config, vmapped over the ``batched`` args.
 
-    ``batched`` names which of ``x0, vehicle, gains, reference, disturbance, noise, key``
-    carry a leading batch axis. Cached: a second call with the same settings reuses the
+    ``batched`` names which of ``x0, vehicle, gains, reference, disturbance, noise, key,
+    perturbation`` carry a leading batch axis. Cached: a second call with the same settings reuses the
     compiled function (JAX compiles once per new argument shape).
     """
+    from quadctl.core.compilation_cache import enable_compilation_cache
+
+    enable_compilation_cache()  # before the first compilation (opt-out: QUADCTL_CACHE_DIR=off)
     fn = build_rollout(controller, cfg, with_noise)
     if batched:
         unknown = set(batched) - set(_ARGS)
@@ -57,7 +63,7 @@ def _batch_size(args: tuple[Any, ...], batched: tuple[str, ...]) -> int | None:
 
 def _shard_batch(args: tuple[Any, ...], batched: tuple[str, ...]) -> tuple[Any, ...]:
     """Spread the batch axis over all local devices (e.g. several CPU host devices, see
-    :func:`quadctl.xla_flags.enable_fast_cpu_loops`) when it divides evenly; XLA then runs
+    :func:`quadctl.core.xla_flags.enable_fast_cpu_loops`) when it divides evenly; XLA then runs
     one share per device, i.e. per core. With one device the arguments are unchanged."""
     devices = jax.local_devices()
     n = _batch_size(args, batched)
@@ -88,14 +94,26 @@ def _check_finite(tree: Any, what: str) -> None:
             raise QuadctlError(f"{what}: non-finite value in {jax.tree_util.keystr(path)}")
 
 
-def _as_f64(tree: Any) -> Any:
-    """Cast floating leaves to float64 (inputs built outside the x64 context are float32)."""
+def _as_float(tree: Any, dtype: Any) -> Any:
+    """Cast floating leaves to ``dtype`` (float64, or float32 in the float32 mode)."""
 
     def cast(a: Any) -> Any:
+        if isinstance(a, np.ndarray) or np.isscalar(a):
+            a = np.asarray(a)
+            return jnp.asarray(a.astype(dtype) if np.issubdtype(a.dtype, np.floating) else a)
         a = jnp.asarray(a)
-        return a.astype(jnp.float64) if jnp.issubdtype(a.dtype, jnp.floating) else a
+        return a.astype(dtype) if jnp.issubdtype(a.dtype, jnp.floating) else a
 
     return jax.tree_util.tree_map(cast, tree)
+
+
+def _as_f64(tree: Any) -> Any:
+    """Cast floating leaves to float64 (inputs built outside the x64 context are float32)."""
+    return _as_float(tree, jnp.float64)
+
+
+def _dtype(cfg: SimConfig) -> Any:
+    return np.float32 if cfg.precision == "float32" else np.float64
 
 
 def _to_result(carry: Any, log: Any, meta: dict[str, Any]) -> SimResult:
@@ -151,6 +169,7 @@ def simulate(
     noise: SensorNoise | None = None,
     seed: int = 0,
     meta: dict[str, Any] | None = None,
+    perturbation: Perturbation | None = None,
 ) -> SimResult:
     """Fly one closed-loop run.
 
@@ -174,9 +193,12 @@ def simulate(
     noise
         Sensor noise standard deviations; default noise-free.
     seed
-        PRNG seed of the noise.
+        PRNG seed of the noise (and of the turbulence).
     meta
         Extra settings to record in the result (scenario name, ...).
+    perturbation
+        Wind (with drag), faults, a run-time sensor delay (``quadctl.sim.perturbation``);
+        default none (the nominal loop).
 
     Returns
     -------
@@ -194,8 +216,10 @@ def simulate(
         dist = no_disturbance() if disturbance is None else disturbance
         _check_finite((x0, reference, dist), "simulation input")
         args = _as_f64((x0, veh, g, reference, dist, noise or SensorNoise()))
+    with jax.enable_x64(cfg.precision == "float64"):
+        args = _as_float(args, _dtype(cfg))
         fn = compiled_rollout(ctrl, cfg, noise is not None)
-        carry, log = fn(*args, jax.random.PRNGKey(seed))
+        carry, log = fn(*args, jax.random.PRNGKey(seed), _as_float(_as_f64(perturbation), _dtype(cfg)))
         info = {
             "controller": ctrl.name,
             "vehicle": veh.name,
@@ -220,6 +244,7 @@ def simulate_batch(
     noise: SensorNoise | None = None,
     seed: int | np.ndarray = 0,
     meta: dict[str, Any] | None = None,
+    perturbation: Perturbation | None = None,
 ) -> SimResult:
     """Fly a batch of runs in one ``vmap``-ed call.
 
@@ -243,7 +268,10 @@ def simulate_batch(
             key = jax.vmap(jax.random.PRNGKey)(jnp.asarray(seed))
         else:
             key = jax.random.PRNGKey(int(seed))
-        args = _as_f64((x0, veh, g, reference, dist, noise or SensorNoise())) + (key,)
+        args = _as_f64((x0, veh, g, reference, dist, noise or SensorNoise())) + (key, _as_f64(perturbation))
+    with jax.enable_x64(cfg.precision == "float64"):
+        dtype = _dtype(cfg)
+        args = _as_float(args[:6], dtype) + (args[6], _as_float(args[7], dtype))
         args = _shard_batch(args, b)
         fn = compiled_rollout(ctrl, cfg, noise is not None, b)
         carry, log = fn(*args)
