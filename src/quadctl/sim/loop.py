@@ -107,7 +107,7 @@ def build_period(controller: Controller, cfg: SimConfig, with_noise: bool) -> An
     The function is pure (not jitted) and is the exact step the rollout scans: sensors
     (delay line), controller update, mixer, throttle, then ``cfg.substeps`` RK4 physics
     steps with the throttle held (zero-order hold). It returns ``(Carry, LogRecord)``;
-    the linearisation (:mod:`quadctl.analysis.linearise`) differentiates it. ``env`` is
+    the linearisation (:mod:`quadctl.tuning.linearise`) differentiates it. ``env`` is
     ``(Perturbation, DrydenDiscrete | None)`` from :func:`perturbation_env` (default: none).
     """
     dt = cfg.dt

@@ -8,7 +8,8 @@ register at the physics rate), the controller update at its rate with its own st
 written by hand: a controller's linearisation is whatever its ``update`` computes.
 
 State ``z`` (one control period apart, sample time ``cfg.control_period``): the plant
-state, the controller's state and the delay line, flattened by ``ravel_pytree``. At a
+state, the controller's state and the delay line (oldest entry first: the simulator's
+ring buffer is rotated back after each period), flattened by ``ravel_pytree``. At a
 trim ``z*`` (hover by default) the period map is ``z+ = F(z, u, r)`` with
 
 * ``u``: additive perturbation of the wrench the mixer receives, ``(T, L, M, N)`` [N, N m]
@@ -45,11 +46,13 @@ import numpy as np
 from jax.flatten_util import ravel_pytree
 
 from quadctl.controllers import get_controller
-from quadctl.controllers.base import Controller, ControlOutput, Reference, hover_reference
+from quadctl.controllers.base import Controller
+from quadctl.core.errors import QuadctlError
+from quadctl.core.lie import quat_wxyz_to_euler_zyx
+from quadctl.core.signals import ControlOutput, Reference
 from quadctl.dynamics.rigid_body import no_disturbance
 from quadctl.dynamics.state import PlantState, hover_state
-from quadctl.errors import QuadctlError
-from quadctl.lie import quat_wxyz_to_euler_zyx
+from quadctl.references import Hover
 from quadctl.sensors.sensors import SensorNoise
 from quadctl.sim.config import SimConfig
 from quadctl.sim.loop import build_period, initial_carry
@@ -118,7 +121,9 @@ class LinearLoop:
     trim_wrench: np.ndarray
     residual: float
 
-    def ss(self, inputs: tuple[str, ...] | None = None, outputs: tuple[str, ...] | None = None) -> control.StateSpace:
+    def ss(
+        self, inputs: tuple[str, ...] | None = None, outputs: tuple[str, ...] | None = None
+    ) -> control.StateSpace:
         """python-control discrete state space (sample time ``dt``) of chosen signals."""
         iu = [self.input_names.index(n) for n in (inputs or self.input_names)]
         iy = [self.output_names.index(n) for n in (outputs or self.output_names)]
@@ -172,7 +177,7 @@ def _perturbed_reference(base: Reference, r: jax.Array, attitude_only: bool) -> 
 
 
 def _perturbed_controller(controller: Controller, u: jax.Array) -> Controller:
-    """The controller whose wrench reaches the mixer with ``u`` added [N, N m]."""
+    """Wrap ``controller`` so that its wrench reaches the mixer with ``u`` added [N, N m]."""
 
     def update(*args: Any, **kwargs: Any) -> ControlOutput:  # noqa: ANN401
         out = controller.update(*args, **kwargs)
@@ -193,8 +198,7 @@ def _jacobian_fn(controller: Controller, cfg: SimConfig) -> Any:  # noqa: ANN401
 
     def jacobians(vehicle: Any, gains: Any, pos_E: jax.Array, yaw: jax.Array) -> tuple[Any, ...]:  # noqa: ANN401
         x0 = hover_state(vehicle, pos_E=pos_E, euler=jnp.array([0.0, 0.0, 1.0]) * yaw)
-        ref0 = hover_reference(pos_E, 0.0)
-        ref0 = dataclasses.replace(ref0, yaw=yaw, euler=ref0.euler.at[2].set(yaw))
+        ref0 = Hover(pos_E=pos_E, yaw=yaw).at(jnp.zeros(()))
         c0 = initial_carry(controller, cfg, x0, vehicle, gains, jax.random.PRNGKey(0))
         z0, unravel = ravel_pytree((c0.x, c0.ctrl, c0.line))
         dist, noise = no_disturbance(), SensorNoise()
@@ -206,7 +210,10 @@ def _jacobian_fn(controller: Controller, cfg: SimConfig) -> Any:  # noqa: ANN401
             c = c0._replace(x=x, ctrl=ctrl, line=line)
             period = build_period(_perturbed_controller(controller, u), cfg, False)
             c_next, rec = period(c, vehicle, gains, ref, dist, noise)
-            z_next = ravel_pytree((c_next.x, c_next.ctrl, c_next.line))[0]
+            # The delay line is a ring (slot j mod D holds physics step j): rotate it back
+            # so that entry 0 is again the oldest, which makes the map time-invariant.
+            line = jax.tree_util.tree_map(lambda a: jnp.roll(a, -cfg.substeps, axis=0), c_next.line)
+            z_next = ravel_pytree((c_next.x, c_next.ctrl, line))[0]
             return z_next, _outputs(c.x, rec.wrench - u)  # the controller's own command
 
         v0 = jnp.zeros(4 + n_r)
@@ -265,7 +272,8 @@ def linearise(
         raise LinearisationError(f"the linearisation of '{ctrl.name}' at the trim is not finite")
     if not resid <= TRIM_TOLERANCE * max(1.0, float(np.max(np.abs(tr.pos_E)))):
         raise LinearisationError(
-            f"the trim is not an equilibrium of the '{ctrl.name}' loop (|F(z*) - z*| = {float(resid):.3g})"
+            f"the trim is not an equilibrium of the '{ctrl.name}' loop "
+            f"(|F(z*) - z*| = {float(resid):.3g})"
         )
     refs = ATTITUDE_REFS if cfg.attitude_only else POSITION_REFS
     return LinearLoop(

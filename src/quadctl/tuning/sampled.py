@@ -1,7 +1,7 @@
 """Margins, bandwidth and sensitivity peaks of the linearised simulated loop, per axis.
 
 Each axis's loop is broken at the wrench channel that drives it, the other channels
-closed (:meth:`quadctl.analysis.linearise.LinearLoop.loop_gain`):
+closed (:meth:`quadctl.tuning.linearise.LinearLoop.loop_gain`):
 
 =================  =====================  =======================  ==================
 loop               axis                   broken at                tracked output
@@ -30,13 +30,22 @@ from typing import Any
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from quadctl.analysis.linearise import LinearLoop, linearise
 from quadctl.sim.config import SimConfig
+from quadctl.tuning.linearise import LinearLoop, linearise
 from quadctl.tuning.metrics import Margins, margins
 
 LOOPS = {
-    "attitude": (("roll", "L", "ref_phi", "phi"), ("pitch", "M", "ref_theta", "theta"), ("yaw", "N", "ref_psi", "psi")),
-    "position": (("x", "M", "ref_x", "x"), ("y", "L", "ref_y", "y"), ("z", "T", "ref_z", "z"), ("yaw", "N", "ref_psi", "psi")),
+    "attitude": (
+        ("roll", "L", "ref_phi", "phi"),
+        ("pitch", "M", "ref_theta", "theta"),
+        ("yaw", "N", "ref_psi", "psi"),
+    ),
+    "position": (
+        ("x", "M", "ref_x", "x"),
+        ("y", "L", "ref_y", "y"),
+        ("z", "T", "ref_z", "z"),
+        ("yaw", "N", "ref_psi", "psi"),
+    ),
 }
 """Per loop: (axis, broken channel, reference input, tracked output)."""
 
@@ -100,7 +109,7 @@ def frequency_grid(dt: float, lo: float = 1e-2, per_decade: int = POINTS_PER_DEC
 
 
 def structural_reduction(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """Indices of the states both reachable from ``b`` and seen by ``c`` through ``a``.
+    """Return the states both reachable from ``b`` and seen by ``c`` through ``a``.
 
     Graph reachability on the pattern of entries above ``1e-13`` times the largest
     (round-off of exactly cancelling terms counts as zero): the other states do not
@@ -131,7 +140,9 @@ class _DiscreteResponse:
     frequency instead of O(n^3)).
     """
 
-    def __init__(self, a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, dt: float) -> None:
+    def __init__(
+        self, a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, dt: float
+    ) -> None:
         import scipy.linalg
 
         keep = structural_reduction(a, b, c)
@@ -167,19 +178,21 @@ def _hessenberg_solve(h: np.ndarray, b: np.ndarray, z: np.ndarray) -> np.ndarray
         swap = np.abs(m[:, k + 1, k]) > np.abs(m[:, k, k])
         if np.any(swap):
             sw = rows[swap]
-            m[sw, k:k + 2, k:] = m[sw, k + 1:k - 1 if k else None:-1, k:]
-            r[sw, k:k + 2] = r[sw, k + 1:k - 1 if k else None:-1]
+            m[sw, k : k + 2, k:] = m[sw, k + 1 : k - 1 if k else None : -1, k:]
+            r[sw, k : k + 2] = r[sw, k + 1 : k - 1 if k else None : -1]
         f = m[:, k + 1, k] / m[:, k, k]
         m[:, k + 1, k:] -= f[:, None] * m[:, k, k:]
         r[:, k + 1] -= f[:, None] * r[:, k]
     x = np.empty_like(r)
     for k in range(n - 1, -1, -1):
-        acc = r[:, k] - np.einsum("zj,zjm->zm", m[:, k, k + 1:], x[:, k + 1:])
+        acc = r[:, k] - np.einsum("zj,zjm->zm", m[:, k, k + 1 :], x[:, k + 1 :])
         x[:, k] = acc / m[:, k, k][:, None]
     return x
 
 
-def _closed_loop_response(lin: LinearLoop, w: np.ndarray, inputs: list[str], outputs: list[str]) -> np.ndarray:
+def _closed_loop_response(
+    lin: LinearLoop, w: np.ndarray, inputs: list[str], outputs: list[str]
+) -> np.ndarray:
     iu = [lin.input_names.index(n) for n in inputs]
     iy = [lin.output_names.index(n) for n in outputs]
     resp = _DiscreteResponse(lin.A, lin.B[:, iu], lin.C[iy, :], lin.D[np.ix_(iy, iu)], lin.dt)
@@ -187,17 +200,28 @@ def _closed_loop_response(lin: LinearLoop, w: np.ndarray, inputs: list[str], out
 
 
 class _LoopGain:
-    """``L(e^{j w dt})`` of one broken channel, for :func:`quadctl.tuning.metrics.margins`."""
+    """``L(e^{j w dt})`` of one broken channel, for :func:`quadctl.tuning.metrics.margins`.
 
-    def __init__(self, lin: LinearLoop, channel: str) -> None:
+    On the analysis grid it is ``1/S - 1`` of the closed loop's input sensitivity (already
+    computed); elsewhere (the crossover refinement) it is evaluated from ``L``'s own
+    realisation.
+    """
+
+    def __init__(self, lin: LinearLoop, channel: str, w: np.ndarray, s_in: np.ndarray) -> None:
         ss = lin.loop_gain((channel,))
         self.resp = _DiscreteResponse(ss.A, ss.B, ss.C, ss.D, lin.dt)
+        self.w, self.values = w, 1.0 / s_in - 1.0
 
     def freqresp(self, w: np.ndarray) -> np.ndarray:
-        return self.resp.matrix(np.atleast_1d(w))[:, 0, 0]
+        w = np.atleast_1d(w)
+        if w.shape == self.w.shape and np.array_equal(w, self.w):
+            return self.values
+        return self.resp.matrix(w)[:, 0, 0]
 
 
-def unstable_poles(lin: LinearLoop, channel: str | None = None, tol: float = 1e-9) -> tuple[UnstablePole, ...]:
+def unstable_poles(
+    lin: LinearLoop, channel: str | None = None, tol: float = 1e-9
+) -> tuple[UnstablePole, ...]:
     """Closed-loop poles with ``|z| > 1 + tol``, as growth rate and frequency.
 
     With ``channel``, only the poles that the channel's input sensitivity sees: modal
@@ -262,7 +286,7 @@ def _analyse_axes(lin: LinearLoop, loop: str, w: np.ndarray) -> list[AxisAnalysi
         s_in = 1.0 + g[:, k, k]  # input sensitivity u -> cmd + u
         t_in = 1.0 - s_in
         tr = np.abs(g[:, len(axes) + k, len(axes) + k])
-        mg = margins(_LoopGain(lin, ch), w)
+        mg = margins(_LoopGain(lin, ch, w, s_in), w)
         alpha, dgm, dpm = _disk(float(np.max(np.abs(s_in - 0.5))))
         poles = unstable_poles(lin, ch, tol=-1e-12)  # on or outside the unit circle
         out.append(
@@ -285,7 +309,7 @@ def _analyse_axes(lin: LinearLoop, loop: str, w: np.ndarray) -> list[AxisAnalysi
 
 
 def loop_config(base: SimConfig, loop: str) -> SimConfig:
-    """``base`` in the mode of ``loop`` (attitude-only for ``"attitude"``)."""
+    """Return ``base`` in the mode of ``loop`` (attitude-only for ``"attitude"``)."""
     import dataclasses
 
     return dataclasses.replace(base, attitude_only=(loop == "attitude"))
@@ -300,4 +324,7 @@ def analyse(
 ) -> dict[str, list[AxisAnalysis]]:
     """Linearise the simulated loop (per loop mode) and analyse every axis of it."""
     base = config or SimConfig()
-    return {lp: analyse_axes(linearise(controller, vehicle, gains, loop_config(base, lp)), lp) for lp in loops}
+    return {
+        lp: analyse_axes(linearise(controller, vehicle, gains, loop_config(base, lp)), lp)
+        for lp in loops
+    }
