@@ -32,6 +32,7 @@ from quadctl.core.status import Status
 from quadctl.dynamics.aero import aero_force_B
 from quadctl.dynamics.rigid_body import Disturbance, ground_projection, plant_derivative
 from quadctl.dynamics.state import PlantState
+from quadctl.references.feedforward import feedforward
 from quadctl.dynamics.wind import dryden_discretise, wind_init, wind_step, wind_velocity
 from quadctl.sensors.imu import sensors_init, sensors_measure
 from quadctl.sensors.sensors import (
@@ -171,7 +172,8 @@ def build_period(controller: Controller, cfg: SimConfig, with_noise: bool) -> An
             c = c._replace(aux={**c.aux, "sens": sens})
         ref = reference.at(t)
         out = controller.update(
-            t, meas, ref, c.ctrl, gains, vehicle, dt=cfg.control_period, attitude_only=cfg.attitude_only
+            t, meas, feedforward(ref, cfg.feedforward), c.ctrl, gains, vehicle,
+            dt=cfg.control_period, attitude_only=cfg.attitude_only,
         )
         running = c.status == _OK
         ctrl_bad = out.status != _OK
