@@ -42,7 +42,7 @@ def _settings_key(spec: CampaignSpec, run: RunSpec, entry: Any) -> str:
     blob = json.dumps(
         {"run": run.key(), "vehicle": spec.vehicle, "rate": spec.rate_hz, "delay": spec.sensor_delay_s,
          "log": spec.log_rate_hz, "gains_file": entry.gains_file, "gains": entry.gains,
-         "mixer": entry.mixer_priority},
+         "mixer": entry.mixer_priority, "feedforward": run.feedforward},
         sort_keys=True,
     )
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
@@ -86,7 +86,7 @@ def scenario_for(run: RunSpec, vehicle: Any) -> Any:
         )
     return build_scenario(
         run.scenario, vehicle, amplitude_deg=run.amplitude_deg, omega=run.omega_rad_s,
-        duration=run.duration_s, accel_feedforward=run.accel_feedforward,
+        duration=run.duration_s,
     )
 
 
@@ -94,7 +94,7 @@ def _group_key(run: RunSpec, sc: Any) -> tuple:
     # references of one type and shape stack into one batch (e.g. two waypoint files with
     # as many segments)
     shapes = tuple(np.shape(leaf) for leaf in jax.tree_util.tree_leaves(sc.reference))
-    return (run.controller, type(sc.reference).__name__, shapes, sc.attitude_only)
+    return (run.controller, type(sc.reference).__name__, shapes, sc.attitude_only, run.feedforward)
 
 
 def _stack(items: list[Any]) -> Any:
@@ -119,7 +119,8 @@ def _fly_group(spec: CampaignSpec, runs: list[RunSpec]) -> list[tuple[RunSpec, S
     dt = 1.0 / spec.rate_hz
     log_dt = max(dt, round((1.0 / spec.log_rate_hz) / dt) * dt)
     cfg = SimConfig(duration=duration, dt=dt, sensor_delay=spec.sensor_delay_s, log_dt=log_dt,
-                    attitude_only=scs[0].attitude_only, mixer_priority=entry.mixer_priority)
+                    attitude_only=scs[0].attitude_only, mixer_priority=entry.mixer_priority,
+                    feedforward=runs[0].feedforward)
     with jax.enable_x64(True):
         x0s = []
         for s in scs:
@@ -174,6 +175,9 @@ def _write_run(out: Path, spec: CampaignSpec, run: RunSpec, res: SimResult | Non
         m = scenario_metrics(res, sc)
     else:
         m = {"status": "error", "error": error, "axes": {}}
+    entry = _entry(spec, run)
+    m.update({"controller_name": entry.name, "preset_gains": not entry.gains_file and not entry.gains,
+              "mixer_priority": entry.mixer_priority, "feedforward": run.feedforward})
     m.update({"run_id": run.run_id, "scenario_id": run.scenario_id, "scenario": run.scenario, "controller": run.controller,
               "amplitude_deg": run.amplitude_deg, "omega_rad_s": run.omega_rad_s,
               "settings_key": _settings_key(spec, run, _entry(spec, run))})

@@ -17,7 +17,9 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from quadctl.actuators.mixer import DEFAULT_PRIORITY, PRIORITIES
 from quadctl.core.errors import QuadctlError
+from quadctl.references.feedforward import MODES as FEEDFORWARD
 
 
 class CampaignError(QuadctlError):
@@ -32,7 +34,11 @@ class ControllerEntry:
     label: str
     gains_file: str | None = None
     gains: dict[str, float] = field(default_factory=dict)
-    mixer_priority: str = "thrust"
+    mixer_priority: str = DEFAULT_PRIORITY
+    """Saturation priority of the mixer (``quadctl.actuators.mixer``)."""
+    feedforward: str | None = None
+    """Reference feed-forward of this entry (``quadctl.references.feedforward``); None: the
+    scenario's (default ``rate+acc``)."""
 
 
 @dataclass(frozen=True)
@@ -46,7 +52,8 @@ class RunSpec:
     amplitude_deg: float | None
     omega_rad_s: float | None
     duration_s: float | None
-    accel_feedforward: bool = True
+    feedforward: str = "rate+acc"
+    """Reference feed-forward of the run: the controller entry's, else the scenario's."""
     reference_file: str | None = None
     """Reference file flown instead of a named scenario (``scenario == "reference"``)."""
     reference_kind: str = "waypoints"
@@ -83,9 +90,9 @@ class CampaignSpec:
 
 _TOP = {"name", "description", "notes", "vehicle", "settings", "controllers", "scenarios", "metrics"}
 _SETTINGS = {"rate_hz", "sensor_delay_s", "log_rate_hz"}
-_CTRL = {"name", "label", "gains_file", "gains", "mixer_priority"}
+_CTRL = {"name", "label", "gains_file", "gains", "mixer_priority", "feedforward"}
 _SCEN = {"id", "scenario", "reference", "amplitude_deg", "omega_rad_s", "duration_s", "controllers",
-         "accel_feedforward"}
+         "feedforward"}
 _REFERENCE = {"file", "kind", "tolerance_m", "tolerance_rad"}
 REFERENCE_SCENARIO = "reference"
 """Scenario name of a run that flies a reference file."""
@@ -228,16 +235,25 @@ def campaign_from_dict(doc: dict[str, Any], src: str = "campaign") -> CampaignSp
             gpath = resolve_gains_path(gfile)
             if str(gfile) not in list_gain_presets() and not gpath.is_absolute() and Path(src).is_file():
                 gpath = Path(src).parent / gpath  # relative to the campaign file
-            load_gains(name, gpath)
+            try:
+                load_gains(name, gpath)
+            except QuadctlError as exc:  # one error type per file kind: the campaign's
+                raise CampaignError(f"{where}.gains_file: {exc}") from None
             gfile = str(gpath)
         gains = c.get("gains", {})
         if gains and name in GAIN_TYPES:
-            gains_from_dict(GAIN_TYPES[name], gains, f"{where}.gains")
-        prio = c.get("mixer_priority", "thrust")
-        if prio not in ("thrust", "attitude"):
-            raise CampaignError(f"{where}.mixer_priority: must be 'thrust' or 'attitude', got {prio!r}")
+            try:
+                gains_from_dict(GAIN_TYPES[name], gains, f"{where}.gains")
+            except QuadctlError as exc:
+                raise CampaignError(str(exc)) from None
+        prio = c.get("mixer_priority", DEFAULT_PRIORITY)
+        if prio not in PRIORITIES:
+            raise CampaignError(f"{where}.mixer_priority: must be one of {PRIORITIES}, got {prio!r}")
+        ff = c.get("feedforward")
+        if ff is not None and ff not in FEEDFORWARD:
+            raise CampaignError(f"{where}.feedforward: must be one of {FEEDFORWARD}, got {ff!r}")
         ctrls.append(ControllerEntry(name=name, label=str(c.get("label", name)), gains_file=gfile, gains=dict(gains),
-                                     mixer_priority=prio))
+                                     mixer_priority=prio, feedforward=ff))
     names = [c.label for c in ctrls]
     if len(set(names)) != len(names):
         raise CampaignError(f"{src}: controller labels must be unique, got {names}")
@@ -274,9 +290,10 @@ def campaign_from_dict(doc: dict[str, Any], src: str = "campaign") -> CampaignSp
         omegas = sdoc.get("omega_rad_s")
         amps = amps if isinstance(amps, list) else [amps]
         omegas = omegas if isinstance(omegas, list) else [omegas]
-        ff = sdoc.get("accel_feedforward", True)
-        if not isinstance(ff, bool):
-            raise CampaignError(f"{where}.accel_feedforward: expected true or false, got {ff!r}")
+        ff = sdoc.get("feedforward", "rate+acc")
+        if ff not in FEEDFORWARD:
+            raise CampaignError(f"{where}.feedforward: must be one of {FEEDFORWARD}, got {ff!r}")
+        entry_ff = {c.label: c.feedforward for c in ctrls}
         dur = sdoc.get("duration_s")
         if dur is not None:
             dur = _num(dur, f"{where}.duration_s")
@@ -295,8 +312,8 @@ def campaign_from_dict(doc: dict[str, Any], src: str = "campaign") -> CampaignSp
                     runs.append(RunSpec(
                         run_id=f"{sid}{suffix}__{label}", scenario_id=sid, scenario=sc, controller=label,
                         amplitude_deg=None if a is None else float(a),
-                        omega_rad_s=None if w is None else float(w), duration_s=dur, accel_feedforward=ff,
-                        **ref,
+                        omega_rad_s=None if w is None else float(w), duration_s=dur,
+                        feedforward=entry_ff[label] or ff, **ref,
                     ))
     metrics = tuple(doc.get("metrics", sorted(KNOWN_METRICS)))
     bad = sorted(set(metrics) - KNOWN_METRICS)
