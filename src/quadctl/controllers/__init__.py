@@ -11,6 +11,7 @@ def _registry() -> dict[str, Controller]:
         backstepping,
         coupled_integral_backstepping,
         geometric,
+        geometric_pid,
         integral_backstepping,
         pid,
     )
@@ -22,6 +23,7 @@ def _registry() -> dict[str, Controller]:
             integral_backstepping.CONTROLLER,
             coupled_integral_backstepping.CONTROLLER,
             geometric.CONTROLLER,
+            geometric_pid.CONTROLLER,
             pid.CONTROLLER,
         )
     }

@@ -147,6 +147,37 @@ class GeometricGains:
 
 
 @pytree_dataclass
+class GeometricPIDGains(GeometricGains):
+    """Geometric PID on SE(3) (Goodarzi, Lee & Leok 2013): the geometric gains (Tables 3.7,
+    3.8) plus integral terms ``e_i = int (e_v + c1 e_x) dt`` (position) and
+    ``e_I = int (e_Omega + c2 e_R) dt`` (attitude), each clamped (anti-windup).
+
+    Defaults (an assumption, not from the thesis): per axis the position loop becomes
+    ``m s^3 + k_v s^2 + (k_x + k_i) s + k_i c1``, Routh-stable with margin for k_i c1 = 3
+    against k_v (k_x + k_i) = 10; the attitude term adds 5 % stiffness (a larger k_I,
+    0.1-0.2, speeds up the rejection of a moment but leaves cm-level offsets in wind behind
+    the law's drag-free acceleration prediction), and
+    ``c2 = 2`` keeps the Lyapunov function of Goodarzi et al. decreasing
+    (``c2 < 4 k_R k_Omega / (k_Omega^2 + 4 k_R lambda_max(J))`` on flyart).
+    """
+
+    ki_x: Any = _f(2.0)  # [N/(m s)] position integral gain k_i (x, y, z)
+    ki_y: Any = _f(2.0)
+    ki_z: Any = _f(2.0)
+    c1: Any = _f(1.5)  # [1/s] e_i = int (e_v + c1 e_x)
+    ki_R: Any = _f(0.05)  # [N m/(rad s)] attitude integral gain k_I
+    c2: Any = _f(2.0)  # [1/s] e_I = int (e_Omega + c2 e_R)
+    ei_max: Any = _f(2.0)
+    """Clamp of each position integrator [m] (anti-windup)."""
+    eI_max: Any = _f(1.0)
+    """Clamp of each attitude integrator [rad] (anti-windup)."""
+    attitude_error: Any = _f(1.0)
+    """The large-angle attitude error of Lee (2012) by default: with the thesis's e_R
+    (0) the Table 3.8 yaw loop is unstable behind the motor lag on flyart
+    (docs/controllers.md)."""
+
+
+@pytree_dataclass
 class PIDGains:
     """Cascaded PID on the linearised model (the lab's linear baseline, DESIGN.md section 4).
 
@@ -191,6 +222,7 @@ GAIN_TYPES: dict[str, type] = {
     "integral-backstepping": IntegralBacksteppingGains,
     "coupled-integral-backstepping": CoupledIntegralBacksteppingGains,
     "geometric": GeometricGains,
+    "geometric-pid": GeometricPIDGains,
     "pid": PIDGains,
 }
 
@@ -199,6 +231,8 @@ GAIN_SOURCES: dict[str, str] = {
     "integral-backstepping": "Table 3.5 (attitude), Table 3.3 (position)",
     "coupled-integral-backstepping": "Table 3.6 (attitude), Table 3.3 (position)",
     "geometric": "Table 3.7 (position), Table 3.8 (attitude), Psi_max = 20",
+    "geometric-pid": "Tables 3.7, 3.8 + integral terms (assumed: k_i = 2, c1 = 1.5, k_I = 0.05, "
+    "c2 = 2; Goodarzi, Lee & Leok 2013)",
     "pid": "linear design: attitude = Table 3.2 backstepping linearised at hover (3.44) + small "
     "integral; position crossover 1.5 rad/s (x, y), 3.8 rad/s (z) (quadctl.controllers.pid)",
 }
@@ -206,7 +240,7 @@ GAIN_SOURCES: dict[str, str] = {
 # Gains that may be zero (integral actions); all others must be strictly positive.
 _MAY_BE_ZERO = {
     "lam_x", "lam_y", "lam_z", "thrust_mode", "attitude_error",
-    "ki_phi", "ki_theta", "ki_psi", "ki_x", "ki_y", "ki_z",
+    "ki_phi", "ki_theta", "ki_psi", "ki_x", "ki_y", "ki_z", "ki_R",
 }
 
 

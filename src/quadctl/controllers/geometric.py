@@ -262,18 +262,28 @@ def _thrust(A: Array, psi_d: Array, R: Array, gains: GeometricGains, k_R: Array)
 
 
 def position_command(
-    meas: Measurement, ref: Reference, gains: GeometricGains, vehicle: Any
+    meas: Measurement,
+    ref: Reference,
+    gains: GeometricGains,
+    vehicle: Any,
+    extra_force: tuple[Array, Array, Array] | None = None,
 ) -> AttitudeCommand:
-    """``R_c``, ``Omega_c``, ``dOmega_c/dt`` and ``f`` of the position law (exact derivatives)."""
+    """``R_c``, ``Omega_c``, ``dOmega_c/dt`` and ``f`` of the position law (exact derivatives).
+
+    ``extra_force`` is an additional term of the desired force ``A`` with its first two
+    time derivatives ([N], [N/s], [N/s^2], NED (3,) each), e.g. the integral action of
+    :mod:`quadctl.controllers.geometric_pid`.
+    """
     k_x, k_v, k_R, _ = _gains(gains)
     m = vehicle.mass
     R = quat_wxyz_to_R(meas.quat_wxyz)
     e_x = meas.pos_E - ref.pos_E  # (3.67)
     e_v = meas.vel_E - ref.vel_E
-    A = -k_x * e_x - k_v * e_v - m * GRAVITY * _E3 + m * ref.acc_E  # (3.73)
+    F, F_dot, F_ddot = (jnp.zeros(3),) * 3 if extra_force is None else extra_force
+    A = -k_x * e_x - k_v * e_v - m * GRAVITY * _E3 + m * ref.acc_E + F  # (3.73)
     f = _thrust(A, ref.yaw, R, gains, k_R)
     acc = GRAVITY * _E3 - (f / m) * (R @ _E3)  # model prediction (thesis D_f)
-    A_dot = -k_x * e_v - k_v * (acc - ref.acc_E) + m * ref.jerk_E
+    A_dot = -k_x * e_v - k_v * (acc - ref.acc_E) + m * ref.jerk_E + F_dot
     R_dot = R @ hat(meas.omega_B)
     # R_c and its rate along (A, A_dot) give f_dot; A_ddot needs f_dot (the jerk), then the
     # second derivative of R_c follows. Closed form (rc_from_force_derivatives) instead of
@@ -282,7 +292,7 @@ def position_command(
     R_c1, Rc_dot1, _ = rc_from_force_derivatives(A, A_dot, zero3, ref.yaw, ref.yaw_rate, 0.0 * ref.yaw)
     f_dot = _thrust_rate(A, A_dot, R, R_dot, R_c1, Rc_dot1, f, gains, k_R)
     jerk = -(f_dot * (R @ _E3) + f * (R_dot @ _E3)) / m
-    A_ddot = -k_x * (acc - ref.acc_E) - k_v * (jerk - ref.jerk_E) + m * ref.snap_E
+    A_ddot = -k_x * (acc - ref.acc_E) - k_v * (jerk - ref.jerk_E) + m * ref.snap_E + F_ddot
     R_c, Rc_dot, Rc_ddot = rc_from_force_derivatives(
         A, A_dot, A_ddot, ref.yaw, ref.yaw_rate, ref.yaw_acc
     )
