@@ -21,7 +21,8 @@ from quadctl.sim.scenarios import build_scenario
 
 
 def test_lyapunov_decreases_with_constant_disturbance_moment(flyart):
-    """Design model J dOmega/dt + Omega x J Omega = M + D Omega + Delta, R_c = I, the law
+    """Design model J dOmega/dt + Omega x J Omega = M + Delta (3.65, no rotor damping, as
+    the law's default without damping compensation), R_c = I, the law
     with its integral in continuous time (RK4, 1 kHz, 12 s) from (40, -25, 30) deg with
     Delta = (0.03, -0.02, 0.01) N m. V of the module docstring (Psi_2 = 2 - sqrt(1 + tr R)
     for the default large-angle e_R) never increases between steps (bound 1e-9 V(0) for
@@ -44,7 +45,7 @@ def test_lyapunov_decreases_with_constant_disturbance_moment(flyart):
         R = quat_wxyz_to_R(q)
         M = attitude_moments(R, w, cmd, G, flyart) + gpid.integral_moment(e_I, G)
         e_R, e_w = gpid.attitude_errors(R, w, cmd, G)
-        w_dot = (M + flyart.damping * w + delta - jnp.cross(w, J * w)) / J
+        w_dot = (M + delta - jnp.cross(w, J * w)) / J
         return (quat_wxyz_derivative(q, w), w_dot, e_w + c2 * e_R)
 
     def V(y):

@@ -14,7 +14,8 @@ acceleration prediction ``a`` (zero while clamped). The integrators advance by e
 Euler at the controller period, after the output is computed from their current value.
 
 Lyapunov property (attitude, constant disturbance moment Delta, constant R_c, equal gains
-per axis, the design model ``J dOmega/dt + Omega x J Omega = M + D Omega + Delta``): with
+per axis, the design model ``J dOmega/dt + Omega x J Omega = M + Delta`` of (3.65); with the
+damping compensation on, ``+ D Omega`` on both sides): with
 ``e~ = e_I - Delta / k_I``,
 ``V = e_Omega.J e_Omega / 2 + k_R Psi + c2 e_R.J e_Omega + k_I |e~|^2 / 2`` has
 ``dV/dt = -k_Omega |e_Omega|^2 - c2 k_R |e_R|^2 - c2 k_Omega e_R.e_Omega + c2 de_R/dt.J e_Omega``,
