@@ -151,7 +151,8 @@ def test_uncontrolled_hover_drifts_with_the_wind(flyart):
     cfg = SimConfig(duration=T, sensor_delay=0.0, log_dt=0.01)
     pert = Perturbation(wind=make_wind((0.0, w, 0.0)))
     r = simulate(_open_loop(flyart), Hover(), vehicle=flyart, config=cfg, perturbation=pert)
-    assert int(r.status) == 0
+    # the loop ran to the end (the post-run verdict calls a growing drift UNSTABLE, rightly)
+    assert r.status_name in ("ok", "unstable")
     m, k = float(flyart.mass), 0.018
     c = 1.2e-4 * 4.0 * float(flyart.hover_rotor_speed)
     t = r.t

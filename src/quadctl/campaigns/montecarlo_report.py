@@ -1,0 +1,139 @@
+"""The robustness section: tables and plots of a Monte Carlo campaign (HTML + Markdown).
+
+Per controller: success rate with Wilson and Clopper-Pearson 95 % intervals, RMS-error
+percentiles, the wind speed tolerated (the largest wind bin edge up to which every bin has
+a success rate of at least 90 %), the failure statuses, and the worst draws with their
+parameters and a replay command; plots: CDF of the RMS position error per controller, and
+the success rate against the wind speed with Wilson intervals.
+"""
+
+from __future__ import annotations
+
+import html
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from quadctl.campaigns.montecarlo import MCSpec, summarise
+
+
+def _fmt_ci(ci: tuple[float, float]) -> str:
+    return "n/a" if any(math.isnan(x) for x in ci) else f"[{ci[0]:.3f}, {ci[1]:.3f}]"
+
+
+def write_figures(spec: MCSpec, flights: dict[str, list[dict[str, Any]]], out: Path) -> list[Path]:
+    """CDF of the RMS error and success rate against the wind speed, as PNGs in ``out``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for label, fl in flights.items():
+        e = np.sort([f["rms_error"] for f in fl if math.isfinite(f["rms_error"])])
+        if e.size:
+            ax.step(e, np.arange(1, e.size + 1) / len(fl), where="post", label=label)
+    ax.axvline(spec.max_rms_error, color="k", ls=":", lw=1, label="success bound")
+    ax.set_xscale("log")
+    ax.set_xlabel("RMS position error [m]")
+    ax.set_ylabel("fraction of flights")
+    ax.set_title(f"{spec.name}: CDF of the tracking error")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    p = out / "mc_error_cdf.png"
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    paths.append(p)
+
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for label, fl in flights.items():
+        s = summarise(spec, fl)
+        mid = [(b["low"] + b["high"]) / 2 for b in s["wind_bins"] if b["n"]]
+        rate = [b["rate"] for b in s["wind_bins"] if b["n"]]
+        lo = [b["rate"] - b["wilson"][0] for b in s["wind_bins"] if b["n"]]
+        hi = [b["wilson"][1] - b["rate"] for b in s["wind_bins"] if b["n"]]
+        ax.errorbar(mid, rate, yerr=[lo, hi], marker="o", capsize=3, label=label)
+    ax.set_xlabel("steady wind speed [m/s] (bin centre)")
+    ax.set_ylabel("success rate (Wilson 95 %)")
+    ax.set_ylim(-0.05, 1.05)
+    ax.set_title(f"{spec.name}: success against the wind speed")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    p = out / "mc_success_vs_wind.png"
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    paths.append(p)
+    return paths
+
+
+def tables_markdown(spec: MCSpec, flights: dict[str, list[dict[str, Any]]], spec_arg: str) -> str:
+    """The robustness tables as Markdown."""
+    lines = [
+        f"# Robustness: {spec.name}",
+        "",
+        spec.description,
+        "",
+        f"Success: status ok, RMS position error <= {spec.max_rms_error} m, peak <= {spec.max_error} m, "
+        f"rotor saturation <= {spec.max_saturation_time} s.",
+        "",
+        "| controller | flights | success | Wilson 95 % | Clopper-Pearson 95 % | RMS p50 [m] | RMS p95 [m] | wind tolerated [m/s] | failures |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    worst_lines = [
+        "",
+        "## Worst draws",
+        "",
+        "| controller | draw | status | RMS [m] | parameters | replay |",
+        "|---|---|---|---|---|---|",
+    ]
+    for label, fl in flights.items():
+        s = summarise(spec, fl)
+        fails = ", ".join(f"{k} {v}" for k, v in s["failures"].items() if k != "ok") or "-"
+        lines.append(
+            f"| {label} | {s['n']} | {s['rate']:.3f} | {_fmt_ci(s['wilson'])} | {_fmt_ci(s['clopper_pearson'])} | "
+            f"{s['rms_percentiles'][50]:.3f} | {s['rms_percentiles'][95]:.3f} | {s['wind_tolerated']:.0f} | {fails} |"
+        )
+        for f in s["worst"][:3]:
+            params = ", ".join(f"{k}={v:.4g}" for k, v in sorted(f["params"].items()))
+            worst_lines.append(
+                f"| {label} | {f['index']} | {f['status']} | {f['rms_error']:.3g} | {params} | "
+                f"`quadctl montecarlo {spec_arg} --replay {label}:{f['index']}` |"
+            )
+    return "\n".join(lines + worst_lines) + "\n"
+
+
+def write_report(
+    spec: MCSpec, flights: dict[str, list[dict[str, Any]]], out: str | Path, spec_arg: str
+) -> Path:
+    """Write ``robustness.md``, ``robustness.html`` and the figures into ``out``; return the HTML path."""
+    out = Path(out)
+    figs = write_figures(spec, flights, out / "figures")
+    md = tables_markdown(spec, flights, spec_arg)
+    (out / "robustness.md").write_text(md)
+    rows = []
+    for line in md.splitlines():
+        if line.startswith("|") and not line.startswith("|---"):
+            cells = [html.escape(c.strip()).replace("`", "") for c in line.strip("|").split("|")]
+            rows.append("<tr>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
+        elif line.startswith("# "):
+            rows.append(f"</table><h1>{html.escape(line[2:])}</h1><table>")
+        elif line.startswith("## "):
+            rows.append(f"</table><h2>{html.escape(line[3:])}</h2><table>")
+        elif line.strip():
+            rows.append(f"</table><p>{html.escape(line)}</p><table>")
+    imgs = "".join(f'<p><img src="figures/{p.name}" alt="{p.stem}"></p>' for p in figs)
+    page = (
+        "<!doctype html><html><head><meta charset='utf-8'><title>Robustness</title>"
+        "<style>body{font-family:sans-serif;max-width:1200px;margin:auto}td{border:1px solid #ccc;"
+        "padding:3px 6px;font-size:13px}table{border-collapse:collapse;margin:8px 0}</style></head><body>"
+        f"<section id='robustness'><table>{''.join(rows)}</table>{imgs}</section></body></html>"
+    )
+    p = out / "robustness.html"
+    p.write_text(page)
+    return p

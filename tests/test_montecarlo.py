@@ -1,0 +1,130 @@
+"""Monte Carlo: intervals, spec validation, early stopping, a tiny resumable run, replay."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from quadctl.campaigns.montecarlo import (
+    MonteCarloError,
+    _stop,
+    intervals,
+    load_mc_spec,
+    mc_spec_from_dict,
+    read_flights,
+    replay_draw,
+    run_montecarlo,
+    summarise,
+)
+
+
+def test_intervals_match_their_formulas():
+    k, n, z = 37, 50, stats.norm.ppf(0.975)
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    s = intervals(k, n)
+    np.testing.assert_allclose(s["wilson"], (centre - half, centre + half), rtol=1e-12)
+    # Clopper-Pearson: beta quantiles
+    np.testing.assert_allclose(
+        s["clopper_pearson"],
+        (stats.beta.ppf(0.025, k, n - k + 1), stats.beta.ppf(0.975, k + 1, n - k)),
+        rtol=1e-9,
+    )
+    assert (
+        intervals(0, 10)["clopper_pearson"][0] == 0.0
+        and intervals(10, 10)["clopper_pearson"][1] == 1.0
+    )
+
+
+def _tiny(**kw):
+    d = {
+        "name": "tiny",
+        "scenario": "hover",
+        "duration": 1.0,
+        "log_dt": 0.05,
+        "flights": 4,
+        "batch": 2,
+        "seed": 5,
+        "wind": {"turbulence": True, "altitude": 2.0},
+        "success": {"max_rms_error": 0.05},
+        "uncertainty": {
+            "wind_speed": {"dist": "uniform", "low": 0.0, "high": 6.0},
+            "mass": {"dist": "uniform", "low": -0.2, "high": 0.2, "relative": True},
+            "sensor_delay": {"dist": "uniform", "low": 0.005, "high": 0.02},
+        },
+        "controllers": [{"name": "geometric-pid"}],
+    }
+    d.update(kw)
+    return mc_spec_from_dict(d, "tiny")
+
+
+def test_early_stopping_on_interval_width():
+    spec = dataclasses.replace(_tiny(), flights=1000, ci_width=0.1, min_flights=50)
+    ok = [{"success": True}] * 60
+    assert not _stop(spec, ok[:40])  # below min_flights
+    assert _stop(spec, ok)  # 60/60: CP interval [0.94, 1] is 0.06 wide
+    mixed = [{"success": i % 2 == 0} for i in range(60)]
+    assert not _stop(spec, mixed)  # 30/60: ~0.26 wide
+
+
+def test_tiny_campaign_resumes_and_replays(tmp_path):
+    spec = _tiny()
+    res = run_montecarlo(spec, tmp_path)
+    fl = res["geometric-pid"]
+    assert [f["index"] for f in fl] == [0, 1, 2, 3]
+    assert all(f["status"] == "ok" for f in fl)
+    assert len({f["params"]["wind_speed"] for f in fl}) == 4
+    # resume: nothing new is flown, the store is unchanged
+    before = (tmp_path / "geometric-pid" / "flights.jsonl").read_text()
+    run_montecarlo(spec, tmp_path)
+    assert (tmp_path / "geometric-pid" / "flights.jsonl").read_text() == before
+    s = summarise(spec, fl)
+    assert s["n"] == 4 and s["k"] == sum(f["success"] for f in fl)
+    # replay one draw alone: same parameters, metrics equal to rounding (batched vs single)
+    _, m = replay_draw(spec, "geometric-pid", 2)
+    stored = next(f for f in read_flights(tmp_path, "geometric-pid") if f["index"] == 2)
+    assert m["params"] == stored["params"] and m["status"] == stored["status"]
+    np.testing.assert_allclose(m["rms_error"], stored["rms_error"], rtol=1e-9)
+    assert json.loads((tmp_path / "spec.json").read_text())["name"] == "tiny"
+
+
+@pytest.mark.parametrize(
+    "change, match",
+    [
+        ({"controllers": []}, "at least one"),
+        ({"controllers": [{"name": "nope"}]}, "unknown controller"),
+        ({"flights": 0}, "positive integer"),
+        ({"scenario": "loop-the-loop"}, "unknown scenario"),
+        ({"success": {"max_rms": 1.0}}, "success"),
+        ({"uncertainty": {"mass": {"dist": "uniform", "low": 1, "high": 0}}}, "below"),
+        ({"extra": 1}, "unknown key"),
+        ({"controllers": [{"name": "pid", "label": "../x"}]}, "label"),
+    ],
+)
+def test_bad_specs(change, match):
+    with pytest.raises(MonteCarloError, match=match):
+        _tiny(**change)
+
+
+def test_shipped_spec_loads():
+    spec = load_mc_spec("robustness")
+    assert {c.name for c in spec.controllers} >= {
+        "backstepping",
+        "geometric",
+        "geometric-pid",
+        "pid",
+    }
+    assert set(spec.uncertainty) == {
+        "wind_speed",
+        "wind_direction",
+        "mass",
+        "inertia",
+        "motor_time_constant",
+        "sensor_delay",
+    }
