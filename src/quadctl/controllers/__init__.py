@@ -19,6 +19,7 @@ def _registry() -> dict[str, Controller]:
         backstepping,
         coupled_integral_backstepping,
         geometric,
+        geometric_pid,
         integral_backstepping,
         pid,
     )
@@ -30,6 +31,7 @@ def _registry() -> dict[str, Controller]:
             integral_backstepping.CONTROLLER,
             coupled_integral_backstepping.CONTROLLER,
             geometric.CONTROLLER,
+            geometric_pid.CONTROLLER,
             pid.CONTROLLER,
         )
     }
