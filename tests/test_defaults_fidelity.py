@@ -146,8 +146,10 @@ def test_each_command_says_its_sensor_delay(tmp_path, capsys):
     assert rc == 0
     out = capsys.readouterr().out
     assert "sensor delay 0.01 s" in out and "mixer priority attitude" in out and "feed-forward rate+acc" in out
-    main(["analyze", "--controller", "backstepping", "--axis", "roll"])
+    main(["analyze", "--controller", "backstepping", "--axis", "roll", "--model", "thesis"])
     assert "sensor delay 0.02 s" in capsys.readouterr().out
+    main(["analyze", "--controller", "backstepping", "--axis", "roll"])  # the simulated loop
+    assert "sensor delay 0.01 s" in capsys.readouterr().out
     for cmd, other in (("simulate", "0.02"), ("tune", "0.01"), ("analyze", "0.01")):
         with pytest.raises(SystemExit):
             main([cmd, "--help"])

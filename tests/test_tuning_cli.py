@@ -68,7 +68,7 @@ def test_tune_position_cascade_with_user_weights(tmp_path: Path, capsys) -> None
 )
 def test_analyze_every_controller(controller: str, capsys) -> None:  # noqa: ANN001
     """Analyze prints one row per axis (plus the unit-gain rows of x and y)."""
-    assert main(["analyze", "--controller", controller]) == 0
+    assert main(["analyze", "--controller", controller, "--model", "thesis"]) == 0
     text = capsys.readouterr().out
     for ax in ("roll", "pitch", "yaw", "x", "y", "z"):
         assert any(line.startswith(ax + " ") for line in text.splitlines()), ax
@@ -79,7 +79,8 @@ def test_analyze_reads_a_gains_file(tmp_path: Path, capsys) -> None:  # noqa: AN
     f = tmp_path / "g.toml"
     f.write_text('controller = "backstepping"\n[gains]\na1 = 2.0\na2 = 2.0\n')
     assert (
-        main(["analyze", "--controller", "backstepping", "--gains", str(f), "--axis", "roll"]) == 0
+        main(["analyze", "--controller", "backstepping", "--gains", str(f), "--axis", "roll", "--model", "thesis"])
+        == 0
     )
     row = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("roll"))
     assert row.split()[2:4] == ["5", "4"]
@@ -99,6 +100,10 @@ def test_analyze_reads_a_gains_file(tmp_path: Path, capsys) -> None:  # noqa: AN
         ["analyze", "--controller", "backstepping", "--gains", "/nonexistent/g.toml"],
         ["analyze", "--controller", "backstepping", "--delay", "nan"],
         ["analyze", "--controller", "geometric", "--vehicle", "no-such-vehicle"],
+        ["analyze", "--controller", "backstepping", "--delay", "0.0105"],
+        ["analyze", "--controller", "backstepping", "--model", "exact"],
+        ["analyze", "--controller", "pid", "--model", "thesis"],
+        ["analyze", "--controller", "pid", "--loop", "altitude"],
     ],
 )
 def test_bad_inputs_exit_2_with_one_line(argv: list[str], capsys) -> None:  # noqa: ANN001
@@ -161,3 +166,22 @@ def test_api_rejects_bad_values() -> None:
         tune_loop("backstepping", "attitude", axes=("z",))
     with pytest.raises(TuningError, match="cannot be tuned"):
         tune_loop("geometric", "attitude")
+
+
+def test_analyze_answers_from_the_simulated_loop_for_pid_and_a_plugin(tmp_path: Path, capsys) -> None:  # noqa: ANN001
+    """The default model is the linearised simulated loop: pid and a plugin law get rows,
+    a gains file's values reach it, and the plots are written."""
+    assert main(["analyze", "--controller", "pid", "--loop", "attitude", "--plots", str(tmp_path)]) == 0
+    text = capsys.readouterr().out
+    rows = {ln.split()[1]: ln.split() for ln in text.splitlines() if ln.startswith("attitude ")}
+    assert set(rows) == {"roll", "pitch", "yaw"} and all(r[3] == "yes" for r in rows.values())
+    assert "sensor delay 0.01 s (10 samples)" in text
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["attitude_bode.png", "attitude_nyquist.png", "attitude_sigma.png"]
+    g = tmp_path / "g.toml"
+    g.write_text('controller = "pid"\n[gains]\nkp_phi = 10.0\n')
+    assert main(["analyze", "--controller", "pid", "--loop", "attitude", "--axis", "roll", "--gains", str(g)]) == 0
+    row = next(ln.split() for ln in capsys.readouterr().out.splitlines() if ln.startswith("attitude "))
+    assert float(row[4]) < float(rows["roll"][4])  # lower kp: lower crossover
+    plugin = Path(__file__).resolve().parent.parent / "examples" / "custom_controller.py"
+    assert main(["analyze", "--plugin", str(plugin), "--controller", "my-pd", "--loop", "attitude"]) == 0
+    assert sum(ln.startswith("attitude ") for ln in capsys.readouterr().out.splitlines()) == 3

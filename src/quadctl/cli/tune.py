@@ -57,19 +57,32 @@ def add_parsers(subparsers: argparse._SubParsersAction) -> None:
 
     a = subparsers.add_parser(
         "analyze",
-        help="linear-loop metrics (margins, crossover, bandwidth, rise time) of a gain set",
+        help="margins, crossover, bandwidth and unstable poles of a controller's loop",
         description=(
-            "Print the hover linearisation of each axis of a controller's gain set (the thesis "
-            "preset or --gains FILE) and its margins, crossover, bandwidth and step metrics, "
-            "with the exact sensor delay; x/y are analysed as the real cascade and with the "
-            "thesis's unit-gain inner loop."
+            "Default (--model sim): linearise the simulated loop itself (jax.jacfwd of the "
+            "simulator's control period at hover: RK4 plant, rotor damping, mixer, motor lag, "
+            "sensor delay in samples, controller rate and state) for any registered controller "
+            "(--plugin FILE adds your own) and print per loop and axis the closed-loop "
+            "stability, unstable poles, crossover, gain/phase/delay/disk margins, S/T peaks "
+            "and bandwidth; --plots DIR writes Bode, Nyquist and singular-value PNGs. "
+            "--model thesis: the thesis's continuous-time exact-delay per-axis model "
+            "(Tables 3.2/3.3/3.5)."
         ),
     )
-    a.add_argument("--controller", required=True, help=" | ".join(_ANALYZE_CONTROLLERS))
+    a.add_argument("--controller", required=True, help="registered controller (quadctl controllers)")
     a.add_argument("--gains", default=None, metavar="FILE", help="gains file (default: preset)")
-    a.add_argument("--delay", default="0.02", metavar="S", help="sensor delay [s] (default 0.02: the value the thesis tuned for, a margin over the 0.01 s that `simulate` and the campaigns fly with)")
-    a.add_argument("--axis", default=None, help="one axis (default: all six)")
-    a.add_argument("--vehicle", default="flyart", help="vehicle preset or file (geometric only)")
+    a.add_argument("--model", default="sim", help="sim (default: the simulated loop) | thesis")
+    a.add_argument(
+        "--delay", default=None, metavar="S",
+        help="sensor delay [s] (default: 0.01 s as simulate flies for --model sim; 0.02 s, the "
+        "value the thesis tuned for, for --model thesis)",
+    )  # fmt: skip
+    a.add_argument("--axis", default=None, help="one axis (default: all)")
+    a.add_argument("--vehicle", default="flyart", help="vehicle preset or file")
+    a.add_argument("--loop", default=None, help="attitude | position (default: both)")
+    a.add_argument("--plots", default=None, metavar="DIR", help="write Bode/Nyquist/sigma PNGs (--model sim)")
+    a.add_argument("--plugin", action="append", default=[], metavar="FILE",
+                   help="Python file defining a Controller to register")  # fmt: skip
     a.set_defaults(func=analyze_command)
 
 
@@ -187,14 +200,19 @@ def _gain_order(name: str) -> tuple[int, str]:
 
 def analyze_command(args: argparse.Namespace) -> int:
     """Run ``quadctl analyze``; return the exit status (0)."""
+    if args.model == "sim":
+        return _analyze_sim(args)
+    if args.model != "thesis":
+        raise TuningError(f"--model must be 'sim' or 'thesis', got '{args.model}'")
     from quadctl.tuning.design import analyze
     from quadctl.tuning.report import format_analysis
 
     if args.controller not in _ANALYZE_CONTROLLERS:
         raise TuningError(
-            f"unknown --controller '{args.controller}'; use one of {list(_ANALYZE_CONTROLLERS)}"
+            f"--model thesis covers {list(_ANALYZE_CONTROLLERS)}, not '{args.controller}'; "
+            "--model sim analyses any controller"
         )
-    delay = _delay(args.delay)
+    delay = _delay("0.02" if args.delay is None else args.delay)
     axes = None
     if args.axis is not None:
         allowed = _LOOPS["attitude"] + _LOOPS["position"]
@@ -213,4 +231,64 @@ def analyze_command(args: argparse.Namespace) -> int:
         src += f"; vehicle {vehicle.name}"
     res = analyze(args.controller, gains, delay=delay, vehicle=vehicle, axes=axes)
     print(format_analysis(args.controller, src, delay, res))
+    return 0
+
+
+def _analyze_sim(args: argparse.Namespace) -> int:
+    """``quadctl analyze --model sim``: the linearised simulated loop."""
+    import dataclasses
+
+    from quadctl.controllers import get_controller
+    from quadctl.controllers.gains import load_gains
+    from quadctl.controllers.plugins import load_plugin
+    from quadctl.sim.config import SimConfig
+    from quadctl.tuning.linearise import linearise
+    from quadctl.tuning.sampled import LOOPS, analyse_axes, format_axes, loop_config, plot_axes
+    from quadctl.vehicle import load_vehicle
+
+    for f in args.plugin:
+        load_plugin(f)
+    ctrl = get_controller(args.controller)
+    loops = tuple(LOOPS) if args.loop is None else (args.loop,)
+    if any(lp not in LOOPS for lp in loops):
+        raise TuningError(f"--loop must be one of {list(LOOPS)}, got '{args.loop}'")
+    cfg = SimConfig()
+    if args.delay is not None:
+        try:
+            cfg = dataclasses.replace(cfg, sensor_delay=float(args.delay))
+        except (TypeError, ValueError):
+            raise TuningError(f"--delay must be a number of seconds, got '{args.delay}'") from None
+        except QuadctlError as exc:
+            raise TuningError(f"--delay: {exc}") from None
+    try:
+        vehicle = load_vehicle(args.vehicle)
+        gains = ctrl.default_gains() if args.gains is None else load_gains(ctrl.name, args.gains)
+    except QuadctlError as exc:
+        raise TuningError(str(exc)) from None
+    src = "preset" if args.gains is None else str(args.gains)
+    results, lins = {}, {}
+    for lp in loops:
+        lins[lp] = linearise(ctrl, vehicle, gains, loop_config(cfg, lp))
+        rows = analyse_axes(lins[lp], lp)
+        if args.axis is not None:
+            rows = [r for r in rows if r.axis == args.axis]
+        results[lp] = rows
+    if args.axis is not None and not any(results.values()):
+        names = sorted({a for lp in loops for a, _, _, _ in LOOPS[lp]})
+        raise TuningError(f"unknown --axis '{args.axis}'; use one of {names}")
+    header = (
+        f"{ctrl.name} ({src}) on {vehicle.name}: the simulated loop linearised at hover, "
+        f"{1 / cfg.control_period:g} Hz control, {cfg.dt * 1e3:g} ms physics step, "
+        f"sensor delay {cfg.sensor_delay:g} s ({cfg.delay_steps} samples), "
+        f"mixer priority {cfg.mixer_priority}"
+    )
+    print(format_axes(results, header))
+    if args.plots is not None:
+        out = Path(args.plots)
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise TuningError(f"cannot create --plots '{out}': {exc.strerror}") from None
+        written = [p for lp in loops for p in plot_axes(lins[lp], lp, out, ctrl.name)]
+        print("\nwrote " + ", ".join(str(p) for p in written))
     return 0

@@ -328,3 +328,105 @@ def analyse(
         lp: analyse_axes(linearise(controller, vehicle, gains, loop_config(base, lp)), lp)
         for lp in loops
     }
+
+
+def format_axes(results: dict[str, list[AxisAnalysis]], header: str) -> str:
+    """Plain-text table of :func:`analyse` results (one row per loop and axis)."""
+    lines = [header, ""]
+    cols = (
+        f"{'loop':9s}{'axis':6s}{'open':>5s}{'stable':>8s}{'w_c':>8s}{'PM':>8s}{'GM':>8s}"
+        f"{'DM':>8s}{'disk a':>8s}{'dGM':>7s}{'dPM':>7s}{'|S|max':>8s}{'|T|max':>8s}{'BW':>8s}"
+    )
+    lines += [cols, f"{'':17s}{'':>5s}{'':>8s}{'rad/s':>8s}{'deg':>8s}{'dB':>8s}{'ms':>8s}"
+              f"{'-':>8s}{'dB':>7s}{'deg':>7s}{'-':>8s}{'-':>8s}{'rad/s':>8s}"]  # fmt: skip
+    notes = []
+    for loop, axes in results.items():
+        for a in axes:
+            m = a.margins
+            lines.append(
+                f"{loop:9s}{a.axis:6s}{a.channel:>5s}{'yes' if a.stable else 'NO':>8s}"
+                f"{m.crossover:8.3f}{m.phase_margin:8.2f}{m.gain_margin:8.2f}"
+                f"{1e3 * m.delay_margin:8.1f}{a.disk_alpha:8.3f}{a.disk_gain_margin:7.2f}"
+                f"{a.disk_phase_margin:7.2f}{a.peak_s:8.2f}{a.peak_t:8.2f}{a.bandwidth:8.3f}"
+            )
+            for p in a.unstable_poles:
+                notes.append(
+                    f"{loop} {a.axis}: unstable closed-loop pole, growth {p.growth_rate:.4g} 1/s "
+                    f"at {p.frequency:.4g} rad/s ({p.frequency / (2 * math.pi):.3g} Hz)"
+                )
+    if notes:
+        lines += [""] + list(dict.fromkeys(notes))
+    lines += ["", "PM/GM/DM: phase, gain and delay margins of the loop broken at the 'open' "
+              "channel (others closed); disk a: balanced disk margin with its gain (dGM) and "
+              "phase (dPM) margins; |S|, |T|: input sensitivity peaks; BW: reference-to-output "
+              "closed-loop bandwidth (-3 dB)."]  # fmt: skip
+    return "\n".join(lines)
+
+
+def plot_axes(lin: LinearLoop, loop: str, out_dir: Any, title: str) -> list[Any]:  # noqa: ANN401
+    """Write Bode, Nyquist and singular-value PNGs of a loop into ``out_dir``.
+
+    Bode and Nyquist of each axis's loop gain; the singular values of the MIMO input
+    sensitivity and complementary sensitivity. Returns the paths written.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from pathlib import Path
+
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    w = frequency_grid(lin.dt)
+    axes = LOOPS[loop]
+    chans = [ch for _, ch, _, _ in axes]
+    g = _closed_loop_response(lin, w, [f"u_{c}" for c in chans], [f"cmd_{c}" for c in chans])
+    s_mimo = np.eye(len(chans))[None] + g
+    paths = []
+    fig, (ax_m, ax_p) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
+    figq, ax_n = plt.subplots(figsize=(7, 7))
+    for k, (axis, ch, _, _) in enumerate(axes):
+        lval = 1.0 / s_mimo[:, k, k] - 1.0
+        ax_m.semilogx(w, 20 * np.log10(np.abs(lval)), label=f"{axis} (open at {ch})")
+        ax_p.semilogx(w, np.degrees(np.unwrap(np.angle(lval))), label=axis)
+        ax_n.plot(lval.real, lval.imag, label=axis)
+        ax_n.plot(lval.real, -lval.imag, ":", color=ax_n.lines[-1].get_color())
+    ax_m.axhline(0, color="k", lw=0.6)
+    ax_p.axhline(-180, color="k", lw=0.6)
+    ax_m.set_ylabel("|L| [dB]")
+    ax_p.set_ylabel("arg L [deg]")
+    ax_p.set_xlabel("frequency [rad/s]")
+    ax_m.legend()
+    ax_m.set_title(f"{title}: loop gains, {loop} loop")
+    fig.tight_layout()
+    paths.append(out / f"{loop}_bode.png")
+    fig.savefig(paths[-1], dpi=110)
+    circle = np.exp(1j * np.linspace(0, 2 * np.pi, 200))
+    ax_n.plot(circle.real, circle.imag, color="0.7", lw=0.6)
+    ax_n.plot([-1], [0], "k+", ms=12)
+    ax_n.set_xlim(-3, 2)
+    ax_n.set_ylim(-3, 2)
+    ax_n.set_aspect("equal")
+    ax_n.set_xlabel("Re L")
+    ax_n.set_ylabel("Im L")
+    ax_n.legend()
+    ax_n.set_title(f"{title}: Nyquist, {loop} loop")
+    figq.tight_layout()
+    paths.append(out / f"{loop}_nyquist.png")
+    figq.savefig(paths[-1], dpi=110)
+    figs, ax_s = plt.subplots(figsize=(8, 5))
+    sv_s = np.linalg.svd(s_mimo, compute_uv=False)
+    sv_t = np.linalg.svd(np.eye(len(chans))[None] - s_mimo, compute_uv=False)
+    ax_s.semilogx(w, 20 * np.log10(sv_s[:, 0]), label="max sigma(S_i)")
+    ax_s.semilogx(w, 20 * np.log10(sv_t[:, 0]), label="max sigma(T_i)")
+    ax_s.semilogx(w, 20 * np.log10(sv_s[:, -1]), "--", label="min sigma(S_i)")
+    ax_s.set_xlabel("frequency [rad/s]")
+    ax_s.set_ylabel("singular value [dB]")
+    ax_s.legend()
+    ax_s.set_title(f"{title}: MIMO input sensitivities ({', '.join(chans)}), {loop} loop")
+    figs.tight_layout()
+    paths.append(out / f"{loop}_sigma.png")
+    figs.savefig(paths[-1], dpi=110)
+    for f in (fig, figq, figs):
+        plt.close(f)
+    return paths
