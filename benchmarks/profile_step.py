@@ -80,7 +80,7 @@ def main() -> None:
         return jax.jit(lambda c: jax.lax.fori_loop(0, N_ITER, body, c))
 
     # --- stages alone ------------------------------------------------------------------
-    meas0 = measure(delay_init(x0, 10), x0, 10, None, None, None, 0)
+    meas0 = measure(delay_init(x0, 10), x0, 10, None, None, None, step=0)
 
     def ref_body(i, acc):  # noqa: ANN001, ANN202
         r = ref.at(i * dt + acc * 1e-30)
@@ -142,7 +142,7 @@ def main() -> None:
 
     def sensor_body(i, c):  # noqa: ANN001, ANN202
         line, x = c
-        m = measure(line, x, 10, None, None, None, i)
+        m = measure(line, x, 10, None, None, None, step=i)
         line = delay_push(line, x, 10, i)
         x = x.__class__(
             pos_E=x.pos_E + 1e-15 * m.pos_E,

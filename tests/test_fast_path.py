@@ -170,3 +170,17 @@ def test_closed_form_thrust_rate_equals_forward_mode(mode):
         R_c, R_c_dot, _ = geo.rc_from_force_derivatives(A, Ad, jnp.zeros(3), psi, psid, 0.0 * psi)
         got = geo._thrust_rate(A, Ad, R, R_dot, R_c, R_c_dot, f, g, k_R)
         np.testing.assert_allclose(float(got), float(f_dot), atol=1e-12, rtol=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_closed_form_euler_body_rates_equal_nested_forward_mode(seed):
+    from quadctl.core.lie import euler_zyx_to_R, hat, vee
+
+    rng = np.random.default_rng(10 + seed)
+    eta, eta_d, eta_dd = (jnp.asarray(rng.normal(size=3) * s) for s in (0.6, 2.0, 5.0))
+    R_c, Rd, Rdd = geo._curve_derivatives(euler_zyx_to_R, eta, eta_d, eta_dd)
+    want_w = vee(R_c.T @ Rd)
+    want_wd = vee(R_c.T @ Rdd - hat(want_w) @ hat(want_w))
+    w, wd = geo.euler_body_rates(eta, eta_d, eta_dd)
+    np.testing.assert_allclose(np.asarray(w), np.asarray(want_w), atol=1e-12, rtol=0)
+    np.testing.assert_allclose(np.asarray(wd), np.asarray(want_wd), atol=1e-12, rtol=0)

@@ -42,7 +42,8 @@ def _settings_key(spec: CampaignSpec, run: RunSpec, entry: Any) -> str:
     blob = json.dumps(
         {"run": run.key(), "vehicle": spec.vehicle, "rate": spec.rate_hz, "delay": spec.sensor_delay_s,
          "log": spec.log_rate_hz, "gains_file": entry.gains_file, "gains": entry.gains,
-         "mixer": entry.mixer_priority},
+         "mixer": entry.mixer_priority,
+         **({"precision": spec.precision} if spec.precision != "float64" else {})},
         sort_keys=True,
     )
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
@@ -102,7 +103,8 @@ def _fly_group(spec: CampaignSpec, runs: list[RunSpec]) -> list[tuple[RunSpec, S
     dt = 1.0 / spec.rate_hz
     log_dt = max(dt, round((1.0 / spec.log_rate_hz) / dt) * dt)
     cfg = SimConfig(duration=duration, dt=dt, sensor_delay=spec.sensor_delay_s, log_dt=log_dt,
-                    attitude_only=scs[0].attitude_only, mixer_priority=entry.mixer_priority)
+                    attitude_only=scs[0].attitude_only, mixer_priority=entry.mixer_priority,
+                    precision=spec.precision)
     with jax.enable_x64(True):
         x0s = []
         for s in scs:

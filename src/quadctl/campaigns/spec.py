@@ -69,6 +69,9 @@ class CampaignSpec:
     source: str
     scenario_ids: tuple[str, ...]
     notes: str = ""
+    precision: str = "float64"
+    """Floating-point precision of every run (``SimConfig.precision``); the CLI's
+    ``--precision`` sets it."""
 
 
 _TOP = {"name", "description", "notes", "vehicle", "settings", "controllers", "scenarios", "metrics"}

@@ -15,6 +15,8 @@ def add_parsers(sub: Any) -> None:
     p.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--plugin", action="append", default=[], metavar="FILE", help="Python file defining a Controller to register")
+    p.add_argument("--precision", default="float64", choices=("float64", "float32"),
+                   help="floating-point precision of the runs (default float64; float32 is faster, see docs/benchmarks.md)")
     p.set_defaults(func=run)
 
 
@@ -31,6 +33,10 @@ def run(args: argparse.Namespace) -> int:
     if args.jobs < 1:
         raise QuadctlError(f"--jobs must be at least 1, got {args.jobs}")
     spec = load_campaign(args.campaign)
+    if args.precision != spec.precision:
+        import dataclasses
+
+        spec = dataclasses.replace(spec, precision=args.precision)
     out = args.out or f"out/{spec.name}"
     t0 = time.perf_counter()
     counts = run_campaign(spec, out, jobs=args.jobs, progress=not args.no_progress)

@@ -49,6 +49,8 @@ def add_parsers(sub: Any) -> None:
     p.add_argument("--log-rate", type=float, default=None, help="logging rate [Hz] (decimation; default 200 Hz, at most the control rate)")
     p.add_argument("--mixer-priority", default="thrust", choices=("thrust", "attitude"),
                    help="what the saturated mixer keeps first: thrust (default) or roll/pitch moments")
+    p.add_argument("--precision", default="float64", choices=("float64", "float32"),
+                   help="floating-point precision (default float64; float32 is faster, see docs/benchmarks.md)")
     p.add_argument("--out", default="out/simulate", help="output folder")
     p.add_argument("--fail-on-status", action="store_true",
                    help="exit with status 3 when the run did not end OK (diverged, singular, hit the ground)")
@@ -106,6 +108,7 @@ def run_simulate(args: argparse.Namespace) -> int:
         log_dt=None if args.log_rate is None else 1.0 / args.log_rate,
         attitude_only=sc.attitude_only,
         mixer_priority=args.mixer_priority,
+        precision=args.precision,
     )
     res = simulate(
         ctrl, sc.reference, vehicle=vehicle, gains=gains, x0=sc.x0, config=cfg, disturbance=sc.disturbance,

@@ -90,11 +90,21 @@ from jax import Array
 from quadctl.controllers.base import Controller
 from quadctl.controllers.gains import GAIN_SOURCES, GeometricGains
 from quadctl.core.conventions import GRAVITY
-from quadctl.core.lie import R_to_euler_zyx, euler_zyx_to_R, hat, quat_wxyz_to_R, vee
+from quadctl.core.lie import (
+    R_to_euler_zyx,
+    euler_rates_matrix,
+    euler_zyx_to_R,
+    hat,
+    quat_wxyz_to_R,
+    vee,
+)
 from quadctl.core.signals import ControlOutput, Measurement, Reference
 from quadctl.core.status import Status
 
-_E3 = jnp.array([0.0, 0.0, 1.0])
+def _e3() -> Array:
+    """e3, built at trace time so that it takes the run's precision (float64 or float32)."""
+    return jnp.array([0.0, 0.0, 1.0])
+
 _NORM_FLOOR = 1e-9
 
 
@@ -190,7 +200,7 @@ def _thrust_rate(
     ``f > 0``. Thesis: ``f = c(Psi) ||A||``, ``f_dot = c_dot ||A|| + c (A . A_dot)/||A||``,
     ``c_dot = -Psi_dot/Psi_max`` inside the clip, ``Psi_dot = -tr(K_R (R_c_dot^T R + R_c^T R_dot))/2``.
     """
-    proj_dot = jnp.where(-(A @ (R @ _E3)) > 0.0, -(A_dot @ (R @ _E3) + A @ (R_dot @ _E3)), 0.0)
+    proj_dot = jnp.where(-(A @ (R @ _e3())) > 0.0, -(A_dot @ (R @ _e3()) + A @ (R_dot @ _e3())), 0.0)
     psi = psi_error(R_c, R, k_R)
     psi_dot = -0.5 * jnp.sum(k_R * (jnp.sum(R_c_dot * R, axis=0) + jnp.sum(R_c * R_dot, axis=0)))
     raw = (gains.psi_max - psi) / gains.psi_max
@@ -257,7 +267,7 @@ def _thrust(A: Array, psi_d: Array, R: Array, gains: GeometricGains, k_R: Array)
     """Thrust f [N] of the chosen ``thrust_mode`` (0 thesis c(Psi)||A||, 1 projection)."""
     R_c = rc_from_force(A, psi_d)
     f_thesis = thrust_scale(psi_error(R_c, R, k_R), gains.psi_max) * _safe_norm(A)  # (3.73)
-    f_proj = jnp.maximum(-(A @ (R @ _E3)), 0.0)  # Lee et al. (2010)
+    f_proj = jnp.maximum(-(A @ (R @ _e3())), 0.0)  # Lee et al. (2010)
     return jnp.where(gains.thrust_mode > 0.5, f_proj, f_thesis)
 
 
@@ -270,9 +280,9 @@ def position_command(
     R = quat_wxyz_to_R(meas.quat_wxyz)
     e_x = meas.pos_E - ref.pos_E  # (3.67)
     e_v = meas.vel_E - ref.vel_E
-    A = -k_x * e_x - k_v * e_v - m * GRAVITY * _E3 + m * ref.acc_E  # (3.73)
+    A = -k_x * e_x - k_v * e_v - m * GRAVITY * _e3() + m * ref.acc_E  # (3.73)
     f = _thrust(A, ref.yaw, R, gains, k_R)
-    acc = GRAVITY * _E3 - (f / m) * (R @ _E3)  # model prediction (thesis D_f)
+    acc = GRAVITY * _e3() - (f / m) * (R @ _e3())  # model prediction (thesis D_f)
     A_dot = -k_x * e_v - k_v * (acc - ref.acc_E) + m * ref.jerk_E
     R_dot = R @ hat(meas.omega_B)
     # R_c and its rate along (A, A_dot) give f_dot; A_ddot needs f_dot (the jerk), then the
@@ -281,7 +291,7 @@ def position_command(
     zero3 = jnp.zeros(3)
     R_c1, Rc_dot1, _ = rc_from_force_derivatives(A, A_dot, zero3, ref.yaw, ref.yaw_rate, 0.0 * ref.yaw)
     f_dot = _thrust_rate(A, A_dot, R, R_dot, R_c1, Rc_dot1, f, gains, k_R)
-    jerk = -(f_dot * (R @ _E3) + f * (R_dot @ _E3)) / m
+    jerk = -(f_dot * (R @ _e3()) + f * (R_dot @ _e3())) / m
     A_ddot = -k_x * (acc - ref.acc_E) - k_v * (jerk - ref.jerk_E) + m * ref.snap_E
     R_c, Rc_dot, Rc_ddot = rc_from_force_derivatives(
         A, A_dot, A_ddot, ref.yaw, ref.yaw_rate, ref.yaw_acc
@@ -291,13 +301,32 @@ def position_command(
     return AttitudeCommand(R_c=R_c, omega_c=omega_c, omega_c_dot=omega_c_dot, thrust=f, A=A)
 
 
+def euler_body_rates(euler: Array, euler_rate: Array, euler_acc: Array) -> tuple[Array, Array]:
+    """``Omega_c = E(phi, theta) eta_dot`` (2.13) and ``dOmega_c/dt = E eta_ddot + E_dot eta_dot``.
+
+    The body rate and acceleration of ``R_c = R(eta)`` (ZYX) for Euler angles ``eta`` [rad]
+    with the given derivatives, in closed form: the same as ``vee(R_c^T dR_c/dt)`` and its
+    derivative by nested forward-mode (tested to 1e-12).
+    """
+    phi, theta = euler[0], euler[1]
+    phi_d, theta_d = euler_rate[0], euler_rate[1]
+    cf, sf, ct, st = jnp.cos(phi), jnp.sin(phi), jnp.cos(theta), jnp.sin(theta)
+    E = euler_rates_matrix(phi, theta)
+    zero = 0.0 * phi
+    E_dot = jnp.array(
+        [
+            [zero, zero, -ct * theta_d],
+            [zero, -sf * phi_d, cf * ct * phi_d - sf * st * theta_d],
+            [zero, -cf * phi_d, -sf * ct * phi_d - cf * st * theta_d],
+        ]
+    )
+    return E @ euler_rate, E @ euler_acc + E_dot @ euler_rate
+
+
 def attitude_set_point_command(ref: Reference, vehicle: Any) -> AttitudeCommand:
     """Attitude-only command: ``R_c = R(ref.euler)``, its rates from the Euler derivatives."""
-    R_c, Rc_dot, Rc_ddot = _curve_derivatives(
-        euler_zyx_to_R, ref.euler, ref.euler_rate, ref.euler_acc
-    )
-    omega_c = vee(R_c.T @ Rc_dot)
-    omega_c_dot = vee(R_c.T @ Rc_ddot - hat(omega_c) @ hat(omega_c))
+    R_c = euler_zyx_to_R(ref.euler)
+    omega_c, omega_c_dot = euler_body_rates(ref.euler, ref.euler_rate, ref.euler_acc)
     f = vehicle.mass * GRAVITY + 0.0 * omega_c[0]
     return AttitudeCommand(
         R_c=R_c, omega_c=omega_c, omega_c_dot=omega_c_dot, thrust=f, A=jnp.zeros(3)
