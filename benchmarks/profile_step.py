@@ -17,6 +17,7 @@ import argparse
 import os
 import platform
 import time
+from typing import NamedTuple
 
 os.environ.setdefault("QUADCTL_HOST_DEVICES", "1")
 
@@ -29,14 +30,24 @@ import quadctl  # noqa: E402,F401  (applies the XLA:CPU setting before JAX start
 N_ITER = 20_000
 
 
-def _median_time(fn, *args, repeats: int) -> float:  # noqa: ANN001
+class Timing(NamedTuple):
+    """Median and minimum of repeated calls [s]."""
+
+    median: float
+    min: float
+
+    def __truediv__(self, n: float) -> Timing:  # noqa: D105
+        return Timing(self.median / n, self.min / n)
+
+
+def _median_time(fn, *args, repeats: int) -> Timing:  # noqa: ANN001
     jax.block_until_ready(fn(*args))
     ts = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         jax.block_until_ready(fn(*args))
         ts.append(time.perf_counter() - t0)
-    return float(np.median(ts))
+    return Timing(float(np.median(ts)), float(np.min(ts)))
 
 
 def main() -> None:
@@ -203,10 +214,10 @@ def main() -> None:
         f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, jax {jax.__version__}, "
         f"{a.controller} on {a.vehicle}, figure-8, 1 kHz RK4, {jax.device_count()} device(s)"
     )
-    print("| stage | µs per physics step |\n|---|---|")
+    print("| stage | µs per physics step, median | minimum |\n|---|---|---|")
     for name, t in rows:
-        print(f"| {name} | {t * 1e6:.3f} |")
-    print(f"| 20 s figure-8 after compilation (log 100 Hz) | {full * 20000 * 1e3:.2f} ms |")
+        print(f"| {name} | {t.median * 1e6:.3f} | {t.min * 1e6:.3f} |")
+    print(f"| 20 s figure-8 after compilation (log 100 Hz) [ms] | {full.median * 2e4 * 1e3:.2f} | {full.min * 2e4 * 1e3:.2f} |")
 
 
 if __name__ == "__main__":

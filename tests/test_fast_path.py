@@ -184,3 +184,23 @@ def test_closed_form_euler_body_rates_equal_nested_forward_mode(seed):
     w, wd = geo.euler_body_rates(eta, eta_d, eta_dd)
     np.testing.assert_allclose(np.asarray(w), np.asarray(want_w), atol=1e-12, rtol=0)
     np.testing.assert_allclose(np.asarray(wd), np.asarray(want_wd), atol=1e-12, rtol=0)
+
+
+def test_frame_rates_equal_the_matrix_form():
+    from quadctl.core.lie import hat, vee
+
+    rng = np.random.default_rng(7)
+    A = jnp.asarray(rng.normal(size=3) + np.array([0.0, 0.0, -9.0]))
+    R_c, Rd, Rdd = geo.rc_from_force_derivatives(
+        A,
+        jnp.asarray(rng.normal(size=3)),
+        jnp.asarray(rng.normal(size=3)),
+        jnp.asarray(0.3),
+        jnp.asarray(0.5),
+        jnp.asarray(-0.2),
+    )
+    w = vee(R_c.T @ Rd)
+    wd = vee(R_c.T @ Rdd - hat(w) @ hat(w))
+    got_w, got_wd = geo.frame_rates(R_c, Rd, Rdd)
+    np.testing.assert_allclose(np.asarray(got_w), np.asarray(w), atol=1e-13, rtol=0)
+    np.testing.assert_allclose(np.asarray(got_wd), np.asarray(wd), atol=1e-12, rtol=0)

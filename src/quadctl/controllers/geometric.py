@@ -190,6 +190,25 @@ def rc_from_force_derivatives(
     return cols(b1, b2, b3), cols(b1_d, b2_d, b3_d), cols(b1_dd, b2_dd, b3_dd)
 
 
+def frame_rates(R_c: Array, R_c_dot: Array, R_c_ddot: Array) -> tuple[Array, Array]:
+    """``Omega_c = (R_c^T dR_c/dt)^vee`` and ``dOmega_c/dt = (R_c^T d2R_c/dt2 - hat(Omega_c)^2)^vee``.
+
+    Entry by entry from the columns ``b_i`` (no 3x3 products): ``(R^T R_dot)_ij = b_i . b_j_dot``,
+    so ``Omega = (b3 . b2_dot, b1 . b3_dot, b2 . b1_dot)`` and, differentiating,
+    ``dOmega/dt = (b3_dot . b2_dot + b3 . b2_ddot, ...)`` (the ``hat(Omega)^2`` term of (3.80)
+    is ``-b_i_dot . b_j_dot``).
+    """
+
+    def dot_cols(a: Array, b: Array) -> Array:  # (a_3 . b_2, a_1 . b_3, a_2 . b_1), static slices
+        a_perm = jnp.stack([a[:, 2], a[:, 0], a[:, 1]], axis=1)
+        b_perm = jnp.stack([b[:, 1], b[:, 2], b[:, 0]], axis=1)
+        return jnp.sum(a_perm * b_perm, axis=0)
+
+    omega = dot_cols(R_c, R_c_dot)
+    omega_dot = dot_cols(R_c_dot, R_c_dot) + dot_cols(R_c, R_c_ddot)
+    return omega, omega_dot
+
+
 def _thrust_rate(
     A: Array, A_dot: Array, R: Array, R_dot: Array, R_c: Array, R_c_dot: Array,
     f: Array, gains: GeometricGains, k_R: Array,
@@ -217,7 +236,7 @@ def _thrust_rate(
 
 def psi_error(R_c: Array, R: Array, k_R: Array) -> Array:
     """Attitude error function ``Psi = tr(K_R (I - R_c^T R))/2`` [-] (3.71), ``K_R`` diagonal."""
-    return 0.5 * jnp.sum(k_R * (1.0 - jnp.diagonal(R_c.T @ R)))
+    return 0.5 * jnp.sum(k_R * (1.0 - jnp.sum(R_c * R, axis=0)))  # diag(R_c^T R), no product
 
 
 def attitude_error(R_c: Array, R: Array, mode: Array) -> Array:
@@ -230,8 +249,9 @@ def attitude_error(R_c: Array, R: Array, mode: Array) -> Array:
     magnitude is ``sin(angle/2)``, largest near 180 deg, and half of mode 0's at small
     angles. The denominator is floored (1e-3) so the output stays finite at 180 deg.
     """
-    e = 0.5 * vee(R_c.T @ R - R.T @ R_c)
-    large = e / jnp.sqrt(jnp.maximum(1.0 + jnp.trace(R_c.T @ R), 1e-6))
+    RctR = R_c.T @ R  # one product: R^T R_c is its transpose, tr(R_c^T R) its diagonal
+    e = 0.5 * vee(RctR - RctR.T)
+    large = e / jnp.sqrt(jnp.maximum(1.0 + jnp.trace(RctR), 1e-6))
     return jnp.where(mode > 0.5, large, e)
 
 
@@ -296,8 +316,7 @@ def position_command(
     R_c, Rc_dot, Rc_ddot = rc_from_force_derivatives(
         A, A_dot, A_ddot, ref.yaw, ref.yaw_rate, ref.yaw_acc
     )
-    omega_c = vee(R_c.T @ Rc_dot)  # (3.80)
-    omega_c_dot = vee(R_c.T @ Rc_ddot - hat(omega_c) @ hat(omega_c))  # (3.80), corrected
+    omega_c, omega_c_dot = frame_rates(R_c, Rc_dot, Rc_ddot)  # (3.80), corrected
     return AttitudeCommand(R_c=R_c, omega_c=omega_c, omega_c_dot=omega_c_dot, thrust=f, A=A)
 
 
@@ -341,12 +360,13 @@ def attitude_moments(
     inertia = vehicle.inertia
     RtRc = R.T @ cmd.R_c
     e_R = attitude_error(cmd.R_c, R, gains.attitude_error)  # [Lee2010], thesis (3.72) / [Lee2012]
-    e_w = omega_B - RtRc @ cmd.omega_c  # [Lee2010], thesis (3.70)
+    w_c_B = RtRc @ cmd.omega_c  # Omega_c in the body frame
+    e_w = omega_B - w_c_B  # [Lee2010], thesis (3.70)
     return (
         -k_R * e_R
         - k_w * e_w
         + jnp.cross(omega_B, inertia * omega_B)
-        - inertia * (hat(omega_B) @ RtRc @ cmd.omega_c - RtRc @ cmd.omega_c_dot)
+        - inertia * (jnp.cross(omega_B, w_c_B) - RtRc @ cmd.omega_c_dot)  # hat(a) b = a x b
         - vehicle.damping * omega_B
     )  # (3.79) as [Lee2010], plus the rotor damping compensation
 
