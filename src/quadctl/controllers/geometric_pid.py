@@ -44,7 +44,7 @@ from jax import Array
 from quadctl.controllers.base import Controller
 from quadctl.controllers.gains import GAIN_SOURCES, GeometricPIDGains
 from quadctl.controllers.geometric import (
-    _E3,
+    _e3,
     attitude_error,
     attitude_moments,
     attitude_set_point_command,
@@ -119,7 +119,7 @@ def update(
         live = jnp.abs(e_i) < gains.ei_max  # clamped axes: the term is constant
         rate = e_v + gains.c1 * e_x  # d e_i / dt
         # the model's acceleration at hover thrust, as the geometric law predicts it (D_f)
-        acc = GRAVITY * _E3 - (vehicle.weight / vehicle.mass) * (R @ _E3)
+        acc = GRAVITY * _e3() - (vehicle.weight / vehicle.mass) * (R @ _e3())
         force = -k_i * e_i  # [Goodarzi 2013] (19)
         force_dot = jnp.where(live, -k_i * rate, 0.0)
         force_ddot = jnp.where(live, -k_i * (acc - ref.acc_E + gains.c1 * e_v), 0.0)
