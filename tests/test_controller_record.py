@@ -174,9 +174,8 @@ def test_plugin_flies_a_campaign_with_its_own_gains(my_pd, tmp_path):
 
 
 def test_plugin_analyze_and_tune(my_pd, tmp_path, capsys):
-    assert (
-        cli_main(["analyze", "--plugin", str(PLUGIN), "--controller", "my-pd", "--axis", "z"]) == 0
-    )
+    argv = ["analyze", "--model", "thesis", "--plugin", str(PLUGIN), "--controller", "my-pd"]
+    assert cli_main([*argv, "--axis", "z"]) == 0
     out = capsys.readouterr().out
     row = next(line for line in out.splitlines() if line.split()[:1] == ["z"])
     assert row.split()[2:5] == ["1", "1.5", "0"], row  # K_P = kp_pos, K_D = kd_pos, K_I = 0

@@ -45,7 +45,8 @@ def _settings_key(spec: CampaignSpec, run: RunSpec, entry: Any) -> str:
     blob = json.dumps(
         {"run": run.key(), "vehicle": spec.vehicle, "rate": spec.rate_hz, "delay": spec.sensor_delay_s,
          "log": spec.log_rate_hz, "gains_file": entry.gains_file, "gains": entry.gains,
-         "mixer": entry.mixer_priority, "feedforward": run.feedforward},
+         "mixer": entry.mixer_priority, "feedforward": run.feedforward,
+         **({"precision": spec.precision} if spec.precision != "float64" else {})},
         sort_keys=True,
     )
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
@@ -155,7 +156,7 @@ def fly_group(spec: CampaignSpec, group: Group, vehicle: VehicleParams) -> list[
     log_dt = max(dt, round((1.0 / spec.log_rate_hz) / dt) * dt)
     cfg = SimConfig(duration=duration, dt=dt, sensor_delay=spec.sensor_delay_s, log_dt=log_dt,
                     attitude_only=scs[0].attitude_only, mixer_priority=group.entry.mixer_priority,
-                    feedforward=group.runs[0].run.feedforward)
+                    feedforward=group.runs[0].run.feedforward, precision=spec.precision)
     with jax.enable_x64(True):
         x0s = [s.x0 if s.x0 is not None else flying_start(vehicle, s.reference) for s in scs]
         dists = [s.disturbance if s.disturbance is not None else no_disturbance() for s in scs]

@@ -17,6 +17,8 @@ def add_parsers(sub: Any) -> None:
     p.add_argument("--mcap", action="store_true",
                    help="also write each run's log as runs/<run_id>/log.mcap (Foxglove / PlotJuggler)")
     p.add_argument("--plugin", action="append", default=[], metavar="FILE", help="Python file defining a Controller to register")
+    p.add_argument("--precision", default="float64", choices=("float64", "float32"),
+                   help="floating-point precision of the runs (default float64; float32 is faster, see docs/benchmarks.md)")
     p.set_defaults(func=run)
 
 
@@ -33,6 +35,10 @@ def run(args: argparse.Namespace) -> int:
     if args.jobs < 1:
         raise QuadctlError(f"--jobs must be at least 1, got {args.jobs}")
     spec = load_campaign(args.campaign)
+    if args.precision != spec.precision:
+        import dataclasses
+
+        spec = dataclasses.replace(spec, precision=args.precision)
     out = args.out or f"out/{spec.name}"
     print(f"campaign {spec.name}: sensor delay {spec.sensor_delay_s:g} s (the campaign's settings.sensor_delay_s)")
     t0 = time.perf_counter()

@@ -51,6 +51,8 @@ def add_parsers(sub: Any) -> None:
     p.add_argument("--feedforward", default="rate+acc", choices=FEEDFORWARD,
                    help="which derivatives of the reference the controller is given: rate+acc (all, default), "
                         "rate (first derivatives only, as the thesis on its sines) or none (no feed-forward)")
+    p.add_argument("--precision", default="float64", choices=("float64", "float32"),
+                   help="floating-point precision (default float64; float32 is faster, see docs/benchmarks.md)")
     p.add_argument("--out", default="out/simulate", help="output folder")
     p.add_argument("--fail-on-status", action="store_true",
                    help="exit with status 3 when the run did not end OK (diverged, singular, hit the ground)")
@@ -109,6 +111,7 @@ def run_simulate(args: argparse.Namespace) -> int:
         attitude_only=sc.attitude_only,
         mixer_priority=args.mixer_priority,
         feedforward=args.feedforward,
+        precision=args.precision,
     )
     res = simulate(
         ctrl, sc.reference, vehicle=vehicle, gains=gains, x0=sc.x0, config=cfg, disturbance=sc.disturbance,
