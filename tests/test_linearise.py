@@ -187,3 +187,23 @@ def test_position_step_matches_the_simulation(flyart, name):
     y = _linear_step(lin, "ref_x", "x", step, res.t.size)
     assert int(res.status) == 0
     assert np.max(np.abs(res.pos_E[:, 0] - TRIM[0] - y)) <= 0.01 * step
+
+
+def test_sampled_tune_stabilises_the_geometric_yaw(flyart):
+    """Table 3.8's yaw gains are unstable on the simulated loop (10 ms delay); the
+    structured H-inf tune on the linearised loop finds stable gains with gamma <= ~1."""
+    from quadctl.controllers import get_controller
+    from quadctl.tuning.sampled_tune import tune_sampled_axis, weighted_norms
+    from quadctl.tuning.weights import thesis_weights
+
+    ctrl = get_controller("geometric")
+    weights = thesis_weights("backstepping", "attitude")
+    r = tune_sampled_axis(ctrl, flyart, ctrl.default_gains(), "yaw", ("kR3", "kw3"), weights,
+                          n_starts=1, maxfev=40)  # fmt: skip
+    assert not r.before.stable and r.after.stable
+    assert r.after.margins.phase_margin > 20.0 and r.after.margins.gain_margin > 6.0
+    assert r.gamma == max(r.gammas.values()) < 1.1
+    from quadctl.tuning.sampled import frequency_grid
+
+    assert weighted_norms(ctrl, flyart, ctrl.default_gains(), SimConfig(), "yaw", weights,
+                          frequency_grid(1e-3, per_decade=40)) is None  # unstable: no norm  # fmt: skip

@@ -53,6 +53,15 @@ def add_parsers(subparsers: argparse._SubParsersAction) -> None:
         help="gains file: reference values and the inner loop's gains (default: thesis preset)",
     )  # fmt: skip
     p.add_argument("--seed", default="0", help="seed of the multi-start sample (default 0)")
+    p.add_argument(
+        "--model", default="thesis",
+        help="thesis (default: continuous-time exact-delay model) | sim (the linearised "
+        "simulated loop: any controller, attitude axes, --params names the gains)",
+    )  # fmt: skip
+    p.add_argument("--params", default=None, metavar="A,B", help="--model sim: gain names to tune on --axis")
+    p.add_argument("--vehicle", default="flyart", help="--model sim: vehicle preset or file")
+    p.add_argument("--plugin", action="append", default=[], metavar="FILE",
+                   help="Python file defining a Controller to register")  # fmt: skip
     p.set_defaults(func=tune_command)
 
     a = subparsers.add_parser(
@@ -120,6 +129,10 @@ def tune_command(args: argparse.Namespace) -> int:
     from quadctl.tuning.report import format_tuning
     from quadctl.tuning.weights import load_weights_file, thesis_weights
 
+    if args.model == "sim":
+        return _tune_sim(args)
+    if args.model != "thesis":
+        raise TuningError(f"--model must be 'thesis' or 'sim', got '{args.model}'")
     if args.controller not in _TUNE_CONTROLLERS:
         raise TuningError(
             f"--controller '{args.controller}' cannot be tuned; "
@@ -291,4 +304,77 @@ def _analyze_sim(args: argparse.Namespace) -> int:
             raise TuningError(f"cannot create --plots '{out}': {exc.strerror}") from None
         written = [p for lp in loops for p in plot_axes(lins[lp], lp, out, ctrl.name)]
         print("\nwrote " + ", ".join(str(p) for p in written))
+    return 0
+
+
+def _tune_sim(args: argparse.Namespace) -> int:
+    """``quadctl tune --model sim``: structured H-inf on the linearised simulated loop."""
+    import dataclasses
+    import sys
+
+    from quadctl.controllers import get_controller
+    from quadctl.controllers.gains import gains_to_dict, load_gains, write_gains
+    from quadctl.controllers.plugins import load_plugin
+    from quadctl.sim.config import SimConfig
+    from quadctl.tuning.sampled_tune import tune_sampled_axis
+    from quadctl.tuning.weights import load_weights_file, thesis_weights
+    from quadctl.vehicle import load_vehicle
+
+    for f in args.plugin:
+        load_plugin(f)
+    ctrl = get_controller(args.controller)
+    if args.axis not in ("roll", "pitch", "yaw"):
+        raise TuningError(f"--model sim tunes one attitude axis: --axis roll|pitch|yaw, got '{args.axis}'")
+    if not args.params:
+        raise TuningError("--model sim needs --params: the gain names to tune, e.g. --params a1,a2")
+    names = tuple(n.strip() for n in args.params.split(",") if n.strip())
+    try:
+        seed = int(args.seed)
+    except ValueError:
+        raise TuningError(f"--seed must be an integer, got '{args.seed}'") from None
+    try:
+        vehicle = load_vehicle(args.vehicle)
+        base = ctrl.default_gains() if args.gains is None else load_gains(ctrl.name, args.gains)
+        cfg = SimConfig()
+        if args.delay != "0.02":  # the parser's thesis default: the simulator's own otherwise
+            cfg = dataclasses.replace(cfg, sensor_delay=float(args.delay))
+    except ValueError:
+        raise TuningError(f"--delay must be a number of seconds, got '{args.delay}'") from None
+    except QuadctlError as exc:
+        raise TuningError(str(exc)) from None
+    law = ctrl.name if ctrl.name in _TUNE_CONTROLLERS else "backstepping"
+    weights = thesis_weights(law, "attitude")
+    if args.weights is not None:
+        weights = load_weights_file(args.weights, weights, (args.axis,))[args.axis]
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise TuningError(f"--out '{out}' exists and is not a directory")
+    r = tune_sampled_axis(ctrl, vehicle, base, args.axis, names, weights, cfg, seed=seed)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise TuningError(f"cannot create --out '{out}': {exc.strerror}") from None
+
+    def row(a: object) -> str:
+        m = a.margins  # type: ignore[attr-defined]
+        return (f"stable {'yes' if a.stable else 'NO'}, crossover {m.crossover:.3f} rad/s, "  # type: ignore[attr-defined]
+                f"PM {m.phase_margin:.2f} deg, GM {m.gain_margin:.2f} dB, DM {1e3 * m.delay_margin:.1f} ms, "
+                f"disk {a.disk_alpha:.3f}")  # type: ignore[attr-defined]  # fmt: skip
+
+    cmd = "quadctl " + " ".join(sys.argv[1:]) if sys.argv[1:2] == ["tune"] else "quadctl tune --model sim"
+    gam = ", ".join(f"{k} {v:.4f}" for k, v in r.gammas.items())
+    text = "\n".join([
+        f"{ctrl.name}, {args.axis} axis, tuned on the linearised simulated loop ({vehicle.name}, "
+        f"sensor delay {cfg.sensor_delay:g} s, {1 / cfg.control_period:g} Hz; weights {weights.source})",
+        "tuned: " + ", ".join(f"{k} = {v:.5g}" for k, v in r.params.items()),
+        f"gamma {r.gamma:.4f} ({gam}); {r.n_evals} evaluations, {r.seconds:.1f} s",
+        f"before: {row(r.before)}",
+        f"after:  {row(r.after)}",
+    ])  # fmt: skip
+    all_gains = {k: v for k, v in gains_to_dict(r.gains).items()}
+    source = f"{cmd}; {text.splitlines()[2]}; after: {row(r.after)}".replace('"', "'")
+    write_gains(out / "gains.toml", ctrl.name, all_gains, source)
+    (out / "report.txt").write_text(text + "\n")
+    print(text)
+    print(f"\nwrote {out / 'gains.toml'} and {out / 'report.txt'}")
     return 0
