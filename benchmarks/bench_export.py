@@ -45,7 +45,7 @@ def main() -> int:
         get_controller("geometric"),
         sc.reference,
         vehicle=vehicle,
-        config=SimConfig(duration=10.0, dt=1e-3),
+        config=SimConfig(duration=10.0, dt=1e-3, log_dt=1e-3),
         meta={"scenario": sc.name},
     )
     out: dict = {
