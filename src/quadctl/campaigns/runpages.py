@@ -92,8 +92,6 @@ def simulate_argv(
             argv += ["--amplitude", repr(run.amplitude_deg)]
         if run.omega_rad_s is not None:
             argv += ["--omega", repr(run.omega_rad_s)]
-        if not run.accel_feedforward:
-            argv += ["--no-accel-feedforward"]
     argv += [
         "--duration",
         repr(float(cfg["duration"])),
@@ -105,6 +103,8 @@ def simulate_argv(
         repr(spec.log_rate_hz),
         "--mixer-priority",
         entry.mixer_priority,
+        "--feedforward",
+        run.feedforward,
         "--out",
         out,
     ]
