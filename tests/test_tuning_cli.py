@@ -102,7 +102,7 @@ def test_analyze_reads_a_gains_file(tmp_path: Path, capsys) -> None:  # noqa: AN
         ["analyze", "--controller", "geometric", "--vehicle", "no-such-vehicle"],
         ["analyze", "--controller", "backstepping", "--delay", "0.0105"],
         ["analyze", "--controller", "backstepping", "--model", "exact"],
-        ["analyze", "--controller", "pid", "--model", "thesis"],
+        ["analyze", "--controller", "pid-of-doom", "--model", "thesis"],
         ["analyze", "--controller", "pid", "--loop", "altitude"],
     ],
 )
