@@ -13,6 +13,10 @@ every 10 ms: the fastest way we found to drive crazyflow, faster than calling
 ``sim.state_control`` / ``sim.step`` from Python (which pays a host round trip per
 control period), and the same logging decimation as the quadctl side.
 
+``driver = "step"`` instead drives crazyflow from Python as its README shows
+(``sim.state_control(cmd)`` then ``sim.step(sim.freq // sim.control_freq)`` per control
+period, state controller at crazyflow's default 100 Hz).
+
 ``model``: ``"matched"`` replaces crazyflow's cf2x_L250 rotor model with the numbers in
 ``crazyflie_crazyflow.toml`` (pure-quadratic thrust and torque through crazyflow's hover
 point, symmetric first-order rotor lag, no propeller gyroscopics, no drag; see that file),
@@ -77,8 +81,85 @@ def matched_params(sim: Sim) -> None:
     sim.data = d.replace(params=p, controls=ctrl)
 
 
+def run_step() -> dict:
+    """crazyflow driven as its README shows: ``sim.state_control(cmd)``, ``sim.step(...)``.
+
+    ``Sim`` with its default state-controller rate (100 Hz) and every other stage at the
+    physics rate, matched model; the figure-8 set-point is staged each control period from
+    Python and the loop steps ``sim.freq // sim.control_freq`` physics steps, reading the
+    position every 10 ms, as a user of the README's loop does.
+    """
+    t0 = time.perf_counter()
+    rate = int(job["rate"])
+    sim = Sim(
+        n_worlds=1, n_drones=1, drone=Drone.cf2x_L250, dynamics=Dynamics.first_principles,
+        control=Control.state, integrator=Integrator(job.get("integrator", "rk4")), freq=rate,
+        state_freq=100, attitude_freq=rate, body_rate_freq=rate, force_torque_freq=rate,
+    )
+    matched_params(sim)
+    st = sim.data.states
+    dtype = st.pos.dtype
+    p = sim.data.params
+    k0, k1, k2 = (float(x) for x in np.asarray(p.rpm2thrust)[0])
+    f_h = float(p.mass[0]) * 9.81 / 4.0
+    rpm_h = (-k1 + np.sqrt(k1 * k1 - 4.0 * k2 * (k0 - f_h))) / (2.0 * k2)
+    init = st.replace(
+        pos=jnp.broadcast_to(jnp.asarray(FIG8.zup(np.array(0.0), 0), dtype), st.pos.shape),
+        vel=jnp.broadcast_to(jnp.asarray(FIG8.zup(np.array(0.0), 1), dtype), st.vel.shape),
+        rotor_vel=jnp.full(st.rotor_vel.shape, rpm_h, dtype),
+    )
+    data0 = sim.data.replace(states=init)
+    a, w, h = FIG8.amplitude, FIG8.omega, FIG8.altitude
+    n_sub = sim.freq // sim.control_freq
+    n_ctrl = int(round(float(job["duration"]) * sim.control_freq))
+
+    def cmd_at(t: float) -> np.ndarray:
+        s, c, s2, c2 = np.sin(w * t), np.cos(w * t), np.sin(2 * w * t), np.cos(2 * w * t)
+        cmd = np.zeros((1, 1, 16))
+        cmd[0, 0, :9] = [a * s, -0.5 * a * s2, h, a * w * c, -a * w * c2, 0.0,
+                         -a * w * w * s, 2 * a * w * w * s2, 0.0]
+        cmd[0, 0, 12] = 1.0  # quat xyzw: yaw 0
+        return cmd
+
+    def fly() -> np.ndarray:
+        sim.data = data0
+        pos = np.empty((n_ctrl, 3))
+        for k in range(n_ctrl):
+            pos[k] = np.asarray(sim.data.states.pos[0, 0])
+            sim.state_control(cmd_at(k / sim.control_freq))
+            sim.step(n_sub)
+        return pos
+
+    t_setup = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    pos = fly()  # the first flight compiles
+    t_first = time.perf_counter() - t0
+    times = []
+    for _ in range(int(job.get("repeats", 3))):
+        t0 = time.perf_counter()
+        pos = fly()
+        times.append(time.perf_counter() - t0)
+    stride = max(1, sim.control_freq // 100)
+    pos_ned = pos[::stride] @ P.T
+    t = np.arange(pos_ned.shape[0]) * stride / sim.control_freq
+    steps = n_ctrl * n_sub
+    run_s = float(np.median(times))
+    res = {
+        "side": "crazyflow", "model": "matched", "driver": "step", "integrator": job.get("integrator", "rk4"),
+        "precision": str(dtype), "import_s": t_import, "setup_s": t_setup, "compile_s": t_first - run_s,
+        "run_s": run_s, "run_all_s": times, "steps": steps, "N": 1, "steps_per_s": steps / run_s,
+        "vehicle_steps_per_s": steps / run_s,
+        "ok_fraction": float(np.all(np.isfinite(pos)) and abs(pos[-1, 2] - h) < 5.0),
+        "devices": 1, "peak_rss_MB": peak_rss_mb(), "jax": jax.__version__,
+    }
+    res.update(tracking(t, pos_ned))
+    return res
+
+
 def run() -> dict:
     """Run the job; see the module docstring."""
+    if job.get("driver") == "step":
+        return run_step()
     t0 = time.perf_counter()
     rate = int(job["rate"])
     n = int(job.get("N", 1))

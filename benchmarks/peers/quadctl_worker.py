@@ -4,7 +4,8 @@
 
 Geometric controller (thrust_mode = 1, the projection f = -A . R e3, as RotorPy's and the
 Mellinger law), RK4, controller at the physics rate, no sensor delay, no noise, logging
-decimated to 100 Hz (``SimConfig(log_dt=0.01)``), float64. With ``devices > 1`` the
+decimated to 100 Hz (``SimConfig(log_dt=0.01)``), float64, the compiled rollout called
+directly; ``kind = "api"`` instead calls ``simulate()`` as the README does. With ``devices > 1`` the
 batch is sharded over that many XLA host devices (the caller sets
 ``XLA_FLAGS=--xla_force_host_platform_device_count``).
 """
@@ -53,14 +54,75 @@ def geometric_gains(se3: SE3Gains, mass: float, inertia: np.ndarray) -> Geometri
     kw = (f(i * k) for i, k in zip(inertia, se3.kw))
     kx, kv, kR, kw = list(kx), list(kv), list(kR), list(kw)
     return GeometricGains(
-        kx=kx[0], ky=kx[1], kz=kx[2], kvx=kv[0], kvy=kv[1], kvz=kv[2],
-        kR1=kR[0], kR2=kR[1], kR3=kR[2], kw1=kw[0], kw2=kw[1], kw3=kw[2],
-        thrust_mode=f(1.0), attitude_error=f(0.0),
+        kx=kx[0],
+        ky=kx[1],
+        kz=kx[2],
+        kvx=kv[0],
+        kvy=kv[1],
+        kvz=kv[2],
+        kR1=kR[0],
+        kR2=kR[1],
+        kR3=kR[2],
+        kw1=kw[0],
+        kw2=kw[1],
+        kw3=kw[2],
+        thrust_mode=f(1.0),
+        attitude_error=f(0.0),
     )
+
+
+def run_api(job: dict) -> dict:
+    """The public API as the README shows it: ``simulate()`` with its defaults.
+
+    Same vehicle, gains, figure-8 and physics rate as ``run``, no sensor delay (the peers
+    have none); everything else is ``simulate``'s default (default logging, float64, the
+    XLA:CPU setting that ``import quadctl`` applies). Timed: the whole ``simulate()`` call
+    (checks, rollout, result arrays), median of ``repeats`` calls after the first.
+    """
+    from quadctl.sim.api import simulate
+
+    veh = load_vehicle(VEHICLE_CRAZYFLOW)
+    gains = geometric_gains(SLOW_MOTOR_SE3, float(veh.mass), np.asarray(veh.inertia))
+    f = np.float64
+    ref = Figure8(amplitude=f(FIG8.amplitude), omega=f(FIG8.omega), altitude=f(FIG8.altitude))
+    dt = 1.0 / job["rate"]
+    cfg = SimConfig(duration=float(job["duration"]), dt=dt, sensor_delay=0.0)
+    t0 = time.perf_counter()
+    r = simulate("geometric", ref, vehicle=veh, gains=gains, config=cfg)
+    first = time.perf_counter() - t0
+    times = []
+    for _ in range(int(job.get("repeats", 3))):
+        t0 = time.perf_counter()
+        r = simulate("geometric", ref, vehicle=veh, gains=gains, config=cfg)
+        times.append(time.perf_counter() - t0)
+    steps = round(cfg.duration / dt)
+    run_s = float(np.median(times))
+    res = {
+        "side": "quadctl",
+        "precision": "float64",
+        "import_s": t_import,
+        "setup_s": 0.0,
+        "compile_s": first - run_s,
+        "run_s": run_s,
+        "run_all_s": times,
+        "steps": steps,
+        "N": 1,
+        "steps_per_s": steps / run_s,
+        "vehicle_steps_per_s": steps / run_s,
+        "ok_fraction": float(r.status_name == "ok"),
+        "devices": len(jax.devices()),
+        "peak_rss_MB": peak_rss_mb(),
+        "jax": jax.__version__,
+        "xla_flags": __import__("os").environ.get("XLA_FLAGS", ""),
+    }
+    res.update(tracking(r.t, r.pos_E))
+    return res
 
 
 def run(job: dict) -> dict:
     """Run one job; see the module docstring."""
+    if job["kind"] == "api":
+        return run_api(job)
     jax.config.update("jax_enable_x64", True)
     t0 = time.perf_counter()
     if job["vehicle"] == "rotorpy":

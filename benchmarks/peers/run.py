@@ -33,12 +33,26 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
 SMALL_LOOP = "--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=1000000000"
-XLA = {"stock": "", "small-loop": SMALL_LOOP}
+XLA = {"stock": "", "small-loop": SMALL_LOOP, "default": ""}
+"""``default``: no XLA_FLAGS from the harness; quadctl's import applies its own setting."""
+
+
+def focus_jobs() -> dict[str, dict]:
+    """What users run, single vehicle, 1 kHz, 10 s: the API default against crazyflow."""
+    single = {"kind": "single", "rate": 1000, "duration": 10, "repeats": 5}
+    out = {
+        "q-api-1000-10-default": {"worker": "quadctl", "spec": {**single, "kind": "api"}, "xla": "default", "devices": 1},
+        "q-cf-1000-10-small-loop": {"worker": "quadctl", "spec": {**single, "vehicle": "crazyflow"}, "xla": "small-loop", "devices": 1},
+    }
+    x = "small-loop"  # crazyflow at its fastest XLA setting (stock is in the full table)
+    out[f"cf-m64-1000-10-{x}"] = {"worker": "crazyflow", "spec": {**single, "model": "matched", "precision": "float64"}, "xla": x, "devices": 1}
+    out[f"cf-step-1000-10-{x}"] = {"worker": "crazyflow", "spec": {**single, "model": "matched", "precision": "float64", "driver": "step"}, "xla": x, "devices": 1}
+    return out
 
 
 def jobs(quick: bool) -> dict[str, dict]:
     """Every job of one round: id -> {worker, spec, xla, devices}."""
-    out: dict[str, dict] = {}
+    out: dict[str, dict] = dict(focus_jobs())
     rates = (1000,) if quick else (1000, 500)
     durs = (10,) if quick else (10, 60)
     xlas = ("stock", "small-loop")
@@ -81,6 +95,9 @@ def run_job(job: dict) -> dict:
         flags.append(f"--xla_force_host_platform_device_count={job['devices']}")
     if flags:
         env["XLA_FLAGS"] = " ".join(flags)
+    env["QUADCTL_HOST_DEVICES"] = str(job["devices"])  # quadctl's import adds no other devices
+    if job["xla"] == "stock":
+        env["QUADCTL_FAST_CPU_LOOPS"] = "0"  # stock means stock: quadctl's import leaves XLA alone
     env["JAX_COMPILATION_CACHE_DIR"] = ""  # compile time is measured: no persistent cache
     cmd = [sys.executable, str(HERE / f"{job['worker']}_worker.py"), json.dumps(job["spec"])]
     # outside the checkout: MuJoCo (under crazyflow) writes MUJOCO_LOG.TXT into the cwd
@@ -158,11 +175,32 @@ def fmt(x: float, kind: str = "g") -> str:
     return f"{x:.3g}"
 
 
-def tables(res: Results, quick: bool) -> str:
+def focus_table(res: Results) -> list[str]:
+    """The single-vehicle rows of what users run (API default, crazyflow's own step())."""
+    lines = ["### What users run: single vehicle, crazyflow's Crazyflie (matched), 1 kHz RK4, 10 s figure-8\n",
+             "| quadctl | crazyflow | quadctl steps/s | crazyflow steps/s | **quadctl/crazyflow** | quadctl wall [s] | crazyflow wall [s] |",
+             "|---|---|---|---|---|---|---|"]
+    qs = [("q-api-1000-10-default", "`simulate()` as the README shows (import defaults)"),
+          ("q-cf-1000-10-small-loop", "compiled rollout, small-loop, log 100 Hz")]
+    cs = [("cf-step-1000-10-stock", "README loop: `state_control` + `step()`, stock XLA"),
+          ("cf-step-1000-10-small-loop", "README loop: `state_control` + `step()`, small-loop"),
+          ("cf-m64-1000-10-stock", "one jitted scan over its step function, stock XLA"),
+          ("cf-m64-1000-10-small-loop", "one jitted scan over its step function, small-loop")]
+    for q, ql in qs:
+        for c, cl in cs:
+            if res.vals(q, "steps_per_s") and res.vals(c, "steps_per_s"):
+                lines.append(f"| {ql} | {cl} | {fmt(res.m(q, 'steps_per_s'))} | {fmt(res.m(c, 'steps_per_s'))} | "
+                             f"**{fmt(res.ratio(q, c, 'steps_per_s'), 'x')}** | {fmt(res.m(q, 'run_s'), 's')} | {fmt(res.m(c, 'run_s'), 's')} |")
+    return lines
+
+
+def tables(res: Results, quick: bool, focus: bool = False) -> str:
     """Render the Markdown tables of docs/peers.md."""
+    if focus:
+        return "\n".join(focus_table(res)) + "\n"
     rates = (1000,) if quick else (1000, 500)
     durs = (10,) if quick else (10, 60)
-    lines = []
+    lines = focus_table(res) + [""]
     lines.append("### Single vehicle against RotorPy (RotorPy's Crazyflie)\n")
     lines.append("| rate | flight | RotorPy variant | XLA (quadctl) | quadctl steps/s | RotorPy steps/s | **quadctl/RotorPy** | quadctl wall [s] | RotorPy wall [s] |")
     lines.append("|---|---|---|---|---|---|---|---|---|")
@@ -276,16 +314,17 @@ def main() -> None:
     ap.add_argument("--out", default=str(HERE / "results.json"))
     ap.add_argument("--doc", default=None, help="Markdown file whose results section to rewrite")
     ap.add_argument("--from-json", default=None, help="re-render tables from a results file")
+    ap.add_argument("--focus", action="store_true", help="only what users run: the API default against crazyflow, single vehicle")
     a = ap.parse_args()
     if a.from_json:
         data = json.loads(Path(a.from_json).read_text())
     else:
         rounds = 1 if a.quick else a.rounds
-        todo = jobs(a.quick)
+        todo = focus_jobs() if a.focus else jobs(a.quick)
         exe = Path(sys.executable)
         exe_s = str(exe.relative_to(ROOT)) if exe.is_relative_to(ROOT) else exe.name
         data = {"machine": machine(), "command": " ".join([exe_s] + sys.argv),
-                "quick": a.quick, "rounds": []}
+                "quick": a.quick, "focus": a.focus, "rounds": []}
         ids = list(todo)
         for k in range(rounds):
             order = ids if k % 2 == 0 else list(reversed(ids))  # alternate who goes first
@@ -299,7 +338,7 @@ def main() -> None:
                 print(f"[round {k + 1}/{rounds}] {jid}: {tag} ({time.perf_counter() - t0:.0f} s)", flush=True)
             data["rounds"].append(res)
             Path(a.out).write_text(json.dumps(data, indent=1))
-    text = tables(Results(data["rounds"]), data["quick"])
+    text = tables(Results(data["rounds"]), data["quick"], data.get("focus", False))
     m = data["machine"]
     head = (f"Commit `{m['commit']}`{' (with uncommitted changes)' if m['dirty'] else ''}, {m['date']}; "
             f"{m['cpu']}, {m['cores']} cores, Python {m['python']}; "

@@ -25,13 +25,16 @@ Plant: ``dx/dt = v``, ``m dv/dt = m g e3 - f R e3``, ``dR/dt = R hat(Omega)``,
 (the thesis's (3.80) drops the square). The derivatives of ``R_c`` are exact: ``R_c`` is a
 smooth map of ``(A, psi_d)`` and ``dR_c/dt``, ``d^2R_c/dt^2`` are the first and second
 derivatives at ``s = 0`` of ``R_c(A + s A_dot + s^2 A_ddot/2, psi_d + s psi_dot + s^2 psi_ddot/2)``
-(nested ``jax.jvp``), which replaces the hand-written (3.82)-(3.92) and their typos.
+computed in closed form by :func:`rc_from_force_derivatives` (product rule on the cross
+products and normalisations of (3.74)-(3.78)), which replaces the hand-written (3.82)-(3.92)
+and their typos and equals two nested ``jax.jvp`` of ``R_c`` to 1e-12 (tested) at a
+fraction of the operations.
 ``A_dot`` and ``A_ddot`` need the vehicle's acceleration and jerk; as the thesis's ``D_f``,
 they come from the model with the current measured attitude and the commanded thrust:
 
     a      = g e3 - (f/m) R e3                           (prediction, no motor lag)
     A_dot  = -K_x e_v - K_v (a - x_dd_d) + m x_ddd_d
-    j      = -(f_dot R e3 + f R hat(Omega) e3)/m,   f_dot by jvp of f(A, psi_d, R)
+    j      = -(f_dot R e3 + f R hat(Omega) e3)/m,   f_dot of f(A, psi_d, R) in closed form
     A_ddot = -K_x (a - x_dd_d) - K_v (j - x_ddd_d) + m x_dddd_d
 
 Attitude-only mode: thrust is the weight and ``R_c = R(ref.euler)`` (ZYX), whose

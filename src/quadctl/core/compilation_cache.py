@@ -18,7 +18,7 @@ _state: dict[str, str | None] = {}
 
 
 def cache_dir() -> str | None:
-    """The folder quadctl would use, or None when the user opted out."""
+    """Return the folder quadctl would use, or None when the user opted out."""
     raw = os.environ.get(CACHE_ENV)
     if raw is not None and raw.strip().lower() in ("", "0", "off", "none", "false", "no"):
         return None

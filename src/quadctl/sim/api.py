@@ -83,10 +83,24 @@ def _shard_batch(args: tuple[Any, ...], batched: tuple[str, ...]) -> tuple[Any, 
     return tuple(out)
 
 
-def _flying_start(vehicle: VehicleParams, reference: Any) -> PlantState:
-    """Level, rotors at hover, at the reference's position and velocity at t = 0."""
+@functools.lru_cache(maxsize=1)
+def _no_disturbance_np() -> Disturbance:
+    """:func:`no_disturbance` as numpy arrays, built once (no eager JAX work per call)."""
+    return jax.tree_util.tree_map(np.asarray, no_disturbance())
+
+
+@jax.jit
+def _flying_start_compiled(vehicle: VehicleParams, reference: Any) -> PlantState:
     r0 = reference.at(jnp.asarray(0.0))
     return hover_state(vehicle, pos_E=jnp.asarray(r0.pos_E), vel_E=jnp.asarray(r0.vel_E))
+
+
+def _flying_start(vehicle: VehicleParams, reference: Any) -> PlantState:
+    """Level, rotors at hover, at the reference's position and velocity at t = 0.
+
+    Compiled once per reference type (evaluating ``reference.at`` op by op costs more than
+    a whole short flight)."""
+    return _flying_start_compiled(vehicle, reference)
 
 
 def _check_finite(tree: Any, what: str) -> None:
@@ -100,11 +114,13 @@ def _as_float(tree: Any, dtype: Any) -> Any:
     """Cast floating leaves to ``dtype`` (float64, or float32 in the float32 mode)."""
 
     def cast(a: Any) -> Any:
-        if isinstance(a, np.ndarray) or np.isscalar(a):
-            a = np.asarray(a)
-            return jnp.asarray(a.astype(dtype) if np.issubdtype(a.dtype, np.floating) else a)
-        a = jnp.asarray(a)
-        return a.astype(dtype) if jnp.issubdtype(a.dtype, jnp.floating) else a
+        # numpy stays numpy (the compiled rollout takes it as is; one device transfer per
+        # call instead of one eager JAX operation per leaf); JAX arrays change only if needed
+        if isinstance(a, jax.Array):
+            floating = jnp.issubdtype(a.dtype, jnp.floating)
+            return a.astype(dtype) if floating and a.dtype != dtype else a
+        a = np.asarray(a)
+        return a.astype(dtype, copy=False) if np.issubdtype(a.dtype, np.floating) else a
 
     return jax.tree_util.tree_map(cast, tree)
 
@@ -220,7 +236,7 @@ def simulate(
     with jax.enable_x64(True):
         if x0 is None:
             x0 = _flying_start(veh, reference)
-        dist = no_disturbance() if disturbance is None else disturbance
+        dist = _no_disturbance_np() if disturbance is None else disturbance
         _check_finite((x0, reference, dist), "simulation input")
         args = _as_f64((x0, veh, g, reference, dist, noise or SensorNoise()))
     with jax.enable_x64(cfg.precision == "float64"):
@@ -272,7 +288,7 @@ def simulate_batch(
             if "reference" in b:
                 raise QuadctlError("give x0 when the reference is batched")
             x0 = _flying_start(veh, reference)
-        dist = no_disturbance() if disturbance is None else disturbance
+        dist = _no_disturbance_np() if disturbance is None else disturbance
         _check_finite((x0, reference, dist, g), "simulation input")
         if "key" in b:
             key = jax.vmap(jax.random.PRNGKey)(jnp.asarray(seed))

@@ -39,15 +39,15 @@ class PreparedVehicle:
     mixer_inv: Array
     """chi^-1 (4, 4)."""
 
-    def __getattr__(self, name: str) -> Any:
+    def __getattr__(self, name: str) -> Any:  # noqa: ANN401  (delegates any attribute)
         """Every other attribute is the parameters' (mass, inertia, K_T, name, ...)."""
         if name == "params":  # not yet set (during construction or unpickling)
             raise AttributeError(name)
         return getattr(self.params, name)
 
 
-def prepare_vehicle(vehicle: Any) -> Any:
-    """A :class:`PreparedVehicle` of ``vehicle`` (unchanged if already prepared)."""
+def prepare_vehicle(vehicle: VehicleParams | PreparedVehicle) -> PreparedVehicle:
+    """Return a :class:`PreparedVehicle` of ``vehicle`` (unchanged if already prepared)."""
     if isinstance(vehicle, PreparedVehicle):
         return vehicle
     return PreparedVehicle(params=vehicle, **{k: getattr(vehicle, k) for k in DERIVED})
