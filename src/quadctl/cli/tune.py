@@ -53,23 +53,45 @@ def add_parsers(subparsers: argparse._SubParsersAction) -> None:
         help="gains file: reference values and the inner loop's gains (default: thesis preset)",
     )  # fmt: skip
     p.add_argument("--seed", default="0", help="seed of the multi-start sample (default 0)")
+    p.add_argument(
+        "--model", default="thesis",
+        help="thesis (default: continuous-time exact-delay model) | sim (the linearised "
+        "simulated loop: any controller, attitude axes, --params names the gains)",
+    )  # fmt: skip
+    p.add_argument("--params", default=None, metavar="A,B", help="--model sim: gain names to tune on --axis")
+    p.add_argument("--vehicle", default="flyart", help="--model sim: vehicle preset or file")
+    p.add_argument("--plugin", action="append", default=[], metavar="FILE",
+                   help="Python file defining a Controller to register")  # fmt: skip
     p.set_defaults(func=tune_command)
 
     a = subparsers.add_parser(
         "analyze",
-        help="linear-loop metrics (margins, crossover, bandwidth, rise time) of a gain set",
+        help="margins, crossover, bandwidth and unstable poles of a controller's loop",
         description=(
-            "Print the hover linearisation of each axis of a controller's gain set (the thesis "
-            "preset or --gains FILE) and its margins, crossover, bandwidth and step metrics, "
-            "with the exact sensor delay; x/y are analysed as the real cascade and with the "
-            "thesis's unit-gain inner loop."
+            "Default (--model sim): linearise the simulated loop itself (jax.jacfwd of the "
+            "simulator's control period at hover: RK4 plant, rotor damping, mixer, motor lag, "
+            "sensor delay in samples, controller rate and state) for any registered controller "
+            "(--plugin FILE adds your own) and print per loop and axis the closed-loop "
+            "stability, unstable poles, crossover, gain/phase/delay/disk margins, S/T peaks "
+            "and bandwidth; --plots DIR writes Bode, Nyquist and singular-value PNGs. "
+            "--model thesis: the thesis's continuous-time exact-delay per-axis model "
+            "(Tables 3.2/3.3/3.5)."
         ),
     )
-    a.add_argument("--controller", required=True, help=" | ".join(_ANALYZE_CONTROLLERS))
+    a.add_argument("--controller", required=True, help="registered controller (quadctl controllers)")
     a.add_argument("--gains", default=None, metavar="FILE", help="gains file (default: preset)")
-    a.add_argument("--delay", default="0.02", metavar="S", help="sensor delay [s] (default 0.02: the value the thesis tuned for, a margin over the 0.01 s that `simulate` and the campaigns fly with)")
-    a.add_argument("--axis", default=None, help="one axis (default: all six)")
-    a.add_argument("--vehicle", default="flyart", help="vehicle preset or file (geometric only)")
+    a.add_argument("--model", default="sim", help="sim (default: the simulated loop) | thesis")
+    a.add_argument(
+        "--delay", default=None, metavar="S",
+        help="sensor delay [s] (default: 0.01 s as simulate flies for --model sim; 0.02 s, the "
+        "value the thesis tuned for, for --model thesis)",
+    )  # fmt: skip
+    a.add_argument("--axis", default=None, help="one axis (default: all)")
+    a.add_argument("--vehicle", default="flyart", help="vehicle preset or file")
+    a.add_argument("--loop", default=None, help="attitude | position (default: both)")
+    a.add_argument("--plots", default=None, metavar="DIR", help="write Bode/Nyquist/sigma PNGs (--model sim)")
+    a.add_argument("--plugin", action="append", default=[], metavar="FILE",
+                   help="Python file defining a Controller to register")  # fmt: skip
     a.set_defaults(func=analyze_command)
 
 
@@ -107,6 +129,10 @@ def tune_command(args: argparse.Namespace) -> int:
     from quadctl.tuning.report import format_tuning
     from quadctl.tuning.weights import load_weights_file, thesis_weights
 
+    if args.model == "sim":
+        return _tune_sim(args)
+    if args.model != "thesis":
+        raise TuningError(f"--model must be 'thesis' or 'sim', got '{args.model}'")
     if args.controller not in _TUNE_CONTROLLERS:
         raise TuningError(
             f"--controller '{args.controller}' cannot be tuned; "
@@ -187,14 +213,19 @@ def _gain_order(name: str) -> tuple[int, str]:
 
 def analyze_command(args: argparse.Namespace) -> int:
     """Run ``quadctl analyze``; return the exit status (0)."""
+    if args.model == "sim":
+        return _analyze_sim(args)
+    if args.model != "thesis":
+        raise TuningError(f"--model must be 'sim' or 'thesis', got '{args.model}'")
     from quadctl.tuning.design import analyze
     from quadctl.tuning.report import format_analysis
 
     if args.controller not in _ANALYZE_CONTROLLERS:
         raise TuningError(
-            f"unknown --controller '{args.controller}'; use one of {list(_ANALYZE_CONTROLLERS)}"
+            f"--model thesis covers {list(_ANALYZE_CONTROLLERS)}, not '{args.controller}'; "
+            "--model sim analyses any controller"
         )
-    delay = _delay(args.delay)
+    delay = _delay("0.02" if args.delay is None else args.delay)
     axes = None
     if args.axis is not None:
         allowed = _LOOPS["attitude"] + _LOOPS["position"]
@@ -213,4 +244,137 @@ def analyze_command(args: argparse.Namespace) -> int:
         src += f"; vehicle {vehicle.name}"
     res = analyze(args.controller, gains, delay=delay, vehicle=vehicle, axes=axes)
     print(format_analysis(args.controller, src, delay, res))
+    return 0
+
+
+def _analyze_sim(args: argparse.Namespace) -> int:
+    """``quadctl analyze --model sim``: the linearised simulated loop."""
+    import dataclasses
+
+    from quadctl.controllers import get_controller
+    from quadctl.controllers.gains import load_gains
+    from quadctl.controllers.plugins import load_plugin
+    from quadctl.sim.config import SimConfig
+    from quadctl.tuning.linearise import linearise
+    from quadctl.tuning.sampled import LOOPS, analyse_axes, format_axes, loop_config, plot_axes
+    from quadctl.vehicle import load_vehicle
+
+    for f in args.plugin:
+        load_plugin(f)
+    ctrl = get_controller(args.controller)
+    loops = tuple(LOOPS) if args.loop is None else (args.loop,)
+    if any(lp not in LOOPS for lp in loops):
+        raise TuningError(f"--loop must be one of {list(LOOPS)}, got '{args.loop}'")
+    cfg = SimConfig()
+    if args.delay is not None:
+        try:
+            cfg = dataclasses.replace(cfg, sensor_delay=float(args.delay))
+        except (TypeError, ValueError):
+            raise TuningError(f"--delay must be a number of seconds, got '{args.delay}'") from None
+        except QuadctlError as exc:
+            raise TuningError(f"--delay: {exc}") from None
+    try:
+        vehicle = load_vehicle(args.vehicle)
+        gains = ctrl.default_gains() if args.gains is None else load_gains(ctrl.name, args.gains)
+    except QuadctlError as exc:
+        raise TuningError(str(exc)) from None
+    src = "preset" if args.gains is None else str(args.gains)
+    results, lins = {}, {}
+    for lp in loops:
+        lins[lp] = linearise(ctrl, vehicle, gains, loop_config(cfg, lp))
+        rows = analyse_axes(lins[lp], lp)
+        if args.axis is not None:
+            rows = [r for r in rows if r.axis == args.axis]
+        results[lp] = rows
+    if args.axis is not None and not any(results.values()):
+        names = sorted({a for lp in loops for a, _, _, _ in LOOPS[lp]})
+        raise TuningError(f"unknown --axis '{args.axis}'; use one of {names}")
+    header = (
+        f"{ctrl.name} ({src}) on {vehicle.name}: the simulated loop linearised at hover, "
+        f"{1 / cfg.control_period:g} Hz control, {cfg.dt * 1e3:g} ms physics step, "
+        f"sensor delay {cfg.sensor_delay:g} s ({cfg.delay_steps} samples), "
+        f"mixer priority {cfg.mixer_priority}"
+    )
+    print(format_axes(results, header))
+    if args.plots is not None:
+        out = Path(args.plots)
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise TuningError(f"cannot create --plots '{out}': {exc.strerror}") from None
+        written = [p for lp in loops for p in plot_axes(lins[lp], lp, out, ctrl.name)]
+        print("\nwrote " + ", ".join(str(p) for p in written))
+    return 0
+
+
+def _tune_sim(args: argparse.Namespace) -> int:
+    """``quadctl tune --model sim``: structured H-inf on the linearised simulated loop."""
+    import dataclasses
+    import sys
+
+    from quadctl.controllers import get_controller
+    from quadctl.controllers.gains import gains_to_dict, load_gains, write_gains
+    from quadctl.controllers.plugins import load_plugin
+    from quadctl.sim.config import SimConfig
+    from quadctl.tuning.sampled_tune import tune_sampled_axis
+    from quadctl.tuning.weights import load_weights_file, thesis_weights
+    from quadctl.vehicle import load_vehicle
+
+    for f in args.plugin:
+        load_plugin(f)
+    ctrl = get_controller(args.controller)
+    if args.axis not in ("roll", "pitch", "yaw"):
+        raise TuningError(f"--model sim tunes one attitude axis: --axis roll|pitch|yaw, got '{args.axis}'")
+    if not args.params:
+        raise TuningError("--model sim needs --params: the gain names to tune, e.g. --params a1,a2")
+    names = tuple(n.strip() for n in args.params.split(",") if n.strip())
+    try:
+        seed = int(args.seed)
+    except ValueError:
+        raise TuningError(f"--seed must be an integer, got '{args.seed}'") from None
+    try:
+        vehicle = load_vehicle(args.vehicle)
+        base = ctrl.default_gains() if args.gains is None else load_gains(ctrl.name, args.gains)
+        cfg = SimConfig()
+        if args.delay != "0.02":  # the parser's thesis default: the simulator's own otherwise
+            cfg = dataclasses.replace(cfg, sensor_delay=float(args.delay))
+    except ValueError:
+        raise TuningError(f"--delay must be a number of seconds, got '{args.delay}'") from None
+    except QuadctlError as exc:
+        raise TuningError(str(exc)) from None
+    law = ctrl.name if ctrl.name in _TUNE_CONTROLLERS else "backstepping"
+    weights = thesis_weights(law, "attitude")
+    if args.weights is not None:
+        weights = load_weights_file(args.weights, weights, (args.axis,))[args.axis]
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise TuningError(f"--out '{out}' exists and is not a directory")
+    r = tune_sampled_axis(ctrl, vehicle, base, args.axis, names, weights, cfg, seed=seed)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise TuningError(f"cannot create --out '{out}': {exc.strerror}") from None
+
+    def row(a: object) -> str:
+        m = a.margins  # type: ignore[attr-defined]
+        return (f"stable {'yes' if a.stable else 'NO'}, crossover {m.crossover:.3f} rad/s, "  # type: ignore[attr-defined]
+                f"PM {m.phase_margin:.2f} deg, GM {m.gain_margin:.2f} dB, DM {1e3 * m.delay_margin:.1f} ms, "
+                f"disk {a.disk_alpha:.3f}")  # type: ignore[attr-defined]  # fmt: skip
+
+    cmd = "quadctl " + " ".join(sys.argv[1:]) if sys.argv[1:2] == ["tune"] else "quadctl tune --model sim"
+    gam = ", ".join(f"{k} {v:.4f}" for k, v in r.gammas.items())
+    text = "\n".join([
+        f"{ctrl.name}, {args.axis} axis, tuned on the linearised simulated loop ({vehicle.name}, "
+        f"sensor delay {cfg.sensor_delay:g} s, {1 / cfg.control_period:g} Hz; weights {weights.source})",
+        "tuned: " + ", ".join(f"{k} = {v:.5g}" for k, v in r.params.items()),
+        f"gamma {r.gamma:.4f} ({gam}); {r.n_evals} evaluations, {r.seconds:.1f} s",
+        f"before: {row(r.before)}",
+        f"after:  {row(r.after)}",
+    ])  # fmt: skip
+    all_gains = {k: v for k, v in gains_to_dict(r.gains).items()}
+    source = f"{cmd}; {text.splitlines()[2]}; after: {row(r.after)}".replace('"', "'")
+    write_gains(out / "gains.toml", ctrl.name, all_gains, source)
+    (out / "report.txt").write_text(text + "\n")
+    print(text)
+    print(f"\nwrote {out / 'gains.toml'} and {out / 'report.txt'}")
     return 0
