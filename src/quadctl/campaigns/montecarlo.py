@@ -298,6 +298,8 @@ def _flight_inputs(spec: MCSpec, index: int) -> tuple[Any, Any, dict[str, Any], 
     wind = make_wind(
         steady, turbulence_w20=speed if spec.turbulence else None, altitude=spec.altitude
     )
+    if "wind_speed" not in spec.uncertainty and not spec.turbulence:
+        wind = None  # no wind at all: the drag-free nominal plant
     delay = d.values.get("sensor_delay", spec.sensor_delay)
     steps = int(round(delay / spec.dt))
     sensors = load_sensors(spec.sensors, spec.dt) if spec.sensors else None

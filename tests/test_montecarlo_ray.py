@@ -1,0 +1,25 @@
+"""The Ray backend flies the same flights as the local one, bit for bit (2 local workers)."""
+
+from __future__ import annotations
+
+import pytest
+
+from quadctl.campaigns.montecarlo import run_montecarlo
+from test_montecarlo import _tiny
+
+ray = pytest.importorskip("ray")
+
+
+def test_ray_equals_local_bit_for_bit(tmp_path):
+    from quadctl.campaigns.montecarlo_ray import ray_runner
+
+    spec = _tiny()
+    run_montecarlo(spec, tmp_path / "local")  # also fills the compilation cache
+    try:
+        runner = ray_runner(workers=2)
+        run_montecarlo(spec, tmp_path / "ray", runner=runner, parallel_batches=2)
+    finally:
+        ray.shutdown()
+    a = (tmp_path / "local" / "geometric-pid" / "flights.jsonl").read_text().splitlines()
+    b = (tmp_path / "ray" / "geometric-pid" / "flights.jsonl").read_text().splitlines()
+    assert len(a) == 4 and sorted(a) == sorted(b)  # identical JSON lines: every float equal
