@@ -26,8 +26,15 @@ def _spec(setting: str, controller: str, batch: int, duration: float):
     from quadctl.campaigns.montecarlo import mc_spec_from_dict
 
     d = {
-        "name": f"bench-{setting}", "scenario": "figure8", "omega": 0.5, "duration": duration, "log_dt": 0.05,
-        "flights": 10**9, "batch": batch, "seed": 1, "max_sensor_delay": 0.02,
+        "name": f"bench-{setting}",
+        "scenario": "figure8",
+        "omega": 0.5,
+        "duration": duration,
+        "log_dt": 0.05,
+        "flights": 10**9,
+        "batch": batch,
+        "seed": 1,
+        "max_sensor_delay": 0.02,
         "wind": {"turbulence": setting != "nominal"},
         "uncertainty": {
             "mass": {"dist": "uniform", "low": -0.2, "high": 0.2, "relative": True},
@@ -44,7 +51,9 @@ def _spec(setting: str, controller: str, batch: int, duration: float):
     return mc_spec_from_dict(d, "bench")
 
 
-def measure(setting: str, controller: str, n: int, batch: int, duration: float, runner=None) -> dict:
+def measure(
+    setting: str, controller: str, n: int, batch: int, duration: float, runner=None
+) -> dict:
     """Fly ``n`` flights in batches of ``batch``; time the first batch apart."""
     from quadctl.campaigns.montecarlo import fly_batch
 
@@ -52,7 +61,11 @@ def measure(setting: str, controller: str, n: int, batch: int, duration: float, 
     entry = spec.controllers[0]
     batches = [list(range(i, min(i + batch, n + batch))) for i in range(0, n + batch, batch)]
     t0 = time.perf_counter()
-    fly = (lambda b: fly_batch(spec, entry, b)) if runner is None else (lambda b: runner(spec, entry, [b])[0])
+    fly = (
+        (lambda b: fly_batch(spec, entry, b))
+        if runner is None
+        else (lambda b: runner(spec, entry, [b])[0])
+    )
     fly(batches[0])
     first = time.perf_counter() - t0
     times = []
@@ -64,10 +77,19 @@ def measure(setting: str, controller: str, n: int, batch: int, duration: float, 
     total = per_batch * n / batch
     steps = n * duration / 1e-3
     return {
-        "setting": setting, "controller": controller, "n": n, "batch": batch, "duration_s": duration,
-        "first_batch_s": round(first, 2), "median_batch_s": round(per_batch, 3), "time_for_n_s": round(total, 2),
-        "flights_per_s": round(n / total, 1), "vehicle_steps_per_s": round(steps / total),
-        "backend": "local" if runner is None else "ray", "cpus": os.cpu_count(), "load": os.getloadavg()[0],
+        "setting": setting,
+        "controller": controller,
+        "n": n,
+        "batch": batch,
+        "duration_s": duration,
+        "first_batch_s": round(first, 2),
+        "median_batch_s": round(per_batch, 3),
+        "time_for_n_s": round(total, 2),
+        "flights_per_s": round(n / total, 1),
+        "vehicle_steps_per_s": round(steps / total),
+        "backend": "local" if runner is None else "ray",
+        "cpus": os.cpu_count(),
+        "load": os.getloadavg()[0],
     }
 
 
@@ -85,13 +107,19 @@ def main() -> None:
 
     for setting in a.settings:
         for n in a.n:
-            print(json.dumps(measure(setting, a.controller, n, min(a.batch, n), a.duration)), flush=True)
+            print(
+                json.dumps(measure(setting, a.controller, n, min(a.batch, n), a.duration)),
+                flush=True,
+            )
     if a.ray:
         from quadctl.campaigns.montecarlo_ray import ray_runner
 
         runner = ray_runner(workers=2)
         for n in a.n:
-            print(json.dumps(measure("wind", a.controller, n, min(a.batch, n), a.duration, runner)), flush=True)
+            print(
+                json.dumps(measure("wind", a.controller, n, min(a.batch, n), a.duration, runner)),
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

@@ -522,11 +522,12 @@ def summarise(spec: MCSpec, flights: list[dict[str, Any]], worst: int = 5) -> di
         sel = [f for f, s in zip(flights, speeds) if lo <= s < hi or (hi == edges[-1] and s == hi)]
         bins.append({"low": lo, "high": hi, **intervals(sum(f["success"] for f in sel), len(sel))})
     tolerated = 0.0
-    for b in bins:
-        if b["n"] and b["rate"] >= 0.9:
-            tolerated = b["high"]
-        else:
+    for b in bins:  # empty bins (too few flights) neither extend nor end the range
+        if not b["n"]:
+            continue
+        if b["rate"] < 0.9:
             break
+        tolerated = b["high"]
     order = sorted(
         flights,
         key=lambda f: (f["success"], -(f["rms_error"] if math.isfinite(f["rms_error"]) else 1e300)),

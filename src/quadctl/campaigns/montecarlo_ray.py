@@ -70,8 +70,12 @@ def ray_runner(address: str | None = None, workers: int = 2) -> Any:
     actor = ray.remote(num_cpus=1)(_Flyer)
     actors = [actor.remote(cache) for _ in range(workers)]
 
-    def runner(spec: MCSpec, entry: MCController, batches: list[list[int]]) -> list[list[dict[str, Any]]]:
-        futures = [actors[i % len(actors)].fly.remote(spec, entry, b) for i, b in enumerate(batches)]
+    def runner(
+        spec: MCSpec, entry: MCController, batches: list[list[int]]
+    ) -> list[list[dict[str, Any]]]:
+        futures = [
+            actors[i % len(actors)].fly.remote(spec, entry, b) for i, b in enumerate(batches)
+        ]
         return ray.get(futures)
 
     return runner

@@ -9,7 +9,6 @@ the success rate against the wind speed with Wilson intervals.
 
 from __future__ import annotations
 
-import html
 import math
 from pathlib import Path
 from typing import Any
@@ -112,27 +111,97 @@ def write_report(
     spec: MCSpec, flights: dict[str, list[dict[str, Any]]], out: str | Path, spec_arg: str
 ) -> Path:
     """Write ``robustness.md``, ``robustness.html`` and the figures into ``out``; return the HTML path."""
+    import datetime as _dt
+    import platform
+
+    from quadctl.campaigns.report import _CSS, _environment, _image, _table
+
     out = Path(out)
     figs = write_figures(spec, flights, out / "figures")
-    md = tables_markdown(spec, flights, spec_arg)
-    (out / "robustness.md").write_text(md)
-    rows = []
-    for line in md.splitlines():
-        if line.startswith("|") and not line.startswith("|---"):
-            cells = [html.escape(c.strip()).replace("`", "") for c in line.strip("|").split("|")]
-            rows.append("<tr>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
-        elif line.startswith("# "):
-            rows.append(f"</table><h1>{html.escape(line[2:])}</h1><table>")
-        elif line.startswith("## "):
-            rows.append(f"</table><h2>{html.escape(line[3:])}</h2><table>")
-        elif line.strip():
-            rows.append(f"</table><p>{html.escape(line)}</p><table>")
-    imgs = "".join(f'<p><img src="figures/{p.name}" alt="{p.stem}"></p>' for p in figs)
+    (out / "robustness.md").write_text(tables_markdown(spec, flights, spec_arg))
+    summary, bins, worst = [], [], []
+    for label, fl in flights.items():
+        s = summarise(spec, fl)
+        fails = ", ".join(f"{k} {v}" for k, v in s["failures"].items() if k != "ok") or "-"
+        summary.append(
+            [
+                label,
+                s["n"],
+                f"{s['rate']:.3f}",
+                _fmt_ci(s["wilson"]),
+                _fmt_ci(s["clopper_pearson"]),
+                f"{s['rms_percentiles'][50]:.3f}",
+                f"{s['rms_percentiles'][95]:.3f}",
+                f"{s['wind_tolerated']:.0f}",
+                fails,
+            ]
+        )
+        bins.append(
+            [label]
+            + [f"{b['rate']:.2f} ({b['k']}/{b['n']})" if b["n"] else "-" for b in s["wind_bins"]]
+        )
+        for f in s["worst"][:3]:
+            params = ", ".join(f"{k}={v:.4g}" for k, v in sorted(f["params"].items()))
+            worst.append(
+                [
+                    label,
+                    f["index"],
+                    f["status"],
+                    f"{f['rms_error']:.3g}",
+                    params,
+                    f"quadctl montecarlo {spec_arg} --replay {label}:{f['index']}",
+                ]
+            )
+    edges = spec.wind_bins
+    unc = [
+        [
+            k,
+            d.kind,
+            "relative" if d.relative else "absolute",
+            ", ".join(
+                f"{n}={getattr(d, n):g}"
+                for n in ("low", "high", "mean", "std")
+                if math.isfinite(getattr(d, n))
+                and not (n in ("mean", "std") and d.kind == "uniform")
+            ),
+        ]
+        for k, d in sorted(spec.uncertainty.items())
+    ]
     page = (
-        "<!doctype html><html><head><meta charset='utf-8'><title>Robustness</title>"
-        "<style>body{font-family:sans-serif;max-width:1200px;margin:auto}td{border:1px solid #ccc;"
-        "padding:3px 6px;font-size:13px}table{border-collapse:collapse;margin:8px 0}</style></head><body>"
-        f"<section id='robustness'><table>{''.join(rows)}</table>{imgs}</section></body></html>"
+        _environment()
+        .get_template("robustness.html.j2")
+        .render(
+            css=_CSS,
+            spec=spec,
+            criteria=f"Success: status ok, RMS position error <= {spec.max_rms_error} m, peak <= {spec.max_error} m, "
+            f"rotor saturation <= {spec.max_saturation_time} s. {spec.duration:g} s flights, scenario {spec.scenario}.",
+            summary=_table(
+                [
+                    "controller",
+                    "flights",
+                    "success",
+                    "Wilson 95 %",
+                    "Clopper-Pearson 95 %",
+                    "RMS p50 [m]",
+                    "RMS p95 [m]",
+                    "wind tolerated [m/s]",
+                    "failures",
+                ],
+                summary,
+            ),
+            bins=_table(
+                ["controller"] + [f"{lo:g}-{hi:g} m/s" for lo, hi in zip(edges[:-1], edges[1:])],
+                bins,
+            ),
+            worst=_table(
+                ["controller", "draw", "status", "RMS [m]", "parameters", "replay"], worst, "text"
+            ),
+            uncertainty=_table(["parameter", "distribution", "kind", "values"], unc, "text"),
+            images=[_image(p) for p in figs],
+            command=f"quadctl montecarlo {spec_arg}",
+            host=platform.node() or "unknown host",
+            generated=_dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+        )
     )
     p = out / "robustness.html"
     p.write_text(page)
