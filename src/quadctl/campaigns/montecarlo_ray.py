@@ -35,9 +35,10 @@ class _Flyer:
     """A Ray actor that flies batches and keeps its compiled functions."""
 
     def __init__(self, cache_dir: str | None) -> None:
-        import jax
+        from quadctl.core.xla_flags import apply_on_import
 
-        import quadctl  # noqa: F401  (XLA flags, host devices: as in the driver)
+        apply_on_import()  # XLA flags and host devices, as in the driver (before JAX starts)
+        import jax
 
         jax.config.update("jax_enable_x64", True)
         if cache_dir:
