@@ -41,15 +41,15 @@ def _doc(**changes):
         (_doc(colour="red"), "unknown key"),
         (_doc(controllers=[{"name": "nope"}]), "unknown controller 'nope'"),
         (_doc(scenarios=[{"scenario": "loop-the-loop"}]), "unknown scenario 'loop-the-loop'"),
-        (_doc(scenarios=[{"scenario": "pitch-step", "duration_s": -1}]), "expected a positive number"),
+        (_doc(scenarios=[{"scenario": "pitch-step", "duration_s": -1}]), r"key 'scenarios\[0\].duration_s': Input should be greater than 0"),
         (_doc(scenarios=[{"scenario": "pitch-step", "controllers": ["ghost"]}]), "not in the campaign"),
         (_doc(metrics=["speediness"]), "unknown metric"),
-        (_doc(controllers=[{"name": "backstepping", "gains": {"a1": float("nan")}}]), "must be finite"),
+        (_doc(controllers=[{"name": "backstepping", "gains": {"a1": float("nan")}}]), "a1': Input should be a finite"),
         (_doc(settings={"rate_hz": 1000.0, "turbo": True}), "unknown key"),
     ],
 )
 def test_bad_campaigns_fail_before_any_run(doc, match, tmp_path):
-    with pytest.raises(CampaignError if "finite" not in match else Exception, match=match):
+    with pytest.raises(CampaignError, match=match):
         spec = campaign_from_dict(doc, "test")
         run_campaign(spec, tmp_path)  # never reached
     assert not (tmp_path / "runs").exists()

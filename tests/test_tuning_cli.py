@@ -122,15 +122,15 @@ def test_gains_file_of_another_controller_is_refused(tmp_path: Path) -> None:
     ("content", "match"),
     [
         ("[S\nwB = 1", "not valid TOML"),
-        ("[Q]\nwB = 1.0\n", "unknown top-level"),
-        ("[S]\nwB = -3.0\n", "positive"),
+        ("[Q]\nwB = 1.0\n", "key 'Q': unknown key"),
+        ("[S]\nwB = -3.0\n", "key 'S.wB': Input should be greater than 0"),
         ("[S]\nwB = 3.0\nnum = [1.0]\n", "either"),
         ("[T]\nnum = [1.0]\nden = [1.0, -2.0]\n", "left half-plane"),
         ("[T]\nnum = [1.0, 0.0, 0.0]\nden = [1.0, 2.0]\n", "proper"),
         ("[KS]\nnum = [1.0]\n", "both"),
         ("[axis.pitch.S]\nwB = 2.0\n", "unknown axis"),
         ("[S]\nenabled = false\n[T]\nenabled = false\n[KS]\nenabled = false\n", "disabled"),
-        ("[S]\nwB = true\n", "positive"),
+        ("[S]\nwB = true\n", "key 'S.wB': Input should be a valid number"),
     ],
 )
 def test_bad_weights_files_raise_tuning_error(tmp_path: Path, content: str, match: str) -> None:

@@ -64,14 +64,14 @@ def test_user_file_loads(tmp_path):
 @pytest.mark.parametrize(
     "change, match",
     [
-        (("mass = 1.0", "mass = -1.0"), "'mass' must be positive"),
-        (("mass = 1.0", "mass = nan"), "'mass' must be finite"),
+        (("mass = 1.0", "mass = -1.0"), "key 'mass': Input should be greater than or equal to 0.001"),
+        (("mass = 1.0", "mass = nan"), "key 'mass': Input should be a finite number"),
         (("inertia = [0.012, 0.012, 0.022]", "inertia = [0.012, 0.012, 0.030]"), "triangle inequality"),
-        (("inertia = [0.012, 0.012, 0.022]", "inertia = [0.012, -0.012, 0.022]"), "'inertia' must be positive"),
+        (("inertia = [0.012, 0.012, 0.022]", "inertia = [0.012, -0.012, 0.022]"), r"key 'inertia\[1\]': Input should be greater than or equal to 0.000000001"),
         (("max_rotor_speed = 800.0", "max_rotor_speed = 400.0"), "cannot hover"),
-        (("motor_gain = 5.2", "motor_gain = 5.2\ncolour = 1"), "unknown key"),
-        (("arm_length = 0.25\n", ""), "missing key 'arm_length'"),
-        (("mass = 1.0", 'mass = "heavy"'), "must be a number"),
+        (("motor_gain = 5.2", "motor_gain = 5.2\ncolour = 1"), "key 'colour': unknown key"),
+        (("arm_length = 0.25\n", ""), "key 'arm_length': required key is missing"),
+        (("mass = 1.0", 'mass = "heavy"'), "key 'mass': Input should be a valid number"),
         (("mass = 1.0", "mass = 1.0 = 2"), "not valid TOML"),
     ],
 )

@@ -76,10 +76,29 @@ SCENARIOS = (
 
 _AXIS = {"roll": 0, "pitch": 1, "yaw": 2}
 
+MAX_AMPLITUDE_DEG = 180.0
+"""Largest |amplitude| of a step, sine or upset [deg]."""
+OMEGA_RANGE = (1e-3, 100.0)
+"""Allowed sine / figure-8 angular frequency [rad/s]."""
+MAX_DURATION = 3600.0
+"""Longest simulated time of a scenario [s] (``SimConfig`` enforces the same bound)."""
 
-def _positive(name: str, v: float | None) -> None:
-    if v is not None and not (math.isfinite(v) and v > 0):
-        raise ScenarioError(f"'{name}' must be a positive finite number, got {v}")
+
+def parameters_used(name: str) -> tuple[str, ...]:
+    """Which of ``amplitude_deg`` and ``omega`` scenario ``name`` reads."""
+    if name.endswith("-sine"):
+        return ("amplitude_deg", "omega")
+    if name.endswith("-step") or name == "upset":
+        return ("amplitude_deg",)
+    if name == "figure8":
+        return ("omega",)
+    return ()
+
+
+def _positive(name: str, v: float | None, hi: float = math.inf, lo: float = 0.0) -> None:
+    if v is not None and not (math.isfinite(v) and lo < v <= hi):
+        bounds = f"in ({lo:g}, {hi:g}]" if math.isfinite(hi) else "positive finite"
+        raise ScenarioError(f"'{name}' must be a {bounds} number, got {v:.6g}")
 
 
 def _hold(altitude: float) -> Figure8:
@@ -138,14 +157,20 @@ def build_scenario(
         Unknown name or non-positive parameters.
     """
     if name not in SCENARIOS:
-        raise ScenarioError(f"unknown scenario '{name}'; known: {', '.join(SCENARIOS)}")
-    _positive("omega", omega)
-    _positive("duration", duration)
-    if amplitude_deg is not None and not math.isfinite(amplitude_deg):
-        raise ScenarioError(f"'amplitude' must be finite, got {amplitude_deg}")
+        shown = name if len(name) <= 40 else name[:40] + "..."
+        raise ScenarioError(f"unknown scenario {shown!r}; known: {', '.join(SCENARIOS)}")
+    for param, value in (("amplitude_deg", amplitude_deg), ("omega", omega)):
+        if value is not None and param not in parameters_used(name):
+            raise ScenarioError(f"scenario '{name}' does not use '{param}' (it reads: "
+                                f"{', '.join(parameters_used(name)) or 'neither amplitude nor omega'})")
+    if omega is not None and not (math.isfinite(omega) and OMEGA_RANGE[0] <= omega <= OMEGA_RANGE[1]):
+        raise ScenarioError(f"'omega' must be in [{OMEGA_RANGE[0]:g}, {OMEGA_RANGE[1]:g}] rad/s, got {omega:.6g}")
+    _positive("duration", duration, MAX_DURATION)
+    if amplitude_deg is not None and not (math.isfinite(amplitude_deg) and abs(amplitude_deg) <= MAX_AMPLITUDE_DEG):
+        raise ScenarioError(f"'amplitude' must be within +-{MAX_AMPLITUDE_DEG:g} deg, got {amplitude_deg:.6g}")
     if amplitude_deg is not None and name.endswith(("step", "sine")) and abs(amplitude_deg) >= 90.0 and not name.startswith("yaw"):
         raise ScenarioError(
-            f"a {abs(amplitude_deg)} deg roll/pitch set-point passes through the Euler singularity "
+            f"a {abs(amplitude_deg):g} deg roll/pitch set-point passes through the Euler singularity "
             "(|angle| must be below 90 deg); use 'upset' to start far from hover"
         )
     axis_name = name.split("-")[0]

@@ -10,14 +10,18 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
-import tomllib
+import os
+import re
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal
+
+from pydantic import Field, StringConstraints
 
 from quadctl.errors import QuadctlError
+from quadctl.schema import SLUG_PATTERN, FileModel, ShortText, Slug, finite, parse_toml, quote, read_text, validate
+from quadctl.sim.config import MAX_DELAY, MAX_RATE_HZ, MIN_RATE_HZ
 
 
 class CampaignError(QuadctlError):
@@ -71,27 +75,63 @@ class CampaignSpec:
     notes: str = ""
 
 
-_TOP = {"name", "description", "notes", "vehicle", "settings", "controllers", "scenarios", "metrics"}
-_SETTINGS = {"rate_hz", "sensor_delay_s", "log_rate_hz"}
-_CTRL = {"name", "label", "gains_file", "gains", "mixer_priority"}
-_SCEN = {"id", "scenario", "amplitude_deg", "omega_rad_s", "duration_s", "controllers", "accel_feedforward"}
 KNOWN_METRICS = {
     "rise_time_s", "overshoot_pct", "settling_time_s", "steady_state_error_deg", "rms", "peak",
     "phase_lag_s", "phase_lag_deg", "amplitude_ratio", "saturation_time_s", "status", "recovered",
     "position_rms_m", "final_error_m", "time_to_level_s", "altitude_lost_m", "final_position_error_m",
 }
+MAX_SWEEP = 64
+"""Most values in one ``amplitude_deg`` or ``omega_rad_s`` sweep."""
+MAX_RUNS = 10_000
+"""Most runs in one campaign."""
+RUN_ID_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._+@-]{0,200}$")
+"""What a run id (a folder name under ``runs/``) may look like: built from slugs and numbers."""
+
+_Name = Annotated[str, StringConstraints(min_length=1, max_length=64)]
+_Sweep = Annotated[list[finite(-1e6, 1e6)], Field(min_length=1, max_length=MAX_SWEEP)]
 
 
-def _check_keys(d: dict[str, Any], allowed: set[str], where: str) -> None:
-    bad = sorted(set(d) - allowed)
-    if bad:
-        raise CampaignError(f"{where}: unknown key(s) {bad}; allowed: {sorted(allowed)}")
+class SettingsTable(FileModel):
+    """``[settings]``: rates and delay, with the bounds ``SimConfig`` enforces."""
+
+    rate_hz: finite(MIN_RATE_HZ, MAX_RATE_HZ) = 1000.0
+    sensor_delay_s: finite(0.0, MAX_DELAY) = 0.01
+    log_rate_hz: finite(gt=0.0) = 200.0
 
 
-def _num(v: Any, where: str, positive: bool = True) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or (positive and v <= 0):
-        raise CampaignError(f"{where}: expected a {'positive ' if positive else ''}number, got {v!r}")
-    return float(v)
+class ControllerTable(FileModel):
+    """One ``[[controllers]]`` entry."""
+
+    name: _Name
+    label: Slug | None = None
+    gains_file: Annotated[str, StringConstraints(min_length=1, max_length=4096)] | None = None
+    gains: dict[str, Any] = {}
+    mixer_priority: Literal["thrust", "attitude"] = "thrust"
+
+
+class ScenarioTable(FileModel):
+    """One ``[[scenarios]]`` entry; a list of amplitudes or frequencies is a sweep."""
+
+    id: Slug | None = None
+    scenario: _Name
+    amplitude_deg: finite(-1e6, 1e6) | _Sweep | None = None
+    omega_rad_s: finite(-1e6, 1e6) | _Sweep | None = None
+    duration_s: finite(gt=0.0) | None = None
+    controllers: Annotated[list[_Name], Field(min_length=1)] | None = None
+    accel_feedforward: bool = True
+
+
+class CampaignFile(FileModel):
+    """Schema of a campaign file (see the module docstring)."""
+
+    name: Slug
+    description: ShortText = ""
+    notes: ShortText = ""
+    vehicle: Annotated[str, StringConstraints(min_length=1, max_length=4096)] = "flyart"
+    settings: SettingsTable = SettingsTable()
+    controllers: Annotated[list[ControllerTable], Field(min_length=1)]
+    scenarios: Annotated[list[ScenarioTable], Field(min_length=1)]
+    metrics: list[_Name] | None = None
 
 
 def list_campaigns() -> list[str]:
@@ -113,125 +153,150 @@ def load_campaign(name_or_path: str | Path) -> CampaignSpec:
         text = resources.files("quadctl.campaigns").joinpath("presets", f"{s}.toml").read_text()
         src = f"campaign '{s}'"
     else:
-        p = Path(s)
-        if not p.is_file():
-            raise CampaignError(f"campaign '{s}' is neither a shipped campaign ({', '.join(list_campaigns())}) nor a file")
-        text, src = p.read_text(), str(p)
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise CampaignError(f"{src}: not valid TOML ({exc})") from None
-    return campaign_from_dict(doc, src)
+        try:
+            exists = os.path.lexists(s)
+        except (OSError, ValueError):
+            exists = True  # read_text says what is wrong
+        if not exists:
+            raise CampaignError(
+                f"campaign {quote(s)} is neither a shipped campaign ({', '.join(list_campaigns())}) nor a file"
+            )
+        text, src = read_text(s, CampaignError, "campaign")
+        src = str(s) if len(str(s)) <= 200 else src
+    return campaign_from_dict(parse_toml(text, src, CampaignError), src)
 
 
-def campaign_from_dict(doc: dict[str, Any], src: str = "campaign") -> CampaignSpec:
-    """Validate a parsed campaign document (see :func:`load_campaign`)."""
+def campaign_from_dict(doc: Any, src: str = "campaign") -> CampaignSpec:
+    """Validate a parsed campaign document (see :func:`load_campaign`).
+
+    Every rule a run would meet later is checked here: the schema (types, unknown keys,
+    safe names for everything that becomes a path), the controllers, gains and gains
+    files, the scenarios and the parameters they use, and the simulation settings of each
+    run (rates, delay and log period as ``SimConfig`` checks them, bounded work).
+
+    Raises
+    ------
+    CampaignError
+        Naming the file, the key and the rule.
+    """
     from quadctl.controllers import get_controller
     from quadctl.controllers.gains import GAIN_TYPES, gains_from_dict, load_gains
-    from quadctl.scenarios import SCENARIOS
+    from quadctl.scenarios import SCENARIOS, build_scenario
+    from quadctl.sim.config import SimConfig
     from quadctl.vehicle import load_vehicle
 
-    _check_keys(doc, _TOP, src)
-    for k in ("name", "controllers", "scenarios"):
-        if k not in doc:
-            raise CampaignError(f"{src}: missing key '{k}'")
-    vehicle = str(doc.get("vehicle", "flyart"))
-    load_vehicle(vehicle)  # raises a clear VehicleError
-    settings = doc.get("settings", {})
-    _check_keys(settings, _SETTINGS, f"{src} [settings]")
-    rate = _num(settings.get("rate_hz", 1000.0), f"{src} settings.rate_hz")
-    delay = _num(settings.get("sensor_delay_s", 0.01), f"{src} settings.sensor_delay_s", positive=False)
-    if delay < 0:
-        raise CampaignError(f"{src} settings.sensor_delay_s: must be >= 0")
-    log_rate = _num(settings.get("log_rate_hz", 200.0), f"{src} settings.log_rate_hz")
+    m = validate(CampaignFile, doc, src, CampaignError)
+    try:
+        vehicle = load_vehicle(m.vehicle)
+    except QuadctlError as exc:
+        raise CampaignError(f"{src}: key 'vehicle': {exc}") from None
+    st = m.settings
 
     ctrls = []
-    for i, c in enumerate(doc["controllers"]):
-        where = f"{src} controllers[{i}]"
-        if not isinstance(c, dict):
-            raise CampaignError(f"{where}: expected a table")
-        _check_keys(c, _CTRL, where)
-        if "name" not in c:
-            raise CampaignError(f"{where}: missing key 'name'")
-        name = str(c["name"])
+    for i, c in enumerate(m.controllers):
+        where = f"{src}: key 'controllers[{i}]"
         try:
-            get_controller(name)
+            get_controller(c.name)
         except QuadctlError as exc:
-            raise CampaignError(f"{where}: {exc}") from None
-        gfile = c.get("gains_file")
-        if gfile is not None:
-            from quadctl.controllers.gain_presets import list_gain_presets, resolve_gains_path
+            raise CampaignError(f"{where}.name': {exc}") from None
+        gfile = c.gains_file
+        try:
+            if gfile is not None:
+                from quadctl.controllers.gain_presets import list_gain_presets, resolve_gains_path
 
-            gpath = resolve_gains_path(gfile)
-            if str(gfile) not in list_gain_presets() and not gpath.is_absolute() and Path(src).is_file():
-                gpath = Path(src).parent / gpath  # relative to the campaign file
-            load_gains(name, gpath)
-            gfile = str(gpath)
-        gains = c.get("gains", {})
-        if gains and name in GAIN_TYPES:
-            gains_from_dict(GAIN_TYPES[name], gains, f"{where}.gains")
-        prio = c.get("mixer_priority", "thrust")
-        if prio not in ("thrust", "attitude"):
-            raise CampaignError(f"{where}.mixer_priority: must be 'thrust' or 'attitude', got {prio!r}")
-        ctrls.append(ControllerEntry(name=name, label=str(c.get("label", name)), gains_file=gfile, gains=dict(gains),
-                                     mixer_priority=prio))
+                gpath = resolve_gains_path(gfile)
+                if gfile not in list_gain_presets() and not gpath.is_absolute() and _is_file(src):
+                    gpath = Path(src).parent / gpath  # relative to the campaign file
+                load_gains(c.name, gpath)
+                gfile = str(gpath)
+            if c.gains and c.name in GAIN_TYPES:
+                gains_from_dict(GAIN_TYPES[c.name], c.gains, f"{where}.gains'")
+        except QuadctlError as exc:
+            raise CampaignError(str(exc) if str(exc).startswith(src) else f"{where}': {exc}") from None
+        ctrls.append(ControllerEntry(name=c.name, label=c.label or _slug_or_fail(c.name, f"{where}.name'"),
+                                     gains_file=gfile, gains=dict(c.gains), mixer_priority=c.mixer_priority))
     names = [c.label for c in ctrls]
     if len(set(names)) != len(names):
-        raise CampaignError(f"{src}: controller labels must be unique, got {names}")
+        raise CampaignError(f"{src}: key 'controllers': labels must be unique, got {_short(names)}")
 
     runs: list[RunSpec] = []
-    ids = []
-    for i, sdoc in enumerate(doc["scenarios"]):
-        where = f"{src} scenarios[{i}]"
-        if not isinstance(sdoc, dict):
-            raise CampaignError(f"{where}: expected a table")
-        _check_keys(sdoc, _SCEN, where)
-        if "scenario" not in sdoc:
-            raise CampaignError(f"{where}: missing key 'scenario'")
-        sc = str(sdoc["scenario"])
-        if sc not in SCENARIOS:
-            raise CampaignError(f"{where}: unknown scenario '{sc}'; known: {', '.join(SCENARIOS)}")
-        sid = str(sdoc.get("id", sc))
+    ids: list[str] = []
+    checked: set[tuple] = set()
+    for i, sd in enumerate(m.scenarios):
+        where = f"{src}: key 'scenarios[{i}]"
+        if sd.scenario not in SCENARIOS:
+            raise CampaignError(f"{where}.scenario': unknown scenario {quote(sd.scenario)}; "
+                                f"known: {', '.join(SCENARIOS)}")
+        sid = sd.id or sd.scenario
         if sid in ids:
-            raise CampaignError(f"{where}: duplicate scenario id '{sid}'")
+            raise CampaignError(f"{where}.id': duplicate scenario id '{sid}'")
         ids.append(sid)
-        which = sdoc.get("controllers", [c.label for c in ctrls])
+        which = sd.controllers if sd.controllers is not None else names
         unknown = sorted(set(which) - set(names))
         if unknown:
-            raise CampaignError(f"{where}: controllers {unknown} are not in the campaign's [[controllers]] ({names})")
-        amps = sdoc.get("amplitude_deg")
-        omegas = sdoc.get("omega_rad_s")
-        amps = amps if isinstance(amps, list) else [amps]
-        omegas = omegas if isinstance(omegas, list) else [omegas]
-        ff = sdoc.get("accel_feedforward", True)
-        if not isinstance(ff, bool):
-            raise CampaignError(f"{where}.accel_feedforward: expected true or false, got {ff!r}")
-        dur = sdoc.get("duration_s")
-        if dur is not None:
-            dur = _num(dur, f"{where}.duration_s")
+            raise CampaignError(f"{where}.controllers': controllers {_short(unknown)} are not in the "
+                                f"campaign's [[controllers]] ({_short(names)})")
+        amps = sd.amplitude_deg if isinstance(sd.amplitude_deg, list) else [sd.amplitude_deg]
+        omegas = sd.omega_rad_s if isinstance(sd.omega_rad_s, list) else [sd.omega_rad_s]
         for a in amps:
-            if a is not None:
-                _num(a, f"{where}.amplitude_deg", positive=False)
             for w in omegas:
-                if w is not None:
-                    _num(w, f"{where}.omega_rad_s")
+                key = (sd.scenario, a, w, sd.duration_s, sd.accel_feedforward)
+                if key not in checked:
+                    checked.add(key)
+                    try:
+                        sc = build_scenario(sd.scenario, vehicle, amplitude_deg=a, omega=w,
+                                            duration=sd.duration_s, accel_feedforward=sd.accel_feedforward)
+                        SimConfig(duration=sc.duration, dt=1.0 / st.rate_hz, sensor_delay=st.sensor_delay_s,
+                                  log_dt=1.0 / st.log_rate_hz, attitude_only=sc.attitude_only)
+                    except QuadctlError as exc:
+                        raise CampaignError(f"{where}' with [settings]: {exc}") from None
                 suffix = ""
                 if len(amps) > 1:
                     suffix += f"@{a:g}deg"
                 if len(omegas) > 1:
                     suffix += f"@{w:g}rad_s"
                 for label in which:
+                    run_id = f"{sid}{suffix}__{label}"
+                    if not RUN_ID_PATTERN.match(run_id):  # slugs and numbers only: cannot happen
+                        raise CampaignError(f"{where}': run id {quote(run_id)} is not a safe folder name")
                     runs.append(RunSpec(
-                        run_id=f"{sid}{suffix}__{label}", scenario_id=sid, scenario=sc, controller=label,
-                        amplitude_deg=None if a is None else float(a),
-                        omega_rad_s=None if w is None else float(w), duration_s=dur, accel_feedforward=ff,
+                        run_id=run_id, scenario_id=sid, scenario=sd.scenario, controller=label,
+                        amplitude_deg=a, omega_rad_s=w, duration_s=sd.duration_s,
+                        accel_feedforward=sd.accel_feedforward,
                     ))
-    metrics = tuple(doc.get("metrics", sorted(KNOWN_METRICS)))
+    if not runs:
+        raise CampaignError(f"{src}: the campaign has no runs")
+    if len(runs) > MAX_RUNS:
+        raise CampaignError(f"{src}: {len(runs)} runs, more than the {MAX_RUNS} allowed")
+    seen: set[str] = set()
+    for r in runs:
+        if r.run_id in seen:
+            raise CampaignError(f"{src}: key 'scenarios': run '{r.run_id}' appears twice (a sweep repeats a value)")
+        seen.add(r.run_id)
+    metrics = tuple(m.metrics if m.metrics is not None else sorted(KNOWN_METRICS))
     bad = sorted(set(metrics) - KNOWN_METRICS)
     if bad:
-        raise CampaignError(f"{src}: unknown metric(s) {bad}; known: {sorted(KNOWN_METRICS)}")
+        raise CampaignError(f"{src}: key 'metrics': unknown metric(s) {_short(bad)}; known: {sorted(KNOWN_METRICS)}")
     return CampaignSpec(
-        name=str(doc["name"]), description=str(doc.get("description", "")), vehicle=vehicle,
-        rate_hz=rate, sensor_delay_s=delay, log_rate_hz=log_rate, controllers=tuple(ctrls),
-        runs=tuple(runs), metrics=metrics, source=src, scenario_ids=tuple(ids), notes=str(doc.get("notes", "")),
+        name=m.name, description=m.description, vehicle=m.vehicle,
+        rate_hz=st.rate_hz, sensor_delay_s=st.sensor_delay_s, log_rate_hz=st.log_rate_hz, controllers=tuple(ctrls),
+        runs=tuple(runs), metrics=metrics, source=src, scenario_ids=tuple(ids), notes=m.notes,
     )
+
+
+def _is_file(src: str) -> bool:
+    try:
+        return Path(src).is_file()
+    except (OSError, ValueError):
+        return False
+
+
+def _short(items: list[str]) -> str:
+    return quote(list(items), 200)
+
+
+def _slug_or_fail(name: str, where: str) -> str:
+    """A controller name used as its label must be a safe folder name too."""
+    if not re.match(SLUG_PATTERN, name):
+        raise CampaignError(f"{where}: {quote(name)} becomes a folder name: give a 'label' that is a safe name")
+    return name

@@ -14,15 +14,17 @@ Gains are pytrees of float leaves, so a batch of gain sets can be ``vmap``-ed.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
-import tomllib
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
+from pydantic import BaseModel, Field, StringConstraints, create_model
 
 from quadctl._pytree import pytree_dataclass
 from quadctl.errors import QuadctlError
+from quadctl.schema import FileModel, ShortText, quote, read_toml, validate
 
 
 class GainsError(QuadctlError):
@@ -216,26 +218,66 @@ def gains_to_dict(gains: Any) -> dict[str, float]:
 
 
 def validate_gains(gains: Any, source: str = "gains") -> Any:
-    """Check that every gain is a finite number, positive where the law needs it."""
-    for name, v in gains_to_dict(gains).items():
-        if not math.isfinite(v):
-            raise GainsError(f"{source}: gain '{name}' must be finite, got {v}")
-        if v < 0.0 or (v == 0.0 and name not in _MAY_BE_ZERO):
-            raise GainsError(f"{source}: gain '{name}' must be positive, got {v}")
+    """Check that every gain is a finite number, positive where the law needs it.
+
+    Works on one gain set and on a batch (leaves with a leading batch axis): every member
+    of the batch is checked.
+    """
+    for f in dataclasses.fields(gains):
+        name = f.name
+        v = np.asarray(getattr(gains, name), dtype=float)
+        bad = ~np.isfinite(v)
+        if bad.any():
+            raise GainsError(f"{source}: gain '{name}' must be finite, got {quote(float(v[bad].flat[0]))}")
+        low = (v < 0.0) | ((v == 0.0) & (name not in _MAY_BE_ZERO))
+        if low.any():
+            rule = "positive or zero" if name in _MAY_BE_ZERO else "positive"
+            raise GainsError(f"{source}: gain '{name}' must be {rule}, got {float(v[low].flat[0])}")
+        if (np.abs(v) > GAIN_LIMIT).any():
+            raise GainsError(f"{source}: gain '{name}' must be at most {GAIN_LIMIT:g}")
     return gains
 
 
-def gains_from_dict(gains_type: type, d: dict[str, Any], source: str = "gains") -> Any:
-    """Build a gain set from a {name: value} table over the preset defaults."""
-    names = [f.name for f in dataclasses.fields(gains_type)]
-    unknown = sorted(set(d) - set(names))
-    if unknown:
-        raise GainsError(f"{source}: unknown gain(s) {unknown}; allowed: {names}")
-    vals = {}
-    for k, v in d.items():
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise GainsError(f"{source}: gain '{k}' must be a number, got {v!r}")
-        vals[k] = np.float64(v)
+GAIN_LIMIT = 1e6
+"""Largest magnitude of any gain (all presets are below 100)."""
+
+
+@functools.lru_cache(maxsize=None)
+def gains_schema(gains_type: type) -> type[BaseModel]:
+    """The pydantic schema of a table of ``gains_type``'s gains (each key optional).
+
+    Each gain is a finite number in ``[0, GAIN_LIMIT]``; those outside ``_MAY_BE_ZERO`` must
+    be strictly positive.
+    """
+    fields: dict[str, Any] = {}
+    for f in dataclasses.fields(gains_type):
+        lo = {"ge": 0.0} if f.name in _MAY_BE_ZERO else {"gt": 0.0}
+        typ = Annotated[float, Field(le=GAIN_LIMIT, allow_inf_nan=False, strict=True, **lo)]
+        fields[f.name] = (typ | None, None)
+    return create_model(f"{gains_type.__name__}Table", __base__=FileModel, **fields)
+
+
+class GainsFile(FileModel):
+    """Schema of a gains file: the gains table is checked against the controller's schema."""
+
+    controller: Annotated[str, StringConstraints(max_length=64)] | None = None
+    source: ShortText = ""
+    notes: ShortText = ""
+    gains: dict[str, Any]
+
+
+def gains_from_dict(gains_type: type, d: Any, source: str = "gains") -> Any:
+    """Build a gain set from a {name: value} table over the preset defaults.
+
+    Raises
+    ------
+    GainsError
+        On a key that is not a gain of ``gains_type``, a non-numeric, non-finite,
+        negative (zero where the law divides by it) or huge value; the message names
+        ``source``, the gain and the rule.
+    """
+    table = validate(gains_schema(gains_type), d, source, GainsError)
+    vals = {k: np.float64(v) for k, v in table.model_dump(exclude_none=True).items()}
     return validate_gains(gains_type(**vals), source)
 
 
@@ -245,28 +287,16 @@ def load_gains(controller: str, path: str | Path) -> Any:
     Raises
     ------
     GainsError
-        If the file is missing or malformed, names another controller, or holds an
-        unknown, non-numeric, NaN or non-positive gain.
+        If the file is missing, unreadable or malformed, names another controller, or holds
+        an unknown, non-numeric, NaN or non-positive gain.
     """
-    p = Path(path)
     if controller not in GAIN_TYPES:
-        raise GainsError(f"controller '{controller}' takes no gains file")
-    if not p.is_file():
-        raise GainsError(f"gains file '{p}' not found")
-    try:
-        doc = tomllib.loads(p.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise GainsError(f"{p}: not valid TOML ({exc})") from None
-    other = doc.get("controller")
-    if other is not None and other != controller:
-        raise GainsError(f"{p}: gains are for controller '{other}', not '{controller}'")
-    extra = sorted(set(doc) - {"controller", "gains", "source", "notes"})
-    if extra:
-        raise GainsError(f"{p}: unknown top-level key(s) {extra}")
-    table = doc.get("gains")
-    if not isinstance(table, dict):
-        raise GainsError(f"{p}: missing [gains] table")
-    return gains_from_dict(GAIN_TYPES[controller], table, str(p))
+        raise GainsError(f"controller {quote(controller)} takes no gains file")
+    doc, src = read_toml(path, GainsError, "gains")
+    m = validate(GainsFile, doc, src, GainsError)
+    if m.controller is not None and m.controller != controller:
+        raise GainsError(f"{src}: gains are for controller {quote(m.controller)}, not '{controller}'")
+    return gains_from_dict(GAIN_TYPES[controller], m.gains, f"{src} [gains]")
 
 
 def write_gains(path: str | Path, controller: str, gains: dict[str, float], source: str) -> None:

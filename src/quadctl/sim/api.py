@@ -21,7 +21,7 @@ from quadctl.dynamics.rigid_body import Disturbance, no_disturbance
 from quadctl.dynamics.state import PlantState, hover_state
 from quadctl.errors import QuadctlError
 from quadctl.sensors.sensors import SensorNoise
-from quadctl.sim.config import SimConfig
+from quadctl.sim.config import SimConfig, check_work
 from quadctl.sim.loop import build_rollout
 from quadctl.sim.result import SimResult, quat_wxyz_to_euler_np
 from quadctl.vehicle.params import VehicleParams, load_vehicle
@@ -188,6 +188,7 @@ def simulate(
     if not isinstance(g, ctrl.gains_type):
         raise QuadctlError(f"gains of type {type(g).__name__} do not fit controller '{ctrl.name}' ({ctrl.gains_type.__name__})")
     validate_gains(g, f"gains of '{ctrl.name}'")
+    check_work(cfg, 1)
     with jax.enable_x64(True):
         if x0 is None:
             x0 = _flying_start(veh, reference)
@@ -232,6 +233,9 @@ def simulate_batch(
     ctrl, veh, g = _prepare(controller, vehicle, gains)
     cfg = config or SimConfig()
     b = tuple(sorted(set(batched)))
+    if not isinstance(g, ctrl.gains_type):
+        raise QuadctlError(f"gains of type {type(g).__name__} do not fit controller '{ctrl.name}' ({ctrl.gains_type.__name__})")
+    validate_gains(g, f"gains of '{ctrl.name}'")  # every member of a batch of gain sets
     with jax.enable_x64(True):
         if x0 is None:
             if "reference" in b:
@@ -244,6 +248,7 @@ def simulate_batch(
         else:
             key = jax.random.PRNGKey(int(seed))
         args = _as_f64((x0, veh, g, reference, dist, noise or SensorNoise())) + (key,)
+        check_work(cfg, _batch_size(args, b) or 1)
         args = _shard_batch(args, b)
         fn = compiled_rollout(ctrl, cfg, noise is not None, b)
         carry, log = fn(*args)

@@ -12,11 +12,53 @@ class SimError(QuadctlError):
     """Impossible simulation settings."""
 
 
+# Bounds every run is checked against before any work (the CLI and campaign files share them).
+MIN_RATE_HZ = 10.0
+"""Slowest physics rate [Hz] (RK4 step 0.1 s)."""
+MAX_RATE_HZ = 1e5
+"""Fastest physics rate [Hz] (RK4 step 10 us)."""
+MAX_DURATION = 3600.0
+"""Longest simulated time [s]."""
+MAX_DELAY = 1.0
+"""Longest sensor transport delay [s]."""
+DEFAULT_MAX_WORK = 1e8
+"""Default limit of the estimated work of one call: physics steps x vehicles (raise it with
+``SimConfig(max_work=...)`` or ``--max-work``)."""
+DEFAULT_MAX_LOG_BYTES = 2.0**31
+"""Default limit of the logged time histories of one call [bytes] (2 GiB)."""
+LOG_BYTES_PER_SAMPLE = 8 * 90
+"""Bytes of one logged sample of one vehicle (about 90 float64 values)."""
+
+
+def check_work(cfg: SimConfig, vehicles: int = 1) -> None:
+    """Refuse a call whose estimated work or log size exceeds ``cfg``'s limits.
+
+    Raises
+    ------
+    SimError
+        If ``steps x vehicles > cfg.max_work`` or the log would exceed ``cfg.max_log_bytes``.
+    """
+    work = cfg.n_steps * vehicles
+    if work > cfg.max_work:
+        raise SimError(
+            f"estimated work {work:.3g} physics steps x vehicles ({cfg.n_steps} steps x {vehicles}) is over "
+            f"the limit {cfg.max_work:.3g}; raise it with --max-work (SimConfig.max_work) if you mean it"
+        )
+    log_bytes = cfg.n_log * vehicles * LOG_BYTES_PER_SAMPLE
+    if log_bytes > cfg.max_log_bytes:
+        raise SimError(
+            f"the log would take {log_bytes / 2**20:.0f} MiB ({cfg.n_log} samples x {vehicles} vehicles), over "
+            f"the limit {cfg.max_log_bytes / 2**20:.0f} MiB; lower the log rate or raise SimConfig.max_log_bytes"
+        )
+
+
 def _ratio(a: float, b: float, what: str) -> int:
     r = a / b
+    if not math.isfinite(r) or r > 1e12:
+        raise SimError(f"{what} is too long: {a:.6g} s against a step of {b:.6g} s")
     n = round(r)
     if n < 1 or abs(r - n) > 1e-9 * max(1.0, r):
-        raise SimError(f"{what} must be a positive integer multiple of the physics step ({b} s), got {a} s")
+        raise SimError(f"{what} must be a positive integer multiple of the step ({b:.6g} s), got {a:.6g} s")
     return int(n)
 
 
@@ -44,21 +86,46 @@ class SimConfig:
     """|vel_E| beyond which the run is flagged DIVERGED [m/s]."""
     max_distance: float = 1.0e4
     """|pos_E| beyond which the run is flagged DIVERGED [m]."""
+    max_work: float = DEFAULT_MAX_WORK
+    """Limit of physics steps x vehicles of one call (see :func:`check_work`)."""
+    max_log_bytes: float = DEFAULT_MAX_LOG_BYTES
+    """Limit of the log size of one call [bytes]."""
     mixer_priority: str = "thrust"
     """Saturation priority of the mixer: "thrust" (thrust, then roll/pitch, then yaw) or
     "attitude" (roll/pitch, then thrust, then yaw); see ``quadctl.actuators.mixer``."""
 
     def __post_init__(self) -> None:
-        for name in ("duration", "dt", "impact_speed", "max_rate", "max_speed", "max_distance"):
+        for name in ("duration", "dt", "impact_speed", "max_rate", "max_speed", "max_distance", "max_work",
+                     "max_log_bytes"):
             v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise SimError(f"'{name}' must be a positive finite number, got {v!r}")
+            if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise SimError(f"'{name}' must be a positive finite number, got {_q(v)}")
+        for name, v in (("control_dt", self.control_dt), ("log_dt", self.log_dt)):
+            if v is not None and (isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0)):
+                raise SimError(f"'{name}' must be a positive finite number, got {_q(v)}")
         if self.mixer_priority not in ("thrust", "attitude"):
-            raise SimError(f"'mixer_priority' must be 'thrust' or 'attitude', got {self.mixer_priority!r}")
-        if not (math.isfinite(self.sensor_delay) and self.sensor_delay >= 0):
-            raise SimError(f"'sensor_delay' must be >= 0, got {self.sensor_delay!r}")
-        # trigger the ratio checks early, with clear messages
-        _ = self.substeps, self.delay_steps, self.log_every, self.n_log
+            raise SimError(f"'mixer_priority' must be 'thrust' or 'attitude', got {_q(self.mixer_priority)}")
+        if isinstance(self.sensor_delay, bool) or not (
+            isinstance(self.sensor_delay, (int, float)) and math.isfinite(self.sensor_delay) and self.sensor_delay >= 0
+        ):
+            raise SimError(f"'sensor_delay' must be >= 0, got {_q(self.sensor_delay)}")
+        if not 1.0 / MAX_RATE_HZ - 1e-15 <= self.dt <= 1.0 / MIN_RATE_HZ + 1e-15:
+            raise SimError(f"the physics rate {1.0 / self.dt:.6g} Hz is outside [{MIN_RATE_HZ:g}, {MAX_RATE_HZ:g}] Hz")
+        if self.duration > MAX_DURATION:
+            raise SimError(f"'duration' {self.duration:.6g} s is over the limit of {MAX_DURATION:g} s")
+        if self.sensor_delay > MAX_DELAY:
+            raise SimError(f"'sensor_delay' {self.sensor_delay:.6g} s is over the limit of {MAX_DELAY:g} s")
+        # the ratio checks, with clear messages
+        _ = self.substeps, self.delay_steps, self.log_every
+        period = self.control_period * self.log_every
+        if period > self.duration * (1 + 1e-9):
+            raise SimError(f"the log period {period:.6g} s is longer than the duration {self.duration:.6g} s")
+        ratio = self.duration / period
+        if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
+            raise SimError(
+                f"the duration {self.duration:.6g} s is not a whole number of log periods ({period:.6g} s): "
+                "a flight never runs past its duration"
+            )
 
     @property
     def control_period(self) -> float:
@@ -86,6 +153,17 @@ class SimConfig:
 
     @property
     def n_log(self) -> int:
-        """Number of log samples; the run covers ``n_log * log_every`` controller periods."""
+        """Number of log samples; the run covers ``n_log * log_every`` controller periods,
+        exactly ``duration`` (a whole number of log periods, checked)."""
         period = self.control_period * self.log_every
-        return max(1, math.ceil(self.duration / period - 1e-9))
+        return max(1, round(self.duration / period))
+
+    @property
+    def n_steps(self) -> int:
+        """Physics steps of the whole run."""
+        return self.n_log * self.log_every * self.substeps
+
+
+def _q(v: object) -> str:
+    text = repr(v)
+    return text if len(text) <= 60 else text[:60] + "..."

@@ -8,8 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
-import tempfile
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -157,8 +156,8 @@ class SimResult:
             with np.load(path, allow_pickle=False) as data:
                 kw = {f.name: data[f.name] for f in dataclasses.fields(cls) if f.name != "meta"}
                 kw["meta"] = json.loads(str(data["meta_json"]))
-        except (OSError, KeyError, ValueError) as exc:
-            raise QuadctlError(f"cannot read result file '{path}': {exc}") from None
+        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+            raise QuadctlError(f"cannot read result file '{path}': {type(exc).__name__}: {exc}") from None
         return cls(**kw)
 
     def save_csv(self, path: str | Path) -> Path:
@@ -196,14 +195,7 @@ class SimResult:
 
 
 def _atomic_write(path: Path, writer: Any) -> None:
-    """Write through a temporary file in the same folder, then rename (no torn files)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            writer(fh)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    """Atomic write with the user's umask (:func:`quadctl.outdir.atomic_write`)."""
+    from quadctl.outdir import atomic_write
+
+    atomic_write(path, writer)

@@ -11,3 +11,7 @@ class TuningError(QuadctlError):
     The message is one line and names the offending item; the ``quadctl`` CLI prints it
     and exits with status 2.
     """
+
+
+class WeightsError(TuningError):
+    """A weights file is invalid; the message names the file, the key and the rule."""

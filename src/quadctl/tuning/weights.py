@@ -30,14 +30,15 @@ TOML weights file (:func:`load_weights_file`).
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
+from pydantic import Field
 
-from quadctl.tuning.errors import TuningError
+from quadctl.schema import FileModel, ShortText, finite, read_toml, validate
+from quadctl.tuning.errors import TuningError, WeightsError
 
 REQUIREMENTS = ("S", "T", "KS")
 """Names of the three requirements, in the order of (3.47)."""
@@ -315,6 +316,42 @@ def _apply(base: WeightSet, doc: dict[str, Any], where: str) -> WeightSet:
     return replace(base, S=ws["S"], T=ws["T"], KS=ws["KS"], specs=specs)
 
 
+COEFF_LIMIT = 1e12
+"""Largest magnitude of a transfer-function coefficient in a weights file."""
+_Coeffs = Annotated[list[finite(-COEFF_LIMIT, COEFF_LIMIT)], Field(min_length=1, max_length=16)]
+_Pos = finite(gt=0.0)
+
+
+class RequirementTable(FileModel):
+    """One requirement of a weights file: first order (wB, M, A) or num/den, or disabled."""
+
+    wB: _Pos | None = None  # noqa: N815 - the thesis's name
+    M: _Pos | None = None
+    A: _Pos | None = None
+    num: _Coeffs | None = None
+    den: _Coeffs | None = None
+    enabled: bool = True
+
+
+class AxisTables(FileModel):
+    """Per-axis overrides ``[axis.<name>.S]`` etc."""
+
+    S: RequirementTable | None = None
+    T: RequirementTable | None = None
+    KS: RequirementTable | None = None
+
+
+class WeightsFile(AxisTables):
+    """Schema of a weights file (see :func:`load_weights_file`)."""
+
+    axis: dict[str, AxisTables] = {}
+    source: ShortText = ""
+
+
+def _tables(m: AxisTables) -> dict[str, dict[str, Any]]:
+    return {n: getattr(m, n).model_dump(exclude_none=True) for n in REQUIREMENTS if getattr(m, n) is not None}
+
+
 def load_weights_file(
     path: str | Path, base: WeightSet, axes: tuple[str, ...]
 ) -> dict[str, WeightSet]:
@@ -346,29 +383,21 @@ def load_weights_file(
         Missing or malformed file, unknown keys or axes, non-positive parameters, improper
         or unstable weights, or no requirement left for an axis.
     """
-    p = Path(path)
-    if not p.is_file():
-        raise TuningError(f"weights file '{p}' not found")
+    doc, src = read_toml(path, WeightsError, "weights")
+    m = validate(WeightsFile, doc, src, WeightsError)
     try:
-        doc = tomllib.loads(p.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise TuningError(f"{p}: not valid TOML ({exc})") from None
-    unknown = sorted(set(doc) - set(REQUIREMENTS) - {"axis", "source"})
-    if unknown:
-        raise TuningError(f"{p}: unknown top-level key(s) {unknown}; allowed: S, T, KS, axis")
-    common = _apply(replace(base, source=str(p)), doc, str(p))
-    per_axis = doc.get("axis", {})
-    if not isinstance(per_axis, dict):
-        raise TuningError(f"{p}: 'axis' must be a table of per-axis tables")
-    bad = sorted(set(per_axis) - set(axes))
-    if bad:
-        raise TuningError(f"{p}: unknown axis table(s) {bad}; this loop has {list(axes)}")
-    out = {}
-    for ax in axes:
-        sub = per_axis.get(ax, {})
-        if not isinstance(sub, dict) or sorted(set(sub) - set(REQUIREMENTS)):
-            raise TuningError(f"{p}: [axis.{ax}] may only hold S, T, KS tables")
-        out[ax] = _apply(common, sub, f"{p}:axis.{ax}")
-        if not out[ax].items():
-            raise TuningError(f"{p}: every requirement of axis '{ax}' is disabled")
+        common = _apply(replace(base, source=str(path)), _tables(m), src)
+        bad = sorted(set(m.axis) - set(axes))
+        if bad:
+            raise WeightsError(f"{src}: unknown axis table(s) {bad}; this loop has {list(axes)}")
+        out = {}
+        for ax in axes:
+            sub = m.axis.get(ax, AxisTables())
+            out[ax] = _apply(common, _tables(sub), f"{src}:axis.{ax}")
+            if not out[ax].items():
+                raise WeightsError(f"{src}: every requirement of axis '{ax}' is disabled")
+    except WeightsError:
+        raise
+    except TuningError as exc:  # a rule of Weight (proper, stable): name the file
+        raise WeightsError(str(exc) if src in str(exc) else f"{src}: {exc}") from None
     return out

@@ -8,18 +8,20 @@ here, as properties, so that they also work on traced (batched) parameters.
 from __future__ import annotations
 
 import math
-import tomllib
+import os
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import jax.numpy as jnp
 import numpy as np
 from jax import Array
+from pydantic import Field, StringConstraints, model_validator
 
 from quadctl._pytree import pytree_dataclass, static_field
 from quadctl.conventions import AIR_DENSITY, GRAVITY, ROTOR_LAYOUT
 from quadctl.errors import QuadctlError
+from quadctl.schema import FileModel, ShortText, finite, parse_toml, quote, read_text, validate
 
 
 class VehicleError(QuadctlError):
@@ -140,40 +142,75 @@ class VehicleParams:
         return jnp.stack(cols, axis=0)
 
 
-_FLOAT_FIELDS = (
-    "mass",
-    "arm_length",
-    "prop_radius",
-    "solidity",
-    "lift_slope",
-    "air_density",
-    "max_rotor_speed",
-    "motor_gain",
-    "motor_time_constant",
-    "torque_coefficient_KQ",
-)
-_ALLOWED = set(_FLOAT_FIELDS) | {
-    "name",
-    "description",
-    "inertia",
-    "thrust_coefficient",
-    "thrust_coefficient_KT",
+# Plausibility bounds of a vehicle file (SI units): from a 1 g micro drone to a 1 t lifter.
+# Every derived quantity of a vehicle inside them is finite (checked again below).
+BOUNDS: dict[str, tuple[float, float]] = {
+    "mass": (1e-3, 1e3),  # kg
+    "arm_length": (1e-3, 10.0),  # m
+    "inertia": (1e-9, 1e3),  # kg m^2, each principal moment
+    "prop_radius": (1e-3, 5.0),  # m
+    "solidity": (1e-3, 1.0),  # -
+    "thrust_coefficient": (1e-5, 1.0),  # C_T, -
+    "thrust_coefficient_KT": (1e-12, 1e-1),  # N s^2
+    "torque_coefficient_KQ": (1e-15, 1e-1),  # N m s^2
+    "lift_slope": (0.1, 20.0),  # 1/rad
+    "air_density": (0.01, 2.0),  # kg/m^3
+    "max_rotor_speed": (1.0, 1e5),  # rad/s
+    "motor_gain": (1e-3, 1e6),  # rad/s per throttle unit
+    "motor_time_constant": (1e-5, 10.0),  # s
 }
-_DEFAULTS = {"lift_slope": 2.0 * math.pi, "air_density": AIR_DENSITY, "solidity": 0.1}
 
 
-def _number(d: dict[str, Any], key: str, src: str) -> float:
-    if key not in d:
-        raise VehicleError(f"{src}: missing key '{key}'")
-    v = d[key]
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise VehicleError(f"{src}: '{key}' must be a number, got {v!r}")
-    v = float(v)
-    if not math.isfinite(v):
-        raise VehicleError(f"{src}: '{key}' must be finite, got {v}")
-    if v <= 0.0:
-        raise VehicleError(f"{src}: '{key}' must be positive, got {v}")
-    return v
+def _b(key: str) -> Any:
+    return finite(*BOUNDS[key])
+
+
+class VehicleFile(FileModel):
+    """Schema of a vehicle TOML file; bounds in :data:`BOUNDS`."""
+
+    name: Annotated[str, StringConstraints(max_length=64)] = "custom"
+    description: ShortText = ""
+    mass: _b("mass")
+    arm_length: _b("arm_length")
+    inertia: Annotated[list[_b("inertia")], Field(min_length=3, max_length=3)]
+    prop_radius: _b("prop_radius")
+    solidity: _b("solidity") = 0.1
+    thrust_coefficient: _b("thrust_coefficient") | None = None
+    thrust_coefficient_KT: _b("thrust_coefficient_KT") | None = None
+    torque_coefficient_KQ: _b("torque_coefficient_KQ")
+    lift_slope: _b("lift_slope") = 2.0 * math.pi
+    air_density: _b("air_density") = AIR_DENSITY
+    max_rotor_speed: _b("max_rotor_speed")
+    motor_gain: _b("motor_gain")
+    motor_time_constant: _b("motor_time_constant")
+
+    @model_validator(mode="after")
+    def _physics(self) -> VehicleFile:
+        ixx, iyy, izz = self.inertia
+        if ixx + iyy < izz or ixx + izz < iyy or iyy + izz < ixx:
+            raise ValueError(
+                f"'inertia' {self.inertia} violates the triangle inequality "
+                "(each principal moment must not exceed the sum of the other two)"
+            )
+        if (self.thrust_coefficient is None) == (self.thrust_coefficient_KT is None):
+            raise ValueError(
+                "give exactly one of 'thrust_coefficient' (C_T) or 'thrust_coefficient_KT' (K_T in N s^2)"
+            )
+        hover = math.sqrt(self.mass * GRAVITY / (4.0 * self.k_t))
+        if hover >= self.max_rotor_speed:
+            raise ValueError(
+                f"hover rotor speed {hover:.4g} rad/s is not below 'max_rotor_speed' = "
+                f"{self.max_rotor_speed:.4g} rad/s: the vehicle cannot hover"
+            )
+        return self
+
+    @property
+    def k_t(self) -> float:
+        """K_T [N s^2], given or from C_T (2.35)."""
+        if self.thrust_coefficient_KT is not None:
+            return self.thrust_coefficient_KT
+        r = self.prop_radius
+        return self.thrust_coefficient * self.air_density * math.pi * r**2 * r**2  # (2.35)
 
 
 def vehicle_from_dict(d: dict[str, Any], source: str = "vehicle") -> VehicleParams:
@@ -182,66 +219,46 @@ def vehicle_from_dict(d: dict[str, Any], source: str = "vehicle") -> VehiclePara
     Raises
     ------
     VehicleError
-        On unknown or missing keys, non-numeric, NaN or non-positive values, inertia that
-        violates the triangle inequality, or a hover rotor speed above the maximum.
+        On unknown or missing keys, wrong types, values outside :data:`BOUNDS`, inertia
+        that violates the triangle inequality, a hover rotor speed above the maximum, or a
+        non-finite derived quantity; the message names the file, the key and the rule.
     """
-    unknown = sorted(set(d) - _ALLOWED)
-    if unknown:
-        raise VehicleError(f"{source}: unknown key(s) {unknown}; allowed: {sorted(_ALLOWED)}")
-    d = {**_DEFAULTS, **d}
-    vals = {k: _number(d, k, source) for k in _FLOAT_FIELDS}
-
-    inertia = d.get("inertia")
-    if inertia is None:
-        raise VehicleError(f"{source}: missing key 'inertia' ([Ixx, Iyy, Izz] in kg m^2)")
-    if not isinstance(inertia, list) or len(inertia) != 3:
-        raise VehicleError(f"{source}: 'inertia' must be a list [Ixx, Iyy, Izz], got {inertia!r}")
-    inertia_vals = [_number({"inertia": x}, "inertia", source) for x in inertia]
-    ixx, iyy, izz = inertia_vals
-    if ixx + iyy < izz or ixx + izz < iyy or iyy + izz < ixx:
-        raise VehicleError(
-            f"{source}: 'inertia' {inertia_vals} violates the triangle inequality "
-            "(each principal moment must not exceed the sum of the other two)"
-        )
-
-    has_ct, has_kt = "thrust_coefficient" in d, "thrust_coefficient_KT" in d
-    if has_ct == has_kt:
-        raise VehicleError(
-            f"{source}: give exactly one of 'thrust_coefficient' (C_T) or "
-            "'thrust_coefficient_KT' (K_T in N s^2)"
-        )
-    R = vals["prop_radius"]
-    if has_ct:
-        ct = _number(d, "thrust_coefficient", source)
-        k_t = ct * vals["air_density"] * math.pi * R**2 * R**2  # (2.35)
-    else:
-        k_t = _number(d, "thrust_coefficient_KT", source)
-
-    hover = math.sqrt(vals["mass"] * GRAVITY / (4.0 * k_t))
-    if hover >= vals["max_rotor_speed"]:
-        raise VehicleError(
-            f"{source}: hover rotor speed {hover:.1f} rad/s is not below "
-            f"'max_rotor_speed' = {vals['max_rotor_speed']:.1f} rad/s: the vehicle cannot hover"
-        )
-    name = d.get("name", "custom")
-    if not isinstance(name, str):
-        raise VehicleError(f"{source}: 'name' must be a string")
+    m = validate(VehicleFile, d, source, VehicleError)
     f = np.float64
-    return VehicleParams(
-        mass=f(vals["mass"]),
-        arm_length=f(vals["arm_length"]),
-        inertia=np.array(inertia_vals, dtype=np.float64),
-        K_T=f(k_t),
-        K_Q=f(vals["torque_coefficient_KQ"]),
-        prop_radius=f(R),
-        solidity=f(vals["solidity"]),
-        lift_slope=f(vals["lift_slope"]),
-        air_density=f(vals["air_density"]),
-        max_rotor_speed=f(vals["max_rotor_speed"]),
-        motor_gain=f(vals["motor_gain"]),
-        motor_time_constant=f(vals["motor_time_constant"]),
-        name=name,
+    vehicle = VehicleParams(
+        mass=f(m.mass),
+        arm_length=f(m.arm_length),
+        inertia=np.array(m.inertia, dtype=np.float64),
+        K_T=f(m.k_t),
+        K_Q=f(m.torque_coefficient_KQ),
+        prop_radius=f(m.prop_radius),
+        solidity=f(m.solidity),
+        lift_slope=f(m.lift_slope),
+        air_density=f(m.air_density),
+        max_rotor_speed=f(m.max_rotor_speed),
+        motor_gain=f(m.motor_gain),
+        motor_time_constant=f(m.motor_time_constant),
+        name=m.name,
     )
+    _check_derived(vehicle, source)
+    return vehicle
+
+
+def _check_derived(vehicle: VehicleParams, source: str) -> None:
+    """Every derived quantity finite (a guard: the bounds already imply it)."""
+    with np.errstate(all="ignore"):
+        for name in ("weight", "disc_area", "thrust_coefficient", "hover_rotor_speed", "max_throttle",
+                     "damping", "mixer", "mixer_inv"):
+            value = np.asarray(getattr(vehicle, name))
+            if not np.all(np.isfinite(value)):
+                raise VehicleError(f"{source}: derived quantity '{name}' is not finite ({value})")
+
+
+def _exists(path: str) -> bool:
+    try:
+        return os.path.lexists(path)
+    except (OSError, ValueError):
+        return True  # let read_text say what is wrong with it
 
 
 def list_presets() -> list[str]:
@@ -263,15 +280,9 @@ def load_vehicle(name_or_path: str | Path = "flyart") -> VehicleParams:
         text = resources.files("quadctl.vehicle").joinpath("presets", f"{s}.toml").read_text()
         source = f"preset '{s}'"
     else:
-        p = Path(s)
-        if not p.is_file():
+        if "\x00" not in s and not _exists(s):
             raise VehicleError(
-                f"vehicle '{s}' is neither a preset ({', '.join(list_presets())}) nor a file"
+                f"vehicle {quote(s)} is neither a preset ({', '.join(list_presets())}) nor a file"
             )
-        text = p.read_text()
-        source = str(p)
-    try:
-        d = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise VehicleError(f"{source}: not valid TOML ({exc})") from None
-    return vehicle_from_dict(d, source)
+        text, source = read_text(s, VehicleError, "vehicle")
+    return vehicle_from_dict(parse_toml(text, source, VehicleError), source)

@@ -1,0 +1,124 @@
+"""The output folder a command writes into: checked before any work, written atomically
+with the user's umask, never left (every path stays inside it), locked against a second
+writer.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import os
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+from quadctl.errors import QuadctlError
+from quadctl.schema import display_path
+
+LOCK_NAME = ".quadctl.lock"
+"""Lock file of an output folder (held while a command writes into it)."""
+
+
+class OutputError(QuadctlError):
+    """The output folder cannot be used (a file, unwritable, locked, or a path leaving it)."""
+
+
+def prepare_out_dir(path: str | os.PathLike, option: str = "--out") -> Path:
+    """Create (if needed) and check the output folder before any work.
+
+    Raises
+    ------
+    OutputError
+        If ``path`` holds a NUL byte, is an existing file, lies under a file, cannot be
+        created or written (read-only, a name too long, no such parent that can be made).
+    """
+    shown = display_path(path)
+    try:
+        p = Path(path)
+        if p.exists() and not p.is_dir():
+            raise OutputError(f"{option} {shown}: exists and is not a folder")
+        p.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=p, prefix=".quadctl-probe-")
+        os.close(fd)
+        os.unlink(probe)
+    except ValueError:
+        raise OutputError(f"{option} {shown}: the path contains a NUL byte") from None
+    except OSError as exc:
+        why = {
+            errno.ENOTDIR: "a part of the path is a file, not a folder",
+            errno.EEXIST: "exists and is not a folder",
+            errno.ENAMETOOLONG: "a name in the path is too long",
+        }.get(exc.errno, exc.strerror or str(exc))
+        raise OutputError(f"{option} {shown}: cannot write there ({why})") from None
+    return p
+
+
+def inside(root: Path, *parts: str) -> Path:
+    """``root / parts...``, refusing any result that is not strictly inside ``root``.
+
+    Raises
+    ------
+    OutputError
+        If the joined path resolves outside ``root`` (``..``, an absolute part, a link).
+    """
+    path = root.joinpath(*parts)
+    base = root.resolve()
+    resolved = path.resolve()
+    if resolved == base or base not in resolved.parents:
+        raise OutputError(f"path {display_path(path)} leaves the output folder {display_path(root)}")
+    return path
+
+
+def current_umask() -> int:
+    """The process's umask (read without changing it for longer than one call)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def atomic_write(path: Path, writer: Any) -> None:
+    """Write through a temporary file in the same folder, then rename (no torn files).
+
+    The file gets the permissions an ordinary ``open()`` would give (0666 less the umask),
+    not the 0600 of the temporary file.
+    """
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        os.fchmod(fd, 0o666 & ~current_umask())
+        with os.fdopen(fd, "wb") as fh:
+            writer(fh)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+@contextlib.contextmanager
+def locked(out: Path) -> Iterator[None]:
+    """Hold the output folder's lock; a second writer gets a clear error at once.
+
+    Raises
+    ------
+    OutputError
+        If another process holds the lock.
+    """
+    import fcntl
+
+    lock = out / LOCK_NAME
+    fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o666 & ~current_umask())
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            raise OutputError(
+                f"another quadctl command is writing into {display_path(out)} (it holds {LOCK_NAME}); "
+                "wait for it to finish or choose another --out"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        yield
+    finally:
+        os.close(fd)  # releases the lock
