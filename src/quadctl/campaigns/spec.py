@@ -19,8 +19,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field, StringConstraints
 
-from quadctl.errors import QuadctlError
-from quadctl.schema import SLUG_PATTERN, FileModel, ShortText, Slug, finite, parse_toml, quote, read_text, validate
+from quadctl.core.errors import QuadctlError
+from quadctl.core.schema import SLUG_PATTERN, FileModel, ShortText, Slug, finite, parse_toml, quote, read_text, validate
 from quadctl.sim.config import MAX_DELAY, MAX_RATE_HZ, MIN_RATE_HZ
 
 
@@ -181,8 +181,8 @@ def campaign_from_dict(doc: Any, src: str = "campaign") -> CampaignSpec:
     """
     from quadctl.controllers import get_controller
     from quadctl.controllers.gains import GAIN_TYPES, gains_from_dict, load_gains
-    from quadctl.scenarios import SCENARIOS, build_scenario
     from quadctl.sim.config import SimConfig
+    from quadctl.sim.scenarios import SCENARIOS, build_scenario
     from quadctl.vehicle import load_vehicle
 
     m = validate(CampaignFile, doc, src, CampaignError)

@@ -22,9 +22,9 @@ from typing import Annotated, Any
 import numpy as np
 from pydantic import BaseModel, Field, StringConstraints, create_model
 
-from quadctl._pytree import pytree_dataclass
-from quadctl.errors import QuadctlError
-from quadctl.schema import FileModel, ShortText, quote, read_toml, validate
+from quadctl.core.errors import QuadctlError
+from quadctl.core.pytree import pytree_dataclass
+from quadctl.core.schema import FileModel, ShortText, quote, read_toml, validate
 
 
 class GainsError(QuadctlError):

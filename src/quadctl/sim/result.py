@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from quadctl.errors import QuadctlError
-from quadctl.sim.status import Status
+from quadctl.core.errors import QuadctlError
+from quadctl.core.status import Status
 
 _ARRAYS = (
     ("t", "s"),
@@ -195,7 +195,7 @@ class SimResult:
 
 
 def _atomic_write(path: Path, writer: Any) -> None:
-    """Atomic write with the user's umask (:func:`quadctl.outdir.atomic_write`)."""
-    from quadctl.outdir import atomic_write
+    """Atomic write with the user's umask (:func:`quadctl.core.outdir.atomic_write`)."""
+    from quadctl.core.outdir import atomic_write
 
     atomic_write(path, writer)

@@ -37,7 +37,7 @@ from typing import Annotated, Any
 import numpy as np
 from pydantic import Field
 
-from quadctl.schema import FileModel, ShortText, finite, read_toml, validate
+from quadctl.core.schema import FileModel, ShortText, finite, read_toml, validate
 from quadctl.tuning.errors import TuningError, WeightsError
 
 REQUIREMENTS = ("S", "T", "KS")

@@ -18,10 +18,10 @@ import numpy as np
 from jax import Array
 from pydantic import Field, StringConstraints, model_validator
 
-from quadctl._pytree import pytree_dataclass, static_field
-from quadctl.conventions import AIR_DENSITY, GRAVITY, ROTOR_LAYOUT
-from quadctl.errors import QuadctlError
-from quadctl.schema import FileModel, ShortText, finite, parse_toml, quote, read_text, validate
+from quadctl.core.conventions import AIR_DENSITY, GRAVITY, ROTOR_LAYOUT
+from quadctl.core.errors import QuadctlError
+from quadctl.core.pytree import pytree_dataclass, static_field
+from quadctl.core.schema import FileModel, ShortText, finite, parse_toml, quote, read_text, validate
 
 
 class VehicleError(QuadctlError):

@@ -23,7 +23,7 @@ from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, StringConstraints, ValidationError
 
-from quadctl.errors import QuadctlError
+from quadctl.core.errors import QuadctlError
 
 MAX_FILE_BYTES = 1_000_000
 """Largest input file quadctl reads [bytes]."""

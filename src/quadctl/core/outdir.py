@@ -13,8 +13,8 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from quadctl.errors import QuadctlError
-from quadctl.schema import display_path
+from quadctl.core.errors import QuadctlError
+from quadctl.core.schema import display_path
 
 LOCK_NAME = ".quadctl.lock"
 """Lock file of an output folder (held while a command writes into it)."""
