@@ -233,7 +233,7 @@ def accepted_defect(kind: str, obj: Any) -> str | None:
 
 def classify(kind: str, data: bytes, folder: Path) -> str:
     """Load ``data`` as a ``kind`` file in ``folder``: ``ok``, ``quadctl`` or the defect."""
-    from quadctl.errors import QuadctlError
+    from quadctl.core.errors import QuadctlError
 
     p = folder / f"{kind}.toml"
     p.write_bytes(data)

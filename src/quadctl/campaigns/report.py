@@ -10,9 +10,10 @@ import json
 from pathlib import Path
 
 from quadctl.campaigns import figures as figs
-from quadctl.campaigns.run import RUNS_DIR, load_run_metrics
+from quadctl.campaigns.run import LAST_CALL, RUNS_DIR, load_run_metrics
 from quadctl.campaigns.spec import CampaignSpec
 from quadctl.campaigns.tables import _fmt, claims_rows, scenario_table, to_csv, to_markdown
+from quadctl.core.outdir import locked
 from quadctl.sim.result import SimResult, _atomic_write
 
 _CSS = """
@@ -50,9 +51,38 @@ def _table_html(header: list[str], rows: list[list], cls: str = "") -> str:
 
 
 def build_report(spec: CampaignSpec, out: str | Path) -> Path:
-    """Write ``out/index.html``, ``out/comparison.md``, ``out/tables/*`` and ``out/figures/*``."""
+    """Write ``out/index.html``, ``out/comparison.md``, ``out/tables/*`` and ``out/figures/*``.
+
+    Only runs flown with this campaign's current inputs and whose results pass their
+    checksum are shown (:func:`quadctl.campaigns.run.load_run_metrics`); the page says
+    which runs are missing and why, and which the last call reused. The output folder is
+    locked while the report is written.
+    """
     out = Path(out)
-    metrics = load_run_metrics(out, spec)
+    with locked(out):
+        return _build_report(spec, out)
+
+
+def _reuse_rows(spec: CampaignSpec, out: Path, missing: dict[str, str]) -> list[list[str]]:
+    rows = []
+    try:
+        call = json.loads((out / LAST_CALL).read_text())
+    except (OSError, ValueError):
+        call = None
+    if isinstance(call, dict) and call.get("campaign") == spec.name:
+        reused = [r for r in call.get("reused", []) if r not in missing]
+        rows.append(["reused from an earlier call", f"{len(reused)}: " + (", ".join(reused) or "none")])
+        flown = call.get("flown", {})
+        if flown:
+            rows.append(["flown by the last call", ", ".join(f"{k} ({v})" for k, v in flown.items())])
+    if missing:
+        rows.append(["not shown", ", ".join(f"{k} ({v})" for k, v in missing.items())])
+    return rows
+
+
+def _build_report(spec: CampaignSpec, out: Path) -> Path:
+    missing: dict[str, str] = {}
+    metrics = load_run_metrics(out, spec, missing)
     fig_dir, tab_dir = out / "figures", out / "tables"
     fig_dir.mkdir(parents=True, exist_ok=True)
     tab_dir.mkdir(parents=True, exist_ok=True)
@@ -109,6 +139,7 @@ def build_report(spec: CampaignSpec, out: str | Path) -> Path:
         ["sensor delay", f"{spec.sensor_delay_s:g} s"], ["log rate", f"{spec.log_rate_hz:g} Hz"],
         ["controllers", ", ".join(f"{c.label} ({c.name}{', ' + Path(c.gains_file).name if c.gains_file else ''}{', ' + json.dumps(c.gains) if c.gains else ', preset gains'}, mixer priority {c.mixer_priority})" for c in spec.controllers)],
         ["runs", f"{len(metrics)} of {len(spec.runs)} finished"],
+        *_reuse_rows(spec, out, missing),
         ["generated", _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")],
     ]
     counts: dict[str, int] = {}

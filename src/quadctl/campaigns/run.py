@@ -1,17 +1,28 @@
 """Campaign runner: batch runs that share a shape, write run by run, resume, never stop.
 
-Runs of one controller whose references have the same type and loop mode (e.g. the
-pitch, roll and yaw steps, or a figure-8 frequency sweep) are flown in one ``vmap``-ed
-call, at the longest of their durations; each run is then cut to its own duration. Each
-run is written atomically to ``DIR/runs/<run_id>/`` (``result.npz``, then
-``metrics.json`` last, which marks it done), so an interrupted campaign loses nothing and
-a second call skips finished runs whose settings are unchanged. A group that raises is
-recorded run by run with status ``error`` and its message; the others go on.
+Runs of one controller whose references have the same type, loop mode and duration (e.g.
+the pitch, roll and yaw steps, or a figure-8 frequency sweep) are flown in ``vmap``-ed
+calls of a fixed chunk of :data:`CHUNK` runs, the last chunk padded with copies of its
+last run: every run is flown in a batch of the same shape, so its numbers do not depend on
+which other runs share its batch (XLA's vectorised numerics depend on the batch size).
+
+The result store (``DIR/runs/<run_id>/``): ``result.npz`` is written first, then
+``metrics.json``, the commit marker, which holds the SHA-256 of ``result.npz`` and the
+run's key: a hash of the contents of every input (the vehicle file, the gains file, the
+controller's code, quadctl's version, the scenario's parameters and the settings). A run
+is done only if its marker parses, its key equals the current one and its result matches
+the checksum; any other run is flown (again). A command holds ``DIR/.quadctl.lock`` while
+it writes, so a second one into the same folder stops with a clear error. A run whose
+flight or metrics raise is recorded with status ``error`` and its message; the others go
+on. ``DIR/last_call.json`` says which runs the last call flew and which it reused.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
+import hashlib
+import inspect
 import json
 import math
 import os
@@ -26,38 +37,123 @@ from typing import Any, Callable
 import jax
 import numpy as np
 
+from importlib import resources
+
 from quadctl.campaigns.spec import CampaignSpec, RunSpec
+from quadctl.core.outdir import inside, locked, prepare_out_dir
+from quadctl.sim.config import DEFAULT_MAX_WORK, SimError
 from quadctl.sim.result import SimResult, _atomic_write
 
 RUNS_DIR = "runs"
+CHUNK = 4
+"""Runs per batched call (rounded up to a multiple of the device count); fixed, so a run's
+numbers are the same alone, in a full chunk, or re-flown after a resume."""
+LAST_CALL = "last_call.json"
 
 
 def _run_dir(out: Path, run: RunSpec) -> Path:
-    return out / RUNS_DIR / run.run_id
+    return inside(out / RUNS_DIR, run.run_id)
 
 
-def _settings_key(spec: CampaignSpec, run: RunSpec, entry: Any) -> str:
-    import hashlib
+def _sha256_file(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
 
+
+@functools.lru_cache(maxsize=256)
+def _content_digest(kind: str, name: str, mtime_ns: int, size: int) -> str:
+    """SHA-256 of a vehicle or gains file, or of a shipped preset's text (cached per version)."""
+    del mtime_ns, size  # cache keys only: a changed file is read again
+    if kind == "vehicle":
+        from quadctl.vehicle.params import list_presets
+
+        if name in list_presets():
+            text = resources.files("quadctl.vehicle").joinpath("presets", f"{name}.toml").read_bytes()
+            return hashlib.sha256(text).hexdigest()
+    return _sha256_file(Path(name))
+
+
+def _stat_key(name: str) -> tuple[int, int]:
+    try:
+        st = os.stat(name)
+        return st.st_mtime_ns, st.st_size
+    except (OSError, ValueError):
+        return 0, 0
+
+
+def _code_digest(controller_name: str) -> str:
+    """SHA-256 of the source file that defines the controller's update (a plugin's code)."""
+    from quadctl.controllers import get_controller
+
+    fn = get_controller(controller_name).update
+    try:
+        src = inspect.getsourcefile(fn)
+    except TypeError:
+        src = None
+    if not src or not os.path.isfile(src):
+        return f"no source file ({getattr(fn, '__module__', '?')}.{getattr(fn, '__qualname__', '?')})"
+    return _content_digest("code", src, *_stat_key(src))
+
+
+def run_key(spec: CampaignSpec, run: RunSpec) -> str:
+    """Key of a run: a hash of the contents of everything that decides its numbers.
+
+    The vehicle file (or preset) and the gains file by content, the controller's code, the
+    gains table, quadctl's version, the run's scenario and parameters, the campaign
+    settings and the chunk size.
+    """
+    import quadctl
+
+    entry = _entry(spec, run)
     blob = json.dumps(
-        {"run": run.key(), "vehicle": spec.vehicle, "rate": spec.rate_hz, "delay": spec.sensor_delay_s,
-         "log": spec.log_rate_hz, "gains_file": entry.gains_file, "gains": entry.gains,
-         "mixer": entry.mixer_priority},
+        {"run": dataclasses.asdict(run), "vehicle": _content_digest("vehicle", spec.vehicle, *_stat_key(spec.vehicle)),
+         "rate": spec.rate_hz, "delay": spec.sensor_delay_s, "log": spec.log_rate_hz,
+         "gains_file": None if entry.gains_file is None else _content_digest("gains", entry.gains_file,
+                                                                               *_stat_key(entry.gains_file)),
+         "gains": entry.gains, "mixer": entry.mixer_priority, "controller": entry.name,
+         "code": _code_digest(entry.name), "quadctl": quadctl.__version__, "chunk": _chunk_size()},
         sort_keys=True,
     )
-    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+    return hashlib.sha256(blob.encode()).hexdigest()[:32]
 
 
-def is_done(out: Path, spec: CampaignSpec, run: RunSpec) -> bool:
-    """True if the run's metrics exist and were produced with the same settings."""
-    p = _run_dir(out, run) / "metrics.json"
+def check_run(out: Path, spec: CampaignSpec, run: RunSpec, key: str | None = None) -> str | None:
+    """Why the stored run is not usable (``None`` if it is done and intact).
+
+    It is usable when ``metrics.json`` parses, was written with the same key, is not an
+    error record, and ``result.npz`` exists with the SHA-256 the marker holds.
+    """
+    d = _run_dir(out, run)
+    p = d / "metrics.json"
     if not p.is_file():
-        return False
+        return "not flown"
     try:
         m = json.loads(p.read_text())
     except (OSError, ValueError):
-        return False
-    return m.get("settings_key") == _settings_key(spec, run, _entry(spec, run))
+        return "metrics.json unreadable"
+    if not isinstance(m, dict):
+        return "metrics.json unreadable"
+    if m.get("settings_key") != (key or run_key(spec, run)):
+        return "inputs changed"
+    if m.get("status") == "error":
+        return "errored before"
+    res = d / "result.npz"
+    if not res.is_file():
+        return "result.npz missing"
+    try:
+        if _sha256_file(res) != m.get("result_sha256"):
+            return "result.npz does not match its checksum"
+    except OSError:
+        return "result.npz unreadable"
+    return None
+
+
+def is_done(out: Path, spec: CampaignSpec, run: RunSpec) -> bool:
+    """True if the run is stored, intact, and was flown with the current inputs."""
+    return check_run(Path(out), spec, run) is None
 
 
 def _entry(spec: CampaignSpec, run: RunSpec) -> Any:
@@ -76,15 +172,21 @@ def _gains(entry: Any) -> Any:
 
 
 def _group_key(run: RunSpec, sc: Any) -> tuple:
-    return (run.controller, type(sc.reference).__name__, sc.attitude_only)
+    return (run.controller, type(sc.reference).__name__, sc.attitude_only, sc.duration)
+
+
+def _chunk_size() -> int:
+    n = max(1, len(jax.local_devices()))
+    return n * math.ceil(CHUNK / n)
 
 
 def _stack(items: list[Any]) -> Any:
     return jax.tree_util.tree_map(lambda *a: np.stack([np.asarray(x) for x in a]), *items)
 
 
-def _fly_group(spec: CampaignSpec, runs: list[RunSpec]) -> list[tuple[RunSpec, SimResult | None, Any, str | None]]:
-    """Fly one group of runs in one batched call; returns (run, result, scenario, error)."""
+def _fly_group(spec: CampaignSpec, runs: list[RunSpec], max_work: float = DEFAULT_MAX_WORK,
+               ) -> list[tuple[RunSpec, SimResult | None, Any, str | None]]:
+    """Fly one chunk of runs in one batched call; returns (run, result, scenario, error)."""
     from quadctl.controllers import get_controller
     from quadctl.dynamics.rigid_body import no_disturbance
     from quadctl.dynamics.state import hover_state
@@ -98,29 +200,30 @@ def _fly_group(spec: CampaignSpec, runs: list[RunSpec]) -> list[tuple[RunSpec, S
     ctrl = get_controller(entry.name)
     gains = _gains(entry)
     scs = [build_scenario(r.scenario, vehicle, amplitude_deg=r.amplitude_deg, omega=r.omega_rad_s, duration=r.duration_s, accel_feedforward=r.accel_feedforward) for r in runs]
-    duration = max(s.duration for s in scs)
+    duration = scs[0].duration  # a group shares one duration (_group_key)
+    if len(runs) > _chunk_size() or any(s.duration != duration for s in scs):
+        raise ValueError("a batched call holds at most one chunk of runs of one duration")
     dt = 1.0 / spec.rate_hz
-    log_dt = max(dt, round((1.0 / spec.log_rate_hz) / dt) * dt)
+    log_dt = 1.0 / spec.log_rate_hz  # SimConfig refuses a log period that is not a whole number of steps
     cfg = SimConfig(duration=duration, dt=dt, sensor_delay=spec.sensor_delay_s, log_dt=log_dt,
-                    attitude_only=scs[0].attitude_only, mixer_priority=entry.mixer_priority)
+                    attitude_only=scs[0].attitude_only, mixer_priority=entry.mixer_priority, max_work=max_work)
+    flown = scs + [scs[-1]] * (_chunk_size() - len(scs))  # padding: every call has the chunk's shape
     with jax.enable_x64(True):
         x0s = []
-        for s in scs:
+        for s in flown:
             if s.x0 is not None:
                 x0s.append(s.x0)
             else:
                 r0 = jax.tree_util.tree_map(np.asarray, s.reference.at(np.float64(0.0)))
                 x0s.append(hover_state(vehicle, pos_E=r0.pos_E, vel_E=r0.vel_E))
-        dists = [s.disturbance if s.disturbance is not None else no_disturbance() for s in scs]
+        dists = [s.disturbance if s.disturbance is not None else no_disturbance() for s in flown]
         res = simulate_batch(
-            ctrl, _stack([s.reference for s in scs]), batched=["x0", "reference", "disturbance"], vehicle=vehicle,
+            ctrl, _stack([s.reference for s in flown]), batched=["x0", "reference", "disturbance"], vehicle=vehicle,
             gains=gains, x0=_stack(x0s), config=cfg, disturbance=_stack(dists),
         )
     out = []
     for i, (r, s) in enumerate(zip(runs, scs)):
         one = res.run(i)
-        n = min(one.t.size, int(round(s.duration / log_dt)))
-        one = _truncate(one, n)
         one.meta = {**res.meta, "batched": [], "scenario": r.scenario, "scenario_id": r.scenario_id, "run_id": r.run_id,
                     "controller_label": r.controller, "controller": entry.name, "scenario_params": s.params,
                     "config": {**dataclasses.asdict(cfg), "duration": s.duration}}
@@ -128,32 +231,28 @@ def _fly_group(spec: CampaignSpec, runs: list[RunSpec]) -> list[tuple[RunSpec, S
     return out
 
 
-def _truncate(r: SimResult, n: int) -> SimResult:
-    kw = {}
-    for f in dataclasses.fields(r):
-        v = getattr(r, f.name)
-        kw[f.name] = v[:n] if isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[0] == r.t.shape[0] else v
-    out = SimResult(**kw)
-    if np.isfinite(out.t_event) and out.t_event > out.t[-1] + 1e-12:  # event after this run's end
-        out.status, out.t_event = np.asarray(0), np.asarray(np.inf)
-    return out
-
-
-def _write_run(out: Path, spec: CampaignSpec, run: RunSpec, res: SimResult | None, sc: Any, error: str | None) -> dict:
+def _write_run(out: Path, spec: CampaignSpec, run: RunSpec, res: SimResult | None, sc: Any, error: str | None,
+               key: str | None = None) -> dict:
     from quadctl.sim.metrics import scenario_metrics
 
     d = _run_dir(out, run)
     d.mkdir(parents=True, exist_ok=True)
+    m: dict[str, Any]
     if error is None:
         res.save_npz(d / "result.npz")
-        m = scenario_metrics(res, sc)
+        digest = _sha256_file(d / "result.npz")
+        try:
+            m = scenario_metrics(res, sc)
+        except Exception as exc:  # noqa: BLE001 - a metric that fails is recorded, the campaign goes on
+            m = {"status": res.status_name, "metrics_error": f"{type(exc).__name__}: {exc}"[:500], "axes": {}}
+        m["result_sha256"] = digest
     else:
-        m = {"status": "error", "error": error, "axes": {}}
+        m = {"status": "error", "error": error[:2000], "axes": {}}
     m.update({"run_id": run.run_id, "scenario_id": run.scenario_id, "scenario": run.scenario, "controller": run.controller,
               "amplitude_deg": run.amplitude_deg, "omega_rad_s": run.omega_rad_s,
-              "settings_key": _settings_key(spec, run, _entry(spec, run))})
-    text = json.dumps(m, indent=2, default=_json_default)
-    _atomic_write(d / "metrics.json", lambda fh: fh.write(text.encode()))
+              "settings_key": key or run_key(spec, run)})
+    text = json.dumps(json_safe(m), indent=2, allow_nan=False, default=_json_default)
+    _atomic_write(d / "metrics.json", lambda fh: fh.write(text.encode()))  # the commit marker, last
     return m
 
 
@@ -165,22 +264,23 @@ def _json_default(o: Any) -> Any:
     return str(o)
 
 
-def _group_worker(args: tuple[CampaignSpec, list[RunSpec], str]) -> list[str]:
-    spec, runs, out = args
-    return _do_group(spec, runs, Path(out))
+def _group_worker(args: tuple[CampaignSpec, list[RunSpec], str, dict[str, str], float]) -> list[str]:
+    spec, runs, out, keys, max_work = args
+    return _do_group(spec, runs, Path(out), keys, max_work)
 
 
-def _do_group(spec: CampaignSpec, runs: list[RunSpec], out: Path) -> list[str]:
+def _do_group(spec: CampaignSpec, runs: list[RunSpec], out: Path, keys: dict[str, str] | None = None,
+              max_work: float = DEFAULT_MAX_WORK) -> list[str]:
     try:
-        flown = _fly_group(spec, runs)
-    except Exception as exc:  # recorded per run; the campaign goes on
+        flown = _fly_group(spec, runs, max_work)
+    except Exception as exc:  # noqa: BLE001 - recorded per run; the campaign goes on
         msg = f"{type(exc).__name__}: {exc}"
         if os.environ.get("QUADCTL_DEBUG"):
             traceback.print_exc()
         flown = [(r, None, None, msg) for r in runs]
     statuses = []
     for r, res, sc, err in flown:
-        m = _write_run(out, spec, r, res, sc, err)
+        m = _write_run(out, spec, r, res, sc, err, (keys or {}).get(r.run_id))
         statuses.append(str(m["status"]))
     return statuses
 
@@ -195,7 +295,23 @@ def plan_groups(spec: CampaignSpec, pending: list[RunSpec]) -> list[list[RunSpec
     for r in pending:
         sc = build_scenario(r.scenario, vehicle, amplitude_deg=r.amplitude_deg, omega=r.omega_rad_s, duration=r.duration_s, accel_feedforward=r.accel_feedforward)
         groups.setdefault(_group_key(r, sc), []).append(r)
-    return list(groups.values())
+    n = _chunk_size()
+    return [g[i:i + n] for g in groups.values() for i in range(0, len(g), n)]
+
+
+def estimated_work(spec: CampaignSpec, groups: list[list[RunSpec]]) -> int:
+    """Physics steps x vehicles of flying ``groups`` (padded chunks included)."""
+    from quadctl.sim.scenarios import build_scenario
+    from quadctl.vehicle import load_vehicle
+
+    vehicle = load_vehicle(spec.vehicle)
+    total = 0
+    for g in groups:
+        r = g[0]
+        sc = build_scenario(r.scenario, vehicle, amplitude_deg=r.amplitude_deg, omega=r.omega_rad_s,
+                            duration=r.duration_s, accel_feedforward=r.accel_feedforward)
+        total += round(sc.duration * spec.rate_hz) * _chunk_size()
+    return total
 
 
 class Progress:
@@ -221,56 +337,119 @@ class Progress:
 
 
 def run_campaign(spec: CampaignSpec, out: str | Path, jobs: int = 1, progress: bool = True,
-                 on_group: Callable[[list[str]], None] | None = None) -> dict[str, int]:
-    """Fly every run of ``spec`` not yet done in ``out``; returns counts per status.
+                 on_group: Callable[[list[str]], None] | None = None, max_work: float = DEFAULT_MAX_WORK,
+                 ) -> dict[str, int]:
+    """Fly every run of ``spec`` not yet done (intact, same inputs) in ``out``; returns counts per status.
 
     Parameters
     ----------
     spec
         A validated campaign (:func:`quadctl.campaigns.spec.load_campaign`).
     out
-        Output folder; ``out/runs/<run_id>/`` receives each run.
+        Output folder; ``out/runs/<run_id>/`` receives each run. Checked before any work,
+        and locked while the runs are written.
     jobs
         Worker processes (each compiles its own groups; the JAX persistent cache is shared).
     progress
         Draw a progress bar on stderr.
     on_group
         Called with the statuses of each finished group (used by tests to interrupt).
+    max_work
+        Limit of the estimated physics steps x vehicles of this call.
+
+    Raises
+    ------
+    OutputError
+        If ``out`` cannot be written or another command holds its lock.
+    SimError
+        If the estimated work is over ``max_work``.
     """
-    out = Path(out)
-    (out / RUNS_DIR).mkdir(parents=True, exist_ok=True)
-    pending = [r for r in spec.runs if not is_done(out, spec, r)]
-    bar = Progress(len(spec.runs), len(spec.runs) - len(pending)) if progress else None
-    if bar and not pending:
-        bar.update(0)
-    groups = plan_groups(spec, pending)
-    counts: dict[str, int] = {}
+    out = prepare_out_dir(out)
+    with locked(out):
+        (out / RUNS_DIR).mkdir(parents=True, exist_ok=True)
+        keys = {r.run_id: run_key(spec, r) for r in spec.runs}
+        why = {r.run_id: check_run(out, spec, r, keys[r.run_id]) for r in spec.runs}
+        pending = [r for r in spec.runs if why[r.run_id] is not None]
+        groups = plan_groups(spec, pending)
+        work = estimated_work(spec, groups)
+        if work > max_work:
+            raise SimError(
+                f"campaign {spec.name}: estimated work {work:.3g} physics steps x vehicles for {len(pending)} runs "
+                f"is over the limit {max_work:.3g}; raise it with --max-work if you mean it"
+            )
+        bar = Progress(len(spec.runs), len(spec.runs) - len(pending)) if progress else None
+        if bar and not pending:
+            bar.update(0)
+        counts: dict[str, int] = {}
+        call = {"campaign": spec.name, "source": spec.source,
+                "reused": sorted(r.run_id for r in spec.runs if why[r.run_id] is None),
+                "flown": {r.run_id: why[r.run_id] for r in pending}}
+        _atomic_write(out / LAST_CALL, lambda fh: fh.write(json.dumps(call, indent=2).encode()))
 
-    def account(statuses: list[str]) -> None:
-        for s in statuses:
-            counts[s] = counts.get(s, 0) + 1
-        if bar:
-            bar.update(len(statuses))
-        if on_group:
-            on_group(statuses)
+        def account(statuses: list[str]) -> None:
+            for s in statuses:
+                counts[s] = counts.get(s, 0) + 1
+            if bar:
+                bar.update(len(statuses))
+            if on_group:
+                on_group(statuses)
 
-    if jobs <= 1 or len(groups) <= 1:
-        for g in groups:
-            account(_do_group(spec, g, out))
-    else:
-        import multiprocessing as mp
+        if jobs <= 1 or len(groups) <= 1:
+            for g in groups:
+                account(_do_group(spec, g, out, keys, max_work))
+        else:
+            import multiprocessing as mp
 
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
-            for statuses in pool.map(_group_worker, [(spec, g, str(out)) for g in groups]):
-                account(statuses)
-    return counts
+            with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
+                args = [(spec, g, str(out), keys, max_work) for g in groups]
+                for statuses in pool.map(_group_worker, args):
+                    account(statuses)
+        return counts
 
 
-def load_run_metrics(out: str | Path, spec: CampaignSpec) -> list[dict]:
-    """Metrics of every finished run of ``spec`` in ``out``, in campaign order."""
+def load_run_metrics(out: str | Path, spec: CampaignSpec, missing: dict[str, str] | None = None) -> list[dict]:
+    """Metrics of every finished, intact run of ``spec`` in ``out``, in campaign order.
+
+    A run that was flown with other inputs (another campaign or changed files), whose
+    result fails its checksum, or that is missing is left out; ``missing`` (if given)
+    receives its id and the reason. Error records are included (they have no result).
+    """
     ms = []
     for r in spec.runs:
-        p = _run_dir(Path(out), r) / "metrics.json"
-        if p.is_file():
-            ms.append(json.loads(p.read_text()))
+        key = run_key(spec, r)
+        why = check_run(Path(out), spec, r, key)
+        if why == "errored before":
+            ms.append(json.loads((_run_dir(Path(out), r) / "metrics.json").read_text()))
+            continue
+        if why is not None:
+            if missing is not None:
+                missing[r.run_id] = why
+            continue
+        ms.append(json.loads((_run_dir(Path(out), r) / "metrics.json").read_text()))
     return ms
+
+
+def json_safe(obj: Any, where: str = "", undefined: dict[str, str] | None = None) -> Any:
+    """``obj`` with every NaN or infinite number replaced by ``None`` (valid JSON).
+
+    The top-level dict gains ``not_defined``: ``{"axes.pitch.rise_time_s": reason}``, the
+    reason from :data:`quadctl.sim.metrics.NOT_DEFINED`.
+    """
+    from quadctl.sim.metrics import NOT_DEFINED
+
+    top = undefined is None
+    undefined = {} if top else undefined
+    if isinstance(obj, dict):
+        clean = {k: json_safe(v, f"{where}.{k}" if where else str(k), undefined) for k, v in obj.items()}
+        if top and undefined:
+            clean["not_defined"] = {**clean.get("not_defined", {}), **undefined}
+        return clean
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v, f"{where}[{i}]", undefined) for i, v in enumerate(obj)]
+    if isinstance(obj, (float, np.floating)) and not math.isfinite(float(obj)):
+        name = where.rsplit(".", 1)[-1]
+        undefined[where] = NOT_DEFINED.get(name, "not defined for this run")
+        return None
+    return obj
+
+

@@ -12,6 +12,7 @@ from pathlib import Path
 
 from quadctl.controllers import Controller, register_controller
 from quadctl.core.errors import QuadctlError
+from quadctl.core.schema import display_path, quote, read_text
 
 
 def load_plugin(path: str | Path) -> list[str]:
@@ -22,9 +23,10 @@ def load_plugin(path: str | Path) -> list[str]:
     QuadctlError
         If the file is missing, fails to import, or defines no controller.
     """
+    read_text(path, QuadctlError, "plugin")  # a readable UTF-8 regular file, or one clear line
     p = Path(path)
-    if not p.is_file():
-        raise QuadctlError(f"plugin file '{p}' not found")
+    if p.suffix != ".py":
+        raise QuadctlError(f"plugin file {display_path(p)}: must be a Python file ending in .py")
     name = f"quadctl_plugin_{p.stem}"
     spec = importlib.util.spec_from_file_location(name, p)
     if spec is None or spec.loader is None:
@@ -33,11 +35,16 @@ def load_plugin(path: str | Path) -> list[str]:
     sys.modules[name] = module
     try:
         spec.loader.exec_module(module)
+    except SystemExit as exc:  # sys.exit() in a user's file must not end quadctl silently
+        sys.modules.pop(name, None)
+        raise QuadctlError(f"plugin {display_path(p)} called sys.exit({quote(exc.code)}) while importing") from None
     except Exception as exc:  # a user's file: report it in one line
-        raise QuadctlError(f"plugin '{p}' failed to import: {type(exc).__name__}: {exc}") from None
+        sys.modules.pop(name, None)
+        first = (str(exc).strip().splitlines() or [""])[0][:200]
+        raise QuadctlError(f"plugin {display_path(p)} failed to import: {type(exc).__name__}: {first}") from None
     found = [v for v in vars(module).values() if isinstance(v, Controller)]
     if not found:
-        raise QuadctlError(f"plugin '{p}' defines no quadctl.controllers.Controller at module level")
+        raise QuadctlError(f"plugin {display_path(p)} defines no quadctl.controllers.Controller at module level")
     for c in found:
         register_controller(c)
     return [c.name for c in found]

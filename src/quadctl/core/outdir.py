@@ -96,9 +96,15 @@ def atomic_write(path: Path, writer: Any) -> None:
         raise
 
 
+_HELD: dict[str, int] = {}
+
+
 @contextlib.contextmanager
 def locked(out: Path) -> Iterator[None]:
     """Hold the output folder's lock; a second writer gets a clear error at once.
+
+    Re-entrant within one process (a command holds it around running and reporting, and
+    each of them takes it too).
 
     Raises
     ------
@@ -107,6 +113,14 @@ def locked(out: Path) -> Iterator[None]:
     """
     import fcntl
 
+    key = str(Path(out).resolve())
+    if _HELD.get(key):
+        _HELD[key] += 1
+        try:
+            yield
+        finally:
+            _HELD[key] -= 1
+        return
     lock = out / LOCK_NAME
     fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o666 & ~current_umask())
     try:
@@ -119,6 +133,10 @@ def locked(out: Path) -> Iterator[None]:
             ) from None
         os.ftruncate(fd, 0)
         os.write(fd, f"{os.getpid()}\n".encode())
-        yield
+        _HELD[key] = 1
+        try:
+            yield
+        finally:
+            _HELD.pop(key, None)
     finally:
         os.close(fd)  # releases the lock

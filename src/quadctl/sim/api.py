@@ -132,6 +132,65 @@ def _to_result(carry: Any, log: Any, meta: dict[str, Any]) -> SimResult:
     )
 
 
+def _first(tree: Any) -> Any:
+    return jax.tree_util.tree_map(lambda a: jnp.asarray(a)[0], tree)
+
+
+def _shapes(tree: Any) -> Any:
+    return jax.tree_util.tree_map(lambda a: (tuple(np.shape(a)), jnp.result_type(a).kind), tree)
+
+
+def check_contract(ctrl: Controller, vehicle: Any, gains: Any, x0: PlantState, reference: Any, cfg: SimConfig) -> None:
+    """Trace one update of ``ctrl`` abstractly (``jax.eval_shape``) and check the contract.
+
+    The update must return a ``ControlOutput`` whose wrench is a float array of shape (4,),
+    ``euler_des`` a float array of shape (3,), ``status`` an integer scalar, and whose state
+    has the structure and shapes of ``init``'s. Arguments are single (unbatched) values.
+
+    Raises
+    ------
+    ControllerError
+        If ``init`` or ``update`` raises (also ``SystemExit``) or the output breaks the
+        contract; one line naming the controller.
+    """
+    from quadctl.controllers.base import ControllerError
+    from quadctl.core.signals import ControlOutput, Measurement
+
+    name = ctrl.name
+
+    def one(g: Any, veh: Any, x: PlantState, ref: Any) -> Any:
+        meas = Measurement(pos_E=x.pos_E, vel_E=x.vel_E, quat_wxyz=x.quat_wxyz, omega_B=x.omega_B)
+        state = ctrl.init(g, veh)
+        out = ctrl.update(jnp.asarray(0.0), meas, ref.at(jnp.asarray(0.0)), state, g, veh,
+                          dt=cfg.control_period, attitude_only=cfg.attitude_only)
+        return state, out
+
+    try:
+        state, out = jax.eval_shape(one, gains, vehicle, x0, reference)
+    except (KeyboardInterrupt, MemoryError):
+        raise
+    except BaseException as exc:  # noqa: BLE001 - a user's law: one line, never a JAX traceback
+        what = "called sys.exit" if isinstance(exc, SystemExit) else f"raised {type(exc).__name__}"
+        text = str(exc).strip().splitlines()
+        detail = f": {text[0][:200]}" if text else ""
+        raise ControllerError(f"controller '{name}': init() or update() {what}{detail}") from None
+    if not isinstance(out, ControlOutput):
+        raise ControllerError(f"controller '{name}': update() must return a ControlOutput, got {type(out).__name__}")
+    for field, shape, kinds in (("wrench", (4,), "f"), ("euler_des", (3,), "f"), ("status", (), "iu")):
+        leaf = getattr(out, field)
+        got = tuple(getattr(leaf, "shape", ()))
+        kind = np.dtype(getattr(leaf, "dtype", np.float64)).kind
+        if got != shape or kind not in kinds:
+            want = "an integer scalar" if field == "status" else f"a float array of shape {shape}"
+            raise ControllerError(
+                f"controller '{name}': update() returned {field} of shape {got} and dtype "
+                f"{getattr(leaf, 'dtype', '?')}; the contract is {want}"
+            )
+    if _shapes(out.state) != _shapes(state):
+        raise ControllerError(f"controller '{name}': update() returned a state that does not match init()'s "
+                              "structure and shapes")
+
+
 def _prepare(controller: str | Controller, vehicle: str | VehicleParams, gains: Any) -> tuple[Controller, VehicleParams, Any]:
     ctrl = get_controller(controller) if isinstance(controller, str) else controller
     veh = load_vehicle(vehicle) if isinstance(vehicle, str) else vehicle
@@ -195,6 +254,7 @@ def simulate(
         dist = no_disturbance() if disturbance is None else disturbance
         _check_finite((x0, reference, dist), "simulation input")
         args = _as_f64((x0, veh, g, reference, dist, noise or SensorNoise()))
+        check_contract(ctrl, args[1], args[2], args[0], args[3], cfg)
         fn = compiled_rollout(ctrl, cfg, noise is not None)
         carry, log = fn(*args, jax.random.PRNGKey(seed))
         info = {
@@ -249,6 +309,8 @@ def simulate_batch(
             key = jax.random.PRNGKey(int(seed))
         args = _as_f64((x0, veh, g, reference, dist, noise or SensorNoise())) + (key,)
         check_work(cfg, _batch_size(args, b) or 1)
+        single = [_first(a) if n in b else a for n, a in zip(_ARGS, args)]
+        check_contract(ctrl, single[1], single[2], single[0], single[3], cfg)
         args = _shard_batch(args, b)
         fn = compiled_rollout(ctrl, cfg, noise is not None, b)
         carry, log = fn(*args)

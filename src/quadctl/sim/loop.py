@@ -127,11 +127,17 @@ def build_period(controller: Controller, cfg: SimConfig, with_noise: bool) -> An
             t, meas, ref, c.ctrl, gains, vehicle, dt=cfg.control_period, attitude_only=cfg.attitude_only
         )
         running = c.status == _OK
-        ctrl_bad = out.status != _OK
-        status = jnp.where(running, out.status, c.status).astype(jnp.int32)
+        # the contract: a finite wrench and set-point. A non-finite output ends the run as
+        # DIVERGED, and zeros stand in for it, so no NaN reaches the mixer or the log.
+        finite_out = jnp.all(jnp.isfinite(out.wrench)) & jnp.all(jnp.isfinite(out.euler_des))
+        wrench = jnp.where(finite_out, out.wrench, 0.0)
+        euler_des = jnp.where(finite_out, out.euler_des, 0.0)
+        ctrl_status = jnp.where(finite_out, out.status, _DIVERGED)
+        ctrl_bad = ctrl_status != _OK
+        status = jnp.where(running, ctrl_status, c.status).astype(jnp.int32)
         t_event = jnp.where(running & ctrl_bad, t, c.t_event)
         ctrl = _tree_where(running & ~ctrl_bad, out.state, c.ctrl)
-        rotor_cmd, saturated = mix(out.wrench, vehicle, cfg.mixer_priority)
+        rotor_cmd, saturated = mix(wrench, vehicle, cfg.mixer_priority)
         throttle = throttle_command(rotor_cmd, vehicle)
         c = c._replace(ctrl=ctrl, status=status, t_event=t_event, key=key)
         c = c._replace(sat_time=c.sat_time + jnp.where(running & saturated, cfg.control_period, 0.0))
@@ -142,8 +148,8 @@ def build_period(controller: Controller, cfg: SimConfig, with_noise: bool) -> An
             ref_pos_E=ref.pos_E,
             ref_vel_E=ref.vel_E,
             ref_euler=ref.euler,
-            euler_des=out.euler_des,
-            wrench=out.wrench,
+            euler_des=euler_des,
+            wrench=wrench,
             throttle=throttle,
             saturation=saturated.astype(float),
             status=status,

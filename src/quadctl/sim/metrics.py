@@ -17,6 +17,18 @@ AXES_ATT = ("roll", "pitch", "yaw")
 AXES_POS = ("x", "y", "z")
 
 
+NOT_DEFINED = {
+    "rise_time_s": "the response never reached 90 % of the step (or the step has zero amplitude, or comes after the end)",
+    "settling_time_s": "the response never stayed within the 2 % band (or the step has zero amplitude)",
+    "overshoot_pct": "the step has zero amplitude",
+    "steady_state_error_deg": "the step has zero amplitude",
+    "amplitude_ratio": "the run is shorter than one whole period after the first, or the sine has zero amplitude",
+    "phase_lag_s": "the run is shorter than one whole period after the first, or the sine has zero amplitude",
+    "phase_lag_deg": "the run is shorter than one whole period after the first, or the sine has zero amplitude",
+}
+"""Why a metric reads "not defined" (NaN in memory, ``null`` in ``metrics.json``)."""
+
+
 def step_metrics(t: np.ndarray, y: np.ndarray, step_time: float, initial: float, final: float, band: float = 0.02) -> dict[str, float]:
     """Rise time (0-90 %), overshoot [%], settling time (``band`` of the step) and
     steady-state error of a step from ``initial`` to ``final`` at ``step_time``.
@@ -25,8 +37,9 @@ def step_metrics(t: np.ndarray, y: np.ndarray, step_time: float, initial: float,
     NaN (reported as "not reached"); one that never settles has settling time NaN.
     """
     amp = final - initial
-    if amp == 0:
-        raise ValueError("step of zero amplitude")
+    if amp == 0 or not np.any(t >= step_time):  # nothing to rise to, or the run ends before the step: every step figure is "not defined" (NOT_DEFINED)
+        return {"rise_time_s": math.nan, "overshoot_pct": math.nan, "settling_time_s": math.nan,
+                "steady_state_error": math.nan}
     after = t >= step_time
     ta, ya = t[after] - step_time, (y[after] - initial) / amp  # normalised: 0 -> 1
     reached = np.nonzero(ya >= 0.9)[0]
@@ -60,6 +73,8 @@ def sine_metrics(t: np.ndarray, y: np.ndarray, ref: np.ndarray, omega: float, sk
     basis = np.stack([np.sin(omega * t[sel]), np.cos(omega * t[sel]), np.ones(sel.sum())], axis=1)
     (ay, by, _), *_ = np.linalg.lstsq(basis, y[sel], rcond=None)
     (ar, br, _), *_ = np.linalg.lstsq(basis, ref[sel], rcond=None)
+    if math.hypot(ar, br) == 0.0:  # a sine of zero amplitude has no ratio or phase
+        return {"amplitude_ratio": math.nan, "phase_lag_s": math.nan, "phase_lag_deg": math.nan}
     ph_y, ph_r = math.atan2(by, ay), math.atan2(br, ar)
     lag = (ph_r - ph_y + math.pi) % (2 * math.pi) - math.pi
     ratio = math.hypot(ay, by) / max(math.hypot(ar, br), 1e-300)
