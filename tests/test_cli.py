@@ -40,8 +40,8 @@ def test_simulate_gains_file(tmp_path, capsys):
     [
         (["simulate", "--controller", "nope"], "unknown controller 'nope'"),
         (["simulate", "--vehicle", "/no/such.toml"], "neither a preset"),
-        (["simulate", "--duration", "-3"], "--duration must be a positive number"),
-        (["simulate", "--duration", "nan"], "--duration must be a positive number"),
+        (["simulate", "--duration", "-3"], "argument --duration: must be a number in (0, 3600] s, got '-3'"),
+        (["simulate", "--duration", "nan"], "argument --duration: must be a number in (0, 3600] s, got 'nan'"),
         (["simulate", "--scenario", "pitch-step", "--amplitude", "95"], "Euler singularity"),
         (["simulate", "--delay", "0.0004"], "integer multiple"),
         (["simulate", "--gains", "/no/gains.toml"], "not found"),

@@ -233,7 +233,7 @@ def _fly_group(spec: CampaignSpec, runs: list[RunSpec], max_work: float = DEFAUL
 
 def _write_run(out: Path, spec: CampaignSpec, run: RunSpec, res: SimResult | None, sc: Any, error: str | None,
                key: str | None = None) -> dict:
-    from quadctl.sim.metrics import scenario_metrics
+    from quadctl.sim.metrics import json_safe, scenario_metrics
 
     d = _run_dir(out, run)
     d.mkdir(parents=True, exist_ok=True)
@@ -427,29 +427,3 @@ def load_run_metrics(out: str | Path, spec: CampaignSpec, missing: dict[str, str
             continue
         ms.append(json.loads((_run_dir(Path(out), r) / "metrics.json").read_text()))
     return ms
-
-
-def json_safe(obj: Any, where: str = "", undefined: dict[str, str] | None = None) -> Any:
-    """``obj`` with every NaN or infinite number replaced by ``None`` (valid JSON).
-
-    The top-level dict gains ``not_defined``: ``{"axes.pitch.rise_time_s": reason}``, the
-    reason from :data:`quadctl.sim.metrics.NOT_DEFINED`.
-    """
-    from quadctl.sim.metrics import NOT_DEFINED
-
-    top = undefined is None
-    undefined = {} if top else undefined
-    if isinstance(obj, dict):
-        clean = {k: json_safe(v, f"{where}.{k}" if where else str(k), undefined) for k, v in obj.items()}
-        if top and undefined:
-            clean["not_defined"] = {**clean.get("not_defined", {}), **undefined}
-        return clean
-    if isinstance(obj, (list, tuple)):
-        return [json_safe(v, f"{where}[{i}]", undefined) for i, v in enumerate(obj)]
-    if isinstance(obj, (float, np.floating)) and not math.isfinite(float(obj)):
-        name = where.rsplit(".", 1)[-1]
-        undefined[where] = NOT_DEFINED.get(name, "not defined for this run")
-        return None
-    return obj
-
-

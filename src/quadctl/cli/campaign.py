@@ -3,24 +3,33 @@
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from typing import Any
+
+from quadctl.cli.options import add_max_work, integer, text
 
 
 def add_parsers(sub: Any) -> None:
     """Register ``campaign`` on an argparse sub-parser set."""
-    p = sub.add_parser("campaign", help="run a campaign (thesis, envelope or a TOML file) and write its report")
-    p.add_argument("campaign", help="thesis, envelope, or a campaign TOML file")
-    p.add_argument("--out", default=None, help="output folder (default out/<campaign name>)")
-    p.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
+    p = sub.add_parser("campaign", help="run a campaign (thesis, envelope or a TOML file) and write its report",
+                       description="Run every run of a campaign not yet stored intact with the same inputs in "
+                       "--out, then write the report. Exit status 3 when some runs errored.")
+    p.add_argument("campaign", type=text(), help="thesis, envelope, or a campaign TOML file")
+    p.add_argument("--out", default=None, type=text(), help="output folder (default out/<campaign name>)")
+    p.add_argument("--jobs", type=integer(1, 64), default=1, help="worker processes")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--plugin", action="append", default=[], metavar="FILE", help="Python file defining a Controller to register")
+    p.add_argument("--plugin", action="append", default=[], metavar="FILE", type=text(),
+                   help="Python file defining a Controller to register")
+    add_max_work(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Handler of ``quadctl campaign``."""
     from quadctl.campaigns import build_report, load_campaign, run_campaign
+    from quadctl.campaigns.run import load_run_metrics
+    from quadctl.core.outdir import locked, prepare_out_dir
     from quadctl.controllers.plugins import load_plugin
     from quadctl.core.errors import QuadctlError
 
@@ -28,17 +37,21 @@ def run(args: argparse.Namespace) -> int:
         load_plugin(f)
     if args.jobs > 1 and args.plugin:
         raise QuadctlError("--plugin controllers are registered in this process only: use --jobs 1")
-    if args.jobs < 1:
-        raise QuadctlError(f"--jobs must be at least 1, got {args.jobs}")
     spec = load_campaign(args.campaign)
-    out = args.out or f"out/{spec.name}"
+    out = prepare_out_dir(args.out or f"out/{spec.name}")  # the name is a safe slug (CampaignFile)
     t0 = time.perf_counter()
-    counts = run_campaign(spec, out, jobs=args.jobs, progress=not args.no_progress)
-    t1 = time.perf_counter()
-    index = build_report(spec, out)
+    with locked(out):
+        counts = run_campaign(spec, out, jobs=args.jobs, progress=not args.no_progress, max_work=args.max_work)
+        t1 = time.perf_counter()
+        index = build_report(spec, out)
     t2 = time.perf_counter()
     done = ", ".join(f"{k} {v}" for k, v in sorted(counts.items())) or "nothing new to run"
     print(f"campaign {spec.name}: {len(spec.runs)} runs ({done}); flown in {t1 - t0:.1f} s, report in {t2 - t1:.1f} s")
     print(f"report: {index}")
     print(f"tables: {out}/comparison.md, {out}/tables/")
+    errored = sum(m.get("status") == "error" for m in load_run_metrics(out, spec))
+    if errored:
+        print(f"quadctl campaign: {errored} of {len(spec.runs)} runs errored (their messages are in the report)",
+              file=sys.stderr)
+        return 3
     return 0

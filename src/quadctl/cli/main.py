@@ -1,7 +1,11 @@
 """``quadctl`` command line: a thin layer over the Python API.
 
-Every user error (a :class:`quadctl.core.errors.QuadctlError`) is printed as one line on stderr
-with exit status 2; no traceback reaches the user.
+One error path: a malformed command line (:class:`quadctl.cli.options.UsageError`) and
+every user error (a :class:`quadctl.core.errors.QuadctlError`) are printed as one line on
+stderr with exit status 2; a plugin that calls ``sys.exit`` is reported the same way; an
+unexpected exception is one ``internal error`` line with status 1 (``QUADCTL_DEBUG=1``
+prints its traceback). Exit status 3 means the work ran and some of it failed (a run that
+did not end OK with ``--fail-on-status``, errored campaign runs).
 """
 
 from __future__ import annotations
@@ -9,15 +13,17 @@ from __future__ import annotations
 import argparse
 import sys
 
+from quadctl.cli.options import Parser
 from quadctl.core.errors import QuadctlError
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every sub-command registered."""
-    parser = argparse.ArgumentParser(
-        prog="quadctl", description="Nonlinear quadrotor control: simulate, tune, compare."
-    )
-    sub = parser.add_subparsers(dest="command", required=True)
+    from quadctl import __version__
+
+    parser = Parser(prog="quadctl", description="Nonlinear quadrotor control: simulate, tune, compare.")
+    parser.add_argument("--version", action="version", version=f"quadctl {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser, metavar="COMMAND")
     from quadctl.cli import simulate as simulate_cli
 
     simulate_cli.add_parsers(sub)
@@ -60,17 +66,36 @@ def main(argv: list[str] | None = None) -> int:
     # before JAX starts: whole simulation loops as one CPU function, one host device per
     # core (batches are sharded over them by simulate_batch)
     enable_fast_cpu_loops(host_devices=min(os.cpu_count() or 1, 8))
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    _enable_compilation_cache()
+    args = None
+    command = "quadctl"
     try:
+        args = build_parser().parse_args(argv)
+        command = f"quadctl {args.command}"
+        _enable_compilation_cache()
         return int(args.func(args) or 0)
     except QuadctlError as exc:
-        print(f"quadctl {args.command}: error: {exc}", file=sys.stderr)
+        print(f"{command}: error: {_one_line(str(exc))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"quadctl {args.command}: interrupted", file=sys.stderr)
+        print(f"{command}: interrupted", file=sys.stderr)
         return 130
+    except SystemExit as exc:
+        if args is None:  # --help or --version: printed already
+            return int(exc.code or 0) if isinstance(exc.code, int) else 2
+        print(f"{command}: error: the command was ended by sys.exit({exc.code!r}) (called by a plugin?)",
+              file=sys.stderr)
+        return 2
+    except Exception as exc:  # noqa: BLE001 - a bug: one line, the traceback on request
+        if os.environ.get("QUADCTL_DEBUG"):
+            raise
+        print(f"{command}: internal error: {type(exc).__name__}: {_one_line(str(exc))} "
+              "(set QUADCTL_DEBUG=1 for the traceback)", file=sys.stderr)
+        return 1
+
+
+def _one_line(text: str, limit: int = 1000) -> str:
+    text = " ".join(text.split())
+    return text if len(text) <= limit else text[:limit] + "..."
 
 
 if __name__ == "__main__":

@@ -4,11 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
-from pathlib import Path
 from typing import Any
 
-from quadctl.core.errors import QuadctlError
+from quadctl.cli.options import add_max_work, number, text
 
 
 def _controller_names() -> list[str]:
@@ -20,55 +18,62 @@ def _controller_names() -> list[str]:
 
 def add_parsers(sub: Any) -> None:
     """Register ``simulate`` and ``controllers`` on an argparse sub-parser set."""
-    from quadctl.sim.scenarios import SCENARIOS
+    from quadctl.sim.config import MAX_DELAY, MAX_DURATION, MAX_RATE_HZ, MIN_RATE_HZ
+    from quadctl.sim.scenarios import MAX_AMPLITUDE_DEG, OMEGA_RANGE, SCENARIOS
 
-    p = sub.add_parser("simulate", help="fly one scenario and write its log, plots and metrics")
-    p.add_argument("--controller", default="backstepping", help="controller name (see `quadctl controllers`)")
-    p.add_argument("--plugin", action="append", default=[], metavar="FILE",
+    p = sub.add_parser("simulate", help="fly one scenario and write its log, plots and metrics",
+                       description="Fly one scenario and write log.npz, log.csv, metrics.json and plots into --out. "
+                       "Every value is checked, and the output folder is prepared, before any work.")
+    p.add_argument("--controller", default="backstepping", type=text(64),
+                   help="controller name (see `quadctl controllers`)")
+    p.add_argument("--plugin", action="append", default=[], metavar="FILE", type=text(),
                    help="Python file defining a Controller to register (repeatable); see examples/custom_controller.py")
     p.add_argument("--scenario", default="figure8", choices=SCENARIOS)
-    p.add_argument("--vehicle", default="flyart", help="preset name (flyart, crazyflie) or TOML file")
-    p.add_argument("--gains", default=None, help="gains file (TOML) or shipped gain preset name (e.g. backstepping-cascade-tuned); default the thesis preset")
-    p.add_argument("--omega", type=float, default=None, help="sine / figure-8 frequency [rad/s]")
-    p.add_argument("--amplitude", type=float, default=None, help="step/sine amplitude or upset angle [deg]")
-    p.add_argument("--duration", type=float, default=None, help="simulated time [s]")
-    p.add_argument("--rate", type=float, default=1000.0, help="physics rate [Hz] (RK4), default 1000")
-    p.add_argument("--control-rate", type=float, default=None, help="controller rate [Hz]; default the physics rate")
-    p.add_argument("--delay", type=float, default=0.01, help="sensor transport delay [s], default 0.01")
-    p.add_argument("--log-rate", type=float, default=None, help="logging rate [Hz] (decimation)")
+    p.add_argument("--vehicle", default="flyart", type=text(), help="preset name (flyart, crazyflie) or TOML file")
+    p.add_argument("--gains", default=None, type=text(),
+                   help="gains file (TOML) or shipped gain preset name (e.g. backstepping-cascade-tuned); "
+                   "default the thesis preset")
+    p.add_argument("--omega", type=number(*OMEGA_RANGE, unit="rad/s"), default=None,
+                   help="sine / figure-8 frequency [rad/s] (only scenarios that use it); default the scenario's")
+    p.add_argument("--amplitude", type=number(-MAX_AMPLITUDE_DEG, MAX_AMPLITUDE_DEG, unit="deg"), default=None,
+                   help="step/sine amplitude or upset angle [deg] (only scenarios that use it); default the scenario's")
+    p.add_argument("--duration", type=number(0.0, MAX_DURATION, low_open=True, unit="s"), default=None,
+                   help="simulated time [s], a whole number of log periods; default the scenario's")
+    p.add_argument("--rate", type=number(MIN_RATE_HZ, MAX_RATE_HZ, unit="Hz"), default=1000.0,
+                   help="physics rate [Hz] (RK4)")
+    p.add_argument("--control-rate", type=number(0.0, MAX_RATE_HZ, low_open=True, unit="Hz"), default=None,
+                   help="controller rate [Hz], the physics rate divided by a whole number; default the physics rate")
+    p.add_argument("--delay", type=number(0.0, MAX_DELAY, unit="s"), default=0.01,
+                   help="sensor transport delay [s], a whole number of physics steps. The thesis's flights use "
+                   "0.01 s; `tune` and `analyze` default to 0.02 s, the value the thesis tuned with")
+    p.add_argument("--log-rate", type=number(0.0, MAX_RATE_HZ, low_open=True, unit="Hz"), default=None,
+                   help="logging rate [Hz], the controller rate divided by a whole number; default the controller rate")
     p.add_argument("--mixer-priority", default="thrust", choices=("thrust", "attitude"),
-                   help="what the saturated mixer keeps first: thrust (default) or roll/pitch moments")
-    p.add_argument("--out", default="out/simulate", help="output folder")
+                   help="what the saturated mixer keeps first: thrust or roll/pitch moments")
+    p.add_argument("--out", default="out/simulate", type=text(), help="output folder")
+    add_max_work(p)
     p.add_argument("--fail-on-status", action="store_true",
                    help="exit with status 3 when the run did not end OK (diverged, singular, hit the ground)")
     p.set_defaults(func=run_simulate)
 
     c = sub.add_parser("controllers", help="list the controllers, their gains and sources")
-    c.add_argument("--plugin", action="append", default=[], metavar="FILE", help="also list the controllers of FILE")
+    c.add_argument("--plugin", action="append", default=[], metavar="FILE", type=text(),
+                   help="also list the controllers of FILE")
     c.set_defaults(func=run_controllers)
 
 
-def _finite_positive(name: str, v: float | None) -> None:
-    if v is not None and not (math.isfinite(v) and v > 0):
-        raise QuadctlError(f"--{name} must be a positive number, got {v}")
-
-
 def run_simulate(args: argparse.Namespace) -> int:
-    """Handler of ``quadctl simulate``."""
+    """Handler of ``quadctl simulate``: every check first, then the flight, then the files."""
     from quadctl.controllers import get_controller
     from quadctl.controllers.gains import load_gains
+    from quadctl.controllers.plugins import load_plugin
+    from quadctl.core.outdir import prepare_out_dir
     from quadctl.sim.api import simulate
-    from quadctl.sim.config import SimConfig
-    from quadctl.sim.metrics import format_metrics, scenario_metrics
+    from quadctl.sim.config import SimConfig, check_work
+    from quadctl.sim.metrics import format_metrics, json_safe, scenario_metrics
     from quadctl.sim.plots import plot_run
     from quadctl.sim.scenarios import build_scenario
     from quadctl.vehicle import load_vehicle
-
-    for name in ("omega", "duration", "rate", "control_rate", "log_rate"):
-        _finite_positive(name.replace("_", "-"), getattr(args, name))
-    if not (math.isfinite(args.delay) and args.delay >= 0):
-        raise QuadctlError(f"--delay must be >= 0, got {args.delay}")
-    from quadctl.controllers.plugins import load_plugin
 
     for f in args.plugin:
         load_plugin(f)
@@ -87,19 +92,22 @@ def run_simulate(args: argparse.Namespace) -> int:
         log_dt=None if args.log_rate is None else 1.0 / args.log_rate,
         attitude_only=sc.attitude_only,
         mixer_priority=args.mixer_priority,
+        max_work=args.max_work,
     )
+    check_work(cfg, 1)
+    out = prepare_out_dir(args.out)  # before the flight: a bad folder fails at once
     res = simulate(
         ctrl, sc.reference, vehicle=vehicle, gains=gains, x0=sc.x0, config=cfg, disturbance=sc.disturbance,
         meta={"scenario": sc.name, "scenario_params": sc.params},
     )
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     res.save_npz(out / "log.npz")
     res.save_csv(out / "log.csv")
     metrics = scenario_metrics(res, sc)
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=2, default=str))
+    text_out = json.dumps(json_safe(metrics), indent=2, allow_nan=False, default=str)
+    (out / "metrics.json").write_text(text_out)
     plots = plot_run(res, out, float(vehicle.max_rotor_speed))
-    print(f"{ctrl.name} on {sc.name} ({vehicle.name}, {sc.duration:g} s): status {res.status_name}")
+    print(f"{ctrl.name} on {sc.name} ({vehicle.name}, {sc.duration:g} s, sensor delay {cfg.sensor_delay:g} s): "
+          f"status {res.status_name}")
     print(format_metrics(metrics))
     print(f"wrote {out / 'log.npz'}, {out / 'log.csv'}, {out / 'metrics.json'}, " + ", ".join(p.name for p in plots))
     if int(res.status) != 0:

@@ -11,6 +11,7 @@ import argparse
 import math
 from pathlib import Path
 
+from quadctl.cli.options import integer, text
 from quadctl.core.errors import QuadctlError
 from quadctl.tuning.errors import TuningError
 
@@ -36,23 +37,25 @@ def add_parsers(subparsers: argparse._SubParsersAction) -> None:
             "one PNG per axis, a gains file (gains.toml) and report.txt into --out."
         ),
     )
-    p.add_argument("--controller", required=True, help="backstepping | integral-backstepping")
-    p.add_argument("--loop", default="attitude", help="attitude (default) | position")
-    p.add_argument("--axis", default=None, help="roll|pitch|yaw or x|y|z (default: all)")
+    p.add_argument("--controller", required=True, choices=_TUNE_CONTROLLERS, help="law to tune")
+    p.add_argument("--loop", default="attitude", choices=tuple(_LOOPS), help="which loop")
+    p.add_argument("--axis", default=None, choices=_LOOPS["attitude"] + _LOOPS["position"],
+                   help="one axis of the loop (default: all)")
     p.add_argument(
-        "--weights", default=None, metavar="FILE", help="TOML weights file (docs/tuning.md)"
+        "--weights", default=None, metavar="FILE", type=text(), help="TOML weights file (docs/tuning.md)"
     )
-    p.add_argument("--delay", default="0.02", metavar="S", help="sensor delay [s] (default 0.02)")
-    p.add_argument("--out", default="quadctl-tune", metavar="DIR", help="output directory")
+    p.add_argument("--delay", default="0.02", metavar="S", type=text(64),
+                   help="sensor delay [s]: the thesis tuned with 0.02 s (simulate flies 0.01 s, 4.1.1)")
+    p.add_argument("--out", default="quadctl-tune", metavar="DIR", type=text(), help="output directory")
     p.add_argument(
-        "--inner", default="unit",
+        "--inner", default="unit", choices=("unit", "cascade"),
         help="x/y tuning model: unit (thesis: inner loop = 1) | cascade (real attitude loop)",
     )  # fmt: skip
     p.add_argument(
-        "--gains", default=None, metavar="FILE",
+        "--gains", default=None, metavar="FILE", type=text(),
         help="gains file: reference values and the inner loop's gains (default: thesis preset)",
     )  # fmt: skip
-    p.add_argument("--seed", default="0", help="seed of the multi-start sample (default 0)")
+    p.add_argument("--seed", default=0, type=integer(0, 2**32 - 1), help="seed of the multi-start sample")
     p.set_defaults(func=tune_command)
 
     a = subparsers.add_parser(
@@ -65,11 +68,13 @@ def add_parsers(subparsers: argparse._SubParsersAction) -> None:
             "thesis's unit-gain inner loop."
         ),
     )
-    a.add_argument("--controller", required=True, help=" | ".join(_ANALYZE_CONTROLLERS))
-    a.add_argument("--gains", default=None, metavar="FILE", help="gains file (default: preset)")
-    a.add_argument("--delay", default="0.02", metavar="S", help="sensor delay [s] (default 0.02)")
-    a.add_argument("--axis", default=None, help="one axis (default: all six)")
-    a.add_argument("--vehicle", default="flyart", help="vehicle preset or file (geometric only)")
+    a.add_argument("--controller", required=True, choices=_ANALYZE_CONTROLLERS, help="law to analyse")
+    a.add_argument("--gains", default=None, metavar="FILE", type=text(), help="gains file (default: preset)")
+    a.add_argument("--delay", default="0.02", metavar="S", type=text(64),
+                   help="sensor delay [s]: the thesis tuned with 0.02 s (simulate flies 0.01 s, 4.1.1)")
+    a.add_argument("--axis", default=None, choices=_LOOPS["attitude"] + _LOOPS["position"],
+                   help="one axis (default: all six)")
+    a.add_argument("--vehicle", default="flyart", type=text(), help="vehicle preset or file (geometric only)")
     a.set_defaults(func=analyze_command)
 
 
@@ -135,9 +140,9 @@ def tune_command(args: argparse.Namespace) -> int:
         if args.weights is not None
         else {ax: default_w for ax in axes}
     )
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise TuningError(f"--out '{out}' exists and is not a directory")
+    from quadctl.core.outdir import prepare_out_dir
+
+    out = prepare_out_dir(args.out)  # before the tuning: a bad folder fails at once
     lt = tune_loop(
         args.controller, args.loop, axes=axes, weights=weights, delay=delay,
         inner=args.inner, base_gains=base, seed=seed,

@@ -155,3 +155,25 @@ def format_metrics(metrics: dict[str, Any]) -> str:
     extra = {k: v for k, v in metrics.items() if k != "axes"}
     lines.append("  ".join(f"{k}={v if not isinstance(v, float) else format(v, '.4g')}" for k, v in extra.items()))
     return "\n".join(lines)
+
+
+def json_safe(obj: Any, where: str = "", undefined: dict[str, str] | None = None) -> Any:
+    """``obj`` with every NaN or infinite number replaced by ``None`` (valid JSON).
+
+    The top-level dict gains ``not_defined``: ``{"axes.pitch.rise_time_s": reason}``, the
+    reason from :data:`NOT_DEFINED`.
+    """
+    top = undefined is None
+    undefined = {} if top else undefined
+    if isinstance(obj, dict):
+        clean = {k: json_safe(v, f"{where}.{k}" if where else str(k), undefined) for k, v in obj.items()}
+        if top and undefined:
+            clean["not_defined"] = {**clean.get("not_defined", {}), **undefined}
+        return clean
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v, f"{where}[{i}]", undefined) for i, v in enumerate(obj)]
+    if isinstance(obj, (float, np.floating)) and not math.isfinite(float(obj)):
+        name = where.rsplit(".", 1)[-1]
+        undefined[where] = NOT_DEFINED.get(name, "not defined for this run")
+        return None
+    return obj
