@@ -326,7 +326,7 @@ def _sim_options(files: dict[str, str], outs: list[str], root: Path) -> dict[str
         "--gains": bad_files + ["nope"],
         "--plugin": bad_files + [str(root / "raises.py"), str(root / "exits.py"), str(root / "nothing.py")],
         "--omega": _POSITIVE_BAD + ["1e150"],
-        "--amplitude": _NUM_BAD[:6] + ["1e9", "95"],
+        "--amplitude": ["nan", "inf", "-inf", "abc", "", "1e9", "95", "-181"],
         "--duration": _POSITIVE_BAD + ["1e9", "1e-9"],
         "--rate": _POSITIVE_BAD + ["1e7", "1e-9", "3"],
         "--control-rate": _POSITIVE_BAD + ["1e-9", "7"],

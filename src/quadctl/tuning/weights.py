@@ -80,7 +80,14 @@ class Weight:
             raise TuningError(f"weight '{self.label}': coefficients must be finite")
         if num.size > den.size:
             raise TuningError(f"weight '{self.label}': must be proper (deg num <= deg den)")
-        poles = np.roots(den)
+        try:
+            with np.errstate(all="ignore"):
+                poles = np.roots(den)
+        except np.linalg.LinAlgError:
+            poles = np.array([np.nan])
+        if not np.all(np.isfinite(poles)):
+            raise TuningError(f"weight '{self.label}': the denominator's roots cannot be computed "
+                              "(coefficients too badly scaled)")
         if poles.size and np.max(poles.real) >= 0.0:
             raise TuningError(
                 f"weight '{self.label}': poles must lie in the open left half-plane, "
