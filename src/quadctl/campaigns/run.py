@@ -105,8 +105,6 @@ def run_key(spec: CampaignSpec, run: RunSpec) -> str:
     gains table, quadctl's version, the run's scenario and parameters, the campaign
     settings and the chunk size.
     """
-    import quadctl
-
     entry = _entry(spec, run)
     blob = json.dumps(
         {"run": dataclasses.asdict(run), "vehicle": _content_digest("vehicle", spec.vehicle, *_stat_key(spec.vehicle)),
@@ -114,7 +112,7 @@ def run_key(spec: CampaignSpec, run: RunSpec) -> str:
          "gains_file": None if entry.gains_file is None else _content_digest("gains", entry.gains_file,
                                                                                *_stat_key(entry.gains_file)),
          "gains": entry.gains, "mixer": entry.mixer_priority, "controller": entry.name,
-         "code": _code_digest(entry.name), "quadctl": quadctl.__version__, "chunk": _chunk_size()},
+         "code": _code_digest(entry.name), "quadctl": getattr(sys.modules.get("quadctl"), "__version__", "unknown"), "chunk": _chunk_size()},
         sort_keys=True,
     )
     return hashlib.sha256(blob.encode()).hexdigest()[:32]
@@ -219,16 +217,37 @@ def _fly_group(spec: CampaignSpec, runs: list[RunSpec], max_work: float = DEFAUL
         dists = [s.disturbance if s.disturbance is not None else no_disturbance() for s in flown]
         res = simulate_batch(
             ctrl, _stack([s.reference for s in flown]), batched=["x0", "reference", "disturbance"], vehicle=vehicle,
-            gains=gains, x0=_stack(x0s), config=cfg, disturbance=_stack(dists),
+            gains=gains, x0=_stack(x0s), config=cfg, disturbance=_stack(dists), criteria=False,
         )
     out = []
     for i, (r, s) in enumerate(zip(runs, scs)):
         one = res.run(i)
+        n = min(one.t.size, int(round(s.duration / log_dt)))  # the whole run: a chunk shares its duration
+        one = _truncate(one, n, s)
         one.meta = {**res.meta, "batched": [], "scenario": r.scenario, "scenario_id": r.scenario_id, "run_id": r.run_id,
                     "controller_label": r.controller, "controller": entry.name, "scenario_params": s.params,
                     "config": {**dataclasses.asdict(cfg), "duration": s.duration}}
         out.append((r, one, s, None))
     return out
+
+
+def _truncate(r: SimResult, n: int, scenario: Any) -> SimResult:
+    """The first ``n`` samples of a run flown in a longer batch, as if flown alone: the
+    loop's event is kept only if it falls inside, the saturation time is counted on these
+    samples only (up to the event), and the run is judged on them (:mod:`quadctl.sim.assess`)."""
+    from quadctl.sim.metrics import saturation_time
+    from quadctl.sim.assess import with_assessment
+
+    kw = {}
+    for f in dataclasses.fields(r):
+        v = getattr(r, f.name)
+        kw[f.name] = v[:n] if isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[0] == r.t.shape[0] else v
+    out = SimResult(**kw)
+    if np.isfinite(out.t_event) and out.t_event > out.t[-1] + 1e-12:  # event after this run's end
+        out.status, out.t_event = np.asarray(0), np.asarray(np.inf)
+    t_end = float(out.t_event) if np.isfinite(out.t_event) else float(out.t[-1]) + 1e-9
+    out.saturation_time = np.asarray(saturation_time(out, t_end))
+    return with_assessment(out, scenario.attitude_only, scenario.criteria)
 
 
 def _write_run(out: Path, spec: CampaignSpec, run: RunSpec, res: SimResult | None, sc: Any, error: str | None,

@@ -19,7 +19,7 @@ from quadctl.core.errors import QuadctlError
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every sub-command registered."""
-    from quadctl import __version__
+    __version__ = getattr(sys.modules.get("quadctl"), "__version__", "unknown")  # the package's own
 
     parser = Parser(prog="quadctl", description="Nonlinear quadrotor control: simulate, tune, compare.")
     parser.add_argument("--version", action="version", version=f"quadctl {__version__}")
@@ -40,32 +40,23 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _enable_compilation_cache() -> None:
-    """Persistent JAX compilation cache, so a second invocation starts fast.
+    """Persistent JAX compilation cache (``quadctl.core.compilation_cache``), so a second
+    invocation starts fast; says so when the folder cannot be used."""
+    from quadctl.core.compilation_cache import cache_problem, enable_compilation_cache
 
-    The folder is ``$QUADCTL_CACHE_DIR`` if set, else ``~/.cache/quadctl/jax``.
-    """
-    import os
-
-    import jax
-
-    path = os.environ.get("QUADCTL_CACHE_DIR") or os.path.join(os.path.expanduser("~"), ".cache", "quadctl", "jax")
-    try:
-        os.makedirs(path, exist_ok=True)
-        jax.config.update("jax_compilation_cache_dir", path)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
-    except OSError as exc:  # read-only home etc.: run uncached, and say so
-        print(f"quadctl: note: no compilation cache ({exc}); every run compiles afresh", file=sys.stderr)
+    enable_compilation_cache()
+    if cache_problem():
+        print(f"quadctl: note: no compilation cache ({cache_problem()}); every run compiles afresh", file=sys.stderr)
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``quadctl`` console script; returns the exit status."""
+    from quadctl.core.xla_flags import apply_on_import
+
+    apply_on_import()  # done by `import quadctl` already: fast XLA:CPU loops, host devices
+
     import os
 
-    from quadctl.core.xla_flags import enable_fast_cpu_loops
-
-    # before JAX starts: whole simulation loops as one CPU function, one host device per
-    # core (batches are sharded over them by simulate_batch)
-    enable_fast_cpu_loops(host_devices=min(os.cpu_count() or 1, 8))
     args = None
     command = "quadctl"
     try:

@@ -1,7 +1,9 @@
 """``simulate`` and ``simulate_batch``: the public entry points of the simulator.
 
 Both run in float64 (inside ``jax.enable_x64(True)``, so importing quadctl changes no
-global JAX setting) and reuse one compiled rollout per (controller, config, batch layout).
+global JAX setting), or in float32 when ``SimConfig.precision == "float32"`` (inside
+``jax.enable_x64(False)``, every input cast to float32: a deliberate override of the
+float64 the constructors produce) and reuse one compiled rollout per (controller, config, batch layout).
 """
 
 from __future__ import annotations
@@ -20,23 +22,29 @@ from quadctl.controllers.gains import gains_to_dict, validate_gains
 from quadctl.core.errors import QuadctlError
 from quadctl.dynamics.rigid_body import Disturbance, no_disturbance
 from quadctl.dynamics.state import PlantState, hover_state
+from quadctl.core.lie import quats_to_euler_zyx, unwrap_time
 from quadctl.sensors.sensors import SensorNoise
+from quadctl.sim.assess import DEFAULT_CRITERIA, ControlCriteria, with_assessment
 from quadctl.sim.config import SimConfig, check_work
 from quadctl.sim.loop import build_rollout
-from quadctl.sim.result import SimResult, quat_wxyz_to_euler_np
+from quadctl.sim.perturbation import Perturbation
+from quadctl.sim.result import SimResult
 from quadctl.vehicle.params import VehicleParams, load_vehicle
 
-_ARGS = ("x0", "vehicle", "gains", "reference", "disturbance", "noise", "key")
+_ARGS = ("x0", "vehicle", "gains", "reference", "disturbance", "noise", "key", "perturbation")
 
 
 @functools.lru_cache(maxsize=64)
 def compiled_rollout(controller: Controller, cfg: SimConfig, with_noise: bool, batched: tuple[str, ...] = ()) -> Any:
     """The jitted rollout for a controller and config, vmapped over the ``batched`` args.
 
-    ``batched`` names which of ``x0, vehicle, gains, reference, disturbance, noise, key``
-    carry a leading batch axis. Cached: a second call with the same settings reuses the
+    ``batched`` names which of ``x0, vehicle, gains, reference, disturbance, noise, key,
+    perturbation`` carry a leading batch axis. Cached: a second call with the same settings reuses the
     compiled function (JAX compiles once per new argument shape).
     """
+    from quadctl.core.compilation_cache import enable_compilation_cache
+
+    enable_compilation_cache()  # before the first compilation (opt-out: QUADCTL_CACHE_DIR=off)
     fn = build_rollout(controller, cfg, with_noise)
     if batched:
         unknown = set(batched) - set(_ARGS)
@@ -88,14 +96,26 @@ def _check_finite(tree: Any, what: str) -> None:
             raise QuadctlError(f"{what}: non-finite value in {jax.tree_util.keystr(path)}")
 
 
-def _as_f64(tree: Any) -> Any:
-    """Cast floating leaves to float64 (inputs built outside the x64 context are float32)."""
+def _as_float(tree: Any, dtype: Any) -> Any:
+    """Cast floating leaves to ``dtype`` (float64, or float32 in the float32 mode)."""
 
     def cast(a: Any) -> Any:
+        if isinstance(a, np.ndarray) or np.isscalar(a):
+            a = np.asarray(a)
+            return jnp.asarray(a.astype(dtype) if np.issubdtype(a.dtype, np.floating) else a)
         a = jnp.asarray(a)
-        return a.astype(jnp.float64) if jnp.issubdtype(a.dtype, jnp.floating) else a
+        return a.astype(dtype) if jnp.issubdtype(a.dtype, jnp.floating) else a
 
     return jax.tree_util.tree_map(cast, tree)
+
+
+def _as_f64(tree: Any) -> Any:
+    """Cast floating leaves to float64 (inputs built outside the x64 context are float32)."""
+    return _as_float(tree, jnp.float64)
+
+
+def _dtype(cfg: SimConfig) -> Any:
+    return np.float32 if cfg.precision == "float32" else np.float64
 
 
 def _to_result(carry: Any, log: Any, meta: dict[str, Any]) -> SimResult:
@@ -111,13 +131,13 @@ def _to_result(carry: Any, log: Any, meta: dict[str, Any]) -> SimResult:
         vel_E=np.asarray(x.vel_E),
         quat_wxyz=np.asarray(x.quat_wxyz),
         omega_B=np.asarray(x.omega_B),
-        euler=quat_wxyz_to_euler_np(np.asarray(x.quat_wxyz)),
+        euler=unwrap_time(quats_to_euler_zyx(x.quat_wxyz)),
         rotor_speed=np.asarray(x.rotor_speed),
         meas_pos_E=np.asarray(m.pos_E),
         meas_vel_E=np.asarray(m.vel_E),
         meas_quat_wxyz=np.asarray(m.quat_wxyz),
         meas_omega_B=np.asarray(m.omega_B),
-        meas_euler=quat_wxyz_to_euler_np(np.asarray(m.quat_wxyz)),
+        meas_euler=unwrap_time(quats_to_euler_zyx(m.quat_wxyz)),
         ref_pos_E=np.asarray(log.ref_pos_E),
         ref_vel_E=np.asarray(log.ref_vel_E),
         ref_euler=np.asarray(log.ref_euler),
@@ -210,6 +230,8 @@ def simulate(
     noise: SensorNoise | None = None,
     seed: int = 0,
     meta: dict[str, Any] | None = None,
+    perturbation: Perturbation | None = None,
+    criteria: ControlCriteria | None = None,
 ) -> SimResult:
     """Fly one closed-loop run.
 
@@ -233,14 +255,21 @@ def simulate(
     noise
         Sensor noise standard deviations; default noise-free.
     seed
-        PRNG seed of the noise.
+        PRNG seed of the noise (and of the turbulence).
     meta
         Extra settings to record in the result (scenario name, ...).
+    perturbation
+        Wind (with drag), faults, a run-time sensor delay (``quadctl.sim.perturbation``);
+        default none (the nominal loop).
+    criteria
+        Thresholds of the ``lost_control`` / ``unstable`` statuses
+        (:class:`quadctl.sim.assess.ControlCriteria`); default the documented ones.
 
     Returns
     -------
     SimResult
-        Time histories, status (never silent NaN) and settings.
+        Time histories, status (never silent NaN; judged by :func:`quadctl.sim.assess.assess`,
+        the reason in ``meta["status_reason"]``) and settings.
     """
     ctrl, veh, g = _prepare(controller, vehicle, gains)
     cfg = config or SimConfig()
@@ -255,8 +284,10 @@ def simulate(
         _check_finite((x0, reference, dist), "simulation input")
         args = _as_f64((x0, veh, g, reference, dist, noise or SensorNoise()))
         check_contract(ctrl, args[1], args[2], args[0], args[3], cfg)
+    with jax.enable_x64(cfg.precision == "float64"):
+        args = _as_float(args, _dtype(cfg))
         fn = compiled_rollout(ctrl, cfg, noise is not None)
-        carry, log = fn(*args, jax.random.PRNGKey(seed))
+        carry, log = fn(*args, jax.random.PRNGKey(seed), _as_float(_as_f64(perturbation), _dtype(cfg)))
         info = {
             "controller": ctrl.name,
             "vehicle": veh.name,
@@ -265,7 +296,7 @@ def simulate(
             "noise": None if noise is None else {k: float(v) for k, v in dataclasses.asdict(noise).items()},
             **(meta or {}),
         }
-        return _to_result(carry, log, info)
+        return with_assessment(_to_result(carry, log, info), cfg.attitude_only, criteria or DEFAULT_CRITERIA)
 
 
 def simulate_batch(
@@ -281,6 +312,8 @@ def simulate_batch(
     noise: SensorNoise | None = None,
     seed: int | np.ndarray = 0,
     meta: dict[str, Any] | None = None,
+    perturbation: Perturbation | None = None,
+    criteria: ControlCriteria | None | bool = None,
 ) -> SimResult:
     """Fly a batch of runs in one ``vmap``-ed call.
 
@@ -288,7 +321,9 @@ def simulate_batch(
     ``vehicle``, ``gains``, ``reference``, ``disturbance``, ``noise``, ``key`` whose
     leaves carry a leading batch axis (stack single values with
     ``jax.tree_util.tree_map(lambda *a: np.stack(a), *items)``). ``x0`` must be given when
-    it is batched. With ``key`` batched, ``seed`` is an array of seeds.
+    it is batched. With ``key`` batched, ``seed`` is an array of seeds. Each run is judged
+    as in :func:`simulate` (``criteria=False`` skips that, for callers that cut the runs
+    to shorter durations first and judge them then, as campaigns do).
     """
     ctrl, veh, g = _prepare(controller, vehicle, gains)
     cfg = config or SimConfig()
@@ -307,13 +342,17 @@ def simulate_batch(
             key = jax.vmap(jax.random.PRNGKey)(jnp.asarray(seed))
         else:
             key = jax.random.PRNGKey(int(seed))
-        args = _as_f64((x0, veh, g, reference, dist, noise or SensorNoise())) + (key,)
+        args = _as_f64((x0, veh, g, reference, dist, noise or SensorNoise())) + (key, _as_f64(perturbation))
         check_work(cfg, _batch_size(args, b) or 1)
         single = [_first(a) if n in b else a for n, a in zip(_ARGS, args)]
         check_contract(ctrl, single[1], single[2], single[0], single[3], cfg)
+    with jax.enable_x64(cfg.precision == "float64"):
+        dtype = _dtype(cfg)
+        args = _as_float(args[:6], dtype) + (args[6], _as_float(args[7], dtype))
         args = _shard_batch(args, b)
         fn = compiled_rollout(ctrl, cfg, noise is not None, b)
         carry, log = fn(*args)
         info = {"controller": ctrl.name, "vehicle": veh.name, "batched": list(b),
                 "config": dataclasses.asdict(cfg), **(meta or {})}
-        return _to_result(carry, log, info)
+        result = _to_result(carry, log, info)
+        return result if criteria is False else with_assessment(result, cfg.attitude_only, criteria or DEFAULT_CRITERIA)

@@ -5,7 +5,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from quadctl.actuators.mixer import DEFAULT_PRIORITY, PRIORITIES
 from quadctl.core.errors import QuadctlError
+from quadctl.references.feedforward import MODES as FEEDFORWARD
 
 
 class SimError(QuadctlError):
@@ -62,6 +64,13 @@ def _ratio(a: float, b: float, what: str) -> int:
     return int(n)
 
 
+PRECISIONS = ("float64", "float32")
+"""Accepted values of :attr:`SimConfig.precision`."""
+
+DEFAULT_LOG_DT = 0.005
+"""Default logging period [s]: 200 Hz, what a plot needs; the step runs at the physics rate."""
+
+
 @dataclass(frozen=True)
 class SimConfig:
     """Static settings of a run; hashable, so a compiled rollout is reused per config."""
@@ -74,8 +83,14 @@ class SimConfig:
     """Controller period [s] (zero-order hold); default ``dt``."""
     sensor_delay: float = 0.01
     """Transport delay from plant to controller [s] (thesis 4.1.1); a multiple of ``dt``."""
+    max_sensor_delay: float | None = None
+    """Capacity of the delay line [s] for runs whose delay is drawn or spikes
+    (``Perturbation``); default ``sensor_delay``. A multiple of ``dt``."""
     log_dt: float | None = None
-    """Logging period [s] (decimation); default ``control_dt``. A multiple of it."""
+    """Logging period [s] (decimation), a multiple of the controller period. Default
+    (None): :data:`DEFAULT_LOG_DT` (200 Hz) rounded to a whole number of controller
+    periods (every update when the controller is slower). Every controller update:
+    ``log_dt = control_dt`` (or ``dt``)."""
     attitude_only: bool = False
     """Fly the attitude loop alone, thrust equal to the weight (thesis 4.2.1)."""
     impact_speed: float = 1.0
@@ -86,13 +101,26 @@ class SimConfig:
     """|vel_E| beyond which the run is flagged DIVERGED [m/s]."""
     max_distance: float = 1.0e4
     """|pos_E| beyond which the run is flagged DIVERGED [m]."""
+    mixer_priority: str = DEFAULT_PRIORITY
+    """Saturation priority of the mixer: "attitude" (default: roll/pitch, then thrust, then
+    yaw, as flight stacks do) or "thrust" (thrust, then roll/pitch, then yaw); see
+    ``quadctl.actuators.mixer``."""
+    feedforward: str = "rate+acc"
+    """Which derivatives of the reference the controller is given (:data:`FEEDFORWARD`):
+    "rate+acc" (all: velocity and acceleration, jerk and snap, the attitude set-point's
+    rate and acceleration), "rate" (first derivatives only: the second and higher are
+    zeroed, as the thesis does on its sines, 3.2.1) or "none" (every derivative zeroed:
+    the laws see a reference that is constant at each instant, which reproduces the
+    thesis's 0.2 s lag on the 2 rad/s sines). See :func:`quadctl.references.feedforward`."""
+
     max_work: float = DEFAULT_MAX_WORK
     """Limit of physics steps x vehicles of one call (see :func:`check_work`)."""
     max_log_bytes: float = DEFAULT_MAX_LOG_BYTES
     """Limit of the log size of one call [bytes]."""
-    mixer_priority: str = "thrust"
-    """Saturation priority of the mixer: "thrust" (thrust, then roll/pitch, then yaw) or
-    "attitude" (roll/pitch, then thrust, then yaw); see ``quadctl.actuators.mixer``."""
+    precision: str = "float64"
+    """Floating-point precision of the rollout: "float64" (default, the reference) or
+    "float32" (about twice the batch throughput; every input is cast to float32 on entry,
+    whatever the caller's JAX mode; its accuracy against float64 is in docs/benchmarks.md)."""
 
     def __post_init__(self) -> None:
         for name in ("duration", "dt", "impact_speed", "max_rate", "max_speed", "max_distance", "max_work",
@@ -103,8 +131,12 @@ class SimConfig:
         for name, v in (("control_dt", self.control_dt), ("log_dt", self.log_dt)):
             if v is not None and (isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0)):
                 raise SimError(f"'{name}' must be a positive finite number, got {_q(v)}")
-        if self.mixer_priority not in ("thrust", "attitude"):
-            raise SimError(f"'mixer_priority' must be 'thrust' or 'attitude', got {_q(self.mixer_priority)}")
+        if self.mixer_priority not in PRIORITIES:
+            raise SimError(f"'mixer_priority' must be one of {PRIORITIES}, got {_q(self.mixer_priority)}")
+        if self.feedforward not in FEEDFORWARD:
+            raise SimError(f"'feedforward' must be one of {FEEDFORWARD}, got {_q(self.feedforward)}")
+        if self.precision not in PRECISIONS:
+            raise SimError(f"'precision' must be one of {PRECISIONS}, got {_q(self.precision)}")
         if isinstance(self.sensor_delay, bool) or not (
             isinstance(self.sensor_delay, (int, float)) and math.isfinite(self.sensor_delay) and self.sensor_delay >= 0
         ):
@@ -116,7 +148,7 @@ class SimConfig:
         if self.sensor_delay > MAX_DELAY:
             raise SimError(f"'sensor_delay' {self.sensor_delay:.6g} s is over the limit of {MAX_DELAY:g} s")
         # the ratio checks, with clear messages
-        _ = self.substeps, self.delay_steps, self.log_every
+        _ = self.substeps, self.delay_steps, self.delay_buffer_steps, self.log_every
         period = self.control_period * self.log_every
         if period > self.duration * (1 + 1e-9):
             raise SimError(f"the log period {period:.6g} s is longer than the duration {self.duration:.6g} s")
@@ -145,10 +177,20 @@ class SimConfig:
         return _ratio(self.sensor_delay, self.dt, "sensor_delay")
 
     @property
+    def delay_buffer_steps(self) -> int:
+        """Length of the delay line in physics steps: the largest delay a run can have."""
+        if self.max_sensor_delay is None:
+            return self.delay_steps
+        if not (math.isfinite(self.max_sensor_delay) and 0 <= self.max_sensor_delay <= MAX_DELAY):
+            raise SimError(f"'max_sensor_delay' must be in [0, {MAX_DELAY:g}] s, got {_q(self.max_sensor_delay)}")
+        extra = 0 if self.max_sensor_delay == 0 else _ratio(self.max_sensor_delay, self.dt, "max_sensor_delay")
+        return max(self.delay_steps, extra)
+
+    @property
     def log_every(self) -> int:
         """Controller updates per log sample."""
         if self.log_dt is None:
-            return 1
+            return max(1, round(DEFAULT_LOG_DT / self.control_period))
         return _ratio(self.log_dt, self.control_period, "log_dt (in controller periods)")
 
     @property

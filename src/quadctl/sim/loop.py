@@ -22,16 +22,31 @@ import jax.numpy as jnp
 from jax import Array
 from jax.flatten_util import ravel_pytree
 
+from quadctl.actuators.faults import faulty_throttle, rotor_effectiveness, sensor_delay_steps
 from quadctl.actuators.mixer import mix
 from quadctl.actuators.motor import throttle_command
 from quadctl.controllers.base import Controller
+from quadctl.core.lie import quat_wxyz_to_R
 from quadctl.core.signals import Measurement
 from quadctl.core.status import Status
+from quadctl.dynamics.aero import aero_force_B
 from quadctl.dynamics.rigid_body import Disturbance, ground_projection, plant_derivative
 from quadctl.dynamics.state import PlantState
-from quadctl.sensors.sensors import SensorNoise, delay_init, delay_push, measure
+from quadctl.references.feedforward import feedforward
+from quadctl.dynamics.wind import dryden_discretise, wind_init, wind_step, wind_velocity
+from quadctl.sensors.imu import sensors_init, sensors_measure
+from quadctl.sensors.sensors import (
+    SensorNoise,
+    delay_init,
+    delay_output,
+    delay_push,
+    delay_read,
+    measure,
+)
 from quadctl.sim.config import SimConfig
 from quadctl.sim.integrators import rk4_step
+from quadctl.sim.perturbation import Perturbation
+from quadctl.vehicle.derived import prepare_vehicle
 
 _OK = int(Status.OK)
 _DIVERGED = int(Status.DIVERGED)
@@ -50,6 +65,8 @@ class Carry(NamedTuple):
     key: Array
     bias: tuple[Array, Array]
     sat_time: Array
+    aux: Any = ()
+    """State of the perturbations (``Perturbation``): Dryden filter state and its key."""
 
 
 class LogRecord(NamedTuple):
@@ -77,7 +94,7 @@ def _is_bad(x: PlantState, cfg: SimConfig) -> Array:
     # (XLA:CPU pays a fixed cost per kernel): a component is bad when ``|a| <= limit`` is
     # False, which is also the case for NaN; the largest finite float bounds the leaves
     # without a limit of their own, so +-inf is caught there too.
-    big = float(jnp.finfo(jnp.float64).max)
+    big = float(jnp.finfo(x.pos_E.dtype).max)
     limits = (cfg.max_distance, cfg.max_speed, big, cfg.max_rate, big)
     leaves = (x.pos_E, x.vel_E, x.quat_wxyz, x.omega_B, x.rotor_speed)
     a = jnp.concatenate([jnp.abs(jnp.ravel(leaf)) for leaf in leaves])
@@ -86,18 +103,30 @@ def _is_bad(x: PlantState, cfg: SimConfig) -> Array:
 
 
 def build_period(controller: Controller, cfg: SimConfig, with_noise: bool) -> Any:
-    """Return ``period(carry, vehicle, gains, reference, disturbance, noise)``: one control period.
+    """Return ``period(carry, vehicle, gains, reference, disturbance, noise, env=None)``: one control period.
 
     The function is pure (not jitted) and is the exact step the rollout scans: sensors
     (delay line), controller update, mixer, throttle, then ``cfg.substeps`` RK4 physics
     steps with the throttle held (zero-order hold). It returns ``(Carry, LogRecord)``;
-    the linearisation (:mod:`quadctl.analysis.linearise`) differentiates it.
+    the linearisation (:mod:`quadctl.analysis.linearise`) differentiates it. ``env`` is
+    ``(Perturbation, DrydenDiscrete | None)`` from :func:`perturbation_env` (default: none).
     """
     dt = cfg.dt
     n_sub = cfg.substeps
     d = cfg.delay_steps
+    d_buf = cfg.delay_buffer_steps  # == d unless a larger delay line was asked for
 
-    def physics_step(c: Carry, throttle: Array, vehicle: Any, dist: Disturbance, t: Array) -> Carry:
+    def physics_step(c: Carry, throttle: Array, vehicle: Any, dist: Disturbance, t: Array, env: Any = None) -> Carry:
+        pert, disc = env if env is not None else (Perturbation(), None)
+        extra: tuple[Any, ...] = ()
+        aux = c.aux
+        if pert.wind is not None or pert.faults is not None:
+            wind_E = None
+            if pert.wind is not None:
+                wind_E = wind_velocity(t, aux["wind"], pert.wind, disc)  # held over the step
+                aux = {**aux, "wind": wind_step(aux["wind"], disc, jax.random.fold_in(aux["wind_key"], c.step))}
+            eff = None if pert.faults is None else rotor_effectiveness(t, pert.faults)
+            extra = (wind_E, eff)
         # RK4 on the state as one flat vector: one fused kernel per stage update instead of
         # one per state leaf (XLA:CPU pays a fixed cost per kernel).
         x_flat, unravel = ravel_pytree(c.x)
@@ -105,7 +134,7 @@ def build_period(controller: Controller, cfg: SimConfig, with_noise: bool) -> An
         def f_flat(tt: Array, xf: Array, *args: Any) -> Array:
             return ravel_pytree(plant_derivative(tt, unravel(xf), *args))[0]
 
-        x_new = unravel(rk4_step(f_flat, t, x_flat, dt, throttle, vehicle, dist))
+        x_new = unravel(rk4_step(f_flat, t, x_flat, dt, throttle, vehicle, dist, *extra))
         x_new, impact = ground_projection(x_new)
         bad = _is_bad(x_new, cfg)
         hit = impact > cfg.impact_speed
@@ -115,16 +144,36 @@ def build_period(controller: Controller, cfg: SimConfig, with_noise: bool) -> An
         keep_new = running & ~bad
         x = _tree_where(keep_new, x_new, c.x)
         t_event = jnp.where(running & (event != _OK), t + dt, c.t_event)
-        line = delay_push(c.line, c.x, d)  # the line holds x_{k-d} .. x_{k-1} at step k
-        return c._replace(x=x, line=line, status=status, t_event=t_event, step=c.step + 1)
+        line = delay_push(c.line, c.x, d_buf, c.step)  # the ring holds x_{k-D} .. x_{k-1} at step k
+        return c._replace(x=x, line=line, status=status, t_event=t_event, step=c.step + 1, aux=aux)
 
-    def tick(c: Carry, vehicle: Any, gains: Any, reference: Any, dist: Disturbance, noise: Any) -> tuple[Carry, LogRecord]:
+    def tick(
+        c: Carry, vehicle: Any, gains: Any, reference: Any, dist: Disturbance, noise: Any, env: Any = None
+    ) -> tuple[Carry, LogRecord]:
         t = c.step * dt
+        pert = env[0] if env is not None else Perturbation()
         key, sub = jax.random.split(c.key) if with_noise else (c.key, c.key)
-        meas = measure(c.line, c.x, d, noise if with_noise else None, sub, c.bias)
+        delayed = None
+        if pert.dynamic_delay or d_buf != d:
+            delay = d if pert.delay_steps is None else pert.delay_steps
+            if pert.faults is not None:
+                delay = sensor_delay_steps(t, delay, pert.faults)
+            delayed = delay_read(c.line, c.x, d_buf, delay, c.step)
+        if pert.sensors is None:
+            meas = measure(c.line, c.x, d, noise if with_noise else None, sub, c.bias, delayed, step=c.step)
+        else:  # IMU + motion capture (quadctl.sensors.imu) instead of the simple noise
+            model = pert.sensors
+            imu = delay_output(c.line, c.x, d, c.step) if delayed is None else delayed
+            mocap = delay_read(c.line, c.x, d_buf, model.mocap_latency_steps, c.step)
+            fresh = (c.step % model.mocap_period_steps) < n_sub
+            f_B = _specific_force_B(t, c, vehicle, dist, env)
+            skey = jax.random.fold_in(c.aux["sens_key"], c.step)
+            meas, sens = sensors_measure(model, c.aux["sens"], imu, mocap, f_B, fresh, cfg.control_period, skey)
+            c = c._replace(aux={**c.aux, "sens": sens})
         ref = reference.at(t)
         out = controller.update(
-            t, meas, ref, c.ctrl, gains, vehicle, dt=cfg.control_period, attitude_only=cfg.attitude_only
+            t, meas, feedforward(ref, cfg.feedforward), c.ctrl, gains, vehicle,
+            dt=cfg.control_period, attitude_only=cfg.attitude_only,
         )
         running = c.status == _OK
         # the contract: a finite wrench and set-point. A non-finite output ends the run as
@@ -139,6 +188,8 @@ def build_period(controller: Controller, cfg: SimConfig, with_noise: bool) -> An
         ctrl = _tree_where(running & ~ctrl_bad, out.state, c.ctrl)
         rotor_cmd, saturated = mix(wrench, vehicle, cfg.mixer_priority)
         throttle = throttle_command(rotor_cmd, vehicle)
+        if pert.faults is not None:
+            throttle = faulty_throttle(t, throttle, pert.faults, vehicle)
         c = c._replace(ctrl=ctrl, status=status, t_event=t_event, key=key)
         c = c._replace(sat_time=c.sat_time + jnp.where(running & saturated, cfg.control_period, 0.0))
         rec = LogRecord(
@@ -155,12 +206,29 @@ def build_period(controller: Controller, cfg: SimConfig, with_noise: bool) -> An
             status=status,
         )
         if n_sub == 1:
-            c = physics_step(c, throttle, vehicle, dist, t)
+            c = physics_step(c, throttle, vehicle, dist, t, env)
         else:  # a loop, not Python unrolling: XLA:CPU runs large unrolled bodies slowly
-            c = jax.lax.fori_loop(0, n_sub, lambda i, cc: physics_step(cc, throttle, vehicle, dist, t + i * dt), c)
+            c = jax.lax.fori_loop(0, n_sub, lambda i, cc: physics_step(cc, throttle, vehicle, dist, t + i * dt, env), c)
         return c, rec
 
     return tick
+
+
+def _specific_force_B(t: Array, c: Carry, vehicle: Any, dist: Disturbance, env: Any) -> Array:
+    """True specific force on the vehicle now, body axes [m/s^2]: non-gravity forces / m."""
+    pert, disc = env
+    x = c.x
+    R = quat_wxyz_to_R(x.quat_wxyz)
+    omega2 = x.rotor_speed**2
+    if pert.faults is not None:
+        omega2 = rotor_effectiveness(t, pert.faults) * omega2
+    thrust = vehicle.K_T * jnp.sum(omega2)
+    f_dist_E, f_dist_B, _ = dist.at(t)
+    force_B = jnp.array([0.0, 0.0, -thrust]) + f_dist_B + R.T @ f_dist_E
+    if pert.wind is not None:
+        wind_E = wind_velocity(t, c.aux["wind"], pert.wind, disc)
+        force_B = force_B + aero_force_B(R.T @ (x.vel_E - wind_E), x.rotor_speed, vehicle)
+    return force_B / vehicle.mass
 
 
 def initial_carry(
@@ -171,31 +239,76 @@ def initial_carry(
     gains: Any,
     key: Array,
     bias: tuple[Array, Array] = (jnp.zeros(3), jnp.zeros(3)),
+    aux: Any = (),
 ) -> Carry:
-    """The loop state at t = 0: controller reset, delay line full of ``x0``, status OK."""
+    """The loop state at t = 0: controller reset, delay line full of ``x0``, status OK.
+
+    ``aux`` is the perturbations' initial state (:func:`perturbation_env`).
+    """
     return Carry(
         x=x0,
         ctrl=controller.init(gains, vehicle),
-        line=delay_init(x0, cfg.delay_steps),
+        line=delay_init(x0, cfg.delay_buffer_steps),
         status=jnp.int32(_OK),
         t_event=jnp.asarray(jnp.inf),
         step=jnp.int32(0),
         key=key,
         bias=bias,
         sat_time=jnp.zeros(()),
+        aux=aux,
     )
 
 
+def perturbation_env(
+    perturbation: Perturbation | None, cfg: SimConfig, key: Array, x0: PlantState | None = None
+) -> tuple[Any, Any]:
+    """Prepare a run's perturbations: ``(env, aux0)`` for :func:`build_period` and the carry.
+
+    ``env = (perturbation, DrydenDiscrete | None)`` (the turbulence filters discretised once
+    per run at ``cfg.dt``); ``aux0`` their initial state: the stationary Dryden state and
+    the key of the turbulence noise, derived from ``key`` independently of the sensor noise;
+    the IMU/motion-capture state (needs ``x0``) and its key.
+    """
+    pert = Perturbation() if perturbation is None else perturbation
+    aux: Any = ()
+    disc = None
+    if pert.wind is not None:
+        wind_key = jax.random.fold_in(key, 0x57494E44)
+        if pert.wind.turbulence:
+            disc = dryden_discretise(pert.wind, cfg.dt)
+        aux = {"wind": wind_init(disc, jax.random.fold_in(key, 0x57494E45)), "wind_key": wind_key}
+    if pert.sensors is not None:
+        if x0 is None:
+            raise ValueError("perturbation_env needs x0 for a sensor model")
+        m0 = delay_output(delay_init(x0, 0), x0, 0, 0)
+        aux = {**(aux or {}), "sens": sensors_init(pert.sensors, m0, jax.random.fold_in(key, 0x53454E53)),
+               "sens_key": jax.random.fold_in(key, 0x53454E54)}
+    return (pert, disc), aux
+
+
 def build_rollout(controller: Controller, cfg: SimConfig, with_noise: bool) -> Any:
-    """Return ``rollout(x0, vehicle, gains, reference, disturbance, noise, key)``.
+    """Return ``rollout(x0, vehicle, gains, reference, disturbance, noise, key, perturbation=None)``.
 
     The function is pure (not yet jitted): it returns ``(final Carry, LogRecord)`` with
     log arrays of leading length ``cfg.n_log``. ``reference`` is any pytree with a method
-    ``at(t) -> Reference``. It scans :func:`build_period`.
+    ``at(t) -> Reference``. It scans :func:`build_period`. ``perturbation`` (a
+    :class:`Perturbation`, optional) adds wind and drag, faults and a run-time sensor delay;
+    without it the loop is the nominal one, bit for bit.
     """
     tick = build_period(controller, cfg, with_noise)
 
-    def rollout(x0: PlantState, vehicle: Any, gains: Any, reference: Any, dist: Disturbance, noise: Any, key: Array) -> tuple[Carry, LogRecord]:
+    def rollout(
+        x0: PlantState,
+        vehicle: Any,
+        gains: Any,
+        reference: Any,
+        dist: Disturbance,
+        noise: Any,
+        key: Array,
+        perturbation: Perturbation | None = None,
+    ) -> tuple[Carry, LogRecord]:
+        env, aux0 = perturbation_env(perturbation, cfg, key, x0)
+        vehicle = prepare_vehicle(vehicle)  # mixer, damping, ... once, not every step
         if with_noise:
             key, kb1, kb2 = jax.random.split(key, 3)
             bias = (
@@ -204,18 +317,18 @@ def build_rollout(controller: Controller, cfg: SimConfig, with_noise: bool) -> A
             )
         else:
             bias = (jnp.zeros(3), jnp.zeros(3))
-        c0 = initial_carry(controller, cfg, x0, vehicle, gains, key, bias)
+        c0 = initial_carry(controller, cfg, x0, vehicle, gains, key, bias, aux0)
 
         unravel_box: list[Any] = []  # filled while the scan body is traced (once)
 
         def block(c: Carry, _: Any) -> tuple[Carry, Array]:
-            c, rec = tick(c, vehicle, gains, reference, dist, noise)
+            c, rec = tick(c, vehicle, gains, reference, dist, noise, env)
             if cfg.log_every > 1:
                 sat0 = rec.saturation
 
                 def body(i: Any, cs: tuple[Carry, Array]) -> tuple[Carry, Array]:
                     cc, s = cs
-                    cc, r = tick(cc, vehicle, gains, reference, dist, noise)
+                    cc, r = tick(cc, vehicle, gains, reference, dist, noise, env)
                     return cc, s + r.saturation
 
                 c, sat = jax.lax.fori_loop(1, cfg.log_every, body, (c, sat0))

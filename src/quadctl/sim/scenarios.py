@@ -23,6 +23,7 @@ thesis's attitude tests do (4.2.1): the ground holds the translation, the attitu
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -32,10 +33,12 @@ import numpy as np
 
 from quadctl.core.conventions import ROTOR_LAYOUT
 from quadctl.core.errors import QuadctlError
+from quadctl.core.precision import float64
 from quadctl.dynamics.rigid_body import Disturbance
 from quadctl.dynamics.state import PlantState, hover_state
 from quadctl.references import Figure8
 from quadctl.references.attitude import AttitudeSignal
+from quadctl.sim.assess import DEFAULT_CRITERIA, ControlCriteria
 
 
 class ScenarioError(QuadctlError):
@@ -58,6 +61,8 @@ class Scenario:
     disturbance: Disturbance | None = None
     params: dict[str, Any] = field(default_factory=dict)
     step_time: float = 0.0
+    criteria: ControlCriteria = DEFAULT_CRITERIA
+    """Thresholds of the lost_control / unstable statuses (:mod:`quadctl.sim.assess`)."""
 
 
 SCENARIOS = (
@@ -83,6 +88,10 @@ OMEGA_RANGE = (1e-3, 100.0)
 MAX_DURATION = 3600.0
 """Longest simulated time of a scenario [s] (``SimConfig`` enforces the same bound)."""
 
+_NEAR = dataclasses.replace(DEFAULT_CRITERIA, position_envelope_m=2.0)
+"""Hover, figure-8 (1 m amplitude) and disturbance: 2 m off the reference is lost control."""
+
+
 
 def parameters_used(name: str) -> tuple[str, ...]:
     """Which of ``amplitude_deg`` and ``omega`` scenario ``name`` reads."""
@@ -107,6 +116,7 @@ def _hold(altitude: float) -> Figure8:
     return Figure8(amplitude=np.float64(0.0), omega=np.float64(1.0), altitude=np.float64(altitude))
 
 
+@float64
 def rotor_bias_disturbance(rotor: int, delta_thrust: float, arm_length: float, t_start: float = 0.0) -> Disturbance:
     """Disturbance of an extra thrust ``delta_thrust`` [N] on rotor ``rotor`` (1..4).
 
@@ -123,6 +133,7 @@ def rotor_bias_disturbance(rotor: int, delta_thrust: float, arm_length: float, t
     )
 
 
+@float64
 def build_scenario(
     name: str,
     vehicle: Any,
@@ -211,13 +222,13 @@ def build_scenario(
             params={"amplitude_deg": math.degrees(amp), "omega": w, "accel_feedforward": accel_feedforward},
         )
     if name == "hover":
-        return Scenario(name, _hold(2.0), duration or 5.0, False, "regulation", (0, 1, 2))
+        return Scenario(name, _hold(2.0), duration or 5.0, False, "regulation", (0, 1, 2), criteria=_NEAR)
     if name == "figure8":
         w = 1.35 if omega is None else omega
         ref = Figure8(amplitude=np.float64(1.0), omega=np.float64(w), altitude=np.float64(2.0))
         return Scenario(
             name, ref, duration or 20.0, False, "trajectory", (0, 1, 2),
-            params={"omega": w, "amplitude_m": 1.0, "altitude_m": 2.0},
+            params={"omega": w, "amplitude_m": 1.0, "altitude_m": 2.0}, criteria=_NEAR,
         )
     if name == "upset":
         ang = math.radians(150.0 if amplitude_deg is None else amplitude_deg)
@@ -226,11 +237,65 @@ def build_scenario(
         return Scenario(
             name, _hold(10.0), duration or 6.0, False, "regulation", (0, 1, 2), x0=x0,
             params={"initial_roll_deg": math.degrees(ang), "altitude_m": 10.0},
+            # the fall while turning over is part of the manoeuvre: the envelope is the
+            # altitude it starts from (leaving it means the ground anyway)
+            criteria=dataclasses.replace(DEFAULT_CRITERIA, position_envelope_m=10.0),
         )
     # disturbance: 10 % of the hover thrust of one rotor added on rotor 1, from t = 1 s
     dT = 0.10 * float(vehicle.weight) / 4.0
     dist = rotor_bias_disturbance(1, dT, float(vehicle.arm_length), t_start=1.0)
     return Scenario(
         name, _hold(2.0), duration or 15.0, False, "regulation", (0, 1, 2), disturbance=dist,
-        params={"rotor": 1, "delta_thrust_N": dT, "t_start_s": 1.0},
+        params={"rotor": 1, "delta_thrust_N": dT, "t_start_s": 1.0}, criteria=_NEAR,
+    )
+
+
+SETTLE_AFTER_REFERENCE_S = 2.0
+"""Default time flown after a file reference ends [s] (the reference then holds its end)."""
+
+
+def file_scenario(
+    path: str | Any,
+    vehicle: Any,
+    *,
+    kind: str = "waypoints",
+    duration: float | None = None,
+    tolerance_m: float = 0.001,
+    tolerance_rad: float = 0.001,
+) -> Scenario:
+    """A position scenario flying the reference in ``path`` (see :mod:`quadctl.references.files`).
+
+    The vehicle starts hovering at the reference's first point and yaw; the run lasts until
+    the reference ends plus :data:`SETTLE_AFTER_REFERENCE_S` unless ``duration`` [s] is
+    given. ``params`` records the file, its kind, its segments and, for samples, the fit
+    error of the smoothing spline.
+
+    Raises
+    ------
+    ReferenceFileError
+        A defect of the file, naming its line.
+    ScenarioError
+        A non-positive duration.
+    """
+    from quadctl.references.files import load_reference
+    from quadctl.references.piecewise import evaluate
+
+    _positive("duration", duration)
+    loaded = load_reference(path, kind, tolerance_m=tolerance_m, tolerance_rad=tolerance_rad)
+    start = evaluate(loaded.reference, np.array([loaded.reference.t_start]))[0]
+    x0 = hover_state(
+        vehicle, pos_E=start[0, :3], euler=np.array([0.0, 0.0, start[0, 3]]), vel_E=start[1, :3]
+    )
+    params = loaded.describe()
+    return Scenario(
+        name=f"file:{loaded.path.name}",
+        reference=loaded.reference,
+        duration=duration or loaded.t_end + SETTLE_AFTER_REFERENCE_S,
+        attitude_only=False,
+        kind="trajectory",
+        axes=(0, 1, 2),
+        x0=x0,
+        params={**params, "waypoints": loaded.positions.tolist()}
+        if kind == "waypoints"
+        else params,
     )

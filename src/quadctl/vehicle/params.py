@@ -7,6 +7,7 @@ here, as properties, so that they also work on traced (batched) parameters.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from importlib import resources
@@ -18,6 +19,7 @@ import numpy as np
 from jax import Array
 from pydantic import Field, StringConstraints, model_validator
 
+from quadctl.core.precision import float64
 from quadctl.core.conventions import AIR_DENSITY, GRAVITY, ROTOR_LAYOUT
 from quadctl.core.errors import QuadctlError
 from quadctl.core.pytree import pytree_dataclass, static_field
@@ -56,6 +58,12 @@ class VehicleParams:
     """Static gain of the motor model Omega/Th [rad/s per throttle unit] (4.1)."""
     motor_time_constant: Array
     """Motor time constant tau [s] (4.1)."""
+    drag_linear: Array = dataclasses.field(default_factory=lambda: np.zeros(3))
+    """Linear body drag per body axis [N s/m], (3,) (:mod:`quadctl.dynamics.aero`)."""
+    drag_quadratic: Array = dataclasses.field(default_factory=lambda: np.zeros(3))
+    """Quadratic body drag rho C_D A / 2 per body axis [N s^2/m^2], (3,)."""
+    rotor_drag: Array = dataclasses.field(default_factory=lambda: np.zeros(3))
+    """Rotor (induced) drag per body axis [N s/m per rad/s of summed rotor speed], (3,)."""
     name: str = static_field("custom")
     """Preset or file name (static)."""
 
@@ -158,6 +166,9 @@ BOUNDS: dict[str, tuple[float, float]] = {
     "max_rotor_speed": (1.0, 1e5),  # rad/s
     "motor_gain": (1e-3, 1e6),  # rad/s per throttle unit
     "motor_time_constant": (1e-5, 10.0),  # s
+    "drag_linear": (0.0, 1e3),  # N s/m, each body axis
+    "drag_quadratic": (0.0, 1e3),  # N s^2/m^2, each body axis
+    "rotor_drag": (0.0, 1.0),  # N s/m per rad/s of summed rotor speed, each body axis
 }
 
 
@@ -183,6 +194,9 @@ class VehicleFile(FileModel):
     max_rotor_speed: _b("max_rotor_speed")
     motor_gain: _b("motor_gain")
     motor_time_constant: _b("motor_time_constant")
+    drag_linear: Annotated[list[_b("drag_linear")], Field(min_length=3, max_length=3)] = [0.0, 0.0, 0.0]
+    drag_quadratic: Annotated[list[_b("drag_quadratic")], Field(min_length=3, max_length=3)] = [0.0, 0.0, 0.0]
+    rotor_drag: Annotated[list[_b("rotor_drag")], Field(min_length=3, max_length=3)] = [0.0, 0.0, 0.0]
 
     @model_validator(mode="after")
     def _physics(self) -> VehicleFile:
@@ -213,6 +227,7 @@ class VehicleFile(FileModel):
         return self.thrust_coefficient * self.air_density * math.pi * r**2 * r**2  # (2.35)
 
 
+@float64
 def vehicle_from_dict(d: dict[str, Any], source: str = "vehicle") -> VehicleParams:
     """Validate a vehicle table (TOML keys, SI units) and build ``VehicleParams``.
 
@@ -238,6 +253,9 @@ def vehicle_from_dict(d: dict[str, Any], source: str = "vehicle") -> VehiclePara
         max_rotor_speed=f(m.max_rotor_speed),
         motor_gain=f(m.motor_gain),
         motor_time_constant=f(m.motor_time_constant),
+        drag_linear=np.array(m.drag_linear, dtype=np.float64),
+        drag_quadratic=np.array(m.drag_quadratic, dtype=np.float64),
+        rotor_drag=np.array(m.rotor_drag, dtype=np.float64),
         name=m.name,
     )
     _check_derived(vehicle, source)
@@ -267,6 +285,7 @@ def list_presets() -> list[str]:
     return sorted(p.name[:-5] for p in files if p.name.endswith(".toml"))
 
 
+@float64
 def load_vehicle(name_or_path: str | Path = "flyart") -> VehicleParams:
     """Load a preset by name (``flyart``, ``crazyflie``) or a user TOML file by path.
 
