@@ -26,9 +26,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
-from hypothesis import HealthCheck, given, seed, settings  # noqa: E402
-
 import fuzz_inputs as fz  # noqa: E402
+from hypothesis import HealthCheck, given, seed, settings  # noqa: E402
 
 
 def fuzz_loaders(n: int, seed_value: int) -> dict[str, collections.Counter]:
@@ -42,8 +41,13 @@ def fuzz_loaders(n: int, seed_value: int) -> dict[str, collections.Counter]:
         with tempfile.TemporaryDirectory() as tmp:
 
             @seed(seed_value)
-            @settings(max_examples=n, database=None, deadline=None, derandomize=False,
-                      suppress_health_check=list(HealthCheck))
+            @settings(
+                max_examples=n,
+                database=None,
+                deadline=None,
+                derandomize=False,
+                suppress_health_check=list(HealthCheck),
+            )
             @given(data=strat())
             def run(data: bytes) -> None:
                 counts[fz.classify(kind, data, Path(tmp))] += 1
@@ -124,7 +128,9 @@ def fuzz_cli(n: int, seed_value: int, timeout: float) -> tuple[collections.Count
         argvs: list[list[str]] = []
 
         @seed(seed_value)
-        @settings(max_examples=n, database=None, deadline=None, suppress_health_check=list(HealthCheck))
+        @settings(
+            max_examples=n, database=None, deadline=None, suppress_health_check=list(HealthCheck)
+        )
         @given(argv=fz.bad_command_lines(root))
         def collect(argv: list[str]) -> None:
             argvs.append(argv)
@@ -159,10 +165,16 @@ def main() -> None:
     if not a.skip_loaders:
         for kind, counts in fuzz_loaders(a.documents, a.seed).items():
             total = sum(counts.values())
-            print(f"{kind}: {total} documents: " + ", ".join(f"{k} {v}" for k, v in counts.most_common()))
+            print(
+                f"{kind}: {total} documents: "
+                + ", ".join(f"{k} {v}" for k, v in counts.most_common())
+            )
     if not a.skip_cli:
         counts, examples = fuzz_cli(a.commands, a.seed, a.timeout)
-        print(f"cli: {sum(counts.values())} invocations: " + ", ".join(f"{k} {v}" for k, v in counts.most_common()))
+        print(
+            f"cli: {sum(counts.values())} invocations: "
+            + ", ".join(f"{k} {v}" for k, v in counts.most_common())
+        )
         for ex in examples:
             print("  ", ex)
 

@@ -38,7 +38,9 @@ def _toml_value(v: Any) -> str:
     if isinstance(v, list):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     if isinstance(v, dict):
-        return "{" + ", ".join(f"{json.dumps(str(k))} = {_toml_value(x)}" for k, x in v.items()) + "}"
+        return (
+            "{" + ", ".join(f"{json.dumps(str(k))} = {_toml_value(x)}" for k, x in v.items()) + "}"
+        )
     raise TypeError(type(v))
 
 
@@ -50,10 +52,38 @@ def to_toml(doc: dict[str, Any]) -> str:
 # ----------------------------------------------------------------------------- values
 
 SPECIAL_FLOATS = [
-    0.0, -0.0, -1.0, 1e-300, 1e-90, 1e-310, 5e-324, 1e160, 1e300, 1.7e308, 1e9, 1e7, 3.0, 0.0105,
-    float("nan"), float("inf"), float("-inf"), 1e-9, 7.0,
+    0.0,
+    -0.0,
+    -1.0,
+    1e-300,
+    1e-90,
+    1e-310,
+    5e-324,
+    1e160,
+    1e300,
+    1.7e308,
+    1e9,
+    1e7,
+    3.0,
+    0.0105,
+    float("nan"),
+    float("inf"),
+    float("-inf"),
+    1e-9,
+    7.0,
 ]
-SPECIAL_STRINGS = ["", "../../X", "/abs/dir/README", "a" * 300, "x\x00y", "nan", "a/b", ".", "..", "é"]
+SPECIAL_STRINGS = [
+    "",
+    "../../X",
+    "/abs/dir/README",
+    "a" * 300,
+    "x\x00y",
+    "nan",
+    "a/b",
+    ".",
+    "..",
+    "é",
+]
 
 scalars = st.one_of(
     st.sampled_from(SPECIAL_FLOATS),
@@ -112,7 +142,9 @@ def mutated_document(draw: Any, base: dict[str, Any]) -> dict[str, Any]:
         elif op == "delete":
             del parent[path[-1]]
         elif isinstance(parent, dict):
-            parent[draw(st.sampled_from(["bogus", "colour", "x" * 300]))] = copy.deepcopy(draw(hostile))
+            parent[draw(st.sampled_from(["bogus", "colour", "x" * 300]))] = copy.deepcopy(
+                draw(hostile)
+            )
     return doc
 
 
@@ -165,13 +197,21 @@ CAMPAIGN = {
     ],
     "scenarios": [
         {"id": "ps", "scenario": "pitch-step", "amplitude_deg": 20.0, "duration_s": 1.0},
-        {"id": "f8", "scenario": "figure8", "omega_rad_s": [0.5, 1.0], "duration_s": 2.0,
-         "controllers": ["bs"]},
+        {
+            "id": "f8",
+            "scenario": "figure8",
+            "omega_rad_s": [0.5, 1.0],
+            "duration_s": 2.0,
+            "controllers": ["bs"],
+        },
     ],
     "metrics": ["rise_time_s", "status"],
 }
-WEIGHTS = {"S": {"wB": 3.0, "M": 2.0}, "KS": {"num": [1.0, 18.09], "den": [45.0, 2713.5]},
-           "axis": {"yaw": {"T": {"wB": 5.0}}}}
+WEIGHTS = {
+    "S": {"wB": 3.0, "M": 2.0},
+    "KS": {"num": [1.0, 18.09], "den": [45.0, 2713.5]},
+    "axis": {"yaw": {"T": {"wB": 5.0}}},
+}
 
 
 def vehicle_files() -> Any:
@@ -210,10 +250,17 @@ def load_with(kind: str, path: Path) -> Any:
         return load_campaign(path)
     from quadctl.tuning.weights import load_weights_file, thesis_weights
 
-    return load_weights_file(path, thesis_weights("backstepping", "attitude"), ("roll", "pitch", "yaw"))
+    return load_weights_file(
+        path, thesis_weights("backstepping", "attitude"), ("roll", "pitch", "yaw")
+    )
 
 
-STRATEGIES = {"vehicle": vehicle_files, "gains": gains_files, "campaign": campaign_files, "weights": weights_files}
+STRATEGIES = {
+    "vehicle": vehicle_files,
+    "gains": gains_files,
+    "campaign": campaign_files,
+    "weights": weights_files,
+}
 
 
 def accepted_defect(kind: str, obj: Any) -> str | None:
@@ -221,8 +268,15 @@ def accepted_defect(kind: str, obj: Any) -> str | None:
     import numpy as np
 
     if kind == "vehicle":
-        derived = [obj.hover_rotor_speed, obj.max_throttle, obj.damping, obj.mixer, obj.mixer_inv,
-                   obj.thrust_coefficient, obj.weight]
+        derived = [
+            obj.hover_rotor_speed,
+            obj.max_throttle,
+            obj.damping,
+            obj.mixer,
+            obj.mixer_inv,
+            obj.thrust_coefficient,
+            obj.weight,
+        ]
         with np.errstate(all="ignore"):
             if not all(np.all(np.isfinite(np.asarray(d))) for d in derived):
                 return "non-finite derived quantity"
@@ -324,7 +378,8 @@ def _sim_options(files: dict[str, str], outs: list[str], root: Path) -> dict[str
         "--scenario": ["nope", "figure-9"],
         "--vehicle": bad_files + ["nope"],
         "--gains": bad_files + ["nope"],
-        "--plugin": bad_files + [str(root / "raises.py"), str(root / "exits.py"), str(root / "nothing.py")],
+        "--plugin": bad_files
+        + [str(root / "raises.py"), str(root / "exits.py"), str(root / "nothing.py")],
         "--omega": _POSITIVE_BAD + ["1e150"],
         "--amplitude": ["nan", "inf", "-inf", "abc", "", "1e9", "95", "-181"],
         "--duration": _POSITIVE_BAD + ["1e9", "1e-9"],
@@ -348,9 +403,15 @@ def bad_command_lines(draw: Any, root: Path) -> list[str]:
     files = hostile_files(root / "files")
     outs = hostile_outs(root / "files")
     good_out = str(root / "out")
-    cmd = draw(st.sampled_from(["simulate"] * 5 + ["campaign"] * 2 + ["tune", "analyze", "controllers", "top"]))
+    cmd = draw(
+        st.sampled_from(
+            ["simulate"] * 5 + ["campaign"] * 2 + ["tune", "analyze", "controllers", "top"]
+        )
+    )
     if cmd == "top":
-        return draw(st.sampled_from([[], ["fly"], ["--bogus"], ["simulate", "--help=3"], ["--version=1"]]))
+        return draw(
+            st.sampled_from([[], ["fly"], ["--bogus"], ["simulate", "--help=3"], ["--version=1"]])
+        )
     if cmd == "simulate":
         opts = _sim_options(files, outs, root)
         opt = draw(st.sampled_from(sorted(opts)))
@@ -360,10 +421,28 @@ def bad_command_lines(draw: Any, root: Path) -> list[str]:
             argv = ["simulate", "--duration", "0.2", "--out", good_out]
         return argv + [opt, val]
     if cmd == "campaign":
-        which = draw(st.sampled_from(
-            ["missing", "dir", "latin1", "garbage", "empty", "long", "fifo", "nope", "escape",
-             "zero_runs", "label_escape", "id_abs", "bad_delay", "bad_log", "jobs", "out"]
-        ))
+        which = draw(
+            st.sampled_from(
+                [
+                    "missing",
+                    "dir",
+                    "latin1",
+                    "garbage",
+                    "empty",
+                    "long",
+                    "fifo",
+                    "nope",
+                    "escape",
+                    "zero_runs",
+                    "label_escape",
+                    "id_abs",
+                    "bad_delay",
+                    "bad_log",
+                    "jobs",
+                    "out",
+                ]
+            )
+        )
         if which in files:
             return ["campaign", files[which], "--out", good_out, "--no-progress"]
         if which == "nope":
@@ -401,7 +480,15 @@ def bad_command_lines(draw: Any, root: Path) -> list[str]:
             "--vehicle": list(files.values()) + ["nope"],
         }
         opt = draw(st.sampled_from(sorted(opts)))
-        base = ["analyze", "--controller", "geometric" if opt == "--vehicle" else "backstepping", "--axis", "roll"]
+        base = [
+            "analyze",
+            "--controller",
+            "geometric" if opt == "--vehicle" else "backstepping",
+            "--axis",
+            "roll",
+        ]
         return base + [opt, draw(st.sampled_from(opts[opt]))]
-    bad = list(files.values()) + [str(root / "files" / n) for n in ("raises.py", "exits.py", "nothing.py")]
+    bad = list(files.values()) + [
+        str(root / "files" / n) for n in ("raises.py", "exits.py", "nothing.py")
+    ]
     return ["controllers", "--plugin", draw(st.sampled_from(bad))]

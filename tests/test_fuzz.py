@@ -20,10 +20,9 @@ import subprocess
 import sys
 from pathlib import Path
 
+import fuzz_inputs as fz
 import pytest
 from hypothesis import HealthCheck, given, seed, settings
-
-import fuzz_inputs as fz
 
 SEED = 20261215
 DOCUMENTS = 1000
@@ -37,8 +36,13 @@ def test_loader_fuzz_only_quadctl_errors(kind: str, tmp_path: Path) -> None:
     examples: dict[str, bytes] = {}
 
     @seed(SEED)
-    @settings(max_examples=DOCUMENTS, database=None, deadline=None, derandomize=True,
-              suppress_health_check=list(HealthCheck))
+    @settings(
+        max_examples=DOCUMENTS,
+        database=None,
+        deadline=None,
+        derandomize=True,
+        suppress_health_check=list(HealthCheck),
+    )
     @given(data=fz.STRATEGIES[kind]())
     def run(data: bytes) -> None:
         outcome = fz.classify(kind, data, tmp_path)
@@ -48,8 +52,12 @@ def test_loader_fuzz_only_quadctl_errors(kind: str, tmp_path: Path) -> None:
     run()
     assert sum(outcomes.values()) >= DOCUMENTS
     bad = {k: v for k, v in outcomes.items() if k not in ("ok", "quadctl")}
-    assert not bad, f"{kind}: {dict(outcomes)}; first of each: { {k: examples[k][:200] for k in bad} }"
-    assert outcomes["quadctl"] > DOCUMENTS // 2 and outcomes["ok"] > 0  # the fuzzer reaches both sides
+    assert not bad, (
+        f"{kind}: {dict(outcomes)}; first of each: { {k: examples[k][:200] for k in bad} }"
+    )
+    assert (
+        outcomes["quadctl"] > DOCUMENTS // 2 and outcomes["ok"] > 0
+    )  # the fuzzer reaches both sides
 
 
 class _Hang(BaseException):
@@ -85,18 +93,27 @@ def _tree(root: Path) -> set[str]:
     return {str(p) for p in root.rglob("*")}
 
 
-def test_cli_fuzz_one_line_errors_nothing_outside_out(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_cli_fuzz_one_line_errors_nothing_outside_out(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """210 malformed invocations: each refused (status 2) in one line, fast, writing nothing."""
     root = tmp_path / "fuzz"
     work = root / "cwd" / "a" / "b"
     work.mkdir(parents=True)
     monkeypatch.chdir(work)
-    monkeypatch.setenv("QUADCTL_CACHE_DIR", os.environ.get("QUADCTL_TEST_JAX_CACHE", str(tmp_path / "cache")))
+    monkeypatch.setenv(
+        "QUADCTL_CACHE_DIR", os.environ.get("QUADCTL_TEST_JAX_CACHE", str(tmp_path / "cache"))
+    )
     argvs: list[list[str]] = []
 
     @seed(SEED)
-    @settings(max_examples=COMMANDS, database=None, deadline=None, derandomize=True,
-              suppress_health_check=list(HealthCheck))
+    @settings(
+        max_examples=COMMANDS,
+        database=None,
+        deadline=None,
+        derandomize=True,
+        suppress_health_check=list(HealthCheck),
+    )
     @given(argv=fz.bad_command_lines(root))
     def collect(argv: list[str]) -> None:
         argvs.append(argv)
@@ -122,15 +139,26 @@ def test_cli_fuzz_one_line_errors_nothing_outside_out(tmp_path: Path, monkeypatc
     "argv, match",
     [
         (["simulate", "--rate", "1e308"], "argument --rate: must be a number in [10, 100000] Hz"),
-        (["tune", "--controller", "backstepping", "--seed", "-1"], "argument --seed: must be an integer"),
+        (
+            ["tune", "--controller", "backstepping", "--seed", "-1"],
+            "argument --seed: must be an integer",
+        ),
     ],
 )
 def test_cli_subprocess_no_traceback(argv: list[str], match: str, tmp_path: Path) -> None:
     """The real command in a fresh process: one line on stderr, status 2, no traceback."""
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parent.parent / "src"),
-           "QUADCTL_CACHE_DIR": str(tmp_path / "cache")}
-    p = subprocess.run([sys.executable, "-m", "quadctl.cli", *argv, "--out", str(tmp_path / "o")],
-                       capture_output=True, text=True, env=env, timeout=120)
+    env = {
+        **os.environ,
+        "PYTHONPATH": str(Path(__file__).resolve().parent.parent / "src"),
+        "QUADCTL_CACHE_DIR": str(tmp_path / "cache"),
+    }
+    p = subprocess.run(
+        [sys.executable, "-m", "quadctl.cli", *argv, "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+    )
     lines = p.stderr.strip().splitlines()
     assert p.returncode == 2 and len(lines) == 1 and match in lines[0], p.stderr
     assert "Traceback" not in p.stderr and not (tmp_path / "o").exists()

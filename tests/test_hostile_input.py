@@ -3,7 +3,8 @@ only quadctl errors, the output folder is checked first, metrics that cannot be 
 are "not defined", work is bounded, campaign settings are checked with the file, the
 result store detects corruption and stale inputs, a run's numbers do not depend on its
 batch, plugins keep the contract, and the smaller ones (seed, quoting, NaN in JSON, zero
-gains, wrong types, unused options, permissions)."""
+gains, wrong types, unused options, permissions).
+"""
 
 from __future__ import annotations
 
@@ -18,6 +19,7 @@ import stat
 import warnings
 from pathlib import Path
 
+import fuzz_inputs as fz
 import numpy as np
 import pytest
 
@@ -34,8 +36,6 @@ from quadctl.sim.metrics import sine_metrics, step_metrics
 from quadctl.tuning.errors import WeightsError
 from quadctl.tuning.weights import load_weights_file, thesis_weights
 from quadctl.vehicle import VehicleError, load_vehicle
-
-import fuzz_inputs as fz
 
 BASE = {
     "name": "hostile",
@@ -73,7 +73,9 @@ def flown(tmp_path_factory: pytest.TempPathFactory) -> tuple:
 
 def _arrays(path: Path) -> dict[str, np.ndarray]:
     with np.load(path) as d:
-        return {k: d[k] for k in ("pos_E", "quat_wxyz", "omega_B", "rotor_speed", "wrench", "throttle")}
+        return {
+            k: d[k] for k in ("pos_E", "quat_wxyz", "omega_B", "rotor_speed", "wrench", "throttle")
+        }
 
 
 # ------------------------------------------------------------------ 1. paths stay inside --out
@@ -132,8 +134,13 @@ def _vehicle_text(**changes: object) -> str:
 
 @pytest.mark.parametrize(
     "changes, key",
-    [({"prop_radius": 1e-90}, "prop_radius"), ({"prop_radius": 1e160}, "prop_radius"),
-     ({"mass": 1e-300}, "mass"), ({"motor_gain": 1e-310}, "motor_gain"), ({"name": {"a": 1}}, "name")],
+    [
+        ({"prop_radius": 1e-90}, "prop_radius"),
+        ({"prop_radius": 1e160}, "prop_radius"),
+        ({"mass": 1e-300}, "mass"),
+        ({"motor_gain": 1e-310}, "motor_gain"),
+        ({"name": {"a": 1}}, "name"),
+    ],
 )
 def test_vehicle_bounds_name_the_key(changes: dict, key: str, tmp_path: Path) -> None:
     p = tmp_path / "v.toml"
@@ -150,20 +157,24 @@ def _loaders(tmp_path: Path) -> dict:
         "vehicle": (VehicleError, lambda p: load_vehicle(p), fz.to_toml(fz.VEHICLE)),
         "gains": (GainsError, lambda p: load_gains("backstepping", p), fz.to_toml(fz.GAINS)),
         "campaign": (CampaignError, lambda p: load_campaign(p), fz.to_toml(BASE)),
-        "weights": (WeightsError, lambda p: load_weights_file(p, base, ("roll", "pitch", "yaw")),
-                    fz.to_toml(fz.WEIGHTS)),
+        "weights": (
+            WeightsError,
+            lambda p: load_weights_file(p, base, ("roll", "pitch", "yaw")),
+            fz.to_toml(fz.WEIGHTS),
+        ),
     }
 
 
 @pytest.mark.parametrize("kind", ["vehicle", "gains", "campaign", "weights"])
-def test_each_file_kind_refuses_unreadable_files_with_its_own_error(kind: str, tmp_path: Path,
-                                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+def test_each_file_kind_refuses_unreadable_files_with_its_own_error(
+    kind: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     error, load, text = _loaders(tmp_path)[kind]
     good = tmp_path / "good.toml"
     good.write_bytes(b"\xef\xbb\xbf" + text.encode())  # a byte-order mark is fine
     load(good)
     cases = {
-        "latin1.toml": (text + '\n# caf\xe9\n').encode("latin-1"),
+        "latin1.toml": (text + "\n# caf\xe9\n").encode("latin-1"),
         "truncated.toml": text.encode()[: len(text) // 2],
     }
     for name, data in cases.items():
@@ -171,8 +182,11 @@ def test_each_file_kind_refuses_unreadable_files_with_its_own_error(kind: str, t
         with pytest.raises(error, match="not UTF-8|not valid TOML|key '"):
             load(tmp_path / name)
     (tmp_path / "adir").mkdir()
-    for bad, match in ((tmp_path / "adir", "is a folder"), (tmp_path / ("L" * 300 + ".toml"), "too long"),
-                       (tmp_path / "plain" / "x.toml", "not found|Not a directory")):
+    for bad, match in (
+        (tmp_path / "adir", "is a folder"),
+        (tmp_path / ("L" * 300 + ".toml"), "too long"),
+        (tmp_path / "plain" / "x.toml", "not found|Not a directory"),
+    ):
         (tmp_path / "plain").write_text("")
         with pytest.raises(error, match=match):
             load(bad)
@@ -180,7 +194,9 @@ def test_each_file_kind_refuses_unreadable_files_with_its_own_error(kind: str, t
     def denied(self: Path) -> bytes:
         raise PermissionError(13, "Permission denied")
 
-    monkeypatch.setattr(Path, "read_bytes", denied)  # the tests run as root: chmod would not stop them
+    monkeypatch.setattr(
+        Path, "read_bytes", denied
+    )  # the tests run as root: chmod would not stop them
     with pytest.raises(error, match="cannot read it \\(Permission denied\\)"):
         load(good)
 
@@ -192,10 +208,16 @@ def test_each_file_kind_refuses_unreadable_files_with_its_own_error(kind: str, t
         ({"settings": 5}, "key 'settings'"),
         ({"controllers": 5}, "key 'controllers'"),
         ({"scenarios": 5}, "key 'scenarios'"),
-        ({"controllers": [{"name": "backstepping", "gains": [[1]]}]}, "key 'controllers\\[0\\].gains'"),
+        (
+            {"controllers": [{"name": "backstepping", "gains": [[1]]}]},
+            "key 'controllers\\[0\\].gains'",
+        ),
         ({"metrics": [[1]]}, "key 'metrics\\[0\\]'"),
         ({"controllers": []}, "key 'controllers'"),
-        ({"scenarios": [{"scenario": "pitch-step", "controllers": []}]}, "key 'scenarios\\[0\\].controllers'"),
+        (
+            {"scenarios": [{"scenario": "pitch-step", "controllers": []}]},
+            "key 'scenarios\\[0\\].controllers'",
+        ),
         ({"name": {"a": 1}}, "key 'name': Input should be a valid string"),
     ],
 )
@@ -220,11 +242,15 @@ def test_bad_out_fails_before_any_work(tmp_path: Path, monkeypatch: pytest.Monke
     (tmp_path / "file").write_text("x")
     camp = tmp_path / "c.toml"
     camp.write_text(fz.to_toml(BASE))
-    for out, match in ((tmp_path / "file", "exists and is not a folder"),
-                       (tmp_path / "file" / "sub", "a part of the path is a file"),
-                       (tmp_path / ("O" * 300), "too long")):
-        for argv in (["simulate", "--scenario", "pitch-step", "--duration", "1", "--out", str(out)],
-                     ["campaign", str(camp), "--out", str(out), "--no-progress"]):
+    for out, match in (
+        (tmp_path / "file", "exists and is not a folder"),
+        (tmp_path / "file" / "sub", "a part of the path is a file"),
+        (tmp_path / ("O" * 300), "too long"),
+    ):
+        for argv in (
+            ["simulate", "--scenario", "pitch-step", "--duration", "1", "--out", str(out)],
+            ["campaign", str(camp), "--out", str(out), "--no-progress"],
+        ):
             rc, err = _cli(argv)
             assert rc == 2 and len(err) == 1 and match in err[0], (argv, err)
 
@@ -234,8 +260,12 @@ def test_bad_out_fails_before_any_work(tmp_path: Path, monkeypatch: pytest.Monke
 
 def test_undefined_metrics_are_nan_not_errors() -> None:
     t = np.linspace(0.0, 1.0, 101)
-    assert all(math.isnan(v) for v in step_metrics(t, 0 * t, 0.5, 0.0, 0.0).values())  # zero amplitude
-    assert all(math.isnan(v) for v in step_metrics(t, t, 2.0, 0.0, 1.0).values())  # ends before the step
+    assert all(
+        math.isnan(v) for v in step_metrics(t, 0 * t, 0.5, 0.0, 0.0).values()
+    )  # zero amplitude
+    assert all(
+        math.isnan(v) for v in step_metrics(t, t, 2.0, 0.0, 1.0).values()
+    )  # ends before the step
     assert all(math.isnan(v) for v in sine_metrics(t * 10, 0 * t, 0 * t, 2.0).values())  # zero sine
 
 
@@ -266,7 +296,7 @@ def test_a_flight_never_runs_past_its_duration() -> None:
     "option, value, match",
     [
         ("--log-rate", "1e-9", "longer than the duration"),
-        ("--control-rate", "1e-9", "control_dt"),
+        ("--control-rate", "1e-9", "longer than the duration"),
         ("--duration", "1e9", "argument --duration: must be a number in (0, 3600] s"),
         ("--delay", "1e9", "argument --delay: must be a number in [0, 1] s"),
         ("--rate", "1e308", "argument --rate"),
@@ -281,15 +311,29 @@ def test_rates_durations_delays_and_work_are_bounded_before_any_work(
 
     monkeypatch.setattr(api, "simulate", _no_flight)
     scenario = "figure8" if option == "--omega" else "pitch-step"
-    rc, err = _cli(["simulate", "--scenario", scenario, "--duration", "1", option, value, "--out", str(tmp_path)])
+    rc, err = _cli(
+        [
+            "simulate",
+            "--scenario",
+            scenario,
+            "--duration",
+            "1",
+            option,
+            value,
+            "--out",
+            str(tmp_path),
+        ]
+    )
     assert rc == 2 and len(err) == 1 and match in err[0], err
 
 
 def test_work_limit_is_raisable() -> None:
     cfg = SimConfig(duration=100.0, dt=1e-5, log_dt=0.01)
-    with pytest.raises(SimError, match="estimated work 1e\\+07 .* x 16"):
+    with pytest.raises(SimError, match="estimated work 1.6e\\+08 .* \\(10000000 steps x 16\\)"):
         check_work(cfg, 16)
-    check_work(SimConfig(duration=100.0, dt=1e-5, log_dt=0.01, max_work=1e9), 16)  # raised: accepted
+    check_work(
+        SimConfig(duration=100.0, dt=1e-5, log_dt=0.01, max_work=1e9), 16
+    )  # raised: accepted
     with pytest.raises(CampaignError, match="rate_hz"):
         campaign_from_dict(_doc(settings={"rate_hz": 1e7}), "c.toml")
 
@@ -299,9 +343,14 @@ def test_work_limit_is_raisable() -> None:
 
 @pytest.mark.parametrize(
     "settings, match",
-    [({"sensor_delay_s": 0.0105}, "sensor_delay must be a positive integer multiple"),
-     ({"rate_hz": 3.0}, "greater than or equal to 10"),
-     ({"log_rate_hz": 7.0}, "log_dt \\(in controller periods\\) must be a positive integer multiple")],
+    [
+        ({"sensor_delay_s": 0.0105}, "sensor_delay must be a positive integer multiple"),
+        ({"rate_hz": 3.0}, "greater than or equal to 10"),
+        (
+            {"log_rate_hz": 7.0},
+            "log_dt \\(in controller periods\\) must be a positive integer multiple",
+        ),
+    ],
 )
 def test_campaign_settings_checked_with_the_file(settings: dict, match: str) -> None:
     with pytest.raises(CampaignError, match=match):
@@ -309,12 +358,25 @@ def test_campaign_settings_checked_with_the_file(settings: dict, match: str) -> 
 
 
 def test_cli_log_rate_uses_the_same_rule(tmp_path: Path) -> None:
-    rc, err = _cli(["simulate", "--scenario", "pitch-step", "--duration", "1", "--log-rate", "7",
-                    "--out", str(tmp_path)])
-    assert rc == 2 and "log_dt (in controller periods) must be a positive integer multiple" in err[0]
+    rc, err = _cli(
+        [
+            "simulate",
+            "--scenario",
+            "pitch-step",
+            "--duration",
+            "1",
+            "--log-rate",
+            "7",
+            "--out",
+            str(tmp_path),
+        ]
+    )
+    assert (
+        rc == 2 and "log_dt (in controller periods) must be a positive integer multiple" in err[0]
+    )
 
 
-PLUGIN_RAISES = '''
+PLUGIN_RAISES = """
 import dataclasses
 from quadctl.controllers import Controller
 from quadctl.core.pytree import pytree_dataclass
@@ -328,7 +390,7 @@ def update(t, meas, ref, state, gains, vehicle, *, dt, attitude_only):
 
 CONTROLLER = Controller(name="{name}", description="d", gains_type=G, gains_source="none",
                         init=lambda g, v: (), update=update)
-'''
+"""
 
 
 def _plugin(tmp_path: Path, name: str, body: str) -> Path:
@@ -340,18 +402,40 @@ def _plugin(tmp_path: Path, name: str, body: str) -> Path:
 def test_campaign_with_errored_runs_exits_non_zero_and_says_how_many(tmp_path: Path) -> None:
     plugin = _plugin(tmp_path, "raises-in-update", "raise RuntimeError('boom')")
     camp = tmp_path / "c.toml"
-    camp.write_text(fz.to_toml(_doc(controllers=[{"name": "raises-in-update"}],
-                                    scenarios=[{"scenario": "pitch-step", "duration_s": 1.0}])))
-    rc, err = _cli(["campaign", str(camp), "--plugin", str(plugin), "--out", str(tmp_path / "o"), "--no-progress"])
-    assert rc == 3 and err == ["quadctl campaign: 1 of 1 runs errored (their messages are in the report)"]
-    m = json.loads((tmp_path / "o" / "runs" / "pitch-step__raises-in-update" / "metrics.json").read_text())
+    camp.write_text(
+        fz.to_toml(
+            _doc(
+                controllers=[{"name": "raises-in-update"}],
+                scenarios=[{"scenario": "pitch-step", "duration_s": 1.0}],
+            )
+        )
+    )
+    rc, err = _cli(
+        [
+            "campaign",
+            str(camp),
+            "--plugin",
+            str(plugin),
+            "--out",
+            str(tmp_path / "o"),
+            "--no-progress",
+        ]
+    )
+    assert rc == 3 and err == [
+        "quadctl campaign: 1 of 1 runs errored (their messages are in the report)"
+    ]
+    m = json.loads(
+        (tmp_path / "o" / "runs" / "pitch-step__raises-in-update" / "metrics.json").read_text()
+    )
     assert "update() raised RuntimeError: boom" in m["error"]
 
 
 # ------------------------------------------------------------------ 7. the result store checks itself
 
 
-def test_corrupted_results_are_redone_and_equal_the_uninterrupted_run(flown: tuple, tmp_path: Path) -> None:
+def test_corrupted_results_are_redone_and_equal_the_uninterrupted_run(
+    flown: tuple, tmp_path: Path
+) -> None:
     spec, full, _ = flown
     out = tmp_path / "out"
     shutil.copytree(full, out)
@@ -361,8 +445,11 @@ def test_corrupted_results_are_redone_and_equal_the_uninterrupted_run(flown: tup
     runs[emptied].write_bytes(b"")
     runs[deleted].unlink()
     why = {r.run_id: check_run(out, spec, r) for r in spec.runs}
-    assert why == {truncated: "result.npz does not match its checksum",
-                   emptied: "result.npz does not match its checksum", deleted: "result.npz missing"}
+    assert why == {
+        truncated: "result.npz does not match its checksum",
+        emptied: "result.npz does not match its checksum",
+        deleted: "result.npz missing",
+    }
     missing: dict[str, str] = {}
     assert load_run_metrics(out, spec, missing) == [] and set(missing) == set(runs)
     page = build_report(spec, out).read_text()  # verified before the report: no crash, says why
@@ -396,7 +483,9 @@ def test_report_shows_only_runs_of_its_own_settings(flown: tuple, tmp_path: Path
     spec, full, _ = flown
     out = tmp_path / "out"
     shutil.copytree(full, out)
-    other = campaign_from_dict(_doc(name="other", controllers=[{"name": "backstepping", "gains": {"a3": 3.0}}]), "b")
+    other = campaign_from_dict(
+        _doc(name="other", controllers=[{"name": "backstepping", "gains": {"a3": 3.0}}]), "b"
+    )
     missing: dict[str, str] = {}
     assert load_run_metrics(out, other, missing) == []
     assert set(missing.values()) == {"inputs changed"}
@@ -423,15 +512,24 @@ def test_a_run_flown_alone_equals_the_same_run_in_a_batch(flown: tuple, tmp_path
 @pytest.mark.parametrize(
     "name, body, match",
     [
-        ("wrench-of-three", "import jax.numpy as jnp\n    from quadctl.core.signals import ControlOutput\n"
-         "    return ControlOutput(state=(), wrench=jnp.zeros(3), status=jnp.int32(0), euler_des=jnp.zeros(3))",
-         "returned wrench of shape \\(3,\\)"),
-        ("raises-at-trace", "raise ValueError('bad law')", "update\\(\\) raised ValueError: bad law"),
+        (
+            "wrench-of-three",
+            "import jax.numpy as jnp\n    from quadctl.core.signals import ControlOutput\n"
+            "    return ControlOutput(state=(), wrench=jnp.zeros(3), status=jnp.int32(0), euler_des=jnp.zeros(3))",
+            "returned wrench of shape \\(3,\\)",
+        ),
+        (
+            "raises-at-trace",
+            "raise ValueError('bad law')",
+            "update\\(\\) raised ValueError: bad law",
+        ),
         ("exits-in-update", "import sys\n    sys.exit(0)", "update\\(\\) called sys.exit"),
         ("returns-tuple", "return (1, 2)", "must return a ControlOutput"),
     ],
 )
-def test_plugin_contract_is_checked_with_one_message(name: str, body: str, match: str, tmp_path: Path) -> None:
+def test_plugin_contract_is_checked_with_one_message(
+    name: str, body: str, match: str, tmp_path: Path
+) -> None:
     from quadctl.controllers.plugins import load_plugin
     from quadctl.references import Hover
     from quadctl.sim.api import simulate
@@ -439,8 +537,21 @@ def test_plugin_contract_is_checked_with_one_message(name: str, body: str, match
     load_plugin(_plugin(tmp_path, name, body))
     with pytest.raises(ControllerError, match=match):
         simulate(name, Hover(), config=SimConfig(duration=0.05, log_dt=0.01))
-    rc, err = _cli(["simulate", "--plugin", str(tmp_path / f"{name.replace('-', '_')}.py"), "--controller", name,
-                    "--scenario", "hover", "--duration", "0.05", "--out", str(tmp_path / "o")])
+    rc, err = _cli(
+        [
+            "simulate",
+            "--plugin",
+            str(tmp_path / f"{name.replace('-', '_')}.py"),
+            "--controller",
+            name,
+            "--scenario",
+            "hover",
+            "--duration",
+            "0.05",
+            "--out",
+            str(tmp_path / "o"),
+        ]
+    )
     assert rc == 2 and len(err) == 1 and "Traceback" not in err[0]
 
 
@@ -449,11 +560,15 @@ def test_nan_wrench_is_flagged_and_kept_out_of_every_log(tmp_path: Path) -> None
     from quadctl.references import Hover
     from quadctl.sim.api import simulate
 
-    body = ("import jax.numpy as jnp\n    from quadctl.core.signals import ControlOutput\n"
-            "    return ControlOutput(state=(), wrench=jnp.full(4, jnp.nan), status=jnp.int32(0), "
-            "euler_des=jnp.zeros(3))")
+    body = (
+        "import jax.numpy as jnp\n    from quadctl.core.signals import ControlOutput\n"
+        "    return ControlOutput(state=(), wrench=jnp.full(4, jnp.nan), status=jnp.int32(0), "
+        "euler_des=jnp.zeros(3))"
+    )
     load_plugin(_plugin(tmp_path, "nan-wrench", body))
-    res = simulate("nan-wrench", Hover(), config=SimConfig(duration=0.05, log_dt=0.01), criteria=False)
+    res = simulate(
+        "nan-wrench", Hover(), config=SimConfig(duration=0.05, log_dt=0.01), criteria=False
+    )
     assert res.status_name == "diverged" and float(res.t_event) == 0.0
     for name in ("wrench", "throttle", "euler_des", "pos_E", "rotor_speed", "saturation"):
         assert np.all(np.isfinite(getattr(res, name))), name
@@ -471,11 +586,15 @@ def test_plugin_exit_at_import_is_reported(tmp_path: Path) -> None:
 
 def test_smaller_defects(tmp_path: Path) -> None:
     rc, err = _cli(["tune", "--controller", "backstepping", "--seed", "-1", "--out", str(tmp_path)])
-    assert rc == 2 and err == ["quadctl: error: argument --seed: must be an integer in [0, 4294967295], got '-1' "
-                               "(see quadctl tune --help)"]
+    assert rc == 2 and err == [
+        "quadctl: error: argument --seed: must be an integer in [0, 4294967295], got '-1' "
+        "(see quadctl tune --help)"
+    ]
     rc, err = _cli(["simulate", "--controller", "x" * 1_000_000, "--out", str(tmp_path)])
     assert rc == 2 and len(err) == 1 and len(err[0]) < 600  # a quoted value is capped
-    rc, err = _cli(["simulate", "--scenario", "figure8", "--amplitude", "10", "--out", str(tmp_path)])
+    rc, err = _cli(
+        ["simulate", "--scenario", "figure8", "--amplitude", "10", "--out", str(tmp_path)]
+    )
     assert rc == 2 and "scenario 'figure8' does not use 'amplitude_deg'" in err[0]
     rc, err = _cli(["simulate", "--scenario", "pitch-step", "--omega", "1", "--out", str(tmp_path)])
     assert rc == 2 and "scenario 'pitch-step' does not use 'omega'" in err[0]
@@ -490,7 +609,9 @@ def test_simulate_batch_refuses_zero_gains() -> None:
 
     zero = jax.tree_util.tree_map(lambda a: np.zeros(2), GeometricGains())
     with pytest.raises(GainsError, match="gain 'kx' must be positive, got 0.0"):
-        simulate_batch("geometric", Hover(), batched=["gains"], gains=zero, config=SimConfig(duration=0.05))
+        simulate_batch(
+            "geometric", Hover(), batched=["gains"], gains=zero, config=SimConfig(duration=0.05)
+        )
 
 
 # ------------------------------------------------------------------ issue 10: stale results, permissions
@@ -506,7 +627,9 @@ def test_changed_inputs_rerun_and_the_report_says_what_was_reused(tmp_path: Path
     assert "reused from an earlier call</td><td>3:" in build_report(spec, out).read_text()
     vehicle.write_text(fz.to_toml({**fz.VEHICLE, "motor_time_constant": 0.2}))
     spec = campaign_from_dict(_doc(vehicle=str(vehicle)), "c")
-    assert sum(run_campaign(spec, out, progress=False).values()) == 3  # a changed file reruns its runs
+    assert (
+        sum(run_campaign(spec, out, progress=False).values()) == 3
+    )  # a changed file reruns its runs
     call = json.loads((out / LAST_CALL).read_text())
     assert call["reused"] == [] and set(call["flown"].values()) == {"inputs changed"}
     assert "reused from an earlier call</td><td>0:" in build_report(spec, out).read_text()
@@ -516,8 +639,10 @@ def test_plugin_code_is_part_of_the_run_key(tmp_path: Path) -> None:
     from quadctl.campaigns.run import run_key
     from quadctl.controllers.plugins import load_plugin
 
-    body = ("import jax.numpy as jnp\n    from quadctl.core.signals import ControlOutput\n"
-            "    return ControlOutput(state=(), wrench=jnp.zeros(4), status=jnp.int32(0), euler_des=jnp.zeros(3))")
+    body = (
+        "import jax.numpy as jnp\n    from quadctl.core.signals import ControlOutput\n"
+        "    return ControlOutput(state=(), wrench=jnp.zeros(4), status=jnp.int32(0), euler_des=jnp.zeros(3))"
+    )
     p = _plugin(tmp_path, "keyed-law", body)
     load_plugin(p)
     spec = campaign_from_dict(_doc(controllers=[{"name": "keyed-law"}]), "c")
@@ -536,7 +661,11 @@ def test_results_are_written_with_the_users_umask(umask: int, tmp_path: Path) ->
         plain.write_text("1")
     finally:
         os.umask(old)
-    assert stat.S_IMODE((tmp_path / "x.csv").stat().st_mode) == stat.S_IMODE(plain.stat().st_mode) == 0o666 & ~umask
+    assert (
+        stat.S_IMODE((tmp_path / "x.csv").stat().st_mode)
+        == stat.S_IMODE(plain.stat().st_mode)
+        == 0o666 & ~umask
+    )
 
 
 def test_quadctl_error_is_the_base_of_every_file_error() -> None:

@@ -153,11 +153,7 @@ def load_campaign(name_or_path: str | Path) -> CampaignSpec:
         text = resources.files("quadctl.campaigns").joinpath("presets", f"{s}.toml").read_text()
         src = f"campaign '{s}'"
     else:
-        try:
-            exists = os.path.lexists(s)
-        except (OSError, ValueError):
-            exists = True  # read_text says what is wrong
-        if not exists:
+        if not _exists(s):
             raise CampaignError(
                 f"campaign {quote(s)} is neither a shipped campaign ({', '.join(list_campaigns())}) nor a file"
             )
@@ -282,6 +278,17 @@ def campaign_from_dict(doc: Any, src: str = "campaign") -> CampaignSpec:
         rate_hz=st.rate_hz, sensor_delay_s=st.sensor_delay_s, log_rate_hz=st.log_rate_hz, controllers=tuple(ctrls),
         runs=tuple(runs), metrics=metrics, source=src, scenario_ids=tuple(ids), notes=m.notes,
     )
+
+
+def _exists(path: str) -> bool:
+    """False only when nothing is there; any other trouble is said by ``read_text``."""
+    try:
+        os.lstat(path)
+    except FileNotFoundError:
+        return False
+    except (OSError, ValueError):
+        return True
+    return True
 
 
 def _is_file(src: str) -> bool:

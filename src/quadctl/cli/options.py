@@ -46,8 +46,9 @@ class Parser(argparse.ArgumentParser):
         raise SystemExit(status)
 
 
-def number(lo: float | None = None, hi: float | None = None, *, low_open: bool = False,
-           unit: str = "") -> Callable[[str], float]:
+def number(
+    lo: float | None = None, hi: float | None = None, *, low_open: bool = False, unit: str = ""
+) -> Callable[[str], float]:
     """An argparse ``type``: a finite float in ``[lo, hi]`` (``(lo, hi]`` if ``low_open``)."""
     left = "(" if low_open else "["
     span = f"{left}{lo:g}, {hi:g}]" if lo is not None and hi is not None else ""
@@ -78,9 +79,13 @@ def integer(lo: int, hi: int) -> Callable[[str], int]:
         try:
             v = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"must be an integer in [{lo}, {hi}], got {quote(text)}") from None
+            raise argparse.ArgumentTypeError(
+                f"must be an integer in [{lo}, {hi}], got {quote(text)}"
+            ) from None
         if not lo <= v <= hi:
-            raise argparse.ArgumentTypeError(f"must be an integer in [{lo}, {hi}], got {quote(text)}")
+            raise argparse.ArgumentTypeError(
+                f"must be an integer in [{lo}, {hi}], got {quote(text)}"
+            )
         return v
 
     parse.__name__ = "integer"
@@ -105,5 +110,10 @@ def add_max_work(p: argparse.ArgumentParser) -> None:
     """The ``--max-work`` option (limit of physics steps x vehicles)."""
     from quadctl.sim.config import DEFAULT_MAX_WORK
 
-    p.add_argument("--max-work", type=number(0.0, 1e15, low_open=True), default=DEFAULT_MAX_WORK, metavar="STEPS",
-                   help="refuse to start when the estimated physics steps x vehicles exceed STEPS")
+    p.add_argument(
+        "--max-work",
+        type=number(0.0, 1e15, low_open=True),
+        default=DEFAULT_MAX_WORK,
+        metavar="STEPS",
+        help="refuse to start when the estimated physics steps x vehicles exceed STEPS",
+    )

@@ -34,16 +34,16 @@ def prepare_out_dir(path: str | os.PathLike, option: str = "--out") -> Path:
         created or written (read-only, a name too long, no such parent that can be made).
     """
     shown = display_path(path)
+    if "\x00" in str(path):
+        raise OutputError(f"{option} {shown}: the path contains a NUL byte")
+    p = Path(path)
     try:
-        p = Path(path)
         if p.exists() and not p.is_dir():
             raise OutputError(f"{option} {shown}: exists and is not a folder")
         p.mkdir(parents=True, exist_ok=True)
         fd, probe = tempfile.mkstemp(dir=p, prefix=".quadctl-probe-")
         os.close(fd)
         os.unlink(probe)
-    except ValueError:
-        raise OutputError(f"{option} {shown}: the path contains a NUL byte") from None
     except OSError as exc:
         why = {
             errno.ENOTDIR: "a part of the path is a file, not a folder",
@@ -66,7 +66,9 @@ def inside(root: Path, *parts: str) -> Path:
     base = root.resolve()
     resolved = path.resolve()
     if resolved == base or base not in resolved.parents:
-        raise OutputError(f"path {display_path(path)} leaves the output folder {display_path(root)}")
+        raise OutputError(
+            f"path {display_path(path)} leaves the output folder {display_path(root)}"
+        )
     return path
 
 

@@ -87,7 +87,9 @@ def read_text(path: str | os.PathLike, error: type[QuadctlError], what: str) -> 
         kind = "a folder" if stat.S_ISDIR(info.st_mode) else "not a regular file"
         raise error(f"{what} file {src}: is {kind}")
     if info.st_size > MAX_FILE_BYTES:
-        raise error(f"{what} file {src}: {info.st_size} bytes, more than the {MAX_FILE_BYTES} allowed")
+        raise error(
+            f"{what} file {src}: {info.st_size} bytes, more than the {MAX_FILE_BYTES} allowed"
+        )
     try:
         data = Path(path).read_bytes()
     except OSError as exc:
@@ -95,7 +97,9 @@ def read_text(path: str | os.PathLike, error: type[QuadctlError], what: str) -> 
     try:
         return data.decode("utf-8-sig"), src
     except UnicodeDecodeError as exc:
-        raise error(f"{src}: not UTF-8 text (byte {exc.start} is {data[exc.start:exc.start + 1]!r})") from None
+        raise error(
+            f"{src}: not UTF-8 text (byte {exc.start} is {data[exc.start : exc.start + 1]!r})"
+        ) from None
 
 
 def parse_toml(text: str, src: str, error: type[QuadctlError]) -> dict[str, Any]:
@@ -108,7 +112,9 @@ def parse_toml(text: str, src: str, error: type[QuadctlError]) -> dict[str, Any]
         raise error(f"{src}: not valid TOML (nested too deeply)") from None
 
 
-def read_toml(path: str | os.PathLike, error: type[QuadctlError], what: str) -> tuple[dict[str, Any], str]:
+def read_toml(
+    path: str | os.PathLike, error: type[QuadctlError], what: str
+) -> tuple[dict[str, Any], str]:
     """:func:`read_text` then :func:`parse_toml`; returns ``(document, name for messages)``."""
     text, src = read_text(path, error, what)
     return parse_toml(text, src, error), src
@@ -139,14 +145,24 @@ def validation_error(exc: ValidationError, src: str, error: type[QuadctlError]) 
     """The first violation of a pydantic ``ValidationError`` as one ``error`` line."""
     errs = exc.errors(include_url=False)
     e = errs[0]
-    loc = tuple(p for p in e["loc"] if not (isinstance(p, str) and p.startswith(("function-", "tagged-union"))))
+    loc = tuple(
+        p
+        for p in e["loc"]
+        if not (isinstance(p, str) and p.startswith(("function-", "tagged-union")))
+    )
     # a union reports each branch; name the key, not the branch
-    loc = tuple(p for p in loc if p not in ("float", "list[float]", "str", "int", "bool", "list[str]"))
+    loc = tuple(
+        p for p in loc if p not in ("float", "list[float]", "str", "int", "bool", "list[str]")
+    )
     rule = _RULES.get(e["type"], e["msg"])
     if e["type"] == "value_error":
         rule = str(e.get("ctx", {}).get("error", e["msg"]))
     msg = f"{src}: key '{key_path(loc)}': {rule}"
-    if e["type"] not in ("missing",) and "input" in e and not isinstance(e["input"], (dict, BaseModel)):
+    if (
+        e["type"] not in ("missing",)
+        and "input" in e
+        and not isinstance(e["input"], (dict, BaseModel))
+    ):
         msg += f" (got {quote(e['input'])})"
     if len(errs) > 1:
         msg += f" [and {len(errs) - 1} more problem{'s' if len(errs) > 2 else ''}]"

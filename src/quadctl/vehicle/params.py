@@ -273,10 +273,14 @@ def _check_derived(vehicle: VehicleParams, source: str) -> None:
 
 
 def _exists(path: str) -> bool:
+    """False only when nothing is there; any other trouble is said by ``read_text``."""
     try:
-        return os.path.lexists(path)
+        os.lstat(path)
+    except FileNotFoundError:
+        return False
     except (OSError, ValueError):
-        return True  # let read_text say what is wrong with it
+        return True
+    return True
 
 
 def list_presets() -> list[str]:
