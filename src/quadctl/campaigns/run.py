@@ -39,7 +39,7 @@ import numpy as np
 
 from importlib import resources
 
-from quadctl.campaigns.spec import CampaignSpec, RunSpec
+from quadctl.campaigns.spec import CampaignSpec, RunSpec, scenario_for
 from quadctl.core.outdir import inside, locked, prepare_out_dir
 from quadctl.sim.config import DEFAULT_MAX_WORK, SimError
 from quadctl.sim.result import SimResult, _atomic_write
@@ -111,8 +111,9 @@ def run_key(spec: CampaignSpec, run: RunSpec) -> str:
          "rate": spec.rate_hz, "delay": spec.sensor_delay_s, "log": spec.log_rate_hz,
          "gains_file": None if entry.gains_file is None else _content_digest("gains", entry.gains_file,
                                                                                *_stat_key(entry.gains_file)),
-         "gains": entry.gains, "mixer": entry.mixer_priority, "controller": entry.name,
-         "code": _code_digest(entry.name), "quadctl": getattr(sys.modules.get("quadctl"), "__version__", "unknown"), "chunk": _chunk_size()},
+         "gains": entry.gains, "mixer": entry.mixer_priority, "feedforward": run.feedforward,
+         "controller": entry.name, "code": _code_digest(entry.name),
+         "quadctl": getattr(sys.modules.get("quadctl"), "__version__", "unknown"), "chunk": _chunk_size()},
         sort_keys=True,
     )
     return hashlib.sha256(blob.encode()).hexdigest()[:32]
@@ -170,7 +171,10 @@ def _gains(entry: Any) -> Any:
 
 
 def _group_key(run: RunSpec, sc: Any) -> tuple:
-    return (run.controller, type(sc.reference).__name__, sc.attitude_only, sc.duration)
+    # references of one type and shape stack into one batch (e.g. two waypoint files with
+    # as many segments); one duration per batch, so each run flies exactly its own
+    shapes = tuple(np.shape(leaf) for leaf in jax.tree_util.tree_leaves(sc.reference))
+    return (run.controller, type(sc.reference).__name__, shapes, sc.attitude_only, run.feedforward, sc.duration)
 
 
 def _chunk_size() -> int:
@@ -190,21 +194,21 @@ def _fly_group(spec: CampaignSpec, runs: list[RunSpec], max_work: float = DEFAUL
     from quadctl.dynamics.state import hover_state
     from quadctl.sim.api import simulate_batch
     from quadctl.sim.config import SimConfig
-    from quadctl.sim.scenarios import build_scenario
     from quadctl.vehicle import load_vehicle
 
     vehicle = load_vehicle(spec.vehicle)
     entry = _entry(spec, runs[0])
     ctrl = get_controller(entry.name)
     gains = _gains(entry)
-    scs = [build_scenario(r.scenario, vehicle, amplitude_deg=r.amplitude_deg, omega=r.omega_rad_s, duration=r.duration_s, accel_feedforward=r.accel_feedforward) for r in runs]
+    scs = [scenario_for(r, vehicle) for r in runs]
     duration = scs[0].duration  # a group shares one duration (_group_key)
     if len(runs) > _chunk_size() or any(s.duration != duration for s in scs):
         raise ValueError("a batched call holds at most one chunk of runs of one duration")
     dt = 1.0 / spec.rate_hz
     log_dt = 1.0 / spec.log_rate_hz  # SimConfig refuses a log period that is not a whole number of steps
     cfg = SimConfig(duration=duration, dt=dt, sensor_delay=spec.sensor_delay_s, log_dt=log_dt,
-                    attitude_only=scs[0].attitude_only, mixer_priority=entry.mixer_priority, max_work=max_work)
+                    attitude_only=scs[0].attitude_only, mixer_priority=entry.mixer_priority,
+                    feedforward=runs[0].feedforward, max_work=max_work)
     flown = scs + [scs[-1]] * (_chunk_size() - len(scs))  # padding: every call has the chunk's shape
     with jax.enable_x64(True):
         x0s = []
@@ -243,7 +247,8 @@ def _truncate(r: SimResult, n: int, scenario: Any) -> SimResult:
         v = getattr(r, f.name)
         kw[f.name] = v[:n] if isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[0] == r.t.shape[0] else v
     out = SimResult(**kw)
-    if np.isfinite(out.t_event) and out.t_event > out.t[-1] + 1e-12:  # event after this run's end
+    cut = n < r.t.shape[0]
+    if cut and np.isfinite(out.t_event) and out.t_event > out.t[-1] + 1e-12:  # event after this run's end
         out.status, out.t_event = np.asarray(0), np.asarray(np.inf)
     t_end = float(out.t_event) if np.isfinite(out.t_event) else float(out.t[-1]) + 1e-9
     out.saturation_time = np.asarray(saturation_time(out, t_end))
@@ -267,6 +272,9 @@ def _write_run(out: Path, spec: CampaignSpec, run: RunSpec, res: SimResult | Non
         m["result_sha256"] = digest
     else:
         m = {"status": "error", "error": error[:2000], "axes": {}}
+    entry = _entry(spec, run)
+    m.update({"controller_name": entry.name, "preset_gains": not entry.gains_file and not entry.gains,
+              "mixer_priority": entry.mixer_priority, "feedforward": run.feedforward})
     m.update({"run_id": run.run_id, "scenario_id": run.scenario_id, "scenario": run.scenario, "controller": run.controller,
               "amplitude_deg": run.amplitude_deg, "omega_rad_s": run.omega_rad_s,
               "settings_key": key or run_key(spec, run)})
@@ -306,13 +314,12 @@ def _do_group(spec: CampaignSpec, runs: list[RunSpec], out: Path, keys: dict[str
 
 def plan_groups(spec: CampaignSpec, pending: list[RunSpec]) -> list[list[RunSpec]]:
     """Group pending runs that can share one batched call."""
-    from quadctl.sim.scenarios import build_scenario
     from quadctl.vehicle import load_vehicle
 
     vehicle = load_vehicle(spec.vehicle)
     groups: OrderedDict[tuple, list[RunSpec]] = OrderedDict()
     for r in pending:
-        sc = build_scenario(r.scenario, vehicle, amplitude_deg=r.amplitude_deg, omega=r.omega_rad_s, duration=r.duration_s, accel_feedforward=r.accel_feedforward)
+        sc = scenario_for(r, vehicle)
         groups.setdefault(_group_key(r, sc), []).append(r)
     n = _chunk_size()
     return [g[i:i + n] for g in groups.values() for i in range(0, len(g), n)]
@@ -320,15 +327,12 @@ def plan_groups(spec: CampaignSpec, pending: list[RunSpec]) -> list[list[RunSpec
 
 def estimated_work(spec: CampaignSpec, groups: list[list[RunSpec]]) -> int:
     """Physics steps x vehicles of flying ``groups`` (padded chunks included)."""
-    from quadctl.sim.scenarios import build_scenario
     from quadctl.vehicle import load_vehicle
 
     vehicle = load_vehicle(spec.vehicle)
     total = 0
     for g in groups:
-        r = g[0]
-        sc = build_scenario(r.scenario, vehicle, amplitude_deg=r.amplitude_deg, omega=r.omega_rad_s,
-                            duration=r.duration_s, accel_feedforward=r.accel_feedforward)
+        sc = scenario_for(g[0], vehicle)
         total += round(sc.duration * spec.rate_hz) * _chunk_size()
     return total
 

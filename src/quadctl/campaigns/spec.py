@@ -1,8 +1,11 @@
 """Campaigns as data: a TOML file naming a vehicle, controllers (with gain sets),
 scenarios (with parameters), settings and the metrics to report.
 
-Every key is checked before any run starts; a bad key, an unknown controller or scenario
-fails with a message that names it. A scenario entry whose ``omega_rad_s`` or
+Every key is checked before any run starts, by a pydantic schema (:class:`CampaignFile`)
+and then against the registries and the simulator's own rules; a bad key, type or value,
+an unknown controller or scenario, or settings a run would refuse fail with one message
+naming the file, the key and the rule. Every name that becomes a path (the campaign's
+``name``, a scenario ``id``, a controller ``label``) is a safe slug. A scenario entry whose ``omega_rad_s`` or
 ``amplitude_deg`` is a list expands into one run per value (a sweep).
 """
 
@@ -19,8 +22,20 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field, StringConstraints
 
+from quadctl.actuators.mixer import DEFAULT_PRIORITY, PRIORITIES
 from quadctl.core.errors import QuadctlError
-from quadctl.core.schema import SLUG_PATTERN, FileModel, ShortText, Slug, finite, parse_toml, quote, read_text, validate
+from quadctl.core.schema import (
+    SLUG_PATTERN,
+    FileModel,
+    ShortText,
+    Slug,
+    finite,
+    parse_toml,
+    quote,
+    read_text,
+    validate,
+)
+from quadctl.references.feedforward import MODES as FEEDFORWARD
 from quadctl.sim.config import MAX_DELAY, MAX_RATE_HZ, MIN_RATE_HZ
 
 
@@ -36,7 +51,11 @@ class ControllerEntry:
     label: str
     gains_file: str | None = None
     gains: dict[str, float] = field(default_factory=dict)
-    mixer_priority: str = "thrust"
+    mixer_priority: str = DEFAULT_PRIORITY
+    """Saturation priority of the mixer (``quadctl.actuators.mixer``)."""
+    feedforward: str | None = None
+    """Reference feed-forward of this entry (``quadctl.references.feedforward``); None: the
+    scenario's (default ``rate+acc``)."""
 
 
 @dataclass(frozen=True)
@@ -50,7 +69,18 @@ class RunSpec:
     amplitude_deg: float | None
     omega_rad_s: float | None
     duration_s: float | None
-    accel_feedforward: bool = True
+    feedforward: str = "rate+acc"
+    """Reference feed-forward of the run: the controller entry's, else the scenario's."""
+    reference_file: str | None = None
+    """Reference file flown instead of a named scenario (``scenario == "reference"``)."""
+    reference_kind: str = "waypoints"
+    """"waypoints" (minimum snap) or "samples" (smoothing spline)."""
+    reference_tolerance_m: float = 0.001
+    """Samples: RMS fit residual allowed per position axis [m]."""
+    reference_tolerance_rad: float = 0.001
+    """Samples: RMS fit residual allowed for yaw [rad]."""
+    reference_sha256: str | None = None
+    """Digest of the reference file's contents (an edited file is flown again)."""
 
     def key(self) -> str:
         """Stable hash of the run's settings (a resumed campaign only reuses equal runs)."""
@@ -74,6 +104,9 @@ class CampaignSpec:
     scenario_ids: tuple[str, ...]
     notes: str = ""
 
+
+REFERENCE_SCENARIO = "reference"
+"""Scenario name of a run that flies a reference file."""
 
 KNOWN_METRICS = {
     "rise_time_s", "overshoot_pct", "settling_time_s", "steady_state_error_deg", "rms", "peak",
@@ -106,19 +139,30 @@ class ControllerTable(FileModel):
     label: Slug | None = None
     gains_file: Annotated[str, StringConstraints(min_length=1, max_length=4096)] | None = None
     gains: dict[str, Any] = {}
-    mixer_priority: Literal["thrust", "attitude"] = "thrust"
+    mixer_priority: Literal[PRIORITIES] = DEFAULT_PRIORITY  # type: ignore[valid-type]
+    feedforward: Literal[FEEDFORWARD] | None = None  # type: ignore[valid-type]
+
+
+class ReferenceTable(FileModel):
+    """``reference = { file = ..., kind = ..., tolerance_m = ..., tolerance_rad = ... }``."""
+
+    file: Annotated[str, StringConstraints(min_length=1, max_length=4096)]
+    kind: _Name = "waypoints"
+    tolerance_m: finite(0.0, 1e3) = 0.001
+    tolerance_rad: finite(0.0, 10.0) = 0.001
 
 
 class ScenarioTable(FileModel):
     """One ``[[scenarios]]`` entry; a list of amplitudes or frequencies is a sweep."""
 
     id: Slug | None = None
-    scenario: _Name
+    scenario: _Name | None = None
+    reference: ReferenceTable | None = None
     amplitude_deg: finite(-1e6, 1e6) | _Sweep | None = None
     omega_rad_s: finite(-1e6, 1e6) | _Sweep | None = None
     duration_s: finite(gt=0.0) | None = None
     controllers: Annotated[list[_Name], Field(min_length=1)] | None = None
-    accel_feedforward: bool = True
+    feedforward: Literal[FEEDFORWARD] = "rate+acc"  # type: ignore[valid-type]
 
 
 class CampaignFile(FileModel):
@@ -132,6 +176,49 @@ class CampaignFile(FileModel):
     controllers: Annotated[list[ControllerTable], Field(min_length=1)]
     scenarios: Annotated[list[ScenarioTable], Field(min_length=1)]
     metrics: list[_Name] | None = None
+
+
+def _campaign_folder(src: str) -> Path:
+    """Folder a campaign's relative paths start from (the presets folder for shipped ones)."""
+    p = Path(src)
+    if p.is_file():
+        return p.resolve().parent
+    return Path(str(resources.files("quadctl.campaigns").joinpath("presets"))).resolve()
+
+
+def _reference_entry(ref: ReferenceTable, src: str, where: str) -> dict[str, Any]:
+    """Validate ``reference = { file = ..., kind = ..., tolerance_m = ..., tolerance_rad = ... }``.
+
+    The file is read relative to the campaign file's folder and must lie inside it (after
+    resolving links), so that a campaign cannot read files elsewhere; it is loaded here,
+    so that its defects stop the campaign before any run.
+    """
+    from quadctl.references.files import KINDS, load_reference
+
+    kind, tol_m, tol_rad = ref.kind, ref.tolerance_m, ref.tolerance_rad
+    if kind not in KINDS:
+        raise CampaignError(f"{where}.kind': expected one of {list(KINDS)}, got {quote(kind)}")
+    folder = _campaign_folder(src)
+    try:
+        path = (folder / ref.file).resolve()
+    except (OSError, ValueError):
+        raise CampaignError(f"{where}.file': {quote(ref.file)} is not a usable path") from None
+    if not path.is_relative_to(folder):
+        raise CampaignError(
+            f"{where}.file': {quote(ref.file)} is outside the campaign's folder {folder}; "
+            "put reference files beside the campaign file (or below it)"
+        )
+    try:
+        load_reference(path, kind, tolerance_m=tol_m, tolerance_rad=tol_rad)
+        digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    except QuadctlError as exc:
+        raise CampaignError(f"{where}': {exc}") from None
+    except (OSError, ValueError) as exc:
+        raise CampaignError(f"{where}': cannot read {quote(str(path))}: {type(exc).__name__}") from None
+    return {
+        "reference_file": str(path), "reference_kind": kind, "reference_tolerance_m": tol_m,
+        "reference_tolerance_rad": tol_rad, "reference_sha256": digest,
+    }
 
 
 def list_campaigns() -> list[str]:
@@ -178,7 +265,7 @@ def campaign_from_dict(doc: Any, src: str = "campaign") -> CampaignSpec:
     from quadctl.controllers import get_controller
     from quadctl.controllers.gains import GAIN_TYPES, gains_from_dict, load_gains
     from quadctl.sim.config import SimConfig
-    from quadctl.sim.scenarios import SCENARIOS, build_scenario
+    from quadctl.sim.scenarios import SCENARIOS
     from quadctl.vehicle import load_vehicle
 
     m = validate(CampaignFile, doc, src, CampaignError)
@@ -210,7 +297,8 @@ def campaign_from_dict(doc: Any, src: str = "campaign") -> CampaignSpec:
         except QuadctlError as exc:
             raise CampaignError(str(exc) if str(exc).startswith(src) else f"{where}': {exc}") from None
         ctrls.append(ControllerEntry(name=c.name, label=c.label or _slug_or_fail(c.name, f"{where}.name'"),
-                                     gains_file=gfile, gains=dict(c.gains), mixer_priority=c.mixer_priority))
+                                     gains_file=gfile, gains=dict(c.gains), mixer_priority=c.mixer_priority,
+                                     feedforward=c.feedforward))
     names = [c.label for c in ctrls]
     if len(set(names)) != len(names):
         raise CampaignError(f"{src}: key 'controllers': labels must be unique, got {_short(names)}")
@@ -218,12 +306,24 @@ def campaign_from_dict(doc: Any, src: str = "campaign") -> CampaignSpec:
     runs: list[RunSpec] = []
     ids: list[str] = []
     checked: set[tuple] = set()
+    entry_of = {c.label: c for c in ctrls}
     for i, sd in enumerate(m.scenarios):
         where = f"{src}: key 'scenarios[{i}]"
-        if sd.scenario not in SCENARIOS:
-            raise CampaignError(f"{where}.scenario': unknown scenario {quote(sd.scenario)}; "
+        ref: dict[str, Any] = {}
+        scenario = sd.scenario
+        if sd.reference is not None:
+            if scenario not in (None, REFERENCE_SCENARIO):
+                raise CampaignError(f"{where}': give 'scenario' or 'reference', not both")
+            if isinstance(sd.amplitude_deg, list) or isinstance(sd.omega_rad_s, list):
+                raise CampaignError(f"{where}': a reference file cannot be swept (amplitude_deg, omega_rad_s)")
+            ref = _reference_entry(sd.reference, src, f"{where}.reference")
+            scenario = REFERENCE_SCENARIO
+        elif scenario is None:
+            raise CampaignError(f"{where}.scenario': required key is missing (or give 'reference = {{ file = ... }}')")
+        elif scenario not in SCENARIOS:
+            raise CampaignError(f"{where}.scenario': unknown scenario {quote(scenario)}; "
                                 f"known: {', '.join(SCENARIOS)}")
-        sid = sd.id or sd.scenario
+        sid = sd.id or scenario
         if sid in ids:
             raise CampaignError(f"{where}.id': duplicate scenario id '{sid}'")
         ids.append(sid)
@@ -236,16 +336,6 @@ def campaign_from_dict(doc: Any, src: str = "campaign") -> CampaignSpec:
         omegas = sd.omega_rad_s if isinstance(sd.omega_rad_s, list) else [sd.omega_rad_s]
         for a in amps:
             for w in omegas:
-                key = (sd.scenario, a, w, sd.duration_s, sd.accel_feedforward)
-                if key not in checked:
-                    checked.add(key)
-                    try:
-                        sc = build_scenario(sd.scenario, vehicle, amplitude_deg=a, omega=w,
-                                            duration=sd.duration_s, accel_feedforward=sd.accel_feedforward)
-                        SimConfig(duration=sc.duration, dt=1.0 / st.rate_hz, sensor_delay=st.sensor_delay_s,
-                                  log_dt=1.0 / st.log_rate_hz, attitude_only=sc.attitude_only)
-                    except QuadctlError as exc:
-                        raise CampaignError(f"{where}' with [settings]: {exc}") from None
                 suffix = ""
                 if len(amps) > 1:
                     suffix += f"@{a:g}deg"
@@ -255,11 +345,22 @@ def campaign_from_dict(doc: Any, src: str = "campaign") -> CampaignSpec:
                     run_id = f"{sid}{suffix}__{label}"
                     if not RUN_ID_PATTERN.match(run_id):  # slugs and numbers only: cannot happen
                         raise CampaignError(f"{where}': run id {quote(run_id)} is not a safe folder name")
-                    runs.append(RunSpec(
-                        run_id=run_id, scenario_id=sid, scenario=sd.scenario, controller=label,
+                    run = RunSpec(
+                        run_id=run_id, scenario_id=sid, scenario=scenario, controller=label,
                         amplitude_deg=a, omega_rad_s=w, duration_s=sd.duration_s,
-                        accel_feedforward=sd.accel_feedforward,
-                    ))
+                        feedforward=entry_of[label].feedforward or sd.feedforward, **ref,
+                    )
+                    key = (scenario, a, w, sd.duration_s, run.feedforward, entry_of[label].mixer_priority)
+                    if key not in checked:  # the rules the run would meet, now
+                        checked.add(key)
+                        try:
+                            sc = scenario_for(run, vehicle)
+                            SimConfig(duration=sc.duration, dt=1.0 / st.rate_hz, sensor_delay=st.sensor_delay_s,
+                                      log_dt=1.0 / st.log_rate_hz, attitude_only=sc.attitude_only,
+                                      feedforward=run.feedforward, mixer_priority=entry_of[label].mixer_priority)
+                        except QuadctlError as exc:
+                            raise CampaignError(f"{where}' with [settings]: {exc}") from None
+                    runs.append(run)
     if not runs:
         raise CampaignError(f"{src}: the campaign has no runs")
     if len(runs) > MAX_RUNS:
@@ -277,6 +378,21 @@ def campaign_from_dict(doc: Any, src: str = "campaign") -> CampaignSpec:
         name=m.name, description=m.description, vehicle=m.vehicle,
         rate_hz=st.rate_hz, sensor_delay_s=st.sensor_delay_s, log_rate_hz=st.log_rate_hz, controllers=tuple(ctrls),
         runs=tuple(runs), metrics=metrics, source=src, scenario_ids=tuple(ids), notes=m.notes,
+    )
+
+
+def scenario_for(run: RunSpec, vehicle: Any) -> Any:
+    """The :class:`~quadctl.sim.scenarios.Scenario` a run flies (named, or from its file)."""
+    from quadctl.sim.scenarios import build_scenario, file_scenario
+
+    if run.reference_file is not None:
+        return file_scenario(
+            run.reference_file, vehicle, kind=run.reference_kind, duration=run.duration_s,
+            tolerance_m=run.reference_tolerance_m, tolerance_rad=run.reference_tolerance_rad,
+        )
+    return build_scenario(
+        run.scenario, vehicle, amplitude_deg=run.amplitude_deg, omega=run.omega_rad_s,
+        duration=run.duration_s,
     )
 
 

@@ -19,6 +19,8 @@ def add_parsers(sub: Any) -> None:
     p.add_argument("--out", default=None, type=text(), help="output folder (default out/<campaign name>)")
     p.add_argument("--jobs", type=integer(1, 64), default=1, help="worker processes")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--mcap", action="store_true",
+                   help="also write each run's log as runs/<run_id>/log.mcap (Foxglove / PlotJuggler)")
     p.add_argument("--plugin", action="append", default=[], metavar="FILE", type=text(),
                    help="Python file defining a Controller to register")
     add_max_work(p)
@@ -39,11 +41,12 @@ def run(args: argparse.Namespace) -> int:
         raise QuadctlError("--plugin controllers are registered in this process only: use --jobs 1")
     spec = load_campaign(args.campaign)
     out = prepare_out_dir(args.out or f"out/{spec.name}")  # the name is a safe slug (CampaignFile)
+    print(f"campaign {spec.name}: sensor delay {spec.sensor_delay_s:g} s (the campaign's settings.sensor_delay_s)")
     t0 = time.perf_counter()
     with locked(out):
         counts = run_campaign(spec, out, jobs=args.jobs, progress=not args.no_progress, max_work=args.max_work)
         t1 = time.perf_counter()
-        index = build_report(spec, out)
+        index = build_report(spec, out, mcap=args.mcap)
     t2 = time.perf_counter()
     done = ", ".join(f"{k} {v}" for k, v in sorted(counts.items())) or "nothing new to run"
     print(f"campaign {spec.name}: {len(spec.runs)} runs ({done}); flown in {t1 - t0:.1f} s, report in {t2 - t1:.1f} s")

@@ -18,6 +18,8 @@ def _controller_names() -> list[str]:
 
 def add_parsers(sub: Any) -> None:
     """Register ``simulate`` and ``controllers`` on an argparse sub-parser set."""
+    from quadctl.actuators.mixer import DEFAULT_PRIORITY, PRIORITIES
+    from quadctl.references.feedforward import MODES as FEEDFORWARD
     from quadctl.sim.config import MAX_DELAY, MAX_DURATION, MAX_RATE_HZ, MIN_RATE_HZ
     from quadctl.sim.scenarios import MAX_AMPLITUDE_DEG, OMEGA_RANGE, SCENARIOS
 
@@ -34,9 +36,9 @@ def add_parsers(sub: Any) -> None:
                         "or samples (CSV, smoothing spline); NED [m], t [s], yaw [rad] or yaw_deg [deg]")
     p.add_argument("--reference-kind", default="waypoints", choices=("waypoints", "samples"),
                    help="what --reference holds")
-    p.add_argument("--reference-tolerance", type=number(0.0, 1e3, low_open=True, unit="m"), default=0.001, metavar="M",
+    p.add_argument("--reference-tolerance", type=number(0.0, 1e3, unit="m"), default=0.001, metavar="M",
                    help="samples: RMS fit residual allowed per position axis [m] (set it to the noise level)")
-    p.add_argument("--reference-yaw-tolerance", type=number(0.0, 10.0, low_open=True, unit="rad"), default=0.001,
+    p.add_argument("--reference-yaw-tolerance", type=number(0.0, 10.0, unit="rad"), default=0.001,
                    metavar="RAD", help="samples: RMS fit residual allowed for yaw [rad]")
     p.add_argument("--mcap", action="store_true",
                    help="also write log.mcap (Foxglove / PlotJuggler: JSON messages with units, 3D poses)")
@@ -55,13 +57,18 @@ def add_parsers(sub: Any) -> None:
     p.add_argument("--control-rate", type=number(0.0, MAX_RATE_HZ, low_open=True, unit="Hz"), default=None,
                    help="controller rate [Hz], the physics rate divided by a whole number; default the physics rate")
     p.add_argument("--delay", type=number(0.0, MAX_DELAY, unit="s"), default=0.01,
-                   help="sensor transport delay [s], a whole number of physics steps. The thesis's flights use "
-                   "0.01 s; `tune` and `analyze` default to 0.02 s, the value the thesis tuned with")
+                   help="sensor transport delay [s], a whole number of physics steps: the thesis's simulation "
+                        "value (4.1.1), also the campaigns' default; `quadctl tune` and `analyze` default to "
+                        "0.02 s, the value the thesis tuned its gains for, a margin over the 0.01 s it flies them with")
     p.add_argument("--log-rate", type=number(0.0, MAX_RATE_HZ, low_open=True, unit="Hz"), default=None,
                    help="logging rate [Hz] (decimation), the controller rate divided by a whole number; "
                    "default 200 Hz, at most the control rate")
-    p.add_argument("--mixer-priority", default="thrust", choices=("thrust", "attitude"),
-                   help="what the saturated mixer keeps first: thrust or roll/pitch moments")
+    p.add_argument("--mixer-priority", default=DEFAULT_PRIORITY, choices=PRIORITIES,
+                   help=f"what the saturated mixer keeps first: attitude (roll/pitch, then thrust, then yaw) or "
+                        f"thrust (thrust, then roll/pitch, then yaw); default {DEFAULT_PRIORITY}")
+    p.add_argument("--feedforward", default="rate+acc", choices=FEEDFORWARD,
+                   help="which derivatives of the reference the controller is given: rate+acc (all, default), "
+                        "rate (first derivatives only, as the thesis on its sines) or none (no feed-forward)")
     p.add_argument("--out", default="out/simulate", type=text(), help="output folder")
     add_max_work(p)
     p.add_argument("--fail-on-status", action="store_true",
@@ -75,7 +82,7 @@ def add_parsers(sub: Any) -> None:
 
 
 def run_simulate(args: argparse.Namespace) -> int:
-    """Handler of ``quadctl simulate``: every check first, then the flight, then the files."""
+    """Handler of ``quadctl simulate``."""
     from quadctl.controllers import get_controller
     from quadctl.controllers.gains import load_gains
     from quadctl.controllers.plugins import load_plugin
@@ -112,6 +119,7 @@ def run_simulate(args: argparse.Namespace) -> int:
         log_dt=None if args.log_rate is None else 1.0 / args.log_rate,
         attitude_only=sc.attitude_only,
         mixer_priority=args.mixer_priority,
+        feedforward=args.feedforward,
         max_work=args.max_work,
     )
     check_work(cfg, 1)
@@ -138,8 +146,10 @@ def run_simulate(args: argparse.Namespace) -> int:
         from quadctl.sim.mcap_log import write_mcap
 
         written.append(write_mcap(res, out / "log.mcap"))
-    print(f"{ctrl.name} on {sc.name} ({vehicle.name}, {sc.duration:g} s, sensor delay {cfg.sensor_delay:g} s): "
-          f"status {res.status_name}")
+    print(f"{ctrl.name} on {sc.name} ({vehicle.name}, {sc.duration:g} s): status {res.status_name}")
+    print(f"sensor delay {cfg.sensor_delay:g} s, mixer priority {cfg.mixer_priority}, feed-forward {cfg.feedforward}")
+    if res.meta.get("status_reason"):
+        print(f"status: {res.meta['status_reason']}")
     if "fit_error" in sc.params:
         fit = sc.params["fit_error"]
         print("reference fit to the samples: RMS " + ", ".join(f"{k} {v:.3g}" for k, v in fit["rms"].items())

@@ -45,7 +45,8 @@ def add_parsers(subparsers: argparse._SubParsersAction) -> None:
         "--weights", default=None, metavar="FILE", type=text(), help="TOML weights file (docs/tuning.md)"
     )
     p.add_argument("--delay", default="0.02", metavar="S", type=text(64),
-                   help="sensor delay [s]: the thesis tuned with 0.02 s (simulate flies 0.01 s, 4.1.1)")
+                   help="sensor delay [s]: the value the thesis tuned for, a margin over the 0.01 s that "
+                   "`simulate` and the campaigns fly with")
     p.add_argument("--out", default="quadctl-tune", metavar="DIR", type=text(), help="output directory")
     p.add_argument(
         "--inner", default="unit", choices=("unit", "cascade"),
@@ -71,7 +72,8 @@ def add_parsers(subparsers: argparse._SubParsersAction) -> None:
     a.add_argument("--controller", required=True, choices=_ANALYZE_CONTROLLERS, help="law to analyse")
     a.add_argument("--gains", default=None, metavar="FILE", type=text(), help="gains file (default: preset)")
     a.add_argument("--delay", default="0.02", metavar="S", type=text(64),
-                   help="sensor delay [s]: the thesis tuned with 0.02 s (simulate flies 0.01 s, 4.1.1)")
+                   help="sensor delay [s]: the value the thesis tuned for, a margin over the 0.01 s that "
+                   "`simulate` and the campaigns fly with")
     a.add_argument("--axis", default=None, choices=_LOOPS["attitude"] + _LOOPS["position"],
                    help="one axis (default: all six)")
     a.add_argument("--vehicle", default="flyart", type=text(), help="vehicle preset or file (geometric only)")
@@ -133,6 +135,7 @@ def tune_command(args: argparse.Namespace) -> int:
     except ValueError:
         raise TuningError(f"--seed must be an integer, got '{args.seed}'") from None
     delay = _delay(args.delay)
+    print(f"sensor delay {delay:g} s (tuning default 0.02 s; simulate and campaigns fly 0.01 s by default)")
     base, base_src = _gains(args.controller, args.gains)
     default_w = thesis_weights(args.controller, args.loop)
     weights = (
