@@ -113,7 +113,8 @@ def run_key(spec: CampaignSpec, run: RunSpec) -> str:
                                                                                *_stat_key(entry.gains_file)),
          "gains": entry.gains, "mixer": entry.mixer_priority, "feedforward": run.feedforward,
          "controller": entry.name, "code": _code_digest(entry.name),
-         "quadctl": getattr(sys.modules.get("quadctl"), "__version__", "unknown"), "chunk": _chunk_size()},
+         "quadctl": getattr(sys.modules.get("quadctl"), "__version__", "unknown"), "chunk": _chunk_size(),
+         **({"precision": spec.precision} if spec.precision != "float64" else {})},
         sort_keys=True,
     )
     return hashlib.sha256(blob.encode()).hexdigest()[:32]
@@ -208,7 +209,7 @@ def _fly_group(spec: CampaignSpec, runs: list[RunSpec], max_work: float = DEFAUL
     log_dt = 1.0 / spec.log_rate_hz  # SimConfig refuses a log period that is not a whole number of steps
     cfg = SimConfig(duration=duration, dt=dt, sensor_delay=spec.sensor_delay_s, log_dt=log_dt,
                     attitude_only=scs[0].attitude_only, mixer_priority=entry.mixer_priority,
-                    feedforward=runs[0].feedforward, max_work=max_work)
+                    feedforward=runs[0].feedforward, precision=spec.precision, max_work=max_work)
     flown = scs + [scs[-1]] * (_chunk_size() - len(scs))  # padding: every call has the chunk's shape
     with jax.enable_x64(True):
         x0s = []

@@ -103,6 +103,9 @@ class CampaignSpec:
     source: str
     scenario_ids: tuple[str, ...]
     notes: str = ""
+    precision: str = "float64"
+    """Floating-point precision of every run (``SimConfig.precision``); the CLI's
+    ``--precision`` sets it."""
 
 
 REFERENCE_SCENARIO = "reference"

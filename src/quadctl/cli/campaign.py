@@ -24,6 +24,8 @@ def add_parsers(sub: Any) -> None:
     p.add_argument("--plugin", action="append", default=[], metavar="FILE", type=text(),
                    help="Python file defining a Controller to register")
     add_max_work(p)
+    p.add_argument("--precision", default="float64", choices=("float64", "float32"),
+                   help="floating-point precision of the runs (float32 is faster, see docs/benchmarks.md)")
     p.set_defaults(func=run)
 
 
@@ -40,6 +42,10 @@ def run(args: argparse.Namespace) -> int:
     if args.jobs > 1 and args.plugin:
         raise QuadctlError("--plugin controllers are registered in this process only: use --jobs 1")
     spec = load_campaign(args.campaign)
+    if args.precision != spec.precision:
+        import dataclasses
+
+        spec = dataclasses.replace(spec, precision=args.precision)
     out = prepare_out_dir(args.out or f"out/{spec.name}")  # the name is a safe slug (CampaignFile)
     print(f"campaign {spec.name}: sensor delay {spec.sensor_delay_s:g} s (the campaign's settings.sensor_delay_s)")
     t0 = time.perf_counter()

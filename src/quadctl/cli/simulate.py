@@ -69,6 +69,8 @@ def add_parsers(sub: Any) -> None:
     p.add_argument("--feedforward", default="rate+acc", choices=FEEDFORWARD,
                    help="which derivatives of the reference the controller is given: rate+acc (all, default), "
                         "rate (first derivatives only, as the thesis on its sines) or none (no feed-forward)")
+    p.add_argument("--precision", default="float64", choices=("float64", "float32"),
+                   help="floating-point precision (float32 is faster, see docs/benchmarks.md)")
     p.add_argument("--out", default="out/simulate", type=text(), help="output folder")
     add_max_work(p)
     p.add_argument("--fail-on-status", action="store_true",
@@ -121,6 +123,7 @@ def run_simulate(args: argparse.Namespace) -> int:
         mixer_priority=args.mixer_priority,
         feedforward=args.feedforward,
         max_work=args.max_work,
+        precision=args.precision,
     )
     check_work(cfg, 1)
     out = prepare_out_dir(args.out)  # before the flight: a bad folder fails at once
