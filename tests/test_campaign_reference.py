@@ -48,11 +48,11 @@ def _campaign(tmp_path, scenario='reference = { file = "four.toml" }', name="c.t
         ('reference = { file = "../four.toml" }', r"outside the campaign's folder"),
         ('reference = { file = "/etc/passwd" }', r"outside the campaign's folder"),
         ('reference = { file = "bad.csv" }', r"bad\.csv:3: time 0 s is not after"),
-        ('reference = { file = "four.toml", speed = 2 }', r"unknown key\(s\) \['speed'\]"),
-        ('reference = { file = "four.toml", kind = "spline" }', r"kind: expected one of"),
+        ('reference = { file = "four.toml", speed = 2 }', r"reference\.speed': unknown key"),
+        ('reference = { file = "four.toml", kind = "spline" }', r"kind': expected one of"),
         ('scenario = "figure8"\nreference = { file = "four.toml" }', r"not both"),
         ('reference = { file = "four.toml" }\nomega_rad_s = [1.0, 2.0]', r"cannot be swept"),
-        ('reference = "four.toml"', r"expected a table"),
+        ('reference = "four.toml"', r"reference': Input should be a valid dictionary"),
     ],
 )
 def test_bad_reference_entries_fail_before_any_run(tmp_path, scenario, match):

@@ -15,11 +15,12 @@ from markupsafe import Markup
 
 
 from quadctl.campaigns import figures as figs
-from quadctl.campaigns.run import RUNS_DIR, load_run_metrics
+from quadctl.campaigns.run import LAST_CALL, RUNS_DIR, load_run_metrics
 from quadctl.campaigns.spec import REFERENCE_SCENARIO, CampaignSpec
 from quadctl.campaigns.runpages import write_run_page
 from quadctl.campaigns.views import trajectory_view
 from quadctl.campaigns.tables import _fmt, claims_rows, scenario_table, to_csv, to_markdown
+from quadctl.core.outdir import locked
 from quadctl.core.status import FAILED, LOOP_STATUSES, Status
 from quadctl.sim.assess import DEFAULT_CRITERIA
 from quadctl.sim.result import SimResult, _atomic_write
@@ -83,9 +84,38 @@ def render_page(context: dict[str, Any]) -> str:
 
 def build_report(spec: CampaignSpec, out: str | Path, mcap: bool = False) -> Path:
     """Write ``out/index.html``, ``out/comparison.md``, ``out/tables/*``, ``out/figures/*``
-    and a page per run (``out/runs/<run_id>/index.html``, with ``log.mcap`` if ``mcap``)."""
+    and a page per run (``out/runs/<run_id>/index.html``, with ``log.mcap`` if ``mcap``).
+
+    Only runs flown with this campaign's current inputs and whose results pass their
+    checksum are shown (:func:`quadctl.campaigns.run.load_run_metrics`); the settings say
+    which runs are missing and why, and which the last call reused. The output folder is
+    locked while the report is written.
+    """
     out = Path(out)
-    metrics = load_run_metrics(out, spec)
+    with locked(out):
+        return _build_report(spec, out, mcap)
+
+
+def _reuse_rows(spec: CampaignSpec, out: Path, missing: dict[str, str]) -> list[list[str]]:
+    rows = []
+    try:
+        call = json.loads((out / LAST_CALL).read_text())
+    except (OSError, ValueError):
+        call = None
+    if isinstance(call, dict) and call.get("campaign") == spec.name:
+        reused = [r for r in call.get("reused", []) if r not in missing]
+        rows.append(["reused from an earlier call", f"{len(reused)}: " + (", ".join(reused) or "none")])
+        flown = call.get("flown", {})
+        if flown:
+            rows.append(["flown by the last call", ", ".join(f"{k} ({v})" for k, v in flown.items())])
+    if missing:
+        rows.append(["not shown", ", ".join(f"{k} ({v})" for k, v in missing.items())])
+    return rows
+
+
+def _build_report(spec: CampaignSpec, out: Path, mcap: bool) -> Path:
+    missing: dict[str, str] = {}
+    metrics = load_run_metrics(out, spec, missing)
     fig_dir, tab_dir = out / "figures", out / "tables"
     fig_dir.mkdir(parents=True, exist_ok=True)
     tab_dir.mkdir(parents=True, exist_ok=True)
@@ -149,6 +179,7 @@ def build_report(spec: CampaignSpec, out: str | Path, mcap: bool = False) -> Pat
         ["physics", f"RK4 at {spec.rate_hz:g} Hz, controller at the physics rate"],
         ["sensor delay", f"{spec.sensor_delay_s:g} s"], ["log rate", f"{spec.log_rate_hz:g} Hz"],
         ["runs", f"{len(metrics)} of {len(spec.runs)} finished"],
+        *_reuse_rows(spec, out, missing),
     ]
     ctrl_rows = [[c.label, c.name, (Path(c.gains_file).name if c.gains_file else "") + (json.dumps(c.gains) if c.gains else "")
                   or "preset", c.mixer_priority, c.feedforward or "per scenario"] for c in spec.controllers]

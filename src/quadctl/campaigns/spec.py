@@ -1,8 +1,11 @@
 """Campaigns as data: a TOML file naming a vehicle, controllers (with gain sets),
 scenarios (with parameters), settings and the metrics to report.
 
-Every key is checked before any run starts; a bad key, an unknown controller or scenario
-fails with a message that names it. A scenario entry whose ``omega_rad_s`` or
+Every key is checked before any run starts, by a pydantic schema (:class:`CampaignFile`)
+and then against the registries and the simulator's own rules; a bad key, type or value,
+an unknown controller or scenario, or settings a run would refuse fail with one message
+naming the file, the key and the rule. Every name that becomes a path (the campaign's
+``name``, a scenario ``id``, a controller ``label``) is a safe slug. A scenario entry whose ``omega_rad_s`` or
 ``amplitude_deg`` is a list expands into one run per value (a sweep).
 """
 
@@ -10,16 +13,30 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
-import tomllib
+import os
+import re
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal
+
+from pydantic import Field, StringConstraints
 
 from quadctl.actuators.mixer import DEFAULT_PRIORITY, PRIORITIES
 from quadctl.core.errors import QuadctlError
+from quadctl.core.schema import (
+    SLUG_PATTERN,
+    FileModel,
+    ShortText,
+    Slug,
+    finite,
+    parse_toml,
+    quote,
+    read_text,
+    validate,
+)
 from quadctl.references.feedforward import MODES as FEEDFORWARD
+from quadctl.sim.config import MAX_DELAY, MAX_RATE_HZ, MIN_RATE_HZ
 
 
 class CampaignError(QuadctlError):
@@ -91,31 +108,77 @@ class CampaignSpec:
     ``--precision`` sets it."""
 
 
-_TOP = {"name", "description", "notes", "vehicle", "settings", "controllers", "scenarios", "metrics"}
-_SETTINGS = {"rate_hz", "sensor_delay_s", "log_rate_hz"}
-_CTRL = {"name", "label", "gains_file", "gains", "mixer_priority", "feedforward"}
-_SCEN = {"id", "scenario", "reference", "amplitude_deg", "omega_rad_s", "duration_s", "controllers",
-         "feedforward"}
-_REFERENCE = {"file", "kind", "tolerance_m", "tolerance_rad"}
 REFERENCE_SCENARIO = "reference"
 """Scenario name of a run that flies a reference file."""
+
 KNOWN_METRICS = {
     "rise_time_s", "overshoot_pct", "settling_time_s", "steady_state_error_deg", "rms", "peak",
     "phase_lag_s", "phase_lag_deg", "amplitude_ratio", "saturation_time_s", "status", "recovered",
     "position_rms_m", "final_error_m", "time_to_level_s", "altitude_lost_m", "final_position_error_m",
 }
+MAX_SWEEP = 64
+"""Most values in one ``amplitude_deg`` or ``omega_rad_s`` sweep."""
+MAX_RUNS = 10_000
+"""Most runs in one campaign."""
+RUN_ID_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._+@-]{0,200}$")
+"""What a run id (a folder name under ``runs/``) may look like: built from slugs and numbers."""
+
+_Name = Annotated[str, StringConstraints(min_length=1, max_length=64)]
+_Sweep = Annotated[list[finite(-1e6, 1e6)], Field(min_length=1, max_length=MAX_SWEEP)]
 
 
-def _check_keys(d: dict[str, Any], allowed: set[str], where: str) -> None:
-    bad = sorted(set(d) - allowed)
-    if bad:
-        raise CampaignError(f"{where}: unknown key(s) {bad}; allowed: {sorted(allowed)}")
+class SettingsTable(FileModel):
+    """``[settings]``: rates and delay, with the bounds ``SimConfig`` enforces."""
+
+    rate_hz: finite(MIN_RATE_HZ, MAX_RATE_HZ) = 1000.0
+    sensor_delay_s: finite(0.0, MAX_DELAY) = 0.01
+    log_rate_hz: finite(gt=0.0) = 200.0
 
 
-def _num(v: Any, where: str, positive: bool = True) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or (positive and v <= 0):
-        raise CampaignError(f"{where}: expected a {'positive ' if positive else ''}number, got {v!r}")
-    return float(v)
+class ControllerTable(FileModel):
+    """One ``[[controllers]]`` entry."""
+
+    name: _Name
+    label: Slug | None = None
+    gains_file: Annotated[str, StringConstraints(min_length=1, max_length=4096)] | None = None
+    gains: dict[str, Any] = {}
+    mixer_priority: Literal[PRIORITIES] = DEFAULT_PRIORITY  # type: ignore[valid-type]
+    feedforward: Literal[FEEDFORWARD] | None = None  # type: ignore[valid-type]
+
+
+class ReferenceTable(FileModel):
+    """``reference = { file = ..., kind = ..., tolerance_m = ..., tolerance_rad = ... }``."""
+
+    file: Annotated[str, StringConstraints(min_length=1, max_length=4096)]
+    kind: _Name = "waypoints"
+    tolerance_m: finite(0.0, 1e3) = 0.001
+    tolerance_rad: finite(0.0, 10.0) = 0.001
+
+
+class ScenarioTable(FileModel):
+    """One ``[[scenarios]]`` entry; a list of amplitudes or frequencies is a sweep."""
+
+    id: Slug | None = None
+    scenario: _Name | None = None
+    reference: ReferenceTable | None = None
+    amplitude_deg: finite(-1e6, 1e6) | _Sweep | None = None
+    omega_rad_s: finite(-1e6, 1e6) | _Sweep | None = None
+    duration_s: finite(gt=0.0) | None = None
+    controllers: Annotated[list[_Name], Field(min_length=1)] | None = None
+    feedforward: Literal[FEEDFORWARD] = "rate+acc"  # type: ignore[valid-type]
+
+
+class CampaignFile(FileModel):
+    """Schema of a campaign file (see the module docstring)."""
+
+    name: Slug
+    description: ShortText = ""
+    notes: ShortText = ""
+    vehicle: Annotated[str, StringConstraints(min_length=1, max_length=4096)] = "flyart"
+    settings: SettingsTable = SettingsTable()
+    controllers: Annotated[list[ControllerTable], Field(min_length=1)]
+    scenarios: Annotated[list[ScenarioTable], Field(min_length=1)]
+    metrics: list[_Name] | None = None
 
 
 def _campaign_folder(src: str) -> Path:
@@ -126,7 +189,7 @@ def _campaign_folder(src: str) -> Path:
     return Path(str(resources.files("quadctl.campaigns").joinpath("presets"))).resolve()
 
 
-def _reference_entry(ref: Any, src: str, where: str) -> dict[str, Any]:
+def _reference_entry(ref: ReferenceTable, src: str, where: str) -> dict[str, Any]:
     """Validate ``reference = { file = ..., kind = ..., tolerance_m = ..., tolerance_rad = ... }``.
 
     The file is read relative to the campaign file's folder and must lie inside it (after
@@ -135,32 +198,26 @@ def _reference_entry(ref: Any, src: str, where: str) -> dict[str, Any]:
     """
     from quadctl.references.files import KINDS, load_reference
 
-    if not isinstance(ref, dict):
-        raise CampaignError(f"{where}: expected a table {{ file = \"...\" }}, got {ref!r}")
-    _check_keys(ref, _REFERENCE, where)
-    if not isinstance(ref.get("file"), str) or not ref["file"]:
-        raise CampaignError(f"{where}.file: expected the path of a waypoints or samples file")
-    kind = ref.get("kind", "waypoints")
+    kind, tol_m, tol_rad = ref.kind, ref.tolerance_m, ref.tolerance_rad
     if kind not in KINDS:
-        raise CampaignError(f"{where}.kind: expected one of {list(KINDS)}, got {kind!r}")
-    tol_m = _num(ref.get("tolerance_m", 0.001), f"{where}.tolerance_m", positive=False)
-    tol_rad = _num(ref.get("tolerance_rad", 0.001), f"{where}.tolerance_rad", positive=False)
-    if tol_m < 0 or tol_rad < 0:
-        raise CampaignError(f"{where}: tolerances must be >= 0")
+        raise CampaignError(f"{where}.kind': expected one of {list(KINDS)}, got {quote(kind)}")
     folder = _campaign_folder(src)
-    path = (folder / ref["file"]).resolve()
+    try:
+        path = (folder / ref.file).resolve()
+    except (OSError, ValueError):
+        raise CampaignError(f"{where}.file': {quote(ref.file)} is not a usable path") from None
     if not path.is_relative_to(folder):
         raise CampaignError(
-            f"{where}.file: '{ref['file']}' is outside the campaign's folder {folder}; "
+            f"{where}.file': {quote(ref.file)} is outside the campaign's folder {folder}; "
             "put reference files beside the campaign file (or below it)"
         )
     try:
         load_reference(path, kind, tolerance_m=tol_m, tolerance_rad=tol_rad)
         digest = hashlib.sha256(path.read_bytes()).hexdigest()
     except QuadctlError as exc:
-        raise CampaignError(f"{where}: {exc}") from None
-    except OSError as exc:
-        raise CampaignError(f"{where}: cannot read {path}: {exc}") from None
+        raise CampaignError(f"{where}': {exc}") from None
+    except (OSError, ValueError) as exc:
+        raise CampaignError(f"{where}': cannot read {quote(str(path))}: {type(exc).__name__}") from None
     return {
         "reference_file": str(path), "reference_kind": kind, "reference_tolerance_m": tol_m,
         "reference_tolerance_rad": tol_rad, "reference_sha256": digest,
@@ -186,144 +243,186 @@ def load_campaign(name_or_path: str | Path) -> CampaignSpec:
         text = resources.files("quadctl.campaigns").joinpath("presets", f"{s}.toml").read_text()
         src = f"campaign '{s}'"
     else:
-        p = Path(s)
-        if not p.is_file():
-            raise CampaignError(f"campaign '{s}' is neither a shipped campaign ({', '.join(list_campaigns())}) nor a file")
-        text, src = p.read_text(), str(p)
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise CampaignError(f"{src}: not valid TOML ({exc})") from None
-    return campaign_from_dict(doc, src)
+        if not _exists(s):
+            raise CampaignError(
+                f"campaign {quote(s)} is neither a shipped campaign ({', '.join(list_campaigns())}) nor a file"
+            )
+        text, src = read_text(s, CampaignError, "campaign")
+        src = str(s) if len(str(s)) <= 200 else src
+    return campaign_from_dict(parse_toml(text, src, CampaignError), src)
 
 
-def campaign_from_dict(doc: dict[str, Any], src: str = "campaign") -> CampaignSpec:
-    """Validate a parsed campaign document (see :func:`load_campaign`)."""
+def campaign_from_dict(doc: Any, src: str = "campaign") -> CampaignSpec:
+    """Validate a parsed campaign document (see :func:`load_campaign`).
+
+    Every rule a run would meet later is checked here: the schema (types, unknown keys,
+    safe names for everything that becomes a path), the controllers, gains and gains
+    files, the scenarios and the parameters they use, and the simulation settings of each
+    run (rates, delay and log period as ``SimConfig`` checks them, bounded work).
+
+    Raises
+    ------
+    CampaignError
+        Naming the file, the key and the rule.
+    """
     from quadctl.controllers import get_controller
     from quadctl.controllers.gains import GAIN_TYPES, gains_from_dict, load_gains
+    from quadctl.sim.config import SimConfig
     from quadctl.sim.scenarios import SCENARIOS
     from quadctl.vehicle import load_vehicle
 
-    _check_keys(doc, _TOP, src)
-    for k in ("name", "controllers", "scenarios"):
-        if k not in doc:
-            raise CampaignError(f"{src}: missing key '{k}'")
-    vehicle = str(doc.get("vehicle", "flyart"))
-    load_vehicle(vehicle)  # raises a clear VehicleError
-    settings = doc.get("settings", {})
-    _check_keys(settings, _SETTINGS, f"{src} [settings]")
-    rate = _num(settings.get("rate_hz", 1000.0), f"{src} settings.rate_hz")
-    delay = _num(settings.get("sensor_delay_s", 0.01), f"{src} settings.sensor_delay_s", positive=False)
-    if delay < 0:
-        raise CampaignError(f"{src} settings.sensor_delay_s: must be >= 0")
-    log_rate = _num(settings.get("log_rate_hz", 200.0), f"{src} settings.log_rate_hz")
+    m = validate(CampaignFile, doc, src, CampaignError)
+    try:
+        vehicle = load_vehicle(m.vehicle)
+    except QuadctlError as exc:
+        raise CampaignError(f"{src}: key 'vehicle': {exc}") from None
+    st = m.settings
 
     ctrls = []
-    for i, c in enumerate(doc["controllers"]):
-        where = f"{src} controllers[{i}]"
-        if not isinstance(c, dict):
-            raise CampaignError(f"{where}: expected a table")
-        _check_keys(c, _CTRL, where)
-        if "name" not in c:
-            raise CampaignError(f"{where}: missing key 'name'")
-        name = str(c["name"])
+    for i, c in enumerate(m.controllers):
+        where = f"{src}: key 'controllers[{i}]"
         try:
-            get_controller(name)
+            get_controller(c.name)
         except QuadctlError as exc:
-            raise CampaignError(f"{where}: {exc}") from None
-        gfile = c.get("gains_file")
-        if gfile is not None:
-            from quadctl.controllers.gain_presets import list_gain_presets, resolve_gains_path
+            raise CampaignError(f"{where}.name': {exc}") from None
+        gfile = c.gains_file
+        try:
+            if gfile is not None:
+                from quadctl.controllers.gain_presets import list_gain_presets, resolve_gains_path
 
-            gpath = resolve_gains_path(gfile)
-            if str(gfile) not in list_gain_presets() and not gpath.is_absolute() and Path(src).is_file():
-                gpath = Path(src).parent / gpath  # relative to the campaign file
-            try:
-                load_gains(name, gpath)
-            except QuadctlError as exc:  # one error type per file kind: the campaign's
-                raise CampaignError(f"{where}.gains_file: {exc}") from None
-            gfile = str(gpath)
-        gains = c.get("gains", {})
-        if gains and name in GAIN_TYPES:
-            try:
-                gains_from_dict(GAIN_TYPES[name], gains, f"{where}.gains")
-            except QuadctlError as exc:
-                raise CampaignError(str(exc)) from None
-        prio = c.get("mixer_priority", DEFAULT_PRIORITY)
-        if prio not in PRIORITIES:
-            raise CampaignError(f"{where}.mixer_priority: must be one of {PRIORITIES}, got {prio!r}")
-        ff = c.get("feedforward")
-        if ff is not None and ff not in FEEDFORWARD:
-            raise CampaignError(f"{where}.feedforward: must be one of {FEEDFORWARD}, got {ff!r}")
-        ctrls.append(ControllerEntry(name=name, label=str(c.get("label", name)), gains_file=gfile, gains=dict(gains),
-                                     mixer_priority=prio, feedforward=ff))
+                gpath = resolve_gains_path(gfile)
+                if gfile not in list_gain_presets() and not gpath.is_absolute() and _is_file(src):
+                    gpath = Path(src).parent / gpath  # relative to the campaign file
+                load_gains(c.name, gpath)
+                gfile = str(gpath)
+            if c.gains and c.name in GAIN_TYPES:
+                gains_from_dict(GAIN_TYPES[c.name], c.gains, f"{where}.gains'")
+        except QuadctlError as exc:
+            raise CampaignError(str(exc) if str(exc).startswith(src) else f"{where}': {exc}") from None
+        ctrls.append(ControllerEntry(name=c.name, label=c.label or _slug_or_fail(c.name, f"{where}.name'"),
+                                     gains_file=gfile, gains=dict(c.gains), mixer_priority=c.mixer_priority,
+                                     feedforward=c.feedforward))
     names = [c.label for c in ctrls]
     if len(set(names)) != len(names):
-        raise CampaignError(f"{src}: controller labels must be unique, got {names}")
+        raise CampaignError(f"{src}: key 'controllers': labels must be unique, got {_short(names)}")
 
     runs: list[RunSpec] = []
-    ids = []
-    for i, sdoc in enumerate(doc["scenarios"]):
-        where = f"{src} scenarios[{i}]"
-        if not isinstance(sdoc, dict):
-            raise CampaignError(f"{where}: expected a table")
-        _check_keys(sdoc, _SCEN, where)
+    ids: list[str] = []
+    checked: set[tuple] = set()
+    entry_of = {c.label: c for c in ctrls}
+    for i, sd in enumerate(m.scenarios):
+        where = f"{src}: key 'scenarios[{i}]"
         ref: dict[str, Any] = {}
-        if "reference" in sdoc:
-            if sdoc.get("scenario", REFERENCE_SCENARIO) != REFERENCE_SCENARIO:
-                raise CampaignError(f"{where}: give 'scenario' or 'reference', not both")
-            if isinstance(sdoc.get("amplitude_deg"), list) or isinstance(sdoc.get("omega_rad_s"), list):
-                raise CampaignError(f"{where}: a reference file cannot be swept (amplitude_deg, omega_rad_s)")
-            ref = _reference_entry(sdoc["reference"], src, f"{where}.reference")
-            sdoc = {**sdoc, "scenario": REFERENCE_SCENARIO}
-        if "scenario" not in sdoc:
-            raise CampaignError(f"{where}: missing key 'scenario' (or 'reference = {{ file = ... }}')")
-        sc = str(sdoc["scenario"])
-        if sc not in SCENARIOS and not ref:
-            raise CampaignError(f"{where}: unknown scenario '{sc}'; known: {', '.join(SCENARIOS)}")
-        sid = str(sdoc.get("id", sc))
+        scenario = sd.scenario
+        if sd.reference is not None:
+            if scenario not in (None, REFERENCE_SCENARIO):
+                raise CampaignError(f"{where}': give 'scenario' or 'reference', not both")
+            if isinstance(sd.amplitude_deg, list) or isinstance(sd.omega_rad_s, list):
+                raise CampaignError(f"{where}': a reference file cannot be swept (amplitude_deg, omega_rad_s)")
+            ref = _reference_entry(sd.reference, src, f"{where}.reference")
+            scenario = REFERENCE_SCENARIO
+        elif scenario is None:
+            raise CampaignError(f"{where}.scenario': required key is missing (or give 'reference = {{ file = ... }}')")
+        elif scenario not in SCENARIOS:
+            raise CampaignError(f"{where}.scenario': unknown scenario {quote(scenario)}; "
+                                f"known: {', '.join(SCENARIOS)}")
+        sid = sd.id or scenario
         if sid in ids:
-            raise CampaignError(f"{where}: duplicate scenario id '{sid}'")
+            raise CampaignError(f"{where}.id': duplicate scenario id '{sid}'")
         ids.append(sid)
-        which = sdoc.get("controllers", [c.label for c in ctrls])
+        which = sd.controllers if sd.controllers is not None else names
         unknown = sorted(set(which) - set(names))
         if unknown:
-            raise CampaignError(f"{where}: controllers {unknown} are not in the campaign's [[controllers]] ({names})")
-        amps = sdoc.get("amplitude_deg")
-        omegas = sdoc.get("omega_rad_s")
-        amps = amps if isinstance(amps, list) else [amps]
-        omegas = omegas if isinstance(omegas, list) else [omegas]
-        ff = sdoc.get("feedforward", "rate+acc")
-        if ff not in FEEDFORWARD:
-            raise CampaignError(f"{where}.feedforward: must be one of {FEEDFORWARD}, got {ff!r}")
-        entry_ff = {c.label: c.feedforward for c in ctrls}
-        dur = sdoc.get("duration_s")
-        if dur is not None:
-            dur = _num(dur, f"{where}.duration_s")
+            raise CampaignError(f"{where}.controllers': controllers {_short(unknown)} are not in the "
+                                f"campaign's [[controllers]] ({_short(names)})")
+        amps = sd.amplitude_deg if isinstance(sd.amplitude_deg, list) else [sd.amplitude_deg]
+        omegas = sd.omega_rad_s if isinstance(sd.omega_rad_s, list) else [sd.omega_rad_s]
         for a in amps:
-            if a is not None:
-                _num(a, f"{where}.amplitude_deg", positive=False)
             for w in omegas:
-                if w is not None:
-                    _num(w, f"{where}.omega_rad_s")
                 suffix = ""
                 if len(amps) > 1:
                     suffix += f"@{a:g}deg"
                 if len(omegas) > 1:
                     suffix += f"@{w:g}rad_s"
                 for label in which:
-                    runs.append(RunSpec(
-                        run_id=f"{sid}{suffix}__{label}", scenario_id=sid, scenario=sc, controller=label,
-                        amplitude_deg=None if a is None else float(a),
-                        omega_rad_s=None if w is None else float(w), duration_s=dur,
-                        feedforward=entry_ff[label] or ff, **ref,
-                    ))
-    metrics = tuple(doc.get("metrics", sorted(KNOWN_METRICS)))
+                    run_id = f"{sid}{suffix}__{label}"
+                    if not RUN_ID_PATTERN.match(run_id):  # slugs and numbers only: cannot happen
+                        raise CampaignError(f"{where}': run id {quote(run_id)} is not a safe folder name")
+                    run = RunSpec(
+                        run_id=run_id, scenario_id=sid, scenario=scenario, controller=label,
+                        amplitude_deg=a, omega_rad_s=w, duration_s=sd.duration_s,
+                        feedforward=entry_of[label].feedforward or sd.feedforward, **ref,
+                    )
+                    key = (scenario, a, w, sd.duration_s, run.feedforward, entry_of[label].mixer_priority)
+                    if key not in checked:  # the rules the run would meet, now
+                        checked.add(key)
+                        try:
+                            sc = scenario_for(run, vehicle)
+                            SimConfig(duration=sc.duration, dt=1.0 / st.rate_hz, sensor_delay=st.sensor_delay_s,
+                                      log_dt=1.0 / st.log_rate_hz, attitude_only=sc.attitude_only,
+                                      feedforward=run.feedforward, mixer_priority=entry_of[label].mixer_priority)
+                        except QuadctlError as exc:
+                            raise CampaignError(f"{where}' with [settings]: {exc}") from None
+                    runs.append(run)
+    if not runs:
+        raise CampaignError(f"{src}: the campaign has no runs")
+    if len(runs) > MAX_RUNS:
+        raise CampaignError(f"{src}: {len(runs)} runs, more than the {MAX_RUNS} allowed")
+    seen: set[str] = set()
+    for r in runs:
+        if r.run_id in seen:
+            raise CampaignError(f"{src}: key 'scenarios': run '{r.run_id}' appears twice (a sweep repeats a value)")
+        seen.add(r.run_id)
+    metrics = tuple(m.metrics if m.metrics is not None else sorted(KNOWN_METRICS))
     bad = sorted(set(metrics) - KNOWN_METRICS)
     if bad:
-        raise CampaignError(f"{src}: unknown metric(s) {bad}; known: {sorted(KNOWN_METRICS)}")
+        raise CampaignError(f"{src}: key 'metrics': unknown metric(s) {_short(bad)}; known: {sorted(KNOWN_METRICS)}")
     return CampaignSpec(
-        name=str(doc["name"]), description=str(doc.get("description", "")), vehicle=vehicle,
-        rate_hz=rate, sensor_delay_s=delay, log_rate_hz=log_rate, controllers=tuple(ctrls),
-        runs=tuple(runs), metrics=metrics, source=src, scenario_ids=tuple(ids), notes=str(doc.get("notes", "")),
+        name=m.name, description=m.description, vehicle=m.vehicle,
+        rate_hz=st.rate_hz, sensor_delay_s=st.sensor_delay_s, log_rate_hz=st.log_rate_hz, controllers=tuple(ctrls),
+        runs=tuple(runs), metrics=metrics, source=src, scenario_ids=tuple(ids), notes=m.notes,
     )
+
+
+def scenario_for(run: RunSpec, vehicle: Any) -> Any:
+    """The :class:`~quadctl.sim.scenarios.Scenario` a run flies (named, or from its file)."""
+    from quadctl.sim.scenarios import build_scenario, file_scenario
+
+    if run.reference_file is not None:
+        return file_scenario(
+            run.reference_file, vehicle, kind=run.reference_kind, duration=run.duration_s,
+            tolerance_m=run.reference_tolerance_m, tolerance_rad=run.reference_tolerance_rad,
+        )
+    return build_scenario(
+        run.scenario, vehicle, amplitude_deg=run.amplitude_deg, omega=run.omega_rad_s,
+        duration=run.duration_s,
+    )
+
+
+def _exists(path: str) -> bool:
+    """False only when nothing is there; any other trouble is said by ``read_text``."""
+    try:
+        os.lstat(path)
+    except FileNotFoundError:
+        return False
+    except (OSError, ValueError):
+        return True
+    return True
+
+
+def _is_file(src: str) -> bool:
+    try:
+        return Path(src).is_file()
+    except (OSError, ValueError):
+        return False
+
+
+def _short(items: list[str]) -> str:
+    return quote(list(items), 200)
+
+
+def _slug_or_fail(name: str, where: str) -> str:
+    """A controller name used as its label must be a safe folder name too."""
+    if not re.match(SLUG_PATTERN, name):
+        raise CampaignError(f"{where}: {quote(name)} becomes a folder name: give a 'label' that is a safe name")
+    return name

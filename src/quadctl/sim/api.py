@@ -25,7 +25,7 @@ from quadctl.dynamics.state import PlantState, hover_state
 from quadctl.core.lie import quats_to_euler_zyx, unwrap_time
 from quadctl.sensors.sensors import SensorNoise
 from quadctl.sim.assess import DEFAULT_CRITERIA, ControlCriteria, with_assessment
-from quadctl.sim.config import SimConfig
+from quadctl.sim.config import SimConfig, check_work
 from quadctl.sim.loop import build_rollout
 from quadctl.sim.perturbation import Perturbation
 from quadctl.sim.result import SimResult
@@ -83,10 +83,24 @@ def _shard_batch(args: tuple[Any, ...], batched: tuple[str, ...]) -> tuple[Any, 
     return tuple(out)
 
 
-def _flying_start(vehicle: VehicleParams, reference: Any) -> PlantState:
-    """Level, rotors at hover, at the reference's position and velocity at t = 0."""
+@functools.lru_cache(maxsize=1)
+def _no_disturbance_np() -> Disturbance:
+    """:func:`no_disturbance` as numpy arrays, built once (no eager JAX work per call)."""
+    return jax.tree_util.tree_map(np.asarray, no_disturbance())
+
+
+@jax.jit
+def _flying_start_compiled(vehicle: VehicleParams, reference: Any) -> PlantState:
     r0 = reference.at(jnp.asarray(0.0))
     return hover_state(vehicle, pos_E=jnp.asarray(r0.pos_E), vel_E=jnp.asarray(r0.vel_E))
+
+
+def _flying_start(vehicle: VehicleParams, reference: Any) -> PlantState:
+    """Level, rotors at hover, at the reference's position and velocity at t = 0.
+
+    Compiled once per reference type (evaluating ``reference.at`` op by op costs more than
+    a whole short flight)."""
+    return _flying_start_compiled(vehicle, reference)
 
 
 def _check_finite(tree: Any, what: str) -> None:
@@ -100,11 +114,13 @@ def _as_float(tree: Any, dtype: Any) -> Any:
     """Cast floating leaves to ``dtype`` (float64, or float32 in the float32 mode)."""
 
     def cast(a: Any) -> Any:
-        if isinstance(a, np.ndarray) or np.isscalar(a):
-            a = np.asarray(a)
-            return jnp.asarray(a.astype(dtype) if np.issubdtype(a.dtype, np.floating) else a)
-        a = jnp.asarray(a)
-        return a.astype(dtype) if jnp.issubdtype(a.dtype, jnp.floating) else a
+        # numpy stays numpy (the compiled rollout takes it as is; one device transfer per
+        # call instead of one eager JAX operation per leaf); JAX arrays change only if needed
+        if isinstance(a, jax.Array):
+            floating = jnp.issubdtype(a.dtype, jnp.floating)
+            return a.astype(dtype) if floating and a.dtype != dtype else a
+        a = np.asarray(a)
+        return a.astype(dtype, copy=False) if np.issubdtype(a.dtype, np.floating) else a
 
     return jax.tree_util.tree_map(cast, tree)
 
@@ -150,6 +166,65 @@ def _to_result(carry: Any, log: Any, meta: dict[str, Any]) -> SimResult:
         saturation_time=np.asarray(carry.sat_time),
         meta=meta,
     )
+
+
+def _first(tree: Any) -> Any:
+    return jax.tree_util.tree_map(lambda a: jnp.asarray(a)[0], tree)
+
+
+def _shapes(tree: Any) -> Any:
+    return jax.tree_util.tree_map(lambda a: (tuple(np.shape(a)), jnp.result_type(a).kind), tree)
+
+
+def check_contract(ctrl: Controller, vehicle: Any, gains: Any, x0: PlantState, reference: Any, cfg: SimConfig) -> None:
+    """Trace one update of ``ctrl`` abstractly (``jax.eval_shape``) and check the contract.
+
+    The update must return a ``ControlOutput`` whose wrench is a float array of shape (4,),
+    ``euler_des`` a float array of shape (3,), ``status`` an integer scalar, and whose state
+    has the structure and shapes of ``init``'s. Arguments are single (unbatched) values.
+
+    Raises
+    ------
+    ControllerError
+        If ``init`` or ``update`` raises (also ``SystemExit``) or the output breaks the
+        contract; one line naming the controller.
+    """
+    from quadctl.controllers.base import ControllerError
+    from quadctl.core.signals import ControlOutput, Measurement
+
+    name = ctrl.name
+
+    def one(g: Any, veh: Any, x: PlantState, ref: Any) -> Any:
+        meas = Measurement(pos_E=x.pos_E, vel_E=x.vel_E, quat_wxyz=x.quat_wxyz, omega_B=x.omega_B)
+        state = ctrl.init(g, veh)
+        out = ctrl.update(jnp.asarray(0.0), meas, ref.at(jnp.asarray(0.0)), state, g, veh,
+                          dt=cfg.control_period, attitude_only=cfg.attitude_only)
+        return state, out
+
+    try:
+        state, out = jax.eval_shape(one, gains, vehicle, x0, reference)
+    except (KeyboardInterrupt, MemoryError):
+        raise
+    except BaseException as exc:  # noqa: BLE001 - a user's law: one line, never a JAX traceback
+        what = "called sys.exit" if isinstance(exc, SystemExit) else f"raised {type(exc).__name__}"
+        text = str(exc).strip().splitlines()
+        detail = f": {text[0][:200]}" if text else ""
+        raise ControllerError(f"controller '{name}': init() or update() {what}{detail}") from None
+    if not isinstance(out, ControlOutput):
+        raise ControllerError(f"controller '{name}': update() must return a ControlOutput, got {type(out).__name__}")
+    for field, shape, kinds in (("wrench", (4,), "f"), ("euler_des", (3,), "f"), ("status", (), "iu")):
+        leaf = getattr(out, field)
+        got = tuple(getattr(leaf, "shape", ()))
+        kind = np.dtype(getattr(leaf, "dtype", np.float64)).kind
+        if got != shape or kind not in kinds:
+            want = "an integer scalar" if field == "status" else f"a float array of shape {shape}"
+            raise ControllerError(
+                f"controller '{name}': update() returned {field} of shape {got} and dtype "
+                f"{getattr(leaf, 'dtype', '?')}; the contract is {want}"
+            )
+    if _shapes(out.state) != _shapes(state):
+        raise ControllerError(f"controller '{name}': update() returned a state that does not match init()'s "
+                              "structure and shapes")
 
 
 def _prepare(controller: str | Controller, vehicle: str | VehicleParams, gains: Any) -> tuple[Controller, VehicleParams, Any]:
@@ -217,12 +292,14 @@ def simulate(
     if not isinstance(g, ctrl.gains_type):
         raise QuadctlError(f"gains of type {type(g).__name__} do not fit controller '{ctrl.name}' ({ctrl.gains_type.__name__})")
     validate_gains(g, f"gains of '{ctrl.name}'")
+    check_work(cfg, 1)
     with jax.enable_x64(True):
         if x0 is None:
             x0 = _flying_start(veh, reference)
-        dist = no_disturbance() if disturbance is None else disturbance
+        dist = _no_disturbance_np() if disturbance is None else disturbance
         _check_finite((x0, reference, dist), "simulation input")
         args = _as_f64((x0, veh, g, reference, dist, noise or SensorNoise()))
+        check_contract(ctrl, args[1], args[2], args[0], args[3], cfg)
     with jax.enable_x64(cfg.precision == "float64"):
         args = _as_float(args, _dtype(cfg))
         fn = compiled_rollout(ctrl, cfg, noise is not None)
@@ -267,18 +344,24 @@ def simulate_batch(
     ctrl, veh, g = _prepare(controller, vehicle, gains)
     cfg = config or SimConfig()
     b = tuple(sorted(set(batched)))
+    if not isinstance(g, ctrl.gains_type):
+        raise QuadctlError(f"gains of type {type(g).__name__} do not fit controller '{ctrl.name}' ({ctrl.gains_type.__name__})")
+    validate_gains(g, f"gains of '{ctrl.name}'")  # every member of a batch of gain sets
     with jax.enable_x64(True):
         if x0 is None:
             if "reference" in b:
                 raise QuadctlError("give x0 when the reference is batched")
             x0 = _flying_start(veh, reference)
-        dist = no_disturbance() if disturbance is None else disturbance
+        dist = _no_disturbance_np() if disturbance is None else disturbance
         _check_finite((x0, reference, dist, g), "simulation input")
         if "key" in b:
             key = jax.vmap(jax.random.PRNGKey)(jnp.asarray(seed))
         else:
             key = jax.random.PRNGKey(int(seed))
         args = _as_f64((x0, veh, g, reference, dist, noise or SensorNoise())) + (key, _as_f64(perturbation))
+        check_work(cfg, _batch_size(args, b) or 1)
+        single = [_first(a) if n in b else a for n, a in zip(_ARGS, args)]
+        check_contract(ctrl, single[1], single[2], single[0], single[3], cfg)
     with jax.enable_x64(cfg.precision == "float64"):
         dtype = _dtype(cfg)
         args = _as_float(args[:6], dtype) + (args[6], _as_float(args[7], dtype))
