@@ -11,6 +11,7 @@ import argparse
 import math
 from pathlib import Path
 
+from quadctl.cli.options import integer
 from quadctl.core.errors import QuadctlError
 from quadctl.tuning.errors import TuningError
 
@@ -52,7 +53,7 @@ def add_parsers(subparsers: argparse._SubParsersAction) -> None:
         "--gains", default=None, metavar="FILE",
         help="gains file: reference values and the inner loop's gains (default: thesis preset)",
     )  # fmt: skip
-    p.add_argument("--seed", default="0", help="seed of the multi-start sample (default 0)")
+    p.add_argument("--seed", default=0, type=integer(0, 2**32 - 1), help="seed of the multi-start sample")
     p.add_argument(
         "--model", default="thesis",
         help="thesis (default: continuous-time exact-delay model) | sim (the linearised "
@@ -162,9 +163,9 @@ def tune_command(args: argparse.Namespace) -> int:
         if args.weights is not None
         else {ax: default_w for ax in axes}
     )
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise TuningError(f"--out '{out}' exists and is not a directory")
+    from quadctl.core.outdir import prepare_out_dir
+
+    out = prepare_out_dir(args.out)  # before the tuning: a bad folder fails at once
     lt = tune_loop(
         args.controller, args.loop, axes=axes, weights=weights, delay=delay,
         inner=args.inner, base_gains=base, seed=seed,
@@ -346,9 +347,9 @@ def _tune_sim(args: argparse.Namespace) -> int:
     weights = thesis_weights(law, "attitude")
     if args.weights is not None:
         weights = load_weights_file(args.weights, weights, (args.axis,))[args.axis]
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise TuningError(f"--out '{out}' exists and is not a directory")
+    from quadctl.core.outdir import prepare_out_dir
+
+    out = prepare_out_dir(args.out)  # before the tuning: a bad folder fails at once
     r = tune_sampled_axis(ctrl, vehicle, base, args.axis, names, weights, cfg, seed=seed)
     try:
         out.mkdir(parents=True, exist_ok=True)
