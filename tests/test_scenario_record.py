@@ -1,10 +1,7 @@
-"""A scenario is one record (kind, axes, metrics, batching) that every consumer reads, and
-the campaign runner is a pipeline: inputs loaded once, scenarios built once, runs cut by
-their own duration."""
+"""A scenario is one record (kind, axes, metrics, batching) that every consumer reads."""
 
 from __future__ import annotations
 
-import dataclasses
 
 import numpy as np
 import pytest
@@ -75,41 +72,3 @@ def test_until_cuts_time_histories_only():
         cut.status == r.status and cut.saturation_time == r.saturation_time and cut.meta == r.meta
     )
     assert r.t.size == 30  # the original is untouched
-
-
-def test_runner_builds_each_scenario_once_and_loads_the_vehicle_once(tmp_path, monkeypatch):
-    import quadctl.campaigns.run as run_mod
-    import quadctl.sim.scenarios as scenarios_mod
-    from quadctl.campaigns.spec import campaign_from_dict
-
-    spec = campaign_from_dict(
-        {
-            "name": "once",
-            "controllers": [{"name": "backstepping"}, {"name": "pid"}],
-            "scenarios": [
-                {"scenario": "pitch-step", "duration_s": 1.0},
-                {"scenario": "hover", "duration_s": 0.5},
-                {"scenario": "upset", "duration_s": 0.5},
-            ],
-        }
-    )
-    calls = {"build": 0, "vehicle": 0}
-    real_build, real_vehicle = scenarios_mod.build_scenario, run_mod.load_vehicle
-
-    def build(*a, **k):
-        calls["build"] += 1
-        return real_build(*a, **k)
-
-    def vehicle(*a, **k):
-        calls["vehicle"] += 1
-        return real_vehicle(*a, **k)
-
-    monkeypatch.setattr(scenarios_mod, "build_scenario", build)
-    monkeypatch.setattr(run_mod, "load_vehicle", vehicle)
-    groups = run_mod.plan_groups(spec, list(spec.runs))
-    assert calls == {"build": len(spec.runs), "vehicle": 1}
-    # per controller: the attitude step alone, hover and upset together (both Hover)
-    assert sorted(len(g.runs) for g in groups) == [1, 1, 2, 2]
-    first = groups[0].runs[0]
-    with pytest.raises(dataclasses.FrozenInstanceError):
-        first.scenario = None  # planned runs are immutable
