@@ -131,7 +131,8 @@ def test_plugin_gains_file_is_read_and_checked(my_pd, tmp_path, capsys):
         )
         == 2
     )
-    assert "gain 'kp_att' must be positive" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "'kp_att'" in err and "greater than 0" in err, err  # the file, the key, the rule
 
 
 def _campaign(entries: str) -> dict:
