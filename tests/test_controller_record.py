@@ -146,7 +146,7 @@ def test_plugin_campaign_gains_are_validated(my_pd):
     from quadctl.campaigns.spec import campaign_from_dict
 
     doc = _campaign('[[controllers]]\nname = "my-pd"\ngains = {kp_att = -5.0, bogus = 1.0}\n')
-    with pytest.raises(QuadctlError, match="bogus"):
+    with pytest.raises(QuadctlError, match="kp_att.*1 more problem"):  # and the unknown bogus
         campaign_from_dict(doc)
     doc = _campaign('[[controllers]]\nname = "my-pd"\ngains = {kp_att = -5.0}\n')
     with pytest.raises(QuadctlError, match="kp_att"):
