@@ -227,25 +227,70 @@ def plan_groups(spec: CampaignSpec, pending: list[RunSpec]) -> list[list[RunSpec
 
 
 class Progress:
-    """A one-line progress bar on stderr: runs done, elapsed and estimated time left."""
+    """Campaign progress on stderr, drawn with rich.
 
-    def __init__(self, total: int, already: int, stream: Any = sys.stderr) -> None:
-        self.total, self.done, self.t0, self.stream = total, already, time.perf_counter(), stream
-        self.start_done = already
+    On a terminal: a live bar with the runs done, the elapsed time and the time left. While
+    a group runs whose compiled rollout is new (its first group of a controller and loop
+    mode), the bar says "compiling (first run only)", and the time left is estimated from
+    the groups that did not compile only (XLA's compile time says nothing about the runs
+    after it). Not on a terminal (a log file, a pipe): one plain line per finished group,
+    never a carriage return.
+    """
 
-    def update(self, n: int) -> None:
-        """Count ``n`` more finished runs and redraw."""
-        self.done += n
-        el = time.perf_counter() - self.t0
-        new = self.done - self.start_done
-        left = (self.total - self.done) * el / new if new else math.nan
-        frac = self.done / max(self.total, 1)
-        bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
-        eta = "?" if math.isnan(left) else f"{left:.0f} s"
-        self.stream.write(f"\r[{bar}] {self.done}/{self.total} runs, {el:.0f} s elapsed, ~{eta} left ")
-        self.stream.flush()
-        if self.done >= self.total:
-            self.stream.write("\n")
+    def __init__(self, total: int, already: int, stream: Any = None, clock: Callable[[], float] = time.perf_counter) -> None:
+        from rich.console import Console
+
+        self.console = Console(file=stream if stream is not None else sys.stderr, highlight=False)
+        self.total, self.done, self.clock = total, already, clock
+        self.t0 = clock()
+        self.warm_time, self.warm_runs = 0.0, 0
+        self.group_start, self.compiling = self.t0, False
+        self.bar = None
+        if self.console.is_terminal:
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress as Bar, TextColumn, TimeElapsedColumn
+
+            self.bar = Bar(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("runs"),
+                           TimeElapsedColumn(), TextColumn("{task.fields[left]}"), console=self.console)
+            self.task = self.bar.add_task("flying", total=total, completed=already, left="")
+            self.bar.start()
+
+    def _left(self) -> str:
+        if not self.warm_runs:
+            return "time left: after the first compiled group"
+        return f"~{(self.total - self.done) * self.warm_time / self.warm_runs:.0f} s left"
+
+    def start_group(self, n_runs: int, compiling: bool) -> None:
+        """A group of ``n_runs`` starts; ``compiling`` if its rollout is compiled first."""
+        self.group_start, self.compiling = self.clock(), compiling
+        if self.bar is not None:
+            what = "compiling (first run only)" if compiling else "flying"
+            self.bar.update(self.task, description=what)
+
+    def finish_group(self, n_runs: int) -> None:
+        """Count ``n_runs`` more finished runs and redraw (or print one line)."""
+        now = self.clock()
+        self.done += n_runs
+        if not self.compiling:
+            self.warm_time += now - self.group_start
+            self.warm_runs += n_runs
+        if self.bar is not None:
+            self.bar.update(self.task, completed=self.done, left=self._left())
+        else:
+            what = " (compiled first)" if self.compiling else ""
+            self.console.print(f"{self.done}/{self.total} runs{what}, {now - self.t0:.0f} s elapsed, {self._left()}",
+                               markup=False, soft_wrap=True)
+
+    def close(self) -> None:
+        """Stop the live bar (a no-op off a terminal)."""
+        if self.bar is not None:
+            self.bar.stop()
+
+
+def _compile_key(spec: CampaignSpec, group: list[RunSpec], vehicle: Any) -> tuple:
+    """What decides whether a group's rollout is compiled anew in this process."""
+    run = group[0]
+    entry = _entry(spec, run)
+    return (entry.name, entry.mixer_priority, _group_key(run, scenario_for(run, vehicle))[1:], len(group))
 
 
 def run_campaign(spec: CampaignSpec, out: str | Path, jobs: int = 1, progress: bool = True,
@@ -269,8 +314,6 @@ def run_campaign(spec: CampaignSpec, out: str | Path, jobs: int = 1, progress: b
     (out / RUNS_DIR).mkdir(parents=True, exist_ok=True)
     pending = [r for r in spec.runs if not is_done(out, spec, r)]
     bar = Progress(len(spec.runs), len(spec.runs) - len(pending)) if progress else None
-    if bar and not pending:
-        bar.update(0)
     groups = plan_groups(spec, pending)
     counts: dict[str, int] = {}
 
@@ -278,19 +321,32 @@ def run_campaign(spec: CampaignSpec, out: str | Path, jobs: int = 1, progress: b
         for s in statuses:
             counts[s] = counts.get(s, 0) + 1
         if bar:
-            bar.update(len(statuses))
+            bar.finish_group(len(statuses))
         if on_group:
             on_group(statuses)
 
-    if jobs <= 1 or len(groups) <= 1:
-        for g in groups:
-            account(_do_group(spec, g, out))
-    else:
-        import multiprocessing as mp
+    try:
+        if jobs <= 1 or len(groups) <= 1:
+            from quadctl.vehicle import load_vehicle
 
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
-            for statuses in pool.map(_group_worker, [(spec, g, str(out)) for g in groups]):
-                account(statuses)
+            vehicle, compiled = load_vehicle(spec.vehicle), set()
+            for g in groups:
+                key = _compile_key(spec, g, vehicle)
+                if bar:
+                    bar.start_group(len(g), compiling=key not in compiled)
+                compiled.add(key)
+                account(_do_group(spec, g, out))
+        else:
+            import multiprocessing as mp
+
+            if bar:  # every worker compiles its own groups: no warm estimate until one is back
+                bar.start_group(0, compiling=True)
+            with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
+                for statuses in pool.map(_group_worker, [(spec, g, str(out)) for g in groups]):
+                    account(statuses)
+    finally:
+        if bar:
+            bar.close()
     return counts
 
 
