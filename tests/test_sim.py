@@ -71,8 +71,10 @@ def test_decimated_log_samples_the_same_run():
     np.testing.assert_array_equal(dec.quat_wxyz, full.quat_wxyz[::10])
 
 
-def test_control_rate_zero_order_hold():
-    # controller at 250 Hz: the command changes only every 4th physics step
+def test_control_rate_zero_order_hold(flyart):
+    """Controller at 250 Hz, physics at 1 kHz: the throttle logged at t_k is held over the
+    four physics steps to t_k+1, so each rotor follows the first-order lag exactly,
+    Omega_k+1 = k_m Th_k + (Omega_k - k_m Th_k) exp(-4 ms / tau) (RK4: 1e-9 relative)."""
     r = simulate(
         "backstepping",
         AttitudeStep(amplitude=np.array([0.0, 0.3, 0.0]), step_time=np.float64(0.0)),
@@ -80,6 +82,11 @@ def test_control_rate_zero_order_hold():
     )
     assert r.t.shape == (50,)
     assert np.all(np.diff(r.t) == pytest.approx(0.004))
+    cmd = float(flyart.motor_gain) * r.throttle[:-1]
+    decay = math.exp(-0.004 / float(flyart.motor_time_constant))
+    held = cmd + (r.rotor_speed[:-1] - cmd) * decay
+    np.testing.assert_allclose(r.rotor_speed[1:], held, rtol=1e-8)
+    assert np.ptp(r.throttle[:, 0]) > 1.0  # the command does change from update to update
 
 
 def test_divergence_is_flagged_not_nan(flyart):
@@ -104,11 +111,20 @@ def test_singularity_flagged(flyart):
 
 
 def test_hit_ground_flagged(flyart):
-    # rotors stopped from 2 m: impact at sqrt(2 g h) = 6.3 m/s > 1 m/s limit
-    x0 = dataclasses.replace(hover_state(flyart, pos_E=np.array([0.0, 0.0, -2.0])), rotor_speed=jnp.zeros(4))
-    gains = BacksteppingGains(a7=np.float64(1e-3), a8=np.float64(1e-3))
-    r = simulate("backstepping", Hover(pos_E=np.array([0.0, 0.0, 0.0])), x0=x0, gains=gains, config=HOVER_CFG)
-    assert r.status_name in ("hit_ground", "ok")
+    """From 2 m with a 30 N downward push (more than the rotors' 28 N): the vehicle must hit
+    the ground faster than the 1 m/s limit. The impact time is bracketed analytically by
+    the fall with no thrust, sqrt(2 h / (g + F/m)) = 0.317 s, and with full thrust,
+    sqrt(2 h / (g + F/m - T_max/m)) = 0.58 s."""
+    from quadctl.dynamics.rigid_body import Disturbance
+
+    x0 = hover_state(flyart, pos_E=np.array([0.0, 0.0, -2.0]))
+    push = Disturbance(force_E=np.array([0.0, 0.0, 30.0]), torque_B=np.zeros(3), force_B=np.zeros(3),
+                       t_start=np.float64(0.0))
+    r = simulate("backstepping", Hover(pos_E=np.array([0.0, 0.0, -2.0])), x0=x0, disturbance=push, config=HOVER_CFG)
+    assert r.status_name == "hit_ground"
+    g, m, h = 9.81, float(flyart.mass), 2.0
+    t_max = 4 * float(flyart.K_T) * float(flyart.max_rotor_speed) ** 2
+    assert math.sqrt(2 * h / (g + 30.0 / m)) <= float(r.t_event) <= math.sqrt(2 * h / (g + (30.0 - t_max) / m))
     assert np.all(r.pos_E[:, 2] <= 0.0)  # never below the ground
 
 

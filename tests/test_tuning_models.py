@@ -1,7 +1,7 @@
 """Tests of the tuning step's loop models.
 
 Loop models of the tuning step: quasi-polynomial algebra, closed-form frequency
-responses, the laws' linearisations, weights (thesis 3.3, DESIGN.md sections 4-5).
+responses, the laws' linearisations, weights (thesis 3.3, docs/design.md, sections 4-5).
 """
 
 from __future__ import annotations

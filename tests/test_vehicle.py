@@ -15,13 +15,13 @@ def test_presets_listed():
 
 
 def test_flyart_derived_quantities(flyart):
-    # K_T = C_T rho pi R^4 (2.35) with DESIGN.md section 9 numbers; hand-computed to 1e-12.
+    # K_T = C_T rho pi R^4 (2.35) with docs/design.md, section 9 numbers; hand-computed to 1e-12.
     kt = 0.011 * 1.225 * math.pi * 0.127**4
     assert float(flyart.K_T) == pytest.approx(kt, rel=1e-12)
-    assert float(flyart.K_T) == pytest.approx(1.10e-5, rel=0.01)  # DESIGN.md rounds to 1.10e-5
+    assert float(flyart.K_T) == pytest.approx(1.10e-5, rel=0.01)  # docs/design.md rounds to 1.10e-5
     hover = math.sqrt(9.81 / (4 * kt))
     assert float(flyart.hover_rotor_speed) == pytest.approx(hover, rel=1e-12)
-    assert float(flyart.hover_rotor_speed) == pytest.approx(472, abs=1)  # DESIGN.md: ≈ 472 rad/s
+    assert float(flyart.hover_rotor_speed) == pytest.approx(472, abs=1)  # docs/design.md: ≈ 472 rad/s
     # (2.40)-(2.41) evaluated by hand at hover; negative (damping), dN/dr = 0.
     lever = 0.25 / math.sqrt(2)
     dct = (2 * math.pi / 8) * (0.10 / (0.127 * hover)) * lever

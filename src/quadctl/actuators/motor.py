@@ -1,7 +1,7 @@
 """Motor model (thesis 4.1.2): Omega(s) / Th(s) = k_m / (1 + tau s), k_m = 5.2, tau = 0.092 s.
 
 The pole is at 1/tau = 10.9 rad/s; the "55.5 rad/s bandwidth" the thesis reads off its
-Fig. 4.3 is where |G(jw)| crosses 0 dB because of the gain 5.2 (DESIGN.md section 3).
+Fig. 4.3 is where |G(jw)| crosses 0 dB because of the gain 5.2 (docs/design.md, section 3).
 The flight controller inverts the static gain: ``Th = Omega_cmd / k_m``, clipped to
 ``[0, Omega_max / k_m]``.
 """

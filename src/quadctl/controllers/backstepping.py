@@ -1,4 +1,4 @@
-"""Backstepping attitude and position control (thesis 3.2), corrected as in DESIGN.md.
+"""Backstepping attitude and position control (thesis 3.2), corrected as in docs/design.md.
 
 Attitude, per axis (phi shown; theta with a3, a4 and psi with a5, a6), under the
 decoupling assumption d(phi, theta, psi)/dt ≈ (p, q, r) (3.19):

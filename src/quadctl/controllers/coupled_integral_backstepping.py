@@ -1,4 +1,4 @@
-r"""Coupled integral backstepping, the thesis's "second formulation" (3.5), DESIGN.md form.
+r"""Coupled integral backstepping, the thesis's "second formulation" (3.5), docs/design.md form.
 
 The decoupling assumption ``eta_dot ≈ omega_B`` (3.19) is dropped: with ``W = E^-1``
 (2.14), ``eta_dot = W omega`` and ``eta_ddot = W_dot omega + W omega_dot``. Vector form,

@@ -1,6 +1,6 @@
 """Pieces shared by the Euler-angle laws: angle errors, gyroscopic terms, the position law.
 
-Position law (thesis 3.2.2, DESIGN.md section 4), NED, thrust along -z_B:
+Position law (thesis 3.2.2, docs/design.md, section 4), NED, thrust along -z_B:
 
     x_dd = -(T/m)(c_psi s_theta c_phi + s_psi s_phi),  y_dd = -(T/m)(s_psi s_theta c_phi - c_psi s_phi),
     z_dd = g - (T/m) c_phi c_theta                                                         (3.31)
@@ -12,7 +12,7 @@ V = (e^2 + e_v^2)/2 gives dV/dt = -a e^2 - a' e_v^2 for the desired acceleration
 
 Then T = m (g - acc*_z) / (c_phi c_theta)                                                  (3.36)
 and u_x = -m acc*_x / T, u_y = -m acc*_y / T                                               (3.40)
-solved without the yaw singularity of (3.41) (DESIGN.md):
+solved without the yaw singularity of (3.41) (docs/design.md):
 sin phi_d = u_x s_psi - u_y c_psi,  sin theta_d = (u_x c_psi + u_y s_psi) / cos phi_d.
 """
 

@@ -156,7 +156,7 @@ class GeometricGains:
 
 @pytree_dataclass
 class PIDGains:
-    """Cascaded PID on the linearised model (the lab's linear baseline, DESIGN.md section 4).
+    """Cascaded PID on the linearised model (the lab's linear baseline, docs/design.md, section 4).
 
     Gains are per unit inertia (attitude) and per unit mass (position): the moment is
     ``I (ki xi + kp e + kd de/dt)`` and the acceleration command ``acc_d + ki xi + kp e +

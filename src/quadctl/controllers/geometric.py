@@ -308,7 +308,7 @@ def attitude_set_point_command(ref: Reference, vehicle: Any) -> AttitudeCommand:
 def attitude_moments(
     R: Array, omega_B: Array, cmd: AttitudeCommand, gains: GeometricGains, vehicle: Any
 ) -> Array:
-    """Moments (L, M, N) [N m] of the SO(3) attitude law (3.79), DESIGN.md form."""
+    """Moments (L, M, N) [N m] of the SO(3) attitude law (3.79), docs/design.md form."""
     _, _, k_R, k_w = _gains(gains)
     inertia = vehicle.inertia
     RtRc = R.T @ cmd.R_c

@@ -1,4 +1,4 @@
-r"""Integral backstepping attitude and position control (thesis 3.4), corrected as in DESIGN.md.
+r"""Integral backstepping attitude and position control (thesis 3.4), corrected as in docs/design.md.
 
 Attitude, per axis (phi shown; theta with a3, a4, lam_theta and psi with a5, a6, lam_psi),
 under the decoupling assumption d(phi, theta, psi)/dt ≈ (p, q, r) (3.19), i.e. on

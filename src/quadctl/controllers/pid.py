@@ -1,4 +1,4 @@
-r"""Linear baseline: the lab's cascaded PID on position and Euler angles (DESIGN.md section 4).
+r"""Linear baseline: the lab's cascaded PID on position and Euler angles (docs/design.md, section 4).
 
 Designed on the model linearised at hover: ``E = I`` (Euler rates = body rates), no
 gyroscopic or rotor-damping compensation, small-angle thrust mapping. Per attitude axis

@@ -1,6 +1,6 @@
 """Frames, units and physical constants: the single source of truth.
 
-Frames (DESIGN.md section 1)
+Frames (docs/design.md, section 1)
 ----------------------------
 - ``E``: inertial frame, NED (x North, y East, z Down). Altitude is ``-z``; the
   ground plane is ``z = 0`` and the vehicle always has ``z <= 0``.
@@ -36,4 +36,4 @@ ROTOR_LAYOUT = (
     (-1.0, +1.0, +1.0),  # 3 rear-right, clockwise
     (-1.0, -1.0, -1.0),  # 4 rear-left, counter-clockwise
 )
-"""Rotor positions (signs of x_B, y_B) and spin directions, DESIGN.md section 1."""
+"""Rotor positions (signs of x_B, y_B) and spin directions, docs/design.md, section 1."""

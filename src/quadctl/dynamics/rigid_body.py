@@ -1,4 +1,4 @@
-"""Newton-Euler equations of the quadrotor in NED/FRD (thesis 2.3, DESIGN.md section 2).
+"""Newton-Euler equations of the quadrotor in NED/FRD (thesis 2.3, docs/design.md, section 2).
 
     m dv_E/dt = R_EB (0, 0, -T) + (0, 0, m g) + F_dist_E           (2.22), (2.35)-(2.38)
     I_n dω_B/dt + ω_B × (I_n ω_B) = M_props + D ω_B + M_dist_B     (2.32), (2.36), (2.39)

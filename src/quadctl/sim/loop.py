@@ -1,6 +1,6 @@
 """The closed loop as one pure function, rolled out with ``lax.scan``.
 
-Data flow (DESIGN.md section 7)::
+Data flow (docs/design.md, section 7)::
 
     reference(t) -> controller -> (T, L, M, N) -> mixer -> throttle -> motors -> rotor speeds
       -> forces/moments (+ gravity, damping, disturbance, ground) -> rigid body -> state

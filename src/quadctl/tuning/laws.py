@@ -1,4 +1,4 @@
-"""Linearisations of the control laws as per-axis 2-DOF PID gains (DESIGN.md section 4).
+"""Linearisations of the control laws as per-axis 2-DOF PID gains (docs/design.md, section 4).
 
 With the reference derivatives set to zero (as the thesis does in 3.3) every law acts on
 the error proportionally (and integrally) and on the measured rate derivatively:

@@ -1,4 +1,4 @@
-"""Per-axis linear loop models of the tuning step (thesis 3.3, DESIGN.md section 5).
+"""Per-axis linear loop models of the tuning step (thesis 3.3, docs/design.md, section 5).
 
 Attitude axis (per unit inertia, 3.45)-(3.46), in series with the motor lag (4.1) and
 the sensor/estimation delay of section 3.3 (0.02 s), exact in the frequency domain:
@@ -6,7 +6,7 @@ the sensor/estimation delay of section 3.3 (0.02 s), exact in the frequency doma
     P(s) = 1 / (s^2 (1 + T_m s)),    T_m = 0.092 s,    D(s) = exp(-s tau)
 
 Controller: the linearisation of the backstepping laws with the reference derivatives
-taken as zero is a two-degree-of-freedom PID (DESIGN.md section 4): proportional and
+taken as zero is a two-degree-of-freedom PID (docs/design.md, section 4): proportional and
 integral action on the error, derivative action on the measured rate,
 
     u = K_I/s (r - y_m) + K_P (r - y_m) - K_D s y_m,      y_m = D y,
@@ -23,7 +23,7 @@ With ``y = P u`` the closed loop is
 
 with ``P = P_n/P_d`` and ``C_r = C_rn/C_d``, ``C_y = C_yn/C_d`` (``C_d = 1`` or ``s``).
 
-Position axis (DESIGN.md section 4, (3.36), (3.40)): the laws command an acceleration
+Position axis (docs/design.md, section 4, (3.36), (3.40)): the laws command an acceleration
 ``u`` [m/s^2] with the same PD form.  ``z``: thrust acts directly, ``P = 1/(s^2 (1 + T_m s))``.
 ``x``/``y``: ``u`` is realised through a pitch/roll set-point ``u/g`` [rad] and the
 attitude loop, so ``P = g T_att(s) / (g s^2) = T_att(s)/s^2``; the thesis takes the inner
@@ -41,7 +41,7 @@ import numpy as np
 from quadctl.tuning.quasipoly import DelayTF, QuasiPoly
 
 MOTOR_TIME_CONSTANT = 0.092
-"""Motor lag T_m [s] of Omega/Th = 5.2/(1 + 0.092 s) (thesis 4.1.2, DESIGN.md section 3)."""
+"""Motor lag T_m [s] of Omega/Th = 5.2/(1 + 0.092 s) (thesis 4.1.2, docs/design.md, section 3)."""
 
 THESIS_DELAY = 0.02
 """Sensor and attitude-estimation delay of the thesis's tuning model [s] (section 3.3)."""

@@ -1,6 +1,6 @@
 """Structured (fixed-structure) mixed-sensitivity H-infinity tuning: the thesis's systune step.
 
-Problem (thesis 3.3, (3.47); DESIGN.md section 5): over the law's own parameters ``p``
+Problem (thesis 3.3, (3.47); docs/design.md, section 5): over the law's own parameters ``p``
 (e.g. ``a1, a2`` of backstepping or ``a1, a2, lam`` of integral backstepping), with the
 controller structure of :mod:`quadctl.tuning.laws`,
 
