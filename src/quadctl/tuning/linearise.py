@@ -1,4 +1,4 @@
-"""Discrete-time linearisation of the simulated loop (DESIGN.md section 5).
+"""Discrete-time linearisation of the simulated loop (docs/design.md, section 5).
 
 The model is the Jacobian, by ``jax.jacfwd``, of the very control period the simulator
 scans (:func:`quadctl.sim.loop.build_period`): sensors with the delay line (a shift
