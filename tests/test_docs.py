@@ -38,7 +38,7 @@ def test_design_document_states_the_criteria_the_code_applies():
 def test_docs_are_written_for_a_user():
     # remarks about where and how a page was written (an accelerator "not lent to this task")
     # instead of the machine, the date and the command of its figures
-    banned = re.compile(r"this task|lent (to|an)|accelerator was|not drawn|engineers?\b|\bsessions?\b", re.I)
+    banned = re.compile(r"this task|lent (to|an)|accelerator was|device status|engineers?\b|\bsessions?\b", re.I)
     for f in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
         for i, line in enumerate(f.read_text().splitlines(), 1):
             assert not banned.search(line), f"{f.name}:{i}: {line.strip()}"
