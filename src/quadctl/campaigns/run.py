@@ -140,7 +140,7 @@ def _fly_group(spec: CampaignSpec, runs: list[RunSpec]) -> list[tuple[RunSpec, S
         one = res.run(i)
         n = min(one.t.size, int(round(s.duration / log_dt)))
         one = _truncate(one, n, s)
-        one.meta = {**res.meta, "batched": [], "scenario": r.scenario, "scenario_id": r.scenario_id, "run_id": r.run_id,
+        one.meta = {**res.meta, "status_reason": one.meta.get("status_reason", ""), "batched": [], "scenario": r.scenario, "scenario_id": r.scenario_id, "run_id": r.run_id,
                     "controller_label": r.controller, "controller": entry.name, "scenario_params": s.params,
                     "config": {**dataclasses.asdict(cfg), "duration": s.duration}}
         out.append((r, one, s, None))
