@@ -1,6 +1,6 @@
 """Structured mixed-sensitivity H-infinity tuning on the linearised simulated loop.
 
-The thesis's problem (3.47) (DESIGN.md section 5), posed on the discrete-time model of
+The thesis's problem (3.47) (docs/design.md, section 5), posed on the discrete-time model of
 the loop the simulator flies (:mod:`quadctl.tuning.linearise`: delay exact in samples,
 motor lag, rotor damping, mixer, controller rate) instead of the continuous-time
 ``1/(s^2 (1 + T_m s))`` model: over the chosen gains ``p`` of any controller,
