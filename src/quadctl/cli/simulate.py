@@ -4,11 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
-from pathlib import Path
 from typing import Any
 
-from quadctl.core.errors import QuadctlError
+from quadctl.cli.options import add_max_work, number, text
 
 
 def _controller_names() -> list[str]:
@@ -22,36 +20,49 @@ def add_parsers(sub: Any) -> None:
     """Register ``simulate`` and ``controllers`` on an argparse sub-parser set."""
     from quadctl.actuators.mixer import DEFAULT_PRIORITY, PRIORITIES
     from quadctl.references.feedforward import MODES as FEEDFORWARD
-    from quadctl.sim.scenarios import SCENARIOS
+    from quadctl.sim.config import MAX_DELAY, MAX_DURATION, MAX_RATE_HZ, MIN_RATE_HZ
+    from quadctl.sim.scenarios import MAX_AMPLITUDE_DEG, OMEGA_RANGE, SCENARIOS
 
-    p = sub.add_parser("simulate", help="fly one scenario and write its log, plots and metrics")
-    p.add_argument("--controller", default="backstepping", help="controller name (see `quadctl controllers`)")
-    p.add_argument("--plugin", action="append", default=[], metavar="FILE",
+    p = sub.add_parser("simulate", help="fly one scenario and write its log, plots and metrics",
+                       description="Fly one scenario and write log.npz, log.csv, metrics.json and plots into --out. "
+                       "Every value is checked, and the output folder is prepared, before any work.")
+    p.add_argument("--controller", default="backstepping", type=text(64),
+                   help="controller name (see `quadctl controllers`)")
+    p.add_argument("--plugin", action="append", default=[], metavar="FILE", type=text(),
                    help="Python file defining a Controller to register (repeatable); see examples/custom_controller.py")
     p.add_argument("--scenario", default="figure8", choices=SCENARIOS)
-    p.add_argument("--reference", default=None, metavar="FILE",
+    p.add_argument("--reference", default=None, metavar="FILE", type=text(),
                    help="fly the reference in FILE instead of --scenario: waypoints (CSV or TOML, minimum snap) "
                         "or samples (CSV, smoothing spline); NED [m], t [s], yaw [rad] or yaw_deg [deg]")
     p.add_argument("--reference-kind", default="waypoints", choices=("waypoints", "samples"),
-                   help="what --reference holds (default waypoints)")
-    p.add_argument("--reference-tolerance", type=float, default=0.001, metavar="M",
-                   help="samples: RMS fit residual allowed per position axis [m] (set it to the noise level), default 0.001")
-    p.add_argument("--reference-yaw-tolerance", type=float, default=0.001, metavar="RAD",
-                   help="samples: RMS fit residual allowed for yaw [rad], default 0.001")
+                   help="what --reference holds")
+    p.add_argument("--reference-tolerance", type=number(0.0, 1e3, unit="m"), default=0.001, metavar="M",
+                   help="samples: RMS fit residual allowed per position axis [m] (set it to the noise level)")
+    p.add_argument("--reference-yaw-tolerance", type=number(0.0, 10.0, unit="rad"), default=0.001,
+                   metavar="RAD", help="samples: RMS fit residual allowed for yaw [rad]")
     p.add_argument("--mcap", action="store_true",
                    help="also write log.mcap (Foxglove / PlotJuggler: JSON messages with units, 3D poses)")
-    p.add_argument("--vehicle", default="flyart", help="preset name (flyart, crazyflie) or TOML file")
-    p.add_argument("--gains", default=None, help="gains file (TOML) or shipped gain preset name (e.g. backstepping-cascade-tuned); default the thesis preset")
-    p.add_argument("--omega", type=float, default=None, help="sine / figure-8 frequency [rad/s]")
-    p.add_argument("--amplitude", type=float, default=None, help="step/sine amplitude or upset angle [deg]")
-    p.add_argument("--duration", type=float, default=None, help="simulated time [s]")
-    p.add_argument("--rate", type=float, default=1000.0, help="physics rate [Hz] (RK4), default 1000")
-    p.add_argument("--control-rate", type=float, default=None, help="controller rate [Hz]; default the physics rate")
-    p.add_argument("--delay", type=float, default=0.01,
-                   help="sensor transport delay [s], default 0.01: the thesis's simulation value (4.1.1), also "
-                        "the campaigns' default; `quadctl tune` and `analyze` default to 0.02 s, the value the "
-                        "thesis tuned its gains for, a margin over the 0.01 s it flies them with")
-    p.add_argument("--log-rate", type=float, default=None, help="logging rate [Hz] (decimation; default 200 Hz, at most the control rate)")
+    p.add_argument("--vehicle", default="flyart", type=text(), help="preset name (flyart, crazyflie) or TOML file")
+    p.add_argument("--gains", default=None, type=text(),
+                   help="gains file (TOML) or shipped gain preset name (e.g. backstepping-cascade-tuned); "
+                   "default the thesis preset")
+    p.add_argument("--omega", type=number(*OMEGA_RANGE, unit="rad/s"), default=None,
+                   help="sine / figure-8 frequency [rad/s] (only scenarios that use it); default the scenario's")
+    p.add_argument("--amplitude", type=number(-MAX_AMPLITUDE_DEG, MAX_AMPLITUDE_DEG, unit="deg"), default=None,
+                   help="step/sine amplitude or upset angle [deg] (only scenarios that use it); default the scenario's")
+    p.add_argument("--duration", type=number(0.0, MAX_DURATION, low_open=True, unit="s"), default=None,
+                   help="simulated time [s], a whole number of log periods; default the scenario's")
+    p.add_argument("--rate", type=number(MIN_RATE_HZ, MAX_RATE_HZ, unit="Hz"), default=1000.0,
+                   help="physics rate [Hz] (RK4)")
+    p.add_argument("--control-rate", type=number(0.0, MAX_RATE_HZ, low_open=True, unit="Hz"), default=None,
+                   help="controller rate [Hz], the physics rate divided by a whole number; default the physics rate")
+    p.add_argument("--delay", type=number(0.0, MAX_DELAY, unit="s"), default=0.01,
+                   help="sensor transport delay [s], a whole number of physics steps: the thesis's simulation "
+                        "value (4.1.1), also the campaigns' default; `quadctl tune` and `analyze` default to "
+                        "0.02 s, the value the thesis tuned its gains for, a margin over the 0.01 s it flies them with")
+    p.add_argument("--log-rate", type=number(0.0, MAX_RATE_HZ, low_open=True, unit="Hz"), default=None,
+                   help="logging rate [Hz] (decimation), the controller rate divided by a whole number; "
+                   "default 200 Hz, at most the control rate")
     p.add_argument("--mixer-priority", default=DEFAULT_PRIORITY, choices=PRIORITIES,
                    help=f"what the saturated mixer keeps first: attitude (roll/pitch, then thrust, then yaw) or "
                         f"thrust (thrust, then roll/pitch, then yaw); default {DEFAULT_PRIORITY}")
@@ -59,38 +70,31 @@ def add_parsers(sub: Any) -> None:
                    help="which derivatives of the reference the controller is given: rate+acc (all, default), "
                         "rate (first derivatives only, as the thesis on its sines) or none (no feed-forward)")
     p.add_argument("--precision", default="float64", choices=("float64", "float32"),
-                   help="floating-point precision (default float64; float32 is faster, see docs/benchmarks.md)")
-    p.add_argument("--out", default="out/simulate", help="output folder")
+                   help="floating-point precision (float32 is faster, see docs/benchmarks.md)")
+    p.add_argument("--out", default="out/simulate", type=text(), help="output folder")
+    add_max_work(p)
     p.add_argument("--fail-on-status", action="store_true",
                    help="exit with status 3 when the run did not end OK (diverged, singular, hit the ground)")
     p.set_defaults(func=run_simulate)
 
     c = sub.add_parser("controllers", help="list the controllers, their gains and sources")
-    c.add_argument("--plugin", action="append", default=[], metavar="FILE", help="also list the controllers of FILE")
+    c.add_argument("--plugin", action="append", default=[], metavar="FILE", type=text(),
+                   help="also list the controllers of FILE")
     c.set_defaults(func=run_controllers)
-
-
-def _finite_positive(name: str, v: float | None) -> None:
-    if v is not None and not (math.isfinite(v) and v > 0):
-        raise QuadctlError(f"--{name} must be a positive number, got {v}")
 
 
 def run_simulate(args: argparse.Namespace) -> int:
     """Handler of ``quadctl simulate``."""
     from quadctl.controllers import get_controller
     from quadctl.controllers.gains import load_gains
+    from quadctl.controllers.plugins import load_plugin
+    from quadctl.core.outdir import prepare_out_dir
     from quadctl.sim.api import simulate
-    from quadctl.sim.config import SimConfig
-    from quadctl.sim.metrics import format_metrics, scenario_metrics
+    from quadctl.sim.config import SimConfig, check_work
+    from quadctl.sim.metrics import format_metrics, json_safe, scenario_metrics
     from quadctl.sim.plots import plot_run
     from quadctl.sim.scenarios import build_scenario
     from quadctl.vehicle import load_vehicle
-
-    for name in ("omega", "duration", "rate", "control_rate", "log_rate"):
-        _finite_positive(name.replace("_", "-"), getattr(args, name))
-    if not (math.isfinite(args.delay) and args.delay >= 0):
-        raise QuadctlError(f"--delay must be >= 0, got {args.delay}")
-    from quadctl.controllers.plugins import load_plugin
 
     for f in args.plugin:
         load_plugin(f)
@@ -118,20 +122,21 @@ def run_simulate(args: argparse.Namespace) -> int:
         attitude_only=sc.attitude_only,
         mixer_priority=args.mixer_priority,
         feedforward=args.feedforward,
+        max_work=args.max_work,
         precision=args.precision,
     )
+    check_work(cfg, 1)
+    out = prepare_out_dir(args.out)  # before the flight: a bad folder fails at once
     res = simulate(
         ctrl, sc.reference, vehicle=vehicle, gains=gains, x0=sc.x0, config=cfg, disturbance=sc.disturbance,
         meta={"scenario": sc.name, "scenario_params": sc.params},
     )
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     res.save_npz(out / "log.npz")
     res.save_csv(out / "log.csv")
     metrics = scenario_metrics(res, sc)
     if args.reference is not None:
         metrics["reference"] = {k: v for k, v in sc.params.items() if k != "waypoints"}
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=2, default=str))
+    (out / "metrics.json").write_text(json.dumps(json_safe(metrics), indent=2, allow_nan=False, default=str))
     plots = plot_run(res, out, float(vehicle.max_rotor_speed))
     from quadctl.sim.view3d import write_view
 
