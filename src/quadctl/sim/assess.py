@@ -65,7 +65,7 @@ class ControlCriteria:
     """... for longer than this [s] (an upset start gets this long to turn over)."""
     yaw_rotation_deg: float = 360.0
     """Turn about the vertical beyond the reference's [deg] before ``lost_control``."""
-    growth_ratio: float = 1.5
+    growth_ratio: float = 1.2
     """Peak error, last quarter over third quarter, beyond which the run is ``unstable``."""
     growth_floor_deg: float = 2.0
     """Attitude errors below this [deg] never count as growth."""
