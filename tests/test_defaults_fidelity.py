@@ -151,7 +151,6 @@ def test_each_command_says_its_sensor_delay(tmp_path, capsys):
     main(["analyze", "--controller", "backstepping", "--axis", "roll"])  # the simulated loop
     assert "sensor delay 0.01 s" in capsys.readouterr().out
     for cmd, other in (("simulate", "0.02"), ("tune", "0.01"), ("analyze", "0.01")):
-        with pytest.raises(SystemExit):
-            main([cmd, "--help"])
+        assert main([cmd, "--help"]) == 0  # the CLI's one exit path returns, it does not raise
         text = " ".join(capsys.readouterr().out.split())
         assert other in text and "thesis" in text, cmd

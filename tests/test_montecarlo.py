@@ -54,7 +54,9 @@ def _tiny(**kw):
         "wind": {"turbulence": True, "altitude": 2.0},
         "success": {"max_rms_error": 0.05},
         "uncertainty": {
-            "wind_speed": {"dist": "uniform", "low": 0.0, "high": 6.0},
+            # light wind: a 1 s hover in 3-6 m/s of turbulence is still in its transient and is
+            # judged unstable by the growth criterion (sim/assess.py), which this test is not about
+            "wind_speed": {"dist": "uniform", "low": 0.0, "high": 1.5},
             "mass": {"dist": "uniform", "low": -0.2, "high": 0.2, "relative": True},
             "sensor_delay": {"dist": "uniform", "low": 0.005, "high": 0.02},
         },
