@@ -122,7 +122,7 @@ def _reuse_rows(spec: CampaignSpec, out: Path, missing: dict[str, str]) -> list[
         rows.append(["reused from an earlier call", f"{len(reused)}: " + (", ".join(reused) or "none")])
         flown = call.get("flown", {})
         if flown:
-            rows.append(["flown by the last call", ", ".join(f"{k} ({v})" for k, v in flown.items())])
+            rows.append(["flown by the last call (why)", ", ".join(f"{k} ({v})" for k, v in flown.items())])
     if missing:
         rows.append(["not shown", ", ".join(f"{k} ({v})" for k, v in missing.items())])
     return rows

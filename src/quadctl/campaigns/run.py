@@ -129,7 +129,7 @@ def check_run(out: Path, spec: CampaignSpec, run: RunSpec, key: str | None = Non
     d = _run_dir(out, run)
     p = d / "metrics.json"
     if not p.is_file():
-        return "not flown"
+        return "no stored result"
     try:
         m = json.loads(p.read_text())
     except (OSError, ValueError):
