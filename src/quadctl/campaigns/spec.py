@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import re
 from dataclasses import dataclass, field
 from importlib import resources
@@ -31,6 +30,7 @@ from quadctl.core.schema import (
     Slug,
     finite,
     parse_toml,
+    path_exists,
     quote,
     read_text,
     validate,
@@ -253,7 +253,7 @@ def load_campaign(name_or_path: str | Path) -> CampaignSpec:
         text = resources.files("quadctl.campaigns").joinpath("presets", f"{s}.toml").read_text()
         src = f"campaign '{s}'"
     else:
-        if not _exists(s):
+        if not path_exists(s):
             raise CampaignError(
                 f"campaign {quote(s)} is neither a shipped campaign ({', '.join(list_campaigns())}) nor a file"
             )
@@ -407,17 +407,6 @@ def scenario_for(run: RunSpec, vehicle: Any) -> Any:
         run.scenario, vehicle, amplitude_deg=run.amplitude_deg, omega=run.omega_rad_s,
         duration=run.duration_s,
     )
-
-
-def _exists(path: str) -> bool:
-    """False only when nothing is there; any other trouble is said by ``read_text``."""
-    try:
-        os.lstat(path)
-    except FileNotFoundError:
-        return False
-    except (OSError, ValueError):
-        return True
-    return True
 
 
 def _is_file(src: str) -> bool:

@@ -65,6 +65,21 @@ def display_path(path: str | os.PathLike) -> str:
     return s if len(s) <= QUOTE_LIMIT else f"...{s[-QUOTE_LIMIT:]}"
 
 
+def path_exists(path: str | os.PathLike) -> bool:
+    """Whether anything is at ``path``: False only when nothing is there.
+
+    Any other trouble (permissions, a name too long, a NUL byte) counts as "there", so that
+    :func:`read_text` reports it with its own one-line message.
+    """
+    try:
+        os.lstat(path)
+    except FileNotFoundError:
+        return False
+    except (OSError, ValueError):
+        return True
+    return True
+
+
 def read_text(path: str | os.PathLike, error: type[QuadctlError], what: str) -> tuple[str, str]:
     """Read a user file as UTF-8 text; returns ``(text, name for messages)``.
 

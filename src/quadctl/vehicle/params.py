@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
 from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any
@@ -23,7 +22,7 @@ from quadctl.core.precision import float64
 from quadctl.core.conventions import AIR_DENSITY, GRAVITY, ROTOR_LAYOUT
 from quadctl.core.errors import QuadctlError
 from quadctl.core.pytree import pytree_dataclass, static_field
-from quadctl.core.schema import FileModel, ShortText, finite, parse_toml, quote, read_text, validate
+from quadctl.core.schema import FileModel, ShortText, finite, parse_toml, path_exists, quote, read_text, validate
 
 
 class VehicleError(QuadctlError):
@@ -272,17 +271,6 @@ def _check_derived(vehicle: VehicleParams, source: str) -> None:
                 raise VehicleError(f"{source}: derived quantity '{name}' is not finite ({value})")
 
 
-def _exists(path: str) -> bool:
-    """False only when nothing is there; any other trouble is said by ``read_text``."""
-    try:
-        os.lstat(path)
-    except FileNotFoundError:
-        return False
-    except (OSError, ValueError):
-        return True
-    return True
-
-
 def list_presets() -> list[str]:
     """Names of the shipped vehicle presets."""
     files = resources.files("quadctl.vehicle").joinpath("presets").iterdir()
@@ -313,7 +301,7 @@ def load_vehicle(name_or_path: str | Path = "flyart") -> VehicleParams:
         text = resources.files("quadctl.vehicle").joinpath("presets", f"{s}.toml").read_text()
         source = f"preset '{s}'"
     else:
-        if "\x00" not in s and not _exists(s):
+        if "\x00" not in s and not path_exists(s):
             raise VehicleError(
                 f"vehicle {quote(s)} is neither a preset ({', '.join(list_presets())}) nor a file"
             )
