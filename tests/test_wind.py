@@ -172,3 +172,42 @@ def test_no_wind_is_bit_for_bit_nominal(flyart):
     b = simulate("geometric", Hover(), config=cfg, perturbation=Perturbation())
     np.testing.assert_array_equal(a.pos_E, b.pos_E)
     np.testing.assert_array_equal(a.quat_wxyz, b.quat_wxyz)
+
+
+def test_turbulence_is_discretised_on_the_host_only(flyart):
+    """No batched LAPACK factorisation inside a batched turbulent rollout (it hung XLA:CPU).
+
+    The loop refuses a turbulent wind whose filters were not discretised beforehand;
+    ``with_dryden`` (which simulate and simulate_batch apply) discretises a batch flight
+    by flight, equal bit for bit to each flight alone; and the batched rollout the API
+    compiles then holds no LAPACK call, while the batched discretisation it replaces does.
+    """
+    from quadctl.controllers import get_controller
+    from quadctl.core.pytree import stack_trees
+    from quadctl.sensors.sensors import SensorNoise
+    from quadctl.sim.api import compiled_rollout
+    from quadctl.sim.config import SimError
+    from quadctl.sim.loop import build_rollout
+    from quadctl.sim.perturbation import with_dryden
+
+    cfg = SimConfig(duration=0.01)
+    ctrl = get_controller("geometric")
+    winds = [make_wind((0.0, s, 0.0), turbulence_w20=s) for s in (3.0, 6.0)]
+    with jax.enable_x64(True):
+        x0 = hover_state(flyart, pos_E=jnp.array([0.0, 0.0, -2.0]))
+        args = (x0, flyart, ctrl.default_gains(), Hover(), no_disturbance(), SensorNoise())
+        key = jax.random.PRNGKey(0)
+        with pytest.raises(SimError, match="with_dryden"):
+            jax.eval_shape(build_rollout(ctrl, cfg, False), *args, key, Perturbation(wind=winds[0]))
+        batch = with_dryden(stack_trees([Perturbation(wind=w) for w in winds]), cfg.dt)
+        for i, w in enumerate(winds):
+            alone = with_dryden(Perturbation(wind=w), cfg.dt).dryden
+            for a, b in zip(alone, batch.dryden):
+                np.testing.assert_array_equal(a, b[i])
+        keys = jax.vmap(jax.random.PRNGKey)(jnp.arange(2))
+        fn = compiled_rollout(ctrl, cfg, False, ("key", "perturbation"))
+        hlo = fn.lower(*args, keys, batch).as_text()
+        batched_disc = jax.jit(jax.vmap(dryden_discretise, in_axes=(0, None)), static_argnums=1)
+        control = batched_disc.lower(stack_trees(winds), cfg.dt).as_text()
+    assert "lapack" in control.lower()  # the check can fail: the batched discretisation has it
+    assert "lapack" not in hlo.lower()

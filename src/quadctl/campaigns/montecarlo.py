@@ -21,7 +21,6 @@ position error <= ``max_error`` [m], rotor-saturation time <= ``max_saturation_t
 from __future__ import annotations
 
 import dataclasses
-import functools
 import json
 import math
 import tomllib
@@ -30,7 +29,6 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Callable
 
-import jax
 import numpy as np
 from scipy import stats
 
@@ -327,29 +325,9 @@ def _flight_inputs(spec: MCSpec, index: int) -> tuple[Any, Any, dict[str, Any], 
         sensors=sensors,
         delay_steps=np.int32(steps),
         control_every=every,
-        dryden=_dryden(wind, spec.dt),
-    )
+    )  # the Dryden filters: discretised on the host by simulate_batch (with_dryden)
     sc = build_scenario(spec.scenario, vehicle, omega=spec.omega, duration=spec.duration)
     return vehicle, pert, values, sc
-
-
-@functools.lru_cache(maxsize=1)
-def _discretise() -> Any:
-    from quadctl.dynamics.wind import dryden_discretise
-
-    return jax.jit(dryden_discretise, static_argnums=1)
-
-
-def _dryden(wind: Any, dt: float) -> Any:
-    """Discretise the Dryden filters of one flight here, one flight at a time (numpy).
-
-    Not inside the batched call: there it is a batched LU factorisation, which hangs on a
-    CPU with as many host devices as cores (``Perturbation.dryden``).
-    """
-    if wind is None or not wind.turbulence:
-        return None
-    with jax.enable_x64(True):
-        return jax.tree_util.tree_map(np.asarray, _discretise()(wind, dt))
 
 
 def control_every(rate_hz: float, dt: float) -> tuple[Any, float]:

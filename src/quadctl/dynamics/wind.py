@@ -42,6 +42,7 @@ Van Loan, C. F. (1978). Computing integrals involving the matrix exponential. IE
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any, NamedTuple
 
@@ -236,6 +237,48 @@ def dryden_discretise(wind: Wind, dt: float) -> DrydenDiscrete:
         chol_P=jnp.linalg.cholesky(P),
         C=C,
     )
+
+
+@functools.lru_cache(maxsize=1)
+def _discretise_one() -> Any:
+    return jax.jit(dryden_discretise, static_argnums=1)
+
+
+def dryden_per_flight(wind: Wind, dt: float) -> DrydenDiscrete:
+    """Discretise the Dryden filters of each flight on the host, one flight at a time.
+
+    The one place the filters are discretised for a run (:func:`quadctl.sim.perturbation.
+    with_dryden` calls it for :func:`quadctl.sim.api.simulate` and ``simulate_batch``):
+    one compiled, unbatched :func:`dryden_discretise` per flight, in float64. Never inside
+    a batched rollout, where it would be a batched LAPACK factorisation, which on a CPU
+    with as many host devices as cores can hang (XLA:CPU's LAPACK batch map waits on the
+    intra-op thread pool that the other device's call occupies).
+
+    Parameters
+    ----------
+    wind
+        One ``Wind``, or a batch of them (every array leaf with a leading batch axis).
+    dt
+        Physics step [s].
+
+    Returns
+    -------
+    DrydenDiscrete
+        numpy float64 arrays, with the batch axis of ``wind`` if it has one.
+    """
+    batched = np.ndim(wind.sigma) == 2
+    with jax.enable_x64(True):
+        fn = _discretise_one()
+        if not batched:
+            return DrydenDiscrete(*(np.asarray(a) for a in fn(wind, float(dt))))
+        n = int(np.shape(wind.sigma)[0])
+        leaves, tree = jax.tree_util.tree_flatten(wind)
+        leaves = [np.asarray(a) for a in leaves]
+        each = [
+            fn(jax.tree_util.tree_unflatten(tree, [a[i] for a in leaves]), float(dt))
+            for i in range(n)
+        ]
+        return DrydenDiscrete(*(np.stack([np.asarray(d[k]) for d in each]) for k in range(4)))
 
 
 def turbulence_axes(wind: Wind) -> Array:

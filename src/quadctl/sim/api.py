@@ -28,7 +28,7 @@ from quadctl.sensors.sensors import SensorNoise
 from quadctl.sim.assess import DEFAULT_CRITERIA, ControlCriteria, with_assessment
 from quadctl.sim.config import SimConfig, check_work
 from quadctl.sim.loop import build_rollout
-from quadctl.sim.perturbation import Perturbation
+from quadctl.sim.perturbation import Perturbation, with_dryden
 from quadctl.sim.result import SimResult
 from quadctl.vehicle.params import VehicleParams, load_vehicle
 
@@ -384,9 +384,8 @@ def simulate(
     with jax.enable_x64(cfg.precision == "float64"):
         args = _as_float(args, _dtype(cfg))
         fn = compiled_rollout(ctrl, cfg, noise is not None)
-        carry, log = fn(
-            *args, jax.random.PRNGKey(seed), _as_float(_as_f64(perturbation), _dtype(cfg))
-        )
+        pert = with_dryden(perturbation, cfg.dt)  # the Dryden filters on the host
+        carry, log = fn(*args, jax.random.PRNGKey(seed), _as_float(_as_f64(pert), _dtype(cfg)))
         info = {
             "controller": ctrl.name,
             "vehicle": veh.name,
@@ -454,7 +453,7 @@ def simulate_batch(
             key = jax.random.PRNGKey(int(seed))
         args = _as_f64((x0, veh, g, reference, dist, noise or SensorNoise())) + (
             key,
-            _as_f64(perturbation),
+            _as_f64(with_dryden(perturbation, cfg.dt)),  # the Dryden filters on the host
         )
         check_work(cfg, _batch_size(args, b) or 1)
         single = [_first(a) if n in b else a for n, a in zip(_ARGS, args)]

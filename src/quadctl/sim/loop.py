@@ -33,7 +33,7 @@ from quadctl.core.status import Status
 from quadctl.dynamics.aero import aero_force_B
 from quadctl.dynamics.rigid_body import Disturbance, ground_projection, plant_derivative
 from quadctl.dynamics.state import PlantState
-from quadctl.dynamics.wind import dryden_discretise, wind_init, wind_step, wind_velocity
+from quadctl.dynamics.wind import wind_init, wind_step, wind_velocity
 from quadctl.references.feedforward import feedforward
 from quadctl.sensors.imu import sensors_init, sensors_measure
 from quadctl.sensors.sensors import (
@@ -305,10 +305,11 @@ def perturbation_env(
 ) -> tuple[Any, Any]:
     """Prepare a run's perturbations: ``(env, aux0)`` for :func:`build_period` and the carry.
 
-    ``env = (perturbation, DrydenDiscrete | None)`` (the turbulence filters discretised once
-    per run at ``cfg.dt``); ``aux0`` their initial state: the stationary Dryden state and
-    the key of the turbulence noise, derived from ``key`` independently of the sensor noise;
-    the IMU/motion-capture state (needs ``x0``) and its key.
+    ``env = (perturbation, DrydenDiscrete | None)`` (the turbulence filters, discretised on
+    the host beforehand: ``Perturbation.dryden``); ``aux0`` their initial state: the
+    stationary Dryden state and the key of the turbulence noise, derived from ``key``
+    independently of the sensor noise; the IMU/motion-capture state (needs ``x0``) and its
+    key.
     """
     pert = Perturbation() if perturbation is None else perturbation
     aux: Any = ()
@@ -316,7 +317,12 @@ def perturbation_env(
     if pert.wind is not None:
         wind_key = jax.random.fold_in(key, 0x57494E44)
         if pert.wind.turbulence:
-            disc = pert.dryden if pert.dryden is not None else dryden_discretise(pert.wind, cfg.dt)
+            if pert.dryden is None:  # discretised on the host only (Perturbation.dryden)
+                raise SimError(
+                    "a turbulent wind needs its Dryden filters discretised before the run: "
+                    "quadctl.sim.perturbation.with_dryden(perturbation, dt)"
+                )
+            disc = pert.dryden
         aux = {"wind": wind_init(disc, jax.random.fold_in(key, 0x57494E45)), "wind_key": wind_key}
     if pert.sensors is not None:
         if x0 is None:

@@ -10,6 +10,7 @@ field left ``None`` costs nothing: the loop is traced without it, and a run with
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 from quadctl.core.pytree import pytree_dataclass
@@ -30,11 +31,10 @@ class Perturbation:
     """Sensor delay of this run [physics steps] (int), at most the run's delay buffer
     (``SimConfig.max_sensor_delay``); ``None`` uses ``SimConfig.sensor_delay``."""
     dryden: Any = None
-    """``DrydenDiscrete`` of ``wind`` at the run's physics step, computed beforehand
-    (:func:`quadctl.dynamics.wind.dryden_discretise`), or ``None``: computed inside the
-    run. A batch of runs with turbulence should carry it: inside a ``vmap``-ed call the
-    discretisation is a batched LU factorisation, which on a CPU with as many host devices
-    as cores can hang (XLA:CPU's LAPACK batch map waits on the thread pool it occupies)."""
+    """``DrydenDiscrete`` of ``wind`` at the run's physics step, computed on the host before
+    the run (:func:`with_dryden`, which ``simulate`` and ``simulate_batch`` apply). The loop
+    never discretises the filters itself (inside a batched call that would be a batched
+    LAPACK factorisation, which can hang XLA:CPU): a turbulent wind without it is refused."""
     control_every: Any = None
     """Controller period of this run [physics steps] (int >= 1): the controller updates
     at steps ``0, k, 2k, ...`` and its wrench is held in between (zero-order hold), with
@@ -43,6 +43,25 @@ class Perturbation:
     config's rate."""
 
     @property
+    def turbulent(self) -> bool:
+        """Whether the run has Dryden turbulence."""
+        return self.wind is not None and bool(self.wind.turbulence)
+
+    @property
     def dynamic_delay(self) -> bool:
         """Whether the delay is read at a run-time index (a drawn delay or a spike)."""
         return self.delay_steps is not None or self.faults is not None or self.sensors is not None
+
+
+def with_dryden(perturbation: Perturbation | None, dt: float) -> Perturbation | None:
+    """Return ``perturbation`` with its Dryden filters discretised at ``dt`` [s], if needed.
+
+    A turbulent wind without ``dryden`` gets it from
+    :func:`quadctl.dynamics.wind.dryden_per_flight` (on the host, one flight at a time,
+    also for a batch); anything else is returned as it is.
+    """
+    if perturbation is None or not perturbation.turbulent or perturbation.dryden is not None:
+        return perturbation
+    from quadctl.dynamics.wind import dryden_per_flight
+
+    return dataclasses.replace(perturbation, dryden=dryden_per_flight(perturbation.wind, dt))
