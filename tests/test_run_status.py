@@ -455,3 +455,60 @@ def test_one_axis_growing_under_a_steady_error_is_unstable():
     euler[:, 0] = np.radians(0.2) * (t / 4.0) ** 2 * np.sin(12.0 * t)
     a = assess(_run(t, euler, step), attitude_only=True)
     assert a.status == Status.OK, a.reason
+
+
+def _ar1(rng, tau, sigma, n, dt):
+    """Stationary first-order random error: white noise through a filter of time constant tau."""
+    a = math.exp(-dt / tau)
+    w = rng.normal(size=(n, 3))
+    x = np.zeros((n, 3))
+    x[0] = sigma * w[0]
+    for k in range(1, n):
+        x[k] = a * x[k - 1] + sigma * math.sqrt(1 - a * a) * w[k]
+    return x
+
+
+def _turbulent_figure8(rng, t, tau_pos, attitude):
+    """Build a figure-8 whose position error (0.15 m RMS, ``tau_pos`` s) and attitude are random."""
+    dt = float(t[1] - t[0])
+    err = _ar1(rng, tau_pos, 0.15, t.size, dt) * [1.0, 1.0, 0.3]
+    r = _position_run(t, err, moving=True)
+    euler = np.radians(attitude)
+    return dataclasses.replace(
+        r, euler=euler, quat_wxyz=eulers_to_quats(euler), euler_des=np.zeros_like(euler)
+    )
+
+
+def test_stationary_turbulent_errors_are_not_unstable_but_growing_oscillations_are():
+    """A stationary random error is not growth; a growing oscillation under the same noise is.
+
+    A figure-8 in slow turbulence: a position error wandering with a 5 s time constant
+    (Dryden's u scale over the wind speed, tens of metres over a few m/s) and an attitude
+    error of 1 deg RMS (sensor noise through the inner loop), 100 seeded flights. The
+    window peaks of such errors rise in order by chance (the criterion without the test
+    that the rise is a growing oscillation, a steady drift or large, read 5 of these 100
+    as unstable, and 11 of 100 Monte Carlo flights of geometric-pid in 0-10 m/s of
+    turbulence); none is. Under the same noise, a roll oscillation at 6 rad/s growing
+    twelvefold after the transient is unstable in every one of 20 seeded flights, and a
+    steady drift of the position error (backstepping with Table 3.4 in a 1.4 m/s steady
+    wind, 7 to 24 cm over 10 s) is unstable too.
+    """
+    t = np.arange(0, 10, 0.02)
+    without = dataclasses.replace(DEFAULT_CRITERIA, growth_coherence=0.0)  # every rise
+    flagged = flagged_before = 0
+    for seed in range(100):
+        rng = np.random.default_rng(seed)
+        r = _turbulent_figure8(rng, t, 5.0, _ar1(rng, 1.0, 1.0, t.size, 0.02))
+        flagged += assess(r, attitude_only=False).status != Status.OK
+        flagged_before += assess(r, attitude_only=False, criteria=without).status != Status.OK
+    assert flagged == 0 and flagged_before >= 3, (flagged, flagged_before)
+    for seed in range(20):
+        rng = np.random.default_rng(1000 + seed)
+        attitude = _ar1(rng, 1.0, 0.5, t.size, 0.02)
+        attitude[:, 0] += 0.3 * np.exp(0.4 * t) * np.sin(6.0 * t)
+        a = assess(_turbulent_figure8(rng, t, 2.0, attitude), attitude_only=False)
+        assert a.status == Status.UNSTABLE and "grew" in a.reason, (seed, a.reason)
+    drift = np.zeros((t.size, 3))
+    drift[:, 0] = 0.24 * (1.0 - np.exp(-t / 4.0)) + 0.01 * np.sin(1.0 * t)
+    a = assess(_position_run(t, drift, moving=True), attitude_only=False)
+    assert a.status == Status.UNSTABLE and "tracking error envelope grew" in a.reason

@@ -39,6 +39,14 @@ error against the inner loop's set-point)
       above ``growth_floor_deg`` / ``growth_floor_m``: an oscillation or a drift whose
       amplitude keeps growing. A fit over several windows, not one window against
       another, so that the random peaks of a turbulent hover do not read as growth;
+      and, since the six peaks of a stationary random error still rise in order about
+      once in a hundred flights (more for the slow wander that turbulence with scale
+      lengths of tens of metres brings), the rise must also be one growing oscillation
+      (a sinusoid growing at the fitted rate, of at least ``growth_cycles`` cycles,
+      explains at least ``growth_coherence`` of the error's variance after the
+      transient, or of one of its axes' for an error norm), or a steady drift (a
+      straight line explains at least ``growth_drift`` of it; tracking error only), or
+      end above ``growth_large`` times the floor;
       judged only when each window lasts at least ``growth_min_window_s`` (a shorter run
       is still in its transient). The attitude error of a position run is judged on its
       peak-to-peak swing per window instead of its peak: a slow drift of its level while
@@ -121,6 +129,19 @@ class ControlCriteria:
     growth_rank: float = 0.9
     """Least rank correlation (Spearman) of the window peaks with time: the peaks rise
     window after window (0.9 of six windows: at most one adjacent pair out of order)."""
+    growth_cycles: float = 3.0
+    """A growing oscillation completes at least this many cycles after the transient ..."""
+    growth_coherence: float = 0.8
+    """... and, its fitted growth divided out and its trend removed, one sinusoid of such a
+    frequency explains at least this fraction of its variance there: a growing
+    oscillation, not the random wander of an error driven by turbulence or noise (whose
+    window peaks rise in order about once in a hundred flights per signal)."""
+    growth_drift: float = 0.9
+    """... or a drift: a straight line explains at least this fraction of the error's variance
+    after the transient (an error that keeps growing steadily, not a random wander) ..."""
+    growth_large: float = 10.0
+    """... a last peak (swing) above this many times ``growth_floor_deg`` / ``growth_floor_m``
+    (an error that large whose peaks keep rising is growing, whatever its shape)."""
     growth_floor_deg: float = 2.0
     """Attitude errors below this [deg] never count as growth."""
     growth_floor_m: float = 0.1
@@ -176,12 +197,19 @@ class ControlCriteria:
                 f"{self.growth_windows} windows of at least {self.growth_min_window_s:g} s, grows "
                 f"more than {self.growth_ratio:g} ×, the peaks rising window after window (rank "
                 f"correlation ≥ {self.growth_rank:g}), and ends above "
-                f"{self.growth_floor_deg:g}° / {self.growth_floor_m:g} m (growing oscillation or "
-                f"drift)",
+                f"{self.growth_floor_deg:g}° / {self.growth_floor_m:g} m; and the rise is no "
+                f"chance ordering of a stationary random error's peaks: one sinusoid growing "
+                f"at the fitted rate (≥ {self.growth_cycles:g} cycles) explains ≥ "
+                f"{self.growth_coherence:.0%} of the error's variance after the transient (or "
+                f"of one of its axes'), or a straight line ≥ {self.growth_drift:.0%} of it "
+                f"(tracking error), or it ends above {self.growth_large:g} × the floor "
+                f"(growing oscillation or drift)",
             ),
             (
                 "unstable",
-                f"one axis: the roll, pitch or yaw error, judged alone by its swings as above, "
+                f"one axis: the roll, pitch or yaw error, judged alone by its swings as above "
+                f"(a growing oscillation, or ending above "
+                f"{self.growth_large * self.growth_floor_deg:g}°), "
                 f"grows (its last swing above {self.growth_floor_axis_deg:g}°) while the run's "
                 f"tracking error as a whole does not decay (a slow unstable mode of one axis "
                 f"masked by a steady error of another)",
@@ -356,15 +384,18 @@ def assess(
                 f"rotation)",
             )
         )
-    signals = [(err, unit, "tracking error", ref_constant(result, attitude_only, n), False)]
+    axes = axis_errors(result, attitude_only)  # the components a growing oscillation lives in
+    parts = axes if attitude_only else np.asarray(result.pos_E) - np.asarray(result.ref_pos_E)
+    signals = [(err, unit, "tracking error", ref_constant(result, attitude_only, n), False, parts)]
     if not attitude_only:
         # the inner loop too: an attitude oscillation under a held position, judged on its
         # swings (a slow drift of the attitude error while the position holds, such as an
         # integrator taking up a steady wind, is no instability)
         att = np.degrees(attitude_error_angle(result.quat_wxyz, result.euler_des))
-        signals.append((att, "deg", "attitude error", ref_constant(result, False, n), True))
-    for e, u, what, constant, swing in signals:
-        found += _growth(e, u, what, constant, t, criteria, swing)
+        constant = ref_constant(result, False, n)
+        signals.append((att, "deg", "attitude error", constant, True, axes))
+    for e, u, what, constant, swing, components in signals:
+        found += _growth(e, u, what, constant, t, criteria, swing, components)
     whole = growth_factor(t, err, criteria)
     if whole is not None and whole[0] >= 1.0 / criteria.growth_ratio:
         # one axis growing while the run's error as a whole does not decay (not the
@@ -411,6 +442,22 @@ def _saturated(
     )
 
 
+def _window_fit(
+    t: np.ndarray, e: np.ndarray, c: ControlCriteria, swing: bool
+) -> tuple[float, np.ndarray, np.ndarray] | None:
+    """(slope of the log window peaks [1/s], window peaks, window centres [s]), or None."""
+    n = e.size
+    i0 = n // 4
+    if n - i0 < 2 * c.growth_windows or (t[-1] - t[i0]) < c.growth_windows * c.growth_min_window_s:
+        return None
+    edges = np.linspace(i0, n, c.growth_windows + 1).astype(int)
+    size = np.ptp if swing else np.max
+    peaks = np.array([size(e[a:b]) for a, b in zip(edges[:-1], edges[1:])])
+    centres = np.array([np.mean(t[a:b]) for a, b in zip(edges[:-1], edges[1:])])
+    slope = float(np.polyfit(centres, np.log(np.maximum(peaks, 1e-12)), 1)[0])
+    return slope, peaks, centres
+
+
 def growth_factor(
     t: np.ndarray, e: np.ndarray, c: ControlCriteria, swing: bool = False
 ) -> tuple[float, np.ndarray] | None:
@@ -423,16 +470,105 @@ def growth_factor(
     the last, ``exp(slope (t_last - t_first))``. None when a window would be shorter than
     ``c.growth_min_window_s`` (too short a run to tell growth from its transient).
     """
-    n = e.size
-    i0 = n // 4
-    if n - i0 < 2 * c.growth_windows or (t[-1] - t[i0]) < c.growth_windows * c.growth_min_window_s:
+    fit = _window_fit(t, e, c, swing)
+    if fit is None:
         return None
-    edges = np.linspace(i0, n, c.growth_windows + 1).astype(int)
-    size = np.ptp if swing else np.max
-    peaks = np.array([size(e[a:b]) for a, b in zip(edges[:-1], edges[1:])])
-    centres = np.array([np.mean(t[a:b]) for a, b in zip(edges[:-1], edges[1:])])
-    slope = np.polyfit(centres, np.log(np.maximum(peaks, 1e-12)), 1)[0]
+    slope, peaks, centres = fit
     return float(np.exp(slope * (centres[-1] - centres[0]))), peaks
+
+
+def oscillation_fraction(t: np.ndarray, e: np.ndarray, growth: float, c: ControlCriteria) -> float:
+    """Return how much of the error after the transient is one growing oscillation (0 to 1).
+
+    After the first quarter of the run (``T`` seconds), with its linear trend removed,
+    the error is fitted by least squares with one sinusoid growing at the fitted rate,
+    ``growth ** ((t - t_0) / T) (a sin 2 pi f t + b cos 2 pi f t)`` (plus a constant and a
+    trend), at the frequency ``f`` of at least ``c.growth_cycles`` cycles over ``T``
+    where the periodogram of the error with its growth divided out peaks; the fraction
+    of its variance that fit explains is returned. Near 1 for an exponentially growing
+    oscillation (also of an error norm, a rectified sine) above a stationary noise; well
+    below for a stationary random error: the slow wander of a flight in turbulence and
+    the noise-driven swings of a damped mode have no one frequency that holds over ``T``.
+    """
+    i0 = e.size // 4
+    ts, x = t[i0:] - t[i0], np.asarray(e[i0:], dtype=float)
+    span = float(ts[-1])
+    if x.size < 8 or span <= 0.0:
+        return 0.0
+    x = x - np.polyval(np.polyfit(ts, x, 1), ts)
+    total = float(np.var(x))
+    if total == 0.0:
+        return 0.0
+    envelope = np.exp(math.log(max(growth, 1e-12)) * ts / span)
+    y = x / envelope
+    dt = float(ts[1] - ts[0])
+    freqs = np.fft.rfftfreq(8 * y.size, dt)
+    power = np.abs(np.fft.rfft(y - np.mean(y), 8 * y.size)) ** 2
+    allowed = np.flatnonzero(freqs >= c.growth_cycles / span)
+    if allowed.size == 0:
+        return 0.0
+    w = 2.0 * np.pi * freqs[allowed[int(np.argmax(power[allowed]))]]
+    basis = np.stack(
+        [envelope * np.sin(w * ts), envelope * np.cos(w * ts), np.ones_like(ts), ts], axis=1
+    )
+    coef, *_ = np.linalg.lstsq(basis, x, rcond=None)
+    return float(1.0 - np.var(x - basis @ coef) / total)
+
+
+def drift_fraction(t: np.ndarray, e: np.ndarray) -> float:
+    """Return the fraction of the error's variance after the transient a straight line explains."""
+    i0 = e.size // 4
+    ts, x = t[i0:] - t[i0], np.asarray(e[i0:], dtype=float)
+    total = float(np.var(x))
+    if x.size < 8 or total == 0.0:
+        return 0.0
+    return float(1.0 - np.var(x - np.polyval(np.polyfit(ts, x, 1), ts)) / total)
+
+
+def coherent(
+    t: np.ndarray, e: np.ndarray, components: np.ndarray | None, growth: float, c: ControlCriteria
+) -> bool:
+    """Tell whether ``e``, or one of its ``components`` (N, k), is one growing oscillation.
+
+    :func:`oscillation_fraction` at least ``c.growth_coherence``. An error norm (the
+    position error, the attitude error angle) mixes the axes and their noise; the
+    oscillation of an unstable mode lives in one direction, so its components are asked
+    too.
+    """
+    signals = [e] + ([] if components is None else list(np.asarray(components).T))
+    return any(oscillation_fraction(t, x, growth, c) >= c.growth_coherence for x in signals)
+
+
+def grows(
+    t: np.ndarray,
+    e: np.ndarray,
+    grown: tuple[float, np.ndarray] | None,
+    floor: float,
+    c: ControlCriteria,
+    *,
+    large: float,
+    swing: bool,
+    components: np.ndarray | None = None,
+) -> bool:
+    """Tell whether an error whose window fit is ``grown`` (:func:`growth_factor`) grows.
+
+    Its fitted envelope rises more than ``c.growth_ratio``, its last window peak (swing)
+    is above ``floor``, the peaks rise in order (:func:`rises`), and the rise is not the
+    chance ordering of a stationary random error's peaks: the last peak is above
+    ``large``, or the error (or one of its ``components``) is one growing oscillation
+    (:func:`coherent`), or, judged by its peaks (not ``swing``), it drifts steadily
+    (:func:`drift_fraction` at least ``c.growth_drift``).
+    """
+    if grown is None:
+        return False
+    g, peaks = grown
+    if not (g > c.growth_ratio and peaks[-1] > floor and rises(peaks, c)):
+        return False
+    return (
+        peaks[-1] >= large
+        or coherent(t, e, components, g, c)
+        or (not swing and drift_fraction(t, e) >= c.growth_drift)
+    )
 
 
 def rises(peaks: np.ndarray, c: ControlCriteria) -> bool:
@@ -466,6 +602,15 @@ def sine_fraction(t: np.ndarray, e: np.ndarray) -> float:
     return float(1.0 - np.var(e - basis @ coef) / np.var(e))
 
 
+def axis_errors(result: Any, attitude_only: bool) -> np.ndarray:
+    """Roll, pitch and yaw errors [deg], (N, 3).
+
+    Against the reference (attitude-only runs) or the inner loop's set-point (position runs).
+    """
+    des = np.asarray(result.ref_euler if attitude_only else result.euler_des)
+    return np.degrees(np.unwrap(des, axis=0) - np.asarray(result.euler))
+
+
 def _axis_growth(result: Any, attitude_only: bool, t: np.ndarray, c: ControlCriteria) -> list:
     """``unstable`` findings of the roll, pitch and yaw errors one by one, by their swings.
 
@@ -477,16 +622,12 @@ def _axis_growth(result: Any, attitude_only: bool, t: np.ndarray, c: ControlCrit
     ``1 / c.growth_ratio``): a decaying transient coupling into another axis is no
     instability of that axis.
     """
-    des = np.asarray(result.ref_euler if attitude_only else result.euler_des)
-    err = np.degrees(np.unwrap(des, axis=0) - np.asarray(result.euler))
+    err = axis_errors(result, attitude_only)
     out = []
     for k, name in enumerate(("roll", "pitch", "yaw")):
         grown = growth_factor(t, err[:, k], c, swing=True)
-        if grown is None or not (
-            grown[0] > c.growth_ratio
-            and grown[1][-1] > c.growth_floor_axis_deg
-            and rises(grown[1], c)
-        ):
+        large = c.growth_large * c.growth_floor_deg
+        if not grows(t, err[:, k], grown, c.growth_floor_axis_deg, c, large=large, swing=True):
             continue
         g, swings = grown
         n = t.size
@@ -509,11 +650,13 @@ def _growth(
     t: np.ndarray,
     c: ControlCriteria,
     swing: bool = False,
+    components: np.ndarray | None = None,
 ) -> list:
     """Return the ``unstable`` findings of one error signal.
 
-    Growth (of its peaks, or ``swing``: of its peak-to-peak swings), or, under a
-    constant reference, no decay.
+    Growth (of its peaks, or ``swing``: of its peak-to-peak swings) that is a growing
+    oscillation of the signal or of one of its ``components`` (N, k) (the axes of an
+    error norm, :func:`oscillation_fraction`), or, under a constant reference, no decay.
     """
     n = e.size
     if n < 8:
@@ -521,12 +664,8 @@ def _growth(
     floor = c.growth_floor_deg if unit == "deg" else c.growth_floor_m
     out = []
     grown = growth_factor(t, e, c, swing)
-    if (
-        grown is not None
-        and grown[0] > c.growth_ratio
-        and grown[1][-1] > floor
-        and rises(grown[1], c)
-    ):
+    large = c.growth_large * floor
+    if grows(t, e, grown, floor, c, large=large, swing=swing, components=components):
         g, peaks = grown
         # the event: the first sample after the transient beyond growth_ratio x the first
         # window's peak (the start of the last window if the peaks grew by less)
