@@ -72,6 +72,47 @@ def test_small_angle_position_mapping(flyart):
         np.testing.assert_allclose(thrust, float(flyart.mass) * (9.81 - 0.05), atol=1e-14)
 
 
+def test_tilt_feedforward_is_the_set_points_derivatives(flyart):
+    """The fed-forward tilt rate and acceleration are d/dt and d2/dt2 of the tilt acc_d asks for.
+
+    A reference with acceleration (sin t, cos 2t, 0.3 sin t) m/s^2 (jerk and snap its
+    derivatives) and yaw 0.4 t + 0.1 t^2, zero tracking error (the set-point is then the
+    mapping of acc_d alone, at psi = the reference yaw). Central differences, h = 1e-4 s:
+    rate to 1e-8 rad/s, acceleration to 1e-6 rad/s^2 (truncation ~h^2, round-off ~1e-16/h^2).
+    Clipped at tilt_max: both zero.
+    """
+    z3, kp = jnp.zeros(3), jnp.ones(3)
+    hover = Hover(pos_E=jnp.zeros(3)).at(0.0)
+
+    def ref_at(t):
+        return dataclasses.replace(
+            hover,
+            acc_E=jnp.array([jnp.sin(t), jnp.cos(2 * t), 0.3 * jnp.sin(t)]),
+            jerk_E=jnp.array([jnp.cos(t), -2 * jnp.sin(2 * t), 0.3 * jnp.cos(t)]),
+            snap_E=jnp.array([-jnp.sin(t), -4 * jnp.cos(2 * t), -0.3 * jnp.sin(t)]),
+            yaw=jnp.asarray(0.4 * t + 0.1 * t**2),
+            yaw_rate=jnp.asarray(0.4 + 0.2 * t),
+            yaw_acc=jnp.asarray(0.2),
+        )
+
+    def tilt(t):
+        r = ref_at(t)
+        return np.asarray(
+            pid.position_command(z3, z3, r, z3, r.yaw, kp, z3, z3, flyart.mass, 1.0)[1]
+        )
+
+    h = 1e-4
+    for t in (0.3, 1.1, 2.7):
+        rate_fd = (tilt(t + h) - tilt(t - h)) / (2 * h)
+        acc_fd = (tilt(t + h) - 2 * tilt(t) + tilt(t - h)) / h**2
+        r = ref_at(t)
+        rate, acc = pid.tilt_feedforward(r, r.yaw, jnp.asarray(tilt(t)), jnp.asarray(1.0))
+        np.testing.assert_allclose(rate, rate_fd, rtol=0, atol=1e-8)
+        np.testing.assert_allclose(acc, acc_fd, rtol=0, atol=1e-6)
+        clipped = pid.tilt_feedforward(r, r.yaw, jnp.asarray(tilt(t)), jnp.asarray(1e-3))
+        np.testing.assert_array_equal(np.asarray(clipped), np.zeros((2, 2)))
+
+
 def _linear_pitch_step(vehicle, t, amp, t_step):
     """Pitch response of the linear design model.
 

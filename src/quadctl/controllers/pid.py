@@ -18,7 +18,10 @@ Position, NED, per axis ``e = p_d - p``, ``de/dt = v_d - v``:
 ``theta_d = -a_x/g`` and ``phi_d = a_y/g``), clipped to ``±tilt_max`` (35 deg by default:
 the mapping is a small-angle one). ``psi`` is the measured yaw; the yaw set-point is
 ``ref.yaw``. The reference acceleration ``acc_d`` is fed forward (a linear two-degree-of-
-freedom element, as the backstepping law does).
+freedom element, as the backstepping law does), and so are its jerk and snap, as the rate and
+acceleration of the tilt set-point it asks for (:func:`tilt_feedforward`); the attitude law
+adds the set-point's acceleration ``I eta_ddot_d`` (in attitude-only mode the reference's
+``euler_acc``). Each is zero unless the run's feed-forward mode is ``rate+acc``.
 
 How the gains were chosen (preset :class:`~quadctl.controllers.gains.PIDGains`):
 
@@ -91,10 +94,15 @@ def attitude_moments(
     kd: Array,
     ki: Array,
     vehicle: Any,
+    acc_d: Array | float = 0.0,
 ) -> Array:
-    """PID moments (L, M, N) [N m] ``I (ki xi + kp e + kd de/dt)``, ``de/dt = rate_d - omega_B``."""
+    """PID moments (L, M, N) [N m] ``I (ki xi + kp e + kd de/dt + acc_d)``.
+
+    ``de/dt = rate_d - omega_B``; ``acc_d`` [rad/s^2] is the set-point's acceleration fed
+    forward (zero unless the feed-forward mode is ``rate+acc``).
+    """
     e = angle_error(euler_d, euler)
-    return vehicle.inertia * (ki * xi + kp * e + kd * (rate_d - omega_B))
+    return vehicle.inertia * (ki * xi + kp * e + kd * (rate_d - omega_B) + acc_d)
 
 
 def position_command(
@@ -116,6 +124,43 @@ def position_command(
     theta_d = -(c * a[0] + s * a[1]) / GRAVITY
     phi_d = (-s * a[0] + c * a[1]) / GRAVITY
     return thrust, jnp.clip(jnp.stack([phi_d, theta_d]), -tilt_max, tilt_max)
+
+
+def tilt_feedforward(
+    ref: Reference, psi: Array, tilt_d: Array, tilt_max: Array
+) -> tuple[Array, Array]:
+    """Rate [rad/s] and acceleration [rad/s^2] of the tilt set-point's reference part.
+
+    The small-angle mapping applied to the reference acceleration alone,
+    ``(-theta_d, phi_d) g = b = R(psi) acc_xy`` with ``R = [[c, s], [-s, c]]``, differentiated
+    along the reference (``psi`` turning at its yaw rate ``r`` and acceleration ``r'``,
+    ``J = [[0, 1], [-1, 0]]``, ``R' = r R J``)::
+
+        b'  = R (jerk + r J acc)
+        b'' = R (snap + 2 r J jerk + r' J acc - r^2 acc)
+
+    returned as ``(phi_dot_d, theta_dot_d)`` and ``(phi_ddot_d, theta_ddot_d)``: the
+    reference's jerk and snap fed forward to the attitude loop (linear two-degree-of-freedom
+    elements, as ``acc_d`` is for the position loop; zero unless the run's feed-forward mode
+    is ``rate+acc``, :mod:`quadctl.references.feedforward`). Without them the attitude loop
+    regulates a moving set-point with no rate demand and lags it (about 0.15 s on the
+    1.35 rad/s figure-8). Both are zero on an axis whose set-point is clipped at ``tilt_max``.
+    """
+    c, s = jnp.cos(psi), jnp.sin(psi)
+    rot = jnp.array([[c, s], [-s, c]])
+    a, j, sn = ref.acc_E[:2], ref.jerk_E[:2], ref.snap_E[:2]
+    r, r_dot = ref.yaw_rate, ref.yaw_acc
+
+    def turn(v: Array) -> Array:  # J v
+        return jnp.stack([v[1], -v[0]])
+
+    b_dot = rot @ (j + r * turn(a))
+    b_ddot = rot @ (sn + 2.0 * r * turn(j) + r_dot * turn(a) - r**2 * a)
+    live = jnp.abs(tilt_d) < tilt_max
+    to_tilt = jnp.array([1.0, -1.0]) / GRAVITY  # (phi_d, theta_d) = (b_y, -b_x) / g
+    rate = jnp.where(live, to_tilt * b_dot[::-1], 0.0)
+    acc = jnp.where(live, to_tilt * b_ddot[::-1], 0.0)
+    return rate, acc
 
 
 def init(gains: PIDGains, vehicle: Any) -> IntegratorState:
@@ -144,7 +189,7 @@ def update(
     kp, kd, ki, kp_p, kd_p, ki_p = _gain_vectors(gains)
     if attitude_only:
         thrust = vehicle.mass * GRAVITY
-        euler_d, rate_d = ref.euler, ref.euler_rate
+        euler_d, rate_d, acc_d = ref.euler, ref.euler_rate, ref.euler_acc
         xi_pos = state.xi_pos
     else:
         thrust, tilt_d = position_command(
@@ -160,13 +205,15 @@ def update(
             gains.tilt_max,
         )
         euler_d = jnp.stack([tilt_d[0], tilt_d[1], ref.yaw])
-        rate_d = jnp.stack([0.0, 0.0, ref.yaw_rate])
+        tilt_rate, tilt_acc = tilt_feedforward(ref, euler[2], tilt_d, gains.tilt_max)
+        rate_d = jnp.stack([tilt_rate[0], tilt_rate[1], ref.yaw_rate])
+        acc_d = jnp.stack([tilt_acc[0], tilt_acc[1], ref.yaw_acc])
         pos_limit = integral_limit(
             gains.xi_pos_max, acceleration_authority(vehicle, gains.tilt_max), ki_p
         )
         xi_pos = integrate_clamped(state.xi_pos, ref.pos_E - meas.pos_E, dt, pos_limit)
     moments = attitude_moments(
-        euler, meas.omega_B, euler_d, rate_d, state.xi_att, kp, kd, ki, vehicle
+        euler, meas.omega_B, euler_d, rate_d, state.xi_att, kp, kd, ki, vehicle, acc_d
     )
     att_limit = integral_limit(gains.xi_max, moment_authority(vehicle), vehicle.inertia * ki)
     xi_att = integrate_clamped(state.xi_att, angle_error(euler_d, euler), dt, att_limit)
