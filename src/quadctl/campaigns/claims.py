@@ -54,6 +54,7 @@ class Claim:
 
 
 _OTHERS = ("backstepping", "integral-backstepping", "geometric", "pid")
+_NONLINEAR = ("backstepping", "integral-backstepping", "coupled-integral-backstepping", "geometric")
 
 CLAIMS: tuple[Claim, ...] = (
     Claim(
@@ -152,6 +153,28 @@ CLAIMS: tuple[Claim, ...] = (
             omega_rad_s=2.0,
         ),
         omega_rad_s=2.0,
+    ),
+    Claim(
+        "roll-step",
+        "pid",
+        "linear control holds about 20° of attitude; beyond, it worsens rapidly (a 30° step)",
+        "Introduction",
+        ("roll", "settling_time_s"),
+        versus=Versus(
+            "roll-step", _NONLINEAR, ("roll", "settling_time_s"), lambda v, o: v > max(o), 30.0
+        ),
+        amplitude_deg=30.0,
+    ),
+    Claim(
+        "figure8",
+        "pid",
+        "linear control worsens beyond about 20° of tilt (the 1.35 rad/s figure-8 asks 20-30°)",
+        "Introduction",
+        ("y", "rms_m"),
+        versus=Versus(
+            "figure8", _NONLINEAR, ("y", "rms_m"), lambda v, o: v > max(o), omega_rad_s=1.35
+        ),
+        omega_rad_s=1.35,
     ),
     Claim(
         "figure8",
