@@ -13,6 +13,7 @@ import quadctl.campaigns.run as run_mod
 import quadctl.vehicle
 from quadctl.campaigns import load_campaign
 from quadctl.campaigns.store import chunk_size, run_key
+from quadctl.controllers.gains import gains_to_dict
 from quadctl.sim.api import _flying_start
 from quadctl.sim.scenarios import build_scenario
 
@@ -40,23 +41,31 @@ def test_plan_loads_each_input_once_and_batches_by_the_scenario_record(monkeypat
     assert calls == {"vehicle": 1, "scenario": len(spec.runs), "gains": len(used_labels)}
     flown = [p.run.run_id for b in plan.batches for p in b.runs]
     assert sorted(flown) == sorted(r.run_id for r in spec.runs)  # every run exactly once
+    law = {c.label: c.name for c in spec.controllers}
+    resolved = {c.label: run_mod.resolve_gains(c) for c in spec.controllers}
     for b in plan.batches:
         assert b.error is None and 1 <= len(b.runs) <= chunk_size()
+        assert len(b.gains) == len(b.runs)
         first = b.runs[0]
-        for p in b.runs:
-            assert p.run.controller == first.run.controller == b.entry.label
+        for p, g in zip(b.runs, b.gains):
+            # every gain set of one law in one batch (table and tuned side by side)
+            assert law[p.run.controller] == law[first.run.controller] == b.entry.name
+            assert gains_to_dict(g) == gains_to_dict(resolved[p.run.controller])  # its own set
             assert p.run.feedforward == first.run.feedforward
-            assert p.scenario.duration == b.config.duration == first.scenario.duration
+            assert p.scenario.duration <= b.config.duration  # flown at the group's longest
             assert p.scenario.batch_key() == first.scenario.batch_key()
             assert p.key == keys[p.run.run_id]
-    # a group fills its chunks before the next batch of it starts: only its last one is short
-    by_group: dict[tuple, list[int]] = {}
+    # a group fills its chunks before the next batch of it starts: only its last one is short;
+    # all batches of a group fly one duration (one compiled rollout)
+    by_group: dict[tuple, list[tuple[int, float]]] = {}
     for b in plan.batches:
         p = b.runs[0]
-        group = (b.entry.label, p.run.feedforward, b.duration, p.scenario.batch_key())
-        by_group.setdefault(group, []).append(len(b.runs))
+        group = (b.entry.name, p.run.feedforward, p.scenario.batch_key())
+        by_group.setdefault(group, []).append((len(b.runs), b.duration))
     for sizes in by_group.values():
-        assert all(n == chunk_size() for n in sizes[:-1])
+        assert all(n == chunk_size() for n, _ in sizes[:-1])
+        assert len({d for _, d in sizes}) == 1
+    assert len({b.compile_key for b in plan.batches}) == len(by_group)
     assert plan.work == sum(round(b.duration * spec.rate_hz) * chunk_size() for b in plan.batches)
 
 

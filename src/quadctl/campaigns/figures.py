@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from quadctl.sim.assess import attitude_error_angle, tilt_angle
-from quadctl.sim.plots import pyplot
+from quadctl.sim.plots import file_figures
 from quadctl.sim.result import SimResult
 from quadctl.sim.scenarios import scenario_type
 
@@ -29,6 +29,22 @@ def colour(label: str, order: list[str]) -> str:
     return _EXTRA[order.index(label) % len(_EXTRA)] if label in order else "#333333"
 
 
+def _legend_beside(ax: object, fontsize: float = 8, **kwargs: object) -> None:
+    """Put the legend of ``ax`` to the right of it, outside the plotting area.
+
+    A legend inside the axes hides the curves it names (with ten controllers or more it
+    covers half a step response); ``tight_layout`` then shrinks the axes to make room.
+    """
+    ax.legend(  # type: ignore[attr-defined]
+        loc="upper left",
+        bbox_to_anchor=(1.01, 1.0),
+        borderaxespad=0.0,
+        fontsize=fontsize,
+        frameon=False,
+        **kwargs,
+    )
+
+
 def _lbl(meta: dict, res: SimResult) -> str:
     s = meta.get("controller_label", meta.get("controller", "?"))
     p = meta.get("scenario_params", {})
@@ -45,11 +61,11 @@ def attitude_figures(
     scenario: str, runs: list[SimResult], order: list[str], out: Path, stem: str
 ) -> list[Path]:
     """Response against reference and tracking error of the excited axes [deg]."""
-    plt = pyplot()
+    plt = file_figures()
     axes_names = scenario_type(scenario).axes
     paths = []
     fig, axs = plt.subplots(
-        len(axes_names), 1, figsize=(8.5, 3.2 * len(axes_names)), sharex=True, squeeze=False
+        len(axes_names), 1, figsize=(11, 3.2 * len(axes_names)), sharex=True, squeeze=False
     )
     for k, an in enumerate(axes_names):
         ax = axs[k, 0]
@@ -80,7 +96,7 @@ def attitude_figures(
         _clip_to_reference(ax, refs)
         ax.set_ylabel(f"{an} [deg]")
         ax.grid(alpha=0.3)
-    axs[0, 0].legend(fontsize=8, loc="best")
+    _legend_beside(axs[0, 0])
     axs[-1, 0].set_xlabel("time [s]")
     axs[0, 0].set_title(f"{stem}: response against reference", fontsize=10)
     fig.tight_layout()
@@ -90,7 +106,7 @@ def attitude_figures(
     paths.append(p)
 
     fig, axs = plt.subplots(
-        len(axes_names), 1, figsize=(8.5, 2.8 * len(axes_names)), sharex=True, squeeze=False
+        len(axes_names), 1, figsize=(11, 2.8 * len(axes_names)), sharex=True, squeeze=False
     )
     for k, an in enumerate(axes_names):
         ax = axs[k, 0]
@@ -105,7 +121,7 @@ def attitude_figures(
             )
         ax.set_ylabel(f"{an} error [deg]")
         ax.grid(alpha=0.3)
-    axs[0, 0].legend(fontsize=8, loc="best")
+    _legend_beside(axs[0, 0])
     axs[-1, 0].set_xlabel("time [s]")
     axs[0, 0].set_title(f"{stem}: tracking error (reference − response)", fontsize=10)
     fig.tight_layout()
@@ -118,8 +134,8 @@ def attitude_figures(
 
 def trajectory_figures(runs: list[SimResult], order: list[str], out: Path, stem: str) -> list[Path]:
     """Plan view (x-y) and altitude (z) of the figure-8, position and attitude errors."""
-    plt = pyplot()
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.8), gridspec_kw={"width_ratios": [1, 1.4]})
+    plt = file_figures()
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(14, 4.8), gridspec_kw={"width_ratios": [1, 1.4]})
     r0 = runs[0]
     a1.plot(r0.ref_pos_E[:, 1], r0.ref_pos_E[:, 0], "k--", lw=1.3, label="reference")
     for r in runs:
@@ -136,7 +152,7 @@ def trajectory_figures(runs: list[SimResult], order: list[str], out: Path, stem:
     a1.grid(alpha=0.3)
     a1.set_title(f"{stem}: plan view", fontsize=10)
     handles, labels = a1.get_legend_handles_labels()
-    a2.legend(handles, labels, fontsize=7, loc="lower left")  # keeps the plan view clear
+    _legend_beside(a2, fontsize=7, handles=handles, labels=labels)  # the plan view stays clear
     a2.set_xlabel("time [s]")
     a2.set_ylabel("altitude −z [m]")
     a2.grid(alpha=0.3)
@@ -146,7 +162,7 @@ def trajectory_figures(runs: list[SimResult], order: list[str], out: Path, stem:
     fig.savefig(p1, dpi=100)
     plt.close(fig)
 
-    fig, axs = plt.subplots(4, 1, figsize=(8.5, 9), sharex=True)
+    fig, axs = plt.subplots(4, 1, figsize=(11, 9), sharex=True)
     for r in runs:
         c = colour(r.meta["controller_label"], order)
         e = r.pos_E - r.ref_pos_E
@@ -165,7 +181,7 @@ def trajectory_figures(runs: list[SimResult], order: list[str], out: Path, stem:
     axs[3].set_ylabel("roll/pitch error [deg]")
     axs[3].grid(alpha=0.3)
     axs[3].set_xlabel("time [s]")
-    axs[0].legend(fontsize=7, loc="upper right")
+    _legend_beside(axs[0], fontsize=7)
     axs[0].set_title(f"{stem}: tracking errors (response − reference)", fontsize=10)
     fig.tight_layout()
     p2 = out / f"{stem}_errors.png"
@@ -188,8 +204,8 @@ def setpoint_figure(runs: list[SimResult], order: list[str], out: Path, stem: st
     Position runs only, the set-points from the position loop: thesis Figs. 4.30-4.33
     (geometric on the figure-8).
     """
-    plt = pyplot()
-    fig, axs = plt.subplots(4, 1, figsize=(8.5, 10), sharex=True)
+    plt = file_figures()
+    fig, axs = plt.subplots(4, 1, figsize=(11, 10), sharex=True)
     for r in runs:
         c = colour(r.meta["controller_label"], order)
         for i in range(3):
@@ -203,7 +219,7 @@ def setpoint_figure(runs: list[SimResult], order: list[str], out: Path, stem: st
     axs[3].set_ylabel("attitude error [deg]")
     axs[3].grid(alpha=0.3)
     axs[3].set_xlabel("time [s]")
-    axs[0].legend(fontsize=7, loc="upper right")
+    _legend_beside(axs[0], fontsize=7)
     axs[0].set_title(
         f"{stem}: attitude set-point (dashed) from the position loop and response (solid)",
         fontsize=10,
@@ -217,8 +233,8 @@ def setpoint_figure(runs: list[SimResult], order: list[str], out: Path, stem: st
 
 def sweep_figure(metrics: list[dict], order: list[str], out: Path, stem: str) -> Path:
     """Position RMS error against figure-8 frequency, per controller; failures marked."""
-    plt = pyplot()
-    fig, ax = plt.subplots(1, 1, figsize=(8, 4))
+    plt = file_figures()
+    fig, ax = plt.subplots(1, 1, figsize=(10.5, 4))
     for label in order:
         ms = sorted(
             (m for m in metrics if m["controller"] == label and m.get("omega_rad_s") is not None),
@@ -245,7 +261,7 @@ def sweep_figure(metrics: list[dict], order: list[str], out: Path, stem: str) ->
     ax.set_xlabel("figure-8 frequency ω [rad/s]")
     ax.set_ylabel("position RMS error [m]")
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8)
+    _legend_beside(ax)
     ax.set_title(
         f"{stem}: tracking error against frequency (× on the axis: run failed)", fontsize=10
     )
@@ -260,8 +276,8 @@ def regulation_figures(
     scenario: str, runs: list[SimResult], order: list[str], out: Path, stem: str
 ) -> list[Path]:
     """Tilt [deg], altitude [m] and position error [m] against time (upset, disturbance)."""
-    plt = pyplot()
-    fig, axs = plt.subplots(3, 1, figsize=(8.5, 8), sharex=True)
+    plt = file_figures()
+    fig, axs = plt.subplots(3, 1, figsize=(11, 8), sharex=True)
     for r in runs:
         c = colour(r.meta["controller_label"], order)
         tilt = np.degrees(tilt_angle(r.quat_wxyz))
@@ -275,7 +291,7 @@ def regulation_figures(
     axs[2].set_xlabel("time [s]")
     for a in axs:
         a.grid(alpha=0.3)
-    axs[0].legend(fontsize=8)
+    _legend_beside(axs[0])
     axs[0].set_title(f"{stem}: recovery", fontsize=10)
     fig.tight_layout()
     p = out / f"{stem}_recovery.png"

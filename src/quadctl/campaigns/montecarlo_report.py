@@ -24,9 +24,9 @@ def _fmt_ci(ci: tuple[float, float]) -> str:
 
 def write_figures(spec: MCSpec, flights: dict[str, list[dict[str, Any]]], out: Path) -> list[Path]:
     """CDF of the RMS error and success rate against the wind speed, as PNGs in ``out``."""
-    from quadctl.sim.plots import pyplot
+    from quadctl.sim.plots import file_figures
 
-    plt = pyplot()
+    plt = file_figures()
     out.mkdir(parents=True, exist_ok=True)
     paths = []
     fig, ax = plt.subplots(figsize=(7, 4.2))

@@ -42,10 +42,11 @@ _CSS = """
 body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;margin:2em auto;
   max-width:1150px;color:#222;line-height:1.4}
 h1{font-size:1.6em} h2{border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:2em}
-table{border-collapse:collapse;margin:.6em 0;font-size:.85em}
+table{border-collapse:collapse;margin:.6em 0;font-size:.85em;display:block;max-width:100%;
+  overflow-x:auto}
 th,td{border:1px solid #ccc;padding:.25em .5em;text-align:right}
 th{background:#f3f3f3} td:first-child,th:first-child{text-align:left}
-table.text td,table.text th{text-align:left}
+table.text td,table.text th{text-align:left;overflow-wrap:anywhere}
 img{max-width:100%;border:1px solid #eee;margin:.4em 0}
 .ok{color:#1a7f37} .bad{color:#b42318} .note{color:#555;font-size:.9em}
 .agrees{color:#1a7f37;font-weight:600} .differs{color:#b42318;font-weight:600}

@@ -1,15 +1,21 @@
 """Campaign runner, a pipeline: plan -> fly batches -> assess -> store (the report reads the store).
 
 - **plan** (:func:`plan_campaign`): the vehicle is loaded once, each controller entry's
-  gains are resolved once, each run's scenario is built once; runs of one controller entry,
-  feed-forward and duration whose scenarios share a :meth:`~quadctl.sim.scenarios.Scenario.
-  batch_key` (the loop, the reference's pytree structure and leaf shapes) form a
-  :class:`Batch` of at most one chunk (:data:`~quadctl.campaigns.store.CHUNK` runs).
-- **fly** (:func:`fly_batch`): one ``vmap``-ed call per batch, the chunk padded with copies of
-  its last run, so every run flies in a batch of the same shape and its numbers do not
-  depend on which other runs share it (XLA's vectorised numerics depend on the batch size).
-  Each run is cut to its own duration (:meth:`~quadctl.sim.result.SimResult.until`) and
-  judged alone (:func:`judge_alone`). Results are new objects; nothing is changed in place.
+  gains are resolved once, each run's scenario is built once; runs of one law (every gain
+  set of it: the table and the tuned sets fly side by side), mixer priority and
+  feed-forward whose scenarios share a :meth:`~quadctl.sim.scenarios.Scenario.batch_key`
+  (the loop, the reference's pytree structure and leaf shapes) and whose gain sets stack
+  form a group, flown at the group's longest duration in :class:`Batch` es of one chunk
+  (:data:`~quadctl.campaigns.store.CHUNK` runs) each. Every batch of a group has the same
+  shapes, so a law compiles one rollout per loop and reference layout, not one per gain
+  set and duration.
+- **fly** (:func:`fly_batch`): one ``vmap``-ed call per batch (gains, start and reference
+  batched), the chunk padded with copies of its last run, so every run flies in a batch of
+  the same shape and its numbers do not depend on which other runs share it (XLA's
+  vectorised numerics depend on the batch size). Each run is cut to its own duration
+  (:meth:`~quadctl.sim.result.SimResult.until`) and judged alone (:func:`judge_alone`):
+  a flight's samples up to a time do not depend on how long it goes on. Results are new
+  objects; nothing is changed in place.
 - **assess** (:func:`assess_run`): the scenario's metrics of each run.
 - **store** (:func:`~quadctl.campaigns.store.store_run`): ``result.npz``, then the commit
   marker ``metrics.json`` (:mod:`quadctl.campaigns.store`: keys, checksums, resume).
@@ -66,11 +72,12 @@ class PlannedRun:
 
 @dataclasses.dataclass(frozen=True)
 class Batch:
-    """Runs flown in one batched call: one controller entry, loop, reference layout, duration."""
+    """Runs flown in one batched call: one law, loop, reference layout and duration."""
 
     entry: ControllerEntry
-    gains: Any
-    """The entry's gain set (resolved once per entry); ``None`` when ``error`` is set."""
+    """The first run's controller entry (the law, mixer priority and feed-forward of all)."""
+    gains: tuple[Any, ...] | None
+    """Each run's gain set (its entry's, resolved once per entry); ``None`` when ``error``."""
     config: SimConfig | None
     """The settings every run of the batch flies; ``None`` when ``error`` is set."""
     runs: tuple[PlannedRun, ...]
@@ -79,21 +86,15 @@ class Batch:
 
     @property
     def duration(self) -> float:
-        """Return the duration every run of the batch flies [s]."""
-        return self.runs[0].scenario.duration
+        """Return the duration the batch flies [s] (its group's longest run)."""
+        if self.config is not None:
+            return self.config.duration
+        return max(p.scenario.duration for p in self.runs)
 
     @property
     def compile_key(self) -> tuple:
         """Return what decides whether the batch's rollout is compiled anew in a process."""
-        first = self.runs[0]
-        return (
-            self.entry.name,
-            self.entry.mixer_priority,
-            first.run.feedforward,
-            first.scenario.batch_key(),
-            self.duration,
-            len(self.runs),
-        )
+        return (self.entry.name, self.config, self.runs[0].scenario.batch_key())
 
 
 @dataclasses.dataclass(frozen=True)
@@ -134,17 +135,15 @@ def _error_text(exc: BaseException) -> str:
 def _batch(
     spec: CampaignSpec,
     entry: ControllerEntry,
-    gains: Any,
-    gains_error: str | None,
+    gains: list[Any],
     runs: list[PlannedRun],
+    duration: float,
     max_work: float,
 ) -> Batch:
-    if gains_error is not None:
-        return Batch(entry, None, None, tuple(runs), gains_error)
     first = runs[0]
     try:
         config = SimConfig(
-            duration=first.scenario.duration,
+            duration=duration,
             dt=1.0 / spec.rate_hz,
             sensor_delay=spec.sensor_delay_s,
             log_dt=1.0 / spec.log_rate_hz,
@@ -156,7 +155,13 @@ def _batch(
         )
     except Exception as exc:  # noqa: BLE001 - recorded per run; the campaign goes on
         return Batch(entry, None, None, tuple(runs), _error_text(exc))
-    return Batch(entry, gains, config, tuple(runs))
+    return Batch(entry, tuple(gains), config, tuple(runs))
+
+
+def _layout(tree: Any) -> tuple:
+    """Return a pytree's structure and leaf shapes (trees of one layout stack)."""
+    leaves, treedef = jax.tree_util.tree_flatten(tree)
+    return treedef, tuple(np.shape(x) for x in leaves)
 
 
 def plan_campaign(
@@ -181,23 +186,34 @@ def plan_campaign(
     from quadctl.vehicle import load_vehicle
 
     vehicle = load_vehicle(spec.vehicle)
+    gains: dict[str, tuple[Any, str | None]] = {}  # by controller label: (gains, error)
     groups: OrderedDict[tuple, list[PlannedRun]] = OrderedDict()
     for r in pending:
-        sc = scenario_for(r, vehicle)
-        group = (r.controller, r.feedforward, sc.duration, sc.batch_key())
-        groups.setdefault(group, []).append(PlannedRun(r, sc, keys[r.run_id]))
-    gains: dict[str, tuple[Any, str | None]] = {}  # by controller label: (gains, error)
-    batches = []
-    for (label, *_), runs in groups.items():
-        entry = entry_of(spec, runs[0].run)
-        if label not in gains:
+        entry = entry_of(spec, r)
+        if r.controller not in gains:
             try:
-                gains[label] = (resolve_gains(entry), None)
+                gains[r.controller] = (resolve_gains(entry), None)
             except Exception as exc:  # noqa: BLE001 - recorded per run; the campaign goes on
-                gains[label] = (None, _error_text(exc))
-        n = chunk_size()
+                gains[r.controller] = (None, _error_text(exc))
+        g, error = gains[r.controller]
+        sc = scenario_for(r, vehicle)
+        law = (entry.name, entry.mixer_priority, r.feedforward, sc.batch_key())
+        # an entry whose gains fail flies alone (its runs record the error)
+        group = (*law, ("error", r.controller) if error is not None else _layout(g))
+        groups.setdefault(group, []).append(PlannedRun(r, sc, keys[r.run_id]))
+    batches = []
+    n = chunk_size()
+    for runs in groups.values():
+        entry = entry_of(spec, runs[0].run)
+        error = gains[runs[0].run.controller][1]
+        duration = max(p.scenario.duration for p in runs)
         for i in range(0, len(runs), n):
-            batches.append(_batch(spec, entry, *gains[label], runs[i : i + n], max_work))
+            chunk = runs[i : i + n]
+            if error is not None:
+                batches.append(Batch(entry, None, None, tuple(chunk), error))
+                continue
+            chunk_gains = [gains[p.run.controller][0] for p in chunk]
+            batches.append(_batch(spec, entry, chunk_gains, chunk, duration, max_work))
     return Plan(vehicle, tuple(batches), spec.rate_hz)
 
 
@@ -233,12 +249,13 @@ def _fly(vehicle: Any, batch: Batch) -> SimResult:
     with jax.enable_x64(True):
         x0s = [s.initial_state(vehicle) for s in flown]
         dists = [s.disturbance if s.disturbance is not None else no_disturbance() for s in flown]
+        gains = list(batch.gains) + [batch.gains[-1]] * (len(flown) - len(scs))
         return simulate_batch(
             get_controller(batch.entry.name),
             stack_trees([s.reference for s in flown]),
-            batched=["x0", "reference", "disturbance"],
+            batched=["x0", "reference", "disturbance", "gains"],
             vehicle=vehicle,
-            gains=batch.gains,
+            gains=stack_trees(gains),
             x0=stack_trees(x0s),
             config=batch.config,
             disturbance=stack_trees(dists),

@@ -25,9 +25,11 @@ from quadctl.sim.result import SimResult
 _CSS = """
 body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;margin:1.5em auto;
 max-width:1100px;color:#222;line-height:1.4}
-table{border-collapse:collapse;margin:.6em 0;font-size:.85em}
+table{border-collapse:collapse;margin:.6em 0;font-size:.85em;display:block;max-width:100%;
+overflow-x:auto}
 th,td{border:1px solid #ccc;padding:.2em .5em;text-align:right}
-th{background:#f3f3f3} td:first-child,th:first-child{text-align:left} table.text td{text-align:left}
+th{background:#f3f3f3} td:first-child,th:first-child{text-align:left}
+table.text td{text-align:left;overflow-wrap:anywhere}
 img{max-width:100%;border:1px solid #eee;margin:.4em 0}
 pre{background:#f6f6f6;padding:.6em;overflow-x:auto;white-space:pre-wrap}
 .ok{color:#1a7f37} .bad{color:#b42318} .note{color:#555;font-size:.9em}

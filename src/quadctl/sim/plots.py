@@ -1,11 +1,15 @@
 """PNG plots of a run: response against reference, tracking errors, plan view, rotors.
 
 Angles are plotted in degrees, every axis is labelled with its unit, and the reference is
-dashed black. Matplotlib runs with the non-interactive Agg back end.
+dashed black. The files are drawn on figures of their own (:func:`file_figures`, rendered
+by Agg), so writing them neither changes nor opens the user's interactive matplotlib
+backend.
 """
 
 from __future__ import annotations
 
+import os
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -16,11 +20,52 @@ from quadctl.core.status import Status
 _AXIS_COLOURS = ("tab:blue", "tab:orange", "tab:green")
 
 
+class FileFigures:
+    """The two calls of ``pyplot`` that figure writers use, on figures pyplot does not manage.
+
+    ``subplots`` makes a :class:`matplotlib.figure.Figure` (``savefig`` renders it with Agg)
+    that no window or pyplot state ever sees; ``close`` is there for symmetry (the figure
+    is freed with its last reference).
+    """
+
+    @staticmethod
+    def subplots(nrows: int = 1, ncols: int = 1, *, figsize: Any = None, **kwargs: Any) -> Any:
+        """Return ``(figure, axes)`` as ``matplotlib.pyplot.subplots`` does."""
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=figsize)
+        return fig, fig.subplots(nrows, ncols, **kwargs)
+
+    @staticmethod
+    def close(fig: Any) -> None:
+        """Drop the figure's artists (nothing else holds it)."""
+        fig.clear()
+
+
+def file_figures() -> FileFigures:
+    """Return the factory of figures written to files (Agg, the user's backend untouched)."""
+    return FileFigures()
+
+
+def _headless() -> bool:
+    """Return True when no display is there to show a window (Linux/BSD without X/Wayland)."""
+    if sys.platform in ("win32", "darwin"):
+        return False
+    return not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
 def pyplot() -> Any:
-    """``matplotlib.pyplot`` on the non-interactive Agg backend (files only, no display)."""
+    """Return ``matplotlib.pyplot`` for interactive use, with the user's backend.
+
+    The backend is the user's choice (``MPLBACKEND``, matplotlibrc, an earlier
+    ``matplotlib.use``); only when none was chosen and no display is there is Agg selected,
+    so a headless process never tries to open a window. Files are written with
+    :func:`file_figures` instead.
+    """
     import matplotlib
 
-    matplotlib.use("Agg")
+    if "matplotlib.pyplot" not in sys.modules and _headless() and not os.environ.get("MPLBACKEND"):
+        matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     return plt
@@ -57,7 +102,7 @@ def _shade_saturation(ax: Any, result: Any) -> None:
 
 def plot_attitude(result: Any, path: Path) -> Path:
     """Roll, pitch, yaw [deg] against their references (attitude set-point or inner set-point)."""
-    plt = pyplot()
+    plt = file_figures()
     att_only = bool(result.meta.get("config", {}).get("attitude_only", False))
     ref = result.ref_euler if att_only else result.euler_des
     fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
@@ -91,7 +136,7 @@ def plot_attitude(result: Any, path: Path) -> Path:
 
 def plot_errors(result: Any, path: Path) -> Path:
     """Tracking errors: attitude [deg] (attitude-only runs) or position [m] and attitude [deg]."""
-    plt = pyplot()
+    plt = file_figures()
     att_only = bool(result.meta.get("config", {}).get("attitude_only", False))
     if att_only:
         err = np.degrees(
@@ -132,7 +177,7 @@ def plot_errors(result: Any, path: Path) -> Path:
 
 def plot_trajectory(result: Any, path: Path) -> Path:
     """Plan view (East right, North up) [m] and altitude (−z) [m] against time."""
-    plt = pyplot()
+    plt = file_figures()
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.6), gridspec_kw={"width_ratios": [1.1, 1.4]})
     a1.plot(result.ref_pos_E[:, 1], result.ref_pos_E[:, 0], "k--", lw=1.2, label="reference")
     a1.plot(result.pos_E[:, 1], result.pos_E[:, 0], color="tab:blue", lw=1.4, label="response")
@@ -159,7 +204,7 @@ def plot_trajectory(result: Any, path: Path) -> Path:
 
 def plot_position(result: Any, path: Path) -> Path:
     """x, y, z [m] against their references over time."""
-    plt = pyplot()
+    plt = file_figures()
     fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
     for i, (ax, name) in enumerate(zip(axes, ("x, North [m]", "y, East [m]", "z, Down [m]"))):
         ax.plot(result.t, result.ref_pos_E[:, i], "k--", lw=1.2, label="reference")
@@ -178,7 +223,7 @@ def plot_position(result: Any, path: Path) -> Path:
 
 def plot_rotors(result: Any, path: Path, max_rotor_speed: float | None = None) -> Path:
     """Rotor speeds [rad/s], with the limit and the saturated intervals shaded."""
-    plt = pyplot()
+    plt = file_figures()
     fig, ax = plt.subplots(1, 1, figsize=(8, 3.6))
     for i in range(4):
         ax.plot(result.t, result.rotor_speed[:, i], lw=1.2, label=f"rotor {i + 1}")

@@ -67,9 +67,9 @@ def plot_sigma(
     Path
         The written file.
     """
-    from quadctl.sim.plots import pyplot
+    from quadctl.sim.plots import file_figures
 
-    plt = pyplot()
+    plt = file_figures()
     if w is None:
         freqs = [sp.w for sp in weights.specs.values() if sp is not None] or [1.0]
         w = log_grid(min(freqs) * 1e-2, max(freqs) * 1e2, 150)

@@ -374,9 +374,9 @@ def plot_axes(lin: LinearLoop, loop: str, out_dir: Any, title: str) -> list[Any]
     """
     from pathlib import Path
 
-    from quadctl.sim.plots import pyplot
+    from quadctl.sim.plots import file_figures
 
-    plt = pyplot()
+    plt = file_figures()
     out = Path(out_dir)
     w = frequency_grid(lin.dt)
     axes = LOOPS[loop]
