@@ -209,3 +209,45 @@ def test_frame_rates_equal_the_matrix_form():
     got_w, got_wd = geo.frame_rates(R_c, Rd, Rdd)
     np.testing.assert_allclose(np.asarray(got_w), np.asarray(w), atol=1e-13, rtol=0)
     np.testing.assert_allclose(np.asarray(got_wd), np.asarray(wd), atol=1e-12, rtol=0)
+
+
+def test_contract_traced_once_per_signature_and_breaks_still_caught():
+    from quadctl.controllers import get_controller
+    from quadctl.controllers.base import ControllerError
+    from quadctl.sim import api
+
+    base = get_controller("backstepping")
+    traces = []
+
+    def update(t, meas, ref, state, gains, vehicle, *, dt, attitude_only):
+        traces.append(1)
+        return base.update(t, meas, ref, state, gains, vehicle, dt=dt, attitude_only=attitude_only)
+
+    counted = dataclasses.replace(base, name="counted", update=update)
+    ref = AttitudeStep(amplitude=np.array([0.0, 0.2, 0.0]))
+    cfg = SimConfig(duration=0.05, attitude_only=True)
+    simulate(counted, ref, config=cfg)
+    first = len(traces)  # the contract check and the rollout's trace
+    simulate(counted, ref, config=cfg)
+    assert len(traces) == first  # neither traced again
+    api.check_contract(  # a new signature (control period) is checked again
+        counted,
+        api._preset_vehicle("flyart"),
+        counted.default_gains(),
+        api._flying_start(api._preset_vehicle("flyart"), ref),
+        ref,
+        SimConfig(duration=0.1, attitude_only=True, control_dt=2e-3),
+    )
+    assert len(traces) == first + 1
+
+    def bad_update(t, meas, ref, state, gains, vehicle, *, dt, attitude_only):
+        out = base.update(t, meas, ref, state, gains, vehicle, dt=dt, attitude_only=attitude_only)
+        return dataclasses.replace(out, wrench=out.wrench[:3])
+
+    broken = dataclasses.replace(base, name="broken", update=bad_update)
+    for _ in range(2):  # a failing signature is never recorded as checked
+        with pytest.raises(ControllerError, match="wrench of shape"):
+            simulate(broken, ref, config=cfg)
+    v1, v2 = api._preset_vehicle("flyart"), api._preset_vehicle("flyart")
+    assert v1.inertia is not v2.inertia  # the cached preset is handed out as a copy
+    np.testing.assert_array_equal(v1.inertia, v2.inertia)

@@ -30,7 +30,7 @@ from quadctl.sim.config import SimConfig, check_work
 from quadctl.sim.loop import build_rollout
 from quadctl.sim.perturbation import Perturbation
 from quadctl.sim.result import SimResult
-from quadctl.vehicle.params import VehicleParams, load_vehicle
+from quadctl.vehicle.params import VehicleParams, list_presets, load_vehicle
 
 _ARGS = ("x0", "vehicle", "gains", "reference", "disturbance", "noise", "key", "perturbation")
 
@@ -234,6 +234,19 @@ def _shapes(tree: Any) -> Any:
     return jax.tree_util.tree_map(lambda a: (tuple(np.shape(a)), jnp.result_type(a).kind), tree)
 
 
+_CONTRACT_CHECKED: set[Any] = set()
+"""Signatures (controller, rate, mode, tree structure, shapes and dtypes) already checked."""
+
+
+def _signature(tree: Any) -> Any:
+    leaves, treedef = jax.tree_util.tree_flatten(tree)
+
+    def dtype(a: Any) -> str:
+        return str(a.dtype) if hasattr(a, "dtype") else type(a).__name__
+
+    return treedef, tuple((np.shape(a), dtype(a)) for a in leaves)
+
+
 def check_contract(
     ctrl: Controller, vehicle: Any, gains: Any, x0: PlantState, reference: Any, cfg: SimConfig
 ) -> None:
@@ -242,6 +255,8 @@ def check_contract(
     The update must return a ``ControlOutput`` whose wrench is a float array of shape (4,),
     ``euler_des`` a float array of shape (3,), ``status`` an integer scalar, and whose state
     has the structure and shapes of ``init``'s. Arguments are single (unbatched) values.
+    The check depends only on the arguments' structure, shapes and dtypes, so a signature
+    that passed once is not traced again (tracing the law costs more than a short flight).
 
     Raises
     ------
@@ -249,6 +264,26 @@ def check_contract(
         If ``init`` or ``update`` raises (also ``SystemExit``) or the output breaks the
         contract; one line naming the controller.
     """
+    try:
+        key = (
+            ctrl,
+            cfg.control_period,
+            cfg.attitude_only,
+            _signature((gains, vehicle, x0, reference)),
+        )
+        hash(key)
+    except TypeError:  # unhashable static data in a user's pytree: check every time
+        key = None
+    if key is not None and key in _CONTRACT_CHECKED:
+        return
+    _check_contract_traced(ctrl, vehicle, gains, x0, reference, cfg)
+    if key is not None:
+        _CONTRACT_CHECKED.add(key)
+
+
+def _check_contract_traced(
+    ctrl: Controller, vehicle: Any, gains: Any, x0: PlantState, reference: Any, cfg: SimConfig
+) -> None:
     from quadctl.controllers.base import ControllerError
     from quadctl.core.signals import ControlOutput, Measurement
 
@@ -303,11 +338,24 @@ def check_contract(
         )
 
 
+@functools.lru_cache(maxsize=8)
+def _preset_vehicle_cached(name: str) -> VehicleParams:
+    return load_vehicle(name)
+
+
+def _preset_vehicle(name: str) -> VehicleParams:
+    """Return a shipped preset, parsed once per process (a copy: its array leaves are mutable)."""
+    return jax.tree_util.tree_map(np.copy, _preset_vehicle_cached(name))
+
+
 def _prepare(
     controller: str | Controller, vehicle: str | VehicleParams, gains: Any
 ) -> tuple[Controller, VehicleParams, Any]:
     ctrl = get_controller(controller) if isinstance(controller, str) else controller
-    veh = load_vehicle(vehicle) if isinstance(vehicle, str) else vehicle
+    if isinstance(vehicle, str) and vehicle in list_presets():
+        veh = _preset_vehicle(vehicle)
+    else:
+        veh = load_vehicle(vehicle) if isinstance(vehicle, str) else vehicle
     g = ctrl.default_gains() if gains is None else gains
     return ctrl, veh, g
 
