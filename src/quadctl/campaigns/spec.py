@@ -481,23 +481,18 @@ def campaign_from_dict(doc: Any, src: str = "campaign") -> CampaignSpec:
 
 def scenario_for(run: RunSpec, vehicle: Any) -> Any:
     """Return the :class:`~quadctl.sim.scenarios.Scenario` a run flies (named, or from its file)."""
-    from quadctl.sim.scenarios import build_scenario, file_scenario
+    from quadctl.sim.scenarios import scenario_for_source
 
-    if run.reference_file is not None:
-        return file_scenario(
-            run.reference_file,
-            vehicle,
-            kind=run.reference_kind,
-            duration=run.duration_s,
-            tolerance_m=run.reference_tolerance_m,
-            tolerance_rad=run.reference_tolerance_rad,
-        )
-    return build_scenario(
-        run.scenario,
+    return scenario_for_source(
         vehicle,
+        name=run.scenario,
+        reference_file=run.reference_file,
+        kind=run.reference_kind,
+        duration=run.duration_s,
         amplitude_deg=run.amplitude_deg,
         omega=run.omega_rad_s,
-        duration=run.duration_s,
+        tolerance_m=run.reference_tolerance_m,
+        tolerance_rad=run.reference_tolerance_rad,
     )
 
 

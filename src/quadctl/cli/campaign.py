@@ -46,12 +46,11 @@ def run(args: argparse.Namespace) -> int:
     """Handle ``quadctl campaign``."""
     from quadctl.campaigns import build_report, load_campaign, run_campaign
     from quadctl.campaigns.store import load_run_metrics
-    from quadctl.controllers.plugins import load_plugin
+    from quadctl.controllers.plugins import load_plugins
     from quadctl.core.errors import QuadctlError
     from quadctl.core.outdir import locked, prepare_out_dir
 
-    for f in args.plugin:
-        load_plugin(f)
+    load_plugins(args.plugin)
     if args.jobs > 1 and args.plugin:
         raise QuadctlError("--plugin controllers are registered in this process only: use --jobs 1")
     spec = load_campaign(args.campaign)

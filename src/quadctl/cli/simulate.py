@@ -188,42 +188,33 @@ def run_simulate(args: argparse.Namespace) -> int:
     """Handle ``quadctl simulate``."""
     from quadctl.controllers import get_controller
     from quadctl.controllers.gains import load_gains
-    from quadctl.controllers.plugins import load_plugin
+    from quadctl.controllers.plugins import load_plugins
     from quadctl.core.outdir import prepare_out_dir
     from quadctl.sim.api import simulate
     from quadctl.sim.config import SimConfig, check_work
     from quadctl.sim.metrics import format_metrics, json_safe, scenario_metrics
     from quadctl.sim.plots import plot_run
-    from quadctl.sim.scenarios import build_scenario
+    from quadctl.sim.scenarios import scenario_for_source
     from quadctl.vehicle import load_vehicle
 
-    for f in args.plugin:
-        load_plugin(f)
+    load_plugins(args.plugin)
     ctrl = get_controller(args.controller)
     vehicle = load_vehicle(args.vehicle)
     from quadctl.controllers.gain_presets import resolve_gains_path
 
     gains_name = default_gains_name(ctrl.name, vehicle.name, args.gains)
     gains = load_gains(ctrl.name, resolve_gains_path(gains_name)) if gains_name else None
-    if args.reference is not None:
-        from quadctl.sim.scenarios import file_scenario
-
-        sc = file_scenario(
-            args.reference,
-            vehicle,
-            kind=args.reference_kind,
-            duration=args.duration,
-            tolerance_m=args.reference_tolerance,
-            tolerance_rad=args.reference_yaw_tolerance,
-        )
-    else:
-        sc = build_scenario(
-            args.scenario,
-            vehicle,
-            amplitude_deg=args.amplitude,
-            omega=args.omega,
-            duration=args.duration,
-        )
+    sc = scenario_for_source(
+        vehicle,
+        name=args.scenario,
+        reference_file=args.reference,
+        kind=args.reference_kind,
+        duration=args.duration,
+        amplitude_deg=args.amplitude,
+        omega=args.omega,
+        tolerance_m=args.reference_tolerance,
+        tolerance_rad=args.reference_yaw_tolerance,
+    )
     dt = 1.0 / args.rate
     cfg = SimConfig(
         duration=sc.duration,
@@ -305,10 +296,9 @@ def run_controllers(args: argparse.Namespace) -> int:
     """Handle ``quadctl controllers``."""
     from quadctl.controllers import get_controller
     from quadctl.controllers.gains import gains_to_dict
-    from quadctl.controllers.plugins import load_plugin
+    from quadctl.controllers.plugins import load_plugins
 
-    for f in args.plugin:
-        load_plugin(f)
+    load_plugins(args.plugin)
     from quadctl.controllers import controller_names
 
     for name in controller_names():

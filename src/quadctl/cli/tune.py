@@ -11,7 +11,7 @@ import argparse
 import math
 from pathlib import Path
 
-from quadctl.cli.options import integer
+from quadctl.cli.options import add_plugin, integer
 from quadctl.core.errors import QuadctlError
 from quadctl.tuning.errors import TuningError
 from quadctl.tuning.loops import THESIS_DELAY
@@ -80,8 +80,7 @@ def add_parsers(subparsers: argparse._SubParsersAction) -> None:
         help="vehicle preset or file (--model sim; --model thesis for laws whose linearisation "
         "needs one)",
     )
-    p.add_argument("--plugin", action="append", default=[], metavar="FILE",
-                   help="Python file defining a Controller to register")  # fmt: skip
+    add_plugin(p, "Python file defining a Controller to register")
     from quadctl.cli.tune_trajectory import add_arguments as add_trajectory_arguments
 
     add_trajectory_arguments(p)  # --method and the trajectory tuner's options
@@ -120,8 +119,7 @@ def add_parsers(subparsers: argparse._SubParsersAction) -> None:
     a.add_argument(
         "--plots", default=None, metavar="DIR", help="write Bode/Nyquist/sigma PNGs (--model sim)"
     )
-    a.add_argument("--plugin", action="append", default=[], metavar="FILE",
-                   help="Python file defining a Controller to register")  # fmt: skip
+    add_plugin(a, "Python file defining a Controller to register")
     a.set_defaults(func=analyze_command)
 
 
@@ -173,7 +171,9 @@ def tune_command(args: argparse.Namespace) -> int:
         return _tune_sim(args)
     if args.model != "thesis":
         raise TuningError(f"--model must be 'thesis' or 'sim', got '{args.model}'")
-    _load_plugins(args.plugin)
+    from quadctl.controllers.plugins import load_plugins
+
+    load_plugins(args.plugin)
     args.loop = "attitude" if args.loop is None else args.loop
     if args.controller not in tunable_controller_names():
         raise TuningError(
@@ -255,13 +255,6 @@ def tune_command(args: argparse.Namespace) -> int:
     return 0
 
 
-def _load_plugins(paths: list[str]) -> None:
-    from quadctl.controllers.plugins import load_plugin
-
-    for f in paths:
-        load_plugin(f)
-
-
 def _vehicle(name: str) -> object:
     from quadctl.vehicle import load_vehicle
 
@@ -284,10 +277,11 @@ def analyze_command(args: argparse.Namespace) -> int:
     if args.model != "thesis":
         raise TuningError(f"--model must be 'sim' or 'thesis', got '{args.model}'")
     from quadctl.controllers import controller_names
+    from quadctl.controllers.plugins import load_plugins
     from quadctl.tuning.design import analyze
     from quadctl.tuning.report import format_analysis
 
-    _load_plugins(args.plugin)
+    load_plugins(args.plugin)
     if args.controller not in controller_names():
         raise TuningError(
             f"unknown --controller '{args.controller}'; use one of {controller_names()}"
@@ -314,14 +308,13 @@ def _analyze_sim(args: argparse.Namespace) -> int:
     from quadctl.controllers import get_controller
     from quadctl.controllers.gain_presets import resolve_gains_path
     from quadctl.controllers.gains import load_gains
-    from quadctl.controllers.plugins import load_plugin
+    from quadctl.controllers.plugins import load_plugins
     from quadctl.sim.config import SimConfig
     from quadctl.tuning.linearise import linearise
     from quadctl.tuning.sampled import LOOPS, analyse_axes, format_axes, loop_config, plot_axes
     from quadctl.vehicle import load_vehicle
 
-    for f in args.plugin:
-        load_plugin(f)
+    load_plugins(args.plugin)
     ctrl = get_controller(args.controller)
     loops = tuple(LOOPS) if args.loop is None else (args.loop,)
     if any(lp not in LOOPS for lp in loops):
@@ -381,14 +374,13 @@ def _tune_sim(args: argparse.Namespace) -> int:
     from quadctl.controllers import get_controller
     from quadctl.controllers.gain_presets import resolve_gains_path
     from quadctl.controllers.gains import gains_to_dict, load_gains, write_gains
-    from quadctl.controllers.plugins import load_plugin
+    from quadctl.controllers.plugins import load_plugins
     from quadctl.sim.config import SimConfig
     from quadctl.tuning.sampled_tune import TUNING_ORDER, axis_loop, tune_sampled_controller
     from quadctl.tuning.weights import load_weights_file, thesis_weights
     from quadctl.vehicle import load_vehicle
 
-    for f in args.plugin:
-        load_plugin(f)
+    load_plugins(args.plugin)
     try:
         ctrl = get_controller(args.controller)
     except QuadctlError as exc:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import importlib.util
 import sys
+from collections.abc import Iterable
 from pathlib import Path
 
 from quadctl.controllers import Controller, register_controller
@@ -64,3 +65,14 @@ def load_plugin(path: str | Path) -> list[str]:
     for c in found:
         register_controller(c)
     return [c.name for c in found]
+
+
+def load_plugins(paths: Iterable[str | Path]) -> list[str]:
+    """Load every plugin file of ``paths`` in order (the CLI's repeatable ``--plugin``).
+
+    Returns
+    -------
+    list of str
+        The names registered, in file order.
+    """
+    return [name for path in paths for name in load_plugin(path)]

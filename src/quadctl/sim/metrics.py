@@ -131,21 +131,6 @@ def saturation_time(result: Any, t_end: float) -> float:
     return float(np.sum(np.asarray(result.saturation)[t < t_end - 1e-12]) * period)
 
 
-def _cut(result: Any, n: int) -> Any:
-    """Return the first ``n`` log samples of a single run (time-major arrays only)."""
-    import dataclasses
-
-    kw = {}
-    for f in dataclasses.fields(result):
-        v = getattr(result, f.name)
-        kw[f.name] = (
-            v[:n]
-            if isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[0] == result.t.shape[0]
-            else v
-        )
-    return type(result)(**kw)
-
-
 def scenario_metrics(result: Any, scenario: Any, criteria: Any = None) -> dict[str, Any]:
     """Per-axis metrics of a single run of ``scenario`` (see :mod:`quadctl.sim.scenarios`).
 
@@ -161,7 +146,8 @@ def scenario_metrics(result: Any, scenario: Any, criteria: Any = None) -> dict[s
     t_all = np.asarray(result.t)
     t_end = judged.t_event if math.isfinite(judged.t_event) else float(t_all[-1]) + 1e-9
     n = max(2, int(np.searchsorted(t_all, t_end - 1e-12, side="left")))  # samples before the event
-    r = _cut(result, min(n, t_all.size))
+    # keep exactly those n samples: until() drops what lies within half a log period of its end
+    r = result.until(float(t_all[n - 1] + (t_all[1] - t_all[0]))) if n < t_all.size else result
     t = r.t
     out: dict[str, Any] = {
         "status": judged.status.name.lower(),

@@ -527,3 +527,38 @@ def file_scenario(
         if kind == "waypoints"
         else params,
     )
+
+
+def scenario_for_source(
+    vehicle: Any,
+    *,
+    name: str | None = None,
+    reference_file: str | Any | None = None,
+    kind: str = "waypoints",
+    duration: float | None = None,
+    amplitude_deg: float | None = None,
+    omega: float | None = None,
+    tolerance_m: float = FIT_TOLERANCE_M,
+    tolerance_rad: float = FIT_TOLERANCE_RAD,
+) -> Scenario:
+    """Return the scenario a run flies: from ``reference_file`` if given, else ``name``.
+
+    The one place where ``quadctl simulate`` and a campaign's runs choose between a reference
+    file (:func:`file_scenario`: ``kind``, ``duration``, the fit tolerances [m], [rad]) and a
+    named scenario (:func:`build_scenario`: ``amplitude_deg``, ``omega`` [rad/s], ``duration``
+    [s]).
+    """
+    if reference_file is not None:
+        return file_scenario(
+            reference_file,
+            vehicle,
+            kind=kind,
+            duration=duration,
+            tolerance_m=tolerance_m,
+            tolerance_rad=tolerance_rad,
+        )
+    if name is None:
+        raise ScenarioError("a run names a scenario or a reference file")
+    return build_scenario(
+        name, vehicle, amplitude_deg=amplitude_deg, omega=omega, duration=duration
+    )
