@@ -113,10 +113,15 @@ def test_trim_must_be_an_equilibrium(flyart):
         linearise(bad, flyart, _PDGains(), SimConfig(attitude_only=True))
 
 
-def test_frequency_response_matches_a_direct_solve(flyart):
+@pytest.mark.parametrize("dense_core", [48, 0])  # delay line eliminated; plain Hessenberg
+def test_frequency_response_matches_a_direct_solve(flyart, monkeypatch, dense_core):
+    import quadctl.tuning.sampled as sampled
+
+    monkeypatch.setattr(sampled, "DENSE_CORE", dense_core)
     lin = linearise("backstepping", flyart, config=SimConfig(attitude_only=True))
     b, c = lin.B[:, :4], lin.C[-4:, :]
     resp = _DiscreteResponse(lin.A, b, c, np.zeros((4, 4)), lin.dt)
+    assert resp.dense == (dense_core > 0)
     w = np.array([0.3, 7.0, 150.0, 2000.0])
     got = resp.matrix(np.concatenate([w, w, w]))[: w.size]  # the vectorised path
     for k, wk in enumerate(w):

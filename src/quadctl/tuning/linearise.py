@@ -272,8 +272,8 @@ def linearise(
     with jax.enable_x64(True):
         fn = _jacobian_fn(ctrl, cfg)
         cast = functools.partial(jax.tree_util.tree_map, lambda a: np.asarray(a, np.float64))
-        out = fn(cast(veh), cast(g), jnp.asarray(tr.pos_E, float), jnp.asarray(tr.yaw, float))
-        a, b, c, d, wrench0, resid = (np.asarray(o) for o in out)
+        out = fn(cast(veh), cast(g), np.asarray(tr.pos_E, np.float64), np.float64(tr.yaw))
+        a, b, c, d, wrench0, resid = jax.device_get(out)
     if not all(np.all(np.isfinite(m)) for m in (a, b, c, d)):
         raise LinearisationError(f"the linearisation of '{ctrl.name}' at the trim is not finite")
     if not resid <= TRIM_TOLERANCE * max(1.0, float(np.max(np.abs(tr.pos_E)))):

@@ -113,16 +113,31 @@ def structural_reduction(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndar
 
     Graph reachability on the pattern of entries above ``1e-13`` times the largest
     (round-off of exactly cancelling terms counts as zero): the other states do not
-    affect the input-output map, e.g. delay-line entries of unused channels.
+    affect the input-output map, e.g. delay-line entries of unused channels. The
+    answer depends on the three patterns only; the last few are remembered (a tuner
+    asks again for every gain set of one loop structure).
     """
     adj = np.abs(a) > 1e-13 * np.max(np.abs(a))
     reach = np.any(np.abs(b) > 1e-13 * max(np.max(np.abs(b)), 1e-300), axis=1)
+    seen = np.any(np.abs(c) > 1e-13 * max(np.max(np.abs(c)), 1e-300), axis=0)
+    key = (adj.shape, np.packbits(adj).tobytes(), reach.tobytes(), seen.tobytes())
+    hit = _REDUCTIONS.get(key)
+    if hit is None:
+        hit = _REDUCTIONS[key] = _reachable_and_seen(adj, reach, seen)
+        while len(_REDUCTIONS) > 64:
+            _REDUCTIONS.pop(next(iter(_REDUCTIONS)))
+    return hit.copy()
+
+
+_REDUCTIONS: dict[tuple[Any, ...], np.ndarray] = {}
+
+
+def _reachable_and_seen(adj: np.ndarray, reach: np.ndarray, seen: np.ndarray) -> np.ndarray:
     while True:
         nxt = reach | np.any(adj[:, reach], axis=1)
         if np.array_equal(nxt, reach):
             break
         reach = nxt
-    seen = np.any(np.abs(c) > 1e-13 * max(np.max(np.abs(c)), 1e-300), axis=0)
     while True:
         nxt = seen | np.any(adj[seen, :], axis=0)
         if np.array_equal(nxt, seen):
@@ -131,13 +146,48 @@ def structural_reduction(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndar
     return np.flatnonzero(reach & seen)
 
 
+def nilpotent_split(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Split the states into a core and a part whose block ``N`` of ``a`` is nilpotent.
+
+    The nilpotent part is every state with a zero diagonal entry that lies on no cycle of
+    the exact sparsity graph among such states: a permutation makes ``N`` strictly
+    triangular, so ``N^k = 0`` exactly for some ``k <= len(part)``. The delay line (a
+    shift register fed by the plant state) is of this kind; the plant, the motors and
+    integrators (non-zero diagonals) form the core.
+    """
+    import scipy.sparse
+    from scipy.sparse.csgraph import connected_components
+
+    cand = np.flatnonzero(np.diag(a) == 0.0)
+    if cand.size == 0:
+        return np.arange(a.shape[0]), cand
+    sub = scipy.sparse.csr_matrix(a[np.ix_(cand, cand)] != 0.0)
+    _, label = connected_components(sub, directed=True, connection="strong")
+    nil = cand[np.bincount(label)[label] == 1]
+    return np.setdiff1d(np.arange(a.shape[0]), nil), nil
+
+
+DENSE_CORE = 48
+"""Largest core (:func:`nilpotent_split`) solved by batched dense LU at every frequency;
+a larger one is solved in Hessenberg form."""
+
+
 class _DiscreteResponse:
     """Frequency response of ``(A, B, C, D, dt)`` at ``z = exp(j w dt)``.
 
-    The states that cannot affect the map are dropped (:func:`structural_reduction`),
-    ``A`` is reduced to Hessenberg form once, and ``(zI - H) X = B`` is solved for all
-    frequencies together by Gaussian elimination with adjacent-row pivoting (O(n^2) per
-    frequency instead of O(n^3)).
+    The states that cannot affect the map are dropped (:func:`structural_reduction`).
+    The rest are split into a small core and a nilpotent part ``N`` (the delay line,
+    :func:`nilpotent_split`), which is eliminated exactly: ``(zI - N)^-1 = sum_k N^k
+    z^-(k+1)`` is a finite sum, so with ``R(z)`` that sum the core obeys
+
+        (zI - A_cc - A_cn R A_nc) x_c = (B_c + A_cn R B_n) u,
+        y = (C_c + C_n R A_nc) x_c + (D + C_n R B_n) u
+
+    (Schur complement of ``zI - N``). The products ``[A_cn; C_n] N^k [A_nc, B_n]`` are
+    formed once; each frequency then costs a solve of the core's size (a dozen or two
+    states instead of a hundred or more). A core above :data:`DENSE_CORE` states is
+    solved without the split, in Hessenberg form by Gaussian elimination with
+    adjacent-row pivoting, all frequencies together (O(n^2) per frequency).
     """
 
     def __init__(
@@ -147,12 +197,40 @@ class _DiscreteResponse:
 
         keep = structural_reduction(a, b, c)
         a, b, c = a[np.ix_(keep, keep)], b[keep, :], c[:, keep]
-        h, q = scipy.linalg.hessenberg(a, calc_q=True) if keep.size else (a, np.eye(0))
-        self.h, self.b, self.c, self.d, self.dt = h, q.T @ b, c @ q, np.asarray(d), dt
+        self.d, self.dt = np.asarray(d), dt
+        core, nil = nilpotent_split(a)
+        self.dense = core.size <= DENSE_CORE
+        if not self.dense:
+            h, q = scipy.linalg.hessenberg(a, calc_q=True)
+            self.h, self.b, self.c = h, q.T @ b, c @ q
+            return
+        n_c = core.size
+        p = np.hstack([a[np.ix_(nil, core)], b[nil]])
+        q = np.vstack([a[np.ix_(core, nil)], c[:, nil]])
+        n = a[np.ix_(nil, nil)]
+        terms = []
+        while np.any(p) and len(terms) <= nil.size:  # N^k = 0 beyond the nilpotency index
+            terms.append(q @ p)
+            p = n @ p
+        self.terms = np.stack(terms) if terms else np.zeros((0,) + (q.shape[0], p.shape[1]))
+        self.n_c = n_c
+        self.a_cc, self.b_c, self.c_c = a[np.ix_(core, core)], b[core], c[:, core]
 
     def matrix(self, w: np.ndarray) -> np.ndarray:
         """Response ``(len(w), n_out, n_in)`` at ``z = exp(j w dt)``."""
         z = np.exp(1j * np.atleast_1d(np.asarray(w, float)) * self.dt)
+        if not self.dense:
+            return self._hessenberg(z)
+        k, n_c = self.terms.shape[0], self.n_c
+        powers = z[:, None] ** -np.arange(1.0, k + 1.0)[None, :]  # z^-(k+1)
+        s = (powers @ self.terms.reshape(k, -1)).reshape((z.size,) + self.terms.shape[1:])
+        m = -(self.a_cc + s[:, :n_c, :n_c])
+        idx = np.arange(n_c)
+        m[:, idx, idx] += z[:, None]
+        x = np.linalg.solve(m, self.b_c + s[:, :n_c, n_c:])
+        return (self.c_c + s[:, n_c:, :n_c]) @ x + self.d + s[:, n_c:, n_c:]
+
+    def _hessenberg(self, z: np.ndarray) -> np.ndarray:
         n = self.h.shape[0]
         out = np.empty((z.size, self.c.shape[0], self.b.shape[1]), complex)
         if z.size < 4:  # single points (margin refinement): one LAPACK solve each
