@@ -56,17 +56,19 @@ def child(variant: str) -> dict:
     t0 = time.perf_counter()
     r = simulate("geometric", ref, config=cfg)
     first = time.perf_counter() - t0
-    ts = []
+    ts, cs = [], []
     for _ in range(10):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         r = simulate("geometric", ref, config=cfg)
         ts.append(time.perf_counter() - t0)
+        cs.append(time.process_time() - c0)
     err = float(np.max(np.linalg.norm(r.pos_E - r.ref_pos_E, axis=-1)))
     return {
         "variant": variant,
         "import_s": t_import,
         "first_call_s": first,
         "run_s": statistics.median(ts),
+        "cpu_s": statistics.median(cs),
         "status": r.status_name,
         "samples": int(r.t.size),
         "max_err_m": err,
@@ -115,15 +117,19 @@ def main() -> None:
             )
     print(
         f"\n{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-        f"{time.strftime('%Y-%m-%d %H:%M')}, {a.rounds} rounds"
+        f"{time.strftime('%Y-%m-%d %H:%M')}, {a.rounds} rounds, load average "
+        f"{os.getloadavg()[0]:.1f}"
     )
     print(
-        "| tree | variant | simulate() after compilation, median [ms] | first call [s] | samples |"
+        "| tree | variant | simulate() after compilation, median [ms] | CPU time [ms] | "
+        "target <= 10 ms | first call [s] | samples |"
     )
-    print("|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|")
     for (tree, v), rs in rows.items():
+        run = statistics.median(r["run_s"] for r in rs) * 1e3
+        cpu = statistics.median(r.get("cpu_s", float("nan")) for r in rs) * 1e3
         print(
-            f"| {tree} | {v} | {statistics.median(r['run_s'] for r in rs) * 1e3:.2f} | "
+            f"| {tree} | {v} | {run:.2f} | {cpu:.2f} | {'met' if run <= 10.0 else 'missed'} | "
             f"{statistics.median(r['first_call_s'] for r in rs):.2f} | {rs[0]['samples']} |"
         )
     if "other" in trees:

@@ -6,9 +6,13 @@ Each stage of the step (reference, controller, mixer and motor command, RK4 plan
 motors, sensors with the delay line, logging) is run alone in a compiled ``fori_loop`` of
 20,000 iterations whose carry depends on the stage's output (so XLA cannot hoist it), and
 the whole 20 s figure-8 rollout is timed with and without the delay, with full-rate and
-100 Hz logging, and with a constant-wrench controller. Medians over ``--repeats`` calls,
-after compilation, XLA:CPU with the small-loop setting (``quadctl.core.xla_flags``) on one
-device. Prints one Markdown table, in microseconds per physics step.
+100 Hz logging, with the controller at 500 Hz, and with a constant-wrench controller; the
+last rows time the whole README-style ``simulate()`` call of the same flight and what it
+adds around the compiled rollout. Medians over ``--repeats`` calls, after compilation,
+XLA:CPU with the small-loop setting (``quadctl.core.xla_flags``) on one device, as wall
+time and as CPU time of this process (``time.process_time``: on a shared machine the
+process is descheduled part of the wall time, CPU time is not). Prints one Markdown table,
+in microseconds per physics step.
 """
 
 from __future__ import annotations
@@ -31,23 +35,28 @@ N_ITER = 20_000
 
 
 class Timing(NamedTuple):
-    """Median and minimum of repeated calls [s]."""
+    """Median and minimum wall time and median CPU time of repeated calls [s]."""
 
     median: float
     min: float
+    cpu: float
 
     def __truediv__(self, n: float) -> Timing:  # noqa: D105
-        return Timing(self.median / n, self.min / n)
+        return Timing(self.median / n, self.min / n, self.cpu / n)
+
+    def __sub__(self, other: Timing) -> Timing:  # noqa: D105
+        return Timing(self.median - other.median, self.min - other.min, self.cpu - other.cpu)
 
 
 def _median_time(fn, *args, repeats: int) -> Timing:  # noqa: ANN001
     jax.block_until_ready(fn(*args))
-    ts = []
+    ts, cs = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         jax.block_until_ready(fn(*args))
         ts.append(time.perf_counter() - t0)
-    return Timing(float(np.median(ts)), float(np.min(ts)))
+        cs.append(time.process_time() - c0)
+    return Timing(float(np.median(ts)), float(np.min(ts)), float(np.median(cs)))
 
 
 def main() -> None:
@@ -68,7 +77,7 @@ def main() -> None:
     from quadctl.dynamics.rigid_body import no_disturbance, plant_derivative
     from quadctl.references import Figure8
     from quadctl.sensors.sensors import SensorNoise, delay_init, delay_push, measure
-    from quadctl.sim.api import _as_f64, _flying_start, compiled_rollout
+    from quadctl.sim.api import _as_f64, _flying_start, compiled_rollout, simulate
     from quadctl.sim.config import SimConfig
     from quadctl.sim.integrators import rk4_step
     from quadctl.vehicle import load_vehicle
@@ -204,23 +213,49 @@ def main() -> None:
             rollout_time(ctrl, SimConfig(duration=20.0, log_dt=0.01, sensor_delay=0.0)),
         ),
         (
+            "whole step: controller at 500 Hz (control_dt = 2 ms), physics 1 kHz",
+            rollout_time(ctrl, SimConfig(duration=20.0, log_dt=0.01, control_dt=2e-3)),
+        ),
+        (
             "whole step: constant-wrench controller",
             rollout_time(const, SimConfig(duration=20.0, log_dt=0.01)),
         ),
     ]
     rows += variants
+    # the README-style call of the same flight (default logging, 200 Hz) and the compiled
+    # rollout it calls: the difference is what simulate() adds (checks, casts, result, status)
+    readme_cfg = SimConfig(duration=20.0)
+    api_rollout = rollout_time(ctrl, readme_cfg)
+    n_steps = readme_cfg.n_steps
+    api = (
+        _median_time(
+            lambda: simulate(a.controller, ref, vehicle=a.vehicle, config=readme_cfg).t,
+            repeats=a.repeats,
+        )
+        / n_steps
+    )
+    rows += [
+        ("README-style `simulate()` (log 200 Hz), whole call", api),
+        ("... of which the compiled rollout", api_rollout),
+        ("... of which simulate() around it", api - api_rollout),
+    ]
     print(
         f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, jax "
         f"{jax.__version__}, "
         f"{a.controller} on {a.vehicle}, figure-8, 1 kHz RK4, {jax.device_count()} device(s)"
     )
-    print("| stage | µs per physics step, median | minimum |\n|---|---|---|")
-    for name, t in rows:
-        print(f"| {name} | {t.median * 1e6:.3f} | {t.min * 1e6:.3f} |")
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     print(
-        f"| 20 s figure-8 after compilation (log 100 Hz) [ms] | {full.median * 2e4 * 1e3:.2f} | "
-        f"{full.min * 2e4 * 1e3:.2f} |"
+        "| stage | µs per physics step, wall median | wall minimum | CPU median |\n"
+        "|---|---|---|---|"
     )
+    for name, t in rows:
+        print(f"| {name} | {t.median * 1e6:.3f} | {t.min * 1e6:.3f} | {t.cpu * 1e6:.3f} |")
+    for name, t in (("compiled rollout, log 100 Hz", full), ("README-style simulate()", api)):
+        print(
+            f"| 20 s figure-8 after compilation, {name} [ms] (target <= 10) | "
+            f"{t.median * 2e4 * 1e3:.2f} | {t.min * 2e4 * 1e3:.2f} | {t.cpu * 2e4 * 1e3:.2f} |"
+        )
 
 
 if __name__ == "__main__":
