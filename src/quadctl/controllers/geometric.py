@@ -113,26 +113,6 @@ def _e3() -> Array:
 _NORM_FLOOR = 1e-9
 
 
-def _matmul(a: Array, b: Array) -> Array:
-    """Return ``a @ b`` for (3, 3) matrices as one fused multiply-and-sum (no ``dot`` call).
-
-    XLA:CPU runs a 3x3 ``dot`` as a separate kernel; the elementwise product summed over
-    the inner axis fuses with its neighbours (docs/benchmarks.md, "Where the time of a step
-    goes"). Equal to ``a @ b`` to round-off.
-    """
-    return jnp.sum(a[:, :, None] * b[None, :, :], axis=1)
-
-
-def _gram(a: Array, b: Array) -> Array:
-    """Return ``a.T @ b`` for (3, 3) matrices: entry ``(i, j)`` is column i of a . column j of b."""
-    return jnp.sum(a[:, :, None] * b[:, None, :], axis=0)
-
-
-def _apply(a: Array, v: Array) -> Array:
-    """Return ``a @ v`` for a (3, 3) matrix and a (3,) vector, fused (no ``dot`` call)."""
-    return jnp.sum(a * v[None, :], axis=1)
-
-
 def _safe_norm(v: Array) -> Array:
     return jnp.sqrt(jnp.maximum(v @ v, _NORM_FLOOR**2))
 
@@ -254,8 +234,9 @@ def _thrust_rate(
     ``c_dot = -Psi_dot/Psi_max`` inside the clip,
     ``Psi_dot = -tr(K_R (R_c_dot^T R + R_c^T R_dot))/2``.
     """
-    b3, b3_dot = R[:, 2], R_dot[:, 2]  # R e3 and its rate
-    proj_dot = jnp.where(-(A @ b3) > 0.0, -(A_dot @ b3 + A @ b3_dot), 0.0)
+    proj_dot = jnp.where(
+        -(A @ (R @ _e3())) > 0.0, -(A_dot @ (R @ _e3()) + A @ (R_dot @ _e3())), 0.0
+    )
     psi = psi_error(R_c, R, k_R)
     psi_dot = -0.5 * jnp.sum(k_R * (jnp.sum(R_c_dot * R, axis=0) + jnp.sum(R_c * R_dot, axis=0)))
     raw = (gains.psi_max - psi) / gains.psi_max
@@ -285,7 +266,7 @@ def attitude_error(R_c: Array, R: Array, mode: Array) -> Array:
     magnitude is ``sin(angle/2)``, largest near 180 deg, and half of mode 0's at small
     angles. The denominator is floored (1e-3) so the output stays finite at 180 deg.
     """
-    RctR = _gram(R_c, R)  # one product: R^T R_c is its transpose, tr(R_c^T R) its diagonal
+    RctR = R_c.T @ R  # one product: R^T R_c is its transpose, tr(R_c^T R) its diagonal
     e = 0.5 * vee(RctR - RctR.T)
     large = e / jnp.sqrt(jnp.maximum(1.0 + jnp.trace(RctR), 1e-6))
     return jnp.where(mode > 0.5, large, e)
@@ -323,7 +304,7 @@ def _thrust(A: Array, psi_d: Array, R: Array, gains: GeometricGains, k_R: Array)
     """Thrust f [N] of the chosen ``thrust_mode`` (0 thesis c(Psi)||A||, 1 projection)."""
     R_c = rc_from_force(A, psi_d)
     f_thesis = thrust_scale(psi_error(R_c, R, k_R), gains.psi_max) * _safe_norm(A)  # (3.73)
-    f_proj = jnp.maximum(-(A @ R[:, 2]), 0.0)  # Lee et al. (2010); R[:, 2] = R e3
+    f_proj = jnp.maximum(-(A @ (R @ _e3())), 0.0)  # Lee et al. (2010)
     return jnp.where(gains.thrust_mode > 0.5, f_proj, f_thesis)
 
 
@@ -348,9 +329,9 @@ def position_command(
     F, F_dot, F_ddot = (jnp.zeros(3),) * 3 if extra_force is None else extra_force
     A = -k_x * e_x - k_v * e_v - m * GRAVITY * _e3() + m * ref.acc_E + F  # (3.73)
     f = _thrust(A, ref.yaw, R, gains, k_R)
-    acc = GRAVITY * _e3() - (f / m) * R[:, 2]  # model prediction (thesis D_f); R e3
+    acc = GRAVITY * _e3() - (f / m) * (R @ _e3())  # model prediction (thesis D_f)
     A_dot = -k_x * e_v - k_v * (acc - ref.acc_E) + m * ref.jerk_E + F_dot
-    R_dot = _matmul(R, hat(meas.omega_B))
+    R_dot = R @ hat(meas.omega_B)
     # R_c and its rate along (A, A_dot) give f_dot; A_ddot needs f_dot (the jerk), then the
     # second derivative of R_c follows. Closed form (rc_from_force_derivatives) instead of
     # nested forward-mode: same numbers, a third of the work (docs/benchmarks.md).
@@ -359,7 +340,7 @@ def position_command(
         A, A_dot, zero3, ref.yaw, ref.yaw_rate, 0.0 * ref.yaw
     )
     f_dot = _thrust_rate(A, A_dot, R, R_dot, R_c1, Rc_dot1, f, gains, k_R)
-    jerk = -(f_dot * R[:, 2] + f * R_dot[:, 2]) / m
+    jerk = -(f_dot * (R @ _e3()) + f * (R_dot @ _e3())) / m
     A_ddot = -k_x * (acc - ref.acc_E) - k_v * (jerk - ref.jerk_E) + m * ref.snap_E + F_ddot
     R_c, Rc_dot, Rc_ddot = rc_from_force_derivatives(
         A, A_dot, A_ddot, ref.yaw, ref.yaw_rate, ref.yaw_acc
@@ -406,15 +387,15 @@ def attitude_moments(
     """Moments (L, M, N) [N m] of the SO(3) attitude law (3.79), docs/design.md form."""
     _, _, k_R, k_w = _gains(gains)
     inertia = vehicle.inertia
-    RtRc = _gram(R, cmd.R_c)
+    RtRc = R.T @ cmd.R_c
     e_R = attitude_error(cmd.R_c, R, gains.attitude_error)  # [Lee2010], thesis (3.72) / [Lee2012]
-    w_c_B = _apply(RtRc, cmd.omega_c)  # Omega_c in the body frame
+    w_c_B = RtRc @ cmd.omega_c  # Omega_c in the body frame
     e_w = omega_B - w_c_B  # [Lee2010], thesis (3.70)
     return (
         -k_R * e_R
         - k_w * e_w
         + jnp.cross(omega_B, inertia * omega_B)
-        - inertia * (jnp.cross(omega_B, w_c_B) - _apply(RtRc, cmd.omega_c_dot))  # hat(a) b = a x b
+        - inertia * (jnp.cross(omega_B, w_c_B) - RtRc @ cmd.omega_c_dot)  # hat(a) b = a x b
         - jnp.where(gains.damping_compensation > 0.5, 1.0, 0.0) * vehicle.damping * omega_B
     )  # (3.79) as [Lee2010]; the damping term only with damping_compensation = 1
 
