@@ -21,6 +21,7 @@ from above).
 from __future__ import annotations
 
 import copy
+import dataclasses
 from pathlib import Path
 
 import jax
@@ -95,7 +96,7 @@ def _fly_quadctl(x0_fields: dict[str, np.ndarray], cmd: np.ndarray, n_sub: int =
     """Fly quadctl's plant with RK4 at ``DT / n_sub``, sampled every ``DT`` (state 0 first)."""
     with jax.enable_x64(True):
         x0 = PlantState(**{k: jnp.asarray(a, dtype=jnp.float64) for k, a in x0_fields.items()})
-        v = load_vehicle(VEHICLE)
+        v = dataclasses.replace(load_vehicle(VEHICLE), solidity=np.float64(0.0))  # no D_stab
         # motor_gain = 1: the throttle is the rotor-speed command
         throttle = jnp.asarray(cmd, dtype=jnp.float64) / v.motor_gain
         dist = no_disturbance()

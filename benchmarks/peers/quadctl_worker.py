@@ -12,9 +12,11 @@ batch is sharded over that many XLA host devices (the caller sets
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 import time
+from typing import Any
 
 t_start = time.perf_counter()
 import jax  # noqa: E402
@@ -44,6 +46,15 @@ from common import (  # noqa: E402
 )
 
 t_import = time.perf_counter() - t_start
+
+
+def load_peer_vehicle(path: Any) -> Any:
+    """Load a peer vehicle file with quadctl's rotor damping ``D_stab`` off (solidity 0).
+
+    The peers have no such term; a vehicle file cannot say 0 (its bound is 1e-3), so the
+    file holds the bound and the harness zeroes it here.
+    """
+    return dataclasses.replace(load_vehicle(path), solidity=np.float64(0.0))
 
 
 def geometric_gains(se3: SE3Gains, mass: float, inertia: np.ndarray) -> GeometricGains:
@@ -81,7 +92,7 @@ def run_api(job: dict) -> dict:
     """
     from quadctl.sim.api import simulate
 
-    veh = load_vehicle(VEHICLE_CRAZYFLOW)
+    veh = load_peer_vehicle(VEHICLE_CRAZYFLOW)
     gains = geometric_gains(SLOW_MOTOR_SE3, float(veh.mass), np.asarray(veh.inertia))
     f = np.float64
     ref = Figure8(amplitude=f(FIG8.amplitude), omega=f(FIG8.omega), altitude=f(FIG8.altitude))
@@ -126,10 +137,10 @@ def run(job: dict) -> dict:
     jax.config.update("jax_enable_x64", True)
     t0 = time.perf_counter()
     if job["vehicle"] == "rotorpy":
-        veh = load_vehicle(VEHICLE_ROTORPY)
+        veh = load_peer_vehicle(VEHICLE_ROTORPY)
         se3 = ROTORPY_SE3
     else:
-        veh = load_vehicle(VEHICLE_CRAZYFLOW)
+        veh = load_peer_vehicle(VEHICLE_CRAZYFLOW)
         se3 = SLOW_MOTOR_SE3  # see common.SLOW_MOTOR_SE3: mellinger_se3 is unstable here
     gains = geometric_gains(se3, float(veh.mass), np.asarray(veh.inertia))
     f = np.float64
