@@ -73,3 +73,8 @@ for c in chunks:
         f"x{ratio:.2f} of chunk={base} (paired), ok fraction {ok:.2f}",
         flush=True,
     )
+best = max(statistics.median(r) for r in rates.values())
+print(
+    f"target >= 4M vehicle-steps/s at N = 10,000: best layout {best:.3g} "
+    f"({'met' if N == 10000 and best >= 4e6 else 'missed' if N == 10000 else 'N is not 10,000'})"
+)
