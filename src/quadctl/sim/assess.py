@@ -283,18 +283,35 @@ def _held(mask: np.ndarray, t: np.ndarray, hold: float) -> int | None:
     return None
 
 
-def tracking_error(result: Any, attitude_only: bool) -> tuple[np.ndarray, str]:
+def set_point_error_deg(result: Any, attitude_only: bool) -> np.ndarray:
+    """Return the attitude error angle [deg], (..., N), also of a whole batch at once.
+
+    Against the reference (attitude-only runs) or the inner loop's set-point (position runs).
+    """
+    des = result.ref_euler if attitude_only else result.euler_des
+    return np.degrees(attitude_error_angle(result.quat_wxyz, des))
+
+
+def tracking_error(
+    result: Any, attitude_only: bool, attitude_error: np.ndarray | None = None
+) -> tuple[np.ndarray, str]:
     """Return the run's tracking error and its unit.
 
-    Attitude error angle [deg] (attitude-only runs) or position error norm [m] (position runs).
+    Attitude error angle [deg] (attitude-only runs; ``attitude_error`` if given, from
+    :func:`set_point_error_deg`) or position error norm [m] (position runs).
     """
     if attitude_only:
-        return np.degrees(attitude_error_angle(result.quat_wxyz, result.ref_euler)), "deg"
+        if attitude_error is None:
+            attitude_error = set_point_error_deg(result, True)
+        return attitude_error, "deg"
     return np.linalg.norm(np.asarray(result.pos_E) - np.asarray(result.ref_pos_E), axis=-1), "m"
 
 
 def assess(
-    result: Any, attitude_only: bool, criteria: ControlCriteria = DEFAULT_CRITERIA
+    result: Any,
+    attitude_only: bool,
+    criteria: ControlCriteria = DEFAULT_CRITERIA,
+    attitude_error: np.ndarray | None = None,
 ) -> Assessment:
     """Status of one logged run (a single-run :class:`~quadctl.sim.result.SimResult`).
 
@@ -307,6 +324,8 @@ def assess(
         (position envelope and tilt limit).
     criteria
         Thresholds; see the module docstring.
+    attitude_error
+        The run's :func:`set_point_error_deg`, if already computed (for a batch at once).
     """
     status = Status(int(result.status))
     if status is not Status.OK:
@@ -320,7 +339,9 @@ def assess(
             else f"{status.name.lower()} at t = {t_ev:.3g} s",
         )
     t = np.asarray(result.t)
-    err, unit = tracking_error(result, attitude_only)
+    if attitude_error is None:
+        attitude_error = set_point_error_deg(result, attitude_only)
+    err, unit = tracking_error(result, attitude_only, attitude_error)
     n = t.size
     found: list[tuple[int, Status, str]] = []
 
@@ -391,7 +412,7 @@ def assess(
         # the inner loop too: an attitude oscillation under a held position, judged on its
         # swings (a slow drift of the attitude error while the position holds, such as an
         # integrator taking up a steady wind, is no instability)
-        att = np.degrees(attitude_error_angle(result.quat_wxyz, result.euler_des))
+        att = attitude_error
         constant = ref_constant(result, False, n)
         signals.append((att, "deg", "attitude error", constant, True, axes))
     for e, u, what, constant, swing, components in signals:
@@ -451,10 +472,15 @@ def _window_fit(
     if n - i0 < 2 * c.growth_windows or (t[-1] - t[i0]) < c.growth_windows * c.growth_min_window_s:
         return None
     edges = np.linspace(i0, n, c.growth_windows + 1).astype(int)
-    size = np.ptp if swing else np.max
-    peaks = np.array([size(e[a:b]) for a, b in zip(edges[:-1], edges[1:])])
-    centres = np.array([np.mean(t[a:b]) for a, b in zip(edges[:-1], edges[1:])])
-    slope = float(np.polyfit(centres, np.log(np.maximum(peaks, 1e-12)), 1)[0])
+    starts = edges[:-1]  # window k is e[edges[k]:edges[k + 1]], the last one to the end
+    e = np.asarray(e, dtype=float)
+    peaks = np.maximum.reduceat(e, starts)
+    if swing:
+        peaks = peaks - np.minimum.reduceat(e, starts)
+    centres = np.add.reduceat(np.asarray(t, dtype=float), starts) / np.diff(edges)
+    logs = np.log(np.maximum(peaks, 1e-12))
+    dc = centres - np.mean(centres)
+    slope = float(dc @ (logs - np.mean(logs)) / (dc @ dc))  # least-squares line
     return slope, peaks, centres
 
 
@@ -578,7 +604,14 @@ def rises(peaks: np.ndarray, c: ControlCriteria) -> bool:
     random error, such as a hover in turbulence, has peaks in no order, though its
     fitted envelope can still rise by chance.
     """
-    rho = spearmanr(np.arange(peaks.size), peaks)[0]
+    n = peaks.size
+    if n < 2 or not np.all(np.isfinite(peaks)):
+        return False
+    if np.unique(peaks).size < n:  # ties: scipy's average ranks
+        rho = spearmanr(np.arange(n), peaks)[0]
+    else:  # distinct peaks: 1 - 6 sum d^2 / (n (n^2 - 1)), as spearmanr, without its overhead
+        d = np.argsort(np.argsort(peaks)) - np.arange(n)
+        rho = 1.0 - 6.0 * float(np.sum(d * d)) / (n * (n * n - 1))
     return bool(np.isfinite(rho) and rho >= c.growth_rank)
 
 
@@ -719,7 +752,8 @@ def with_assessment(
             t_event=np.asarray(a.t_event),
             meta={**result.meta, "status_reason": a.reason},
         )
-    found = [assess(result.run(i), attitude_only, criteria) for i in range(len(result))]
+    att = set_point_error_deg(result, attitude_only)  # one conversion for the whole batch
+    found = [assess(result.run(i), attitude_only, criteria, att[i]) for i in range(len(result))]
     return dataclasses.replace(
         result,
         status=np.asarray([int(a.status) for a in found]),
