@@ -106,6 +106,32 @@ def test_tiny_campaign_resumes_and_replays(tmp_path):
     assert json.loads((tmp_path / "spec.json").read_text())["name"] == "tiny"
 
 
+def test_chunked_batches_fly_the_flights_of_small_ones(tmp_path, monkeypatch):
+    """A batch past the chunk size flies each draw as the small batches do, bit for bit.
+
+    Eight turbulent draws in one call (two host devices, each flying its four in chunks
+    of three: ``jax.lax.map`` over ``vmap``-ed chunks inside ``shard_map``) give the same
+    records, every float equal, as the same draws in four calls of two (one ``vmap``
+    each, the layout of batches smaller than a chunk); a last batch shorter than the
+    spec's is padded to its size (one compiled function) and its padding dropped.
+    """
+    import quadctl.sim.api as api
+
+    small = _tiny(flights=8, batch=2)
+    res_small = run_montecarlo(small, tmp_path / "small")["geometric-pid"]
+    monkeypatch.setattr(api, "DEFAULT_CHUNK", 3)
+    assert api.batch_layout(8) == (3, 2)
+    big = _tiny(flights=7, batch=8)  # 7 draws: one call of 8, the last slot padding
+    res_big = run_montecarlo(big, tmp_path / "big")["geometric-pid"]
+    assert [f["index"] for f in res_big] == list(range(7))
+    assert {(f["batch_size"], f["batch_slot"]) for f in res_big} == {(8, i) for i in range(7)}
+    layout = ("batch_size", "batch_slot")
+    for a, b in zip(res_small, res_big):
+        assert {k: v for k, v in a.items() if k not in layout} == {
+            k: v for k, v in b.items() if k not in layout
+        }
+
+
 @pytest.mark.parametrize(
     "change, match",
     [
@@ -141,3 +167,14 @@ def test_shipped_spec_loads():
         "sensor_delay",
         "controller_rate",
     }
+    # every controller with its table gains and its tuned set, each set loadable
+    from quadctl.campaigns.montecarlo import _gains
+    from quadctl.controllers import controller_names
+
+    names = {c.name for c in spec.controllers}
+    assert names == set(controller_names())
+    for name in names:
+        sets = {c.label: c.gains_file for c in spec.controllers if c.name == name}
+        assert sets == {f"{name}-thesis": None, f"{name}-tuned": f"{name}-tuned"}
+    for c in spec.controllers:
+        _gains(c)

@@ -3,9 +3,12 @@
 A spec (TOML, :func:`load_mc_spec`; shipped: ``robustness``) names a vehicle, a scenario,
 the perturbations (steady wind with Dryden turbulence and drag, the IMU/motion-capture
 model, parameter distributions of :mod:`quadctl.sim.uncertainty`), the success criteria and
-the controllers. :func:`run_montecarlo` flies the draws in batches (one ``vmap``-ed call
-per batch, sharded over the host devices), appends one JSON line per flight to
-``DIR/<label>/flights.jsonl`` (resumable: finished draws are skipped), and stops a
+the controllers. :func:`run_montecarlo` flies the draws in batches of :func:`batch_size`
+(one ``simulate_batch`` call each: split over the host devices, each device flying its
+share in chunks of ``sim.api.DEFAULT_CHUNK``; a batch of any size flies each draw as a
+batch smaller than a chunk does, bit for bit, tested), appends one JSON line per flight to
+``DIR/<label>/flights.jsonl`` after each batch (resumable: finished draws are skipped, a
+killed run loses at most the batch in flight), and stops a
 controller early once the 95 % Clopper-Pearson interval of its success rate is narrower
 than ``stop.ci_width``. :func:`summarise` gives the success rate with Wilson and
 Clopper-Pearson 95 % intervals (``scipy.stats.binomtest``), percentiles of the tracking
@@ -21,6 +24,7 @@ position error <= ``max_error`` [m], rotor-saturation time <= ``max_saturation_t
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 import tomllib
@@ -29,6 +33,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Callable
 
+import jax
 import numpy as np
 from scipy import stats
 
@@ -294,15 +299,58 @@ def _gains(entry: MCController) -> Any:
     return load_gains(entry.name, resolve_gains_path(entry.gains_file))
 
 
-def _flight_inputs(spec: MCSpec, index: int) -> tuple[Any, Any, dict[str, Any], Any]:
-    """(vehicle, perturbation, drawn values, scenario) of draw ``index``."""
-    from quadctl.dynamics.wind import make_wind
-    from quadctl.sensors.imu import load_sensors
-    from quadctl.sim.perturbation import Perturbation
-    from quadctl.sim.scenarios import build_scenario
+@functools.lru_cache(maxsize=8)
+def _nominal_vehicle(name: str) -> Any:
+    """Return the spec's vehicle, loaded and validated once per process."""
     from quadctl.vehicle import load_vehicle
 
-    nominal = load_vehicle(spec.vehicle)
+    return load_vehicle(name)
+
+
+@functools.lru_cache(maxsize=8)
+def _scenario(name: str, vehicle: str, omega: float | None, duration: float) -> Any:
+    """Return the spec's scenario, built once for the nominal vehicle (every flight's)."""
+    from quadctl.sim.scenarios import build_scenario
+
+    return build_scenario(name, _nominal_vehicle(vehicle), omega=omega, duration=duration)
+
+
+@functools.lru_cache(maxsize=8)
+def _sensors(name: str, dt: float) -> Any:
+    """Return the spec's sensor model, loaded once per process."""
+    from quadctl.sensors.imu import load_sensors
+
+    return load_sensors(name, dt)
+
+
+@functools.lru_cache(maxsize=1)
+def _flying_starts() -> Any:
+    """:func:`quadctl.dynamics.state.flying_start` of a batch of vehicles, compiled once."""
+    from quadctl.dynamics.state import flying_start
+
+    return jax.jit(jax.vmap(flying_start, in_axes=(0, None)))
+
+
+def _initial_states(scenario: Any, vehicles: Any) -> Any:
+    """Return the initial states of stacked ``vehicles``: the scenario's own, or flying starts."""
+    if scenario.x0 is not None:
+        n = int(np.shape(jax.tree_util.tree_leaves(vehicles)[0])[0])
+        return stack_trees([scenario.x0] * n)
+    with jax.enable_x64(True):
+        x0 = _flying_starts()(vehicles, scenario.reference)
+        return jax.tree_util.tree_map(np.asarray, x0)
+
+
+def _flight_inputs(spec: MCSpec, index: int) -> tuple[Any, Any, dict[str, Any], Any]:
+    """(vehicle, perturbation, drawn values, scenario) of draw ``index``.
+
+    The scenario (reference, disturbance) is the nominal vehicle's, the same for every
+    draw; the initial state is each draw's own (``scenario.initial_state(vehicle)``).
+    """
+    from quadctl.dynamics.wind import make_wind
+    from quadctl.sim.perturbation import Perturbation
+
+    nominal = _nominal_vehicle(spec.vehicle)
     d = draw(spec.uncertainty, nominal, spec.seed, index)
     vehicle = apply_to_vehicle(nominal, d, spec.uncertainty)
     speed = d.values.get("wind_speed", 0.0)
@@ -315,7 +363,7 @@ def _flight_inputs(spec: MCSpec, index: int) -> tuple[Any, Any, dict[str, Any], 
         wind = None  # no wind at all: the drag-free nominal plant
     delay = d.values.get("sensor_delay", spec.sensor_delay)
     steps = int(round(delay / spec.dt))
-    sensors = load_sensors(spec.sensors, spec.dt) if spec.sensors else None
+    sensors = _sensors(spec.sensors, spec.dt) if spec.sensors else None
     values = {**d.values, "sensor_delay": steps * spec.dt}
     every = None
     if "controller_rate" in d.values:
@@ -326,8 +374,23 @@ def _flight_inputs(spec: MCSpec, index: int) -> tuple[Any, Any, dict[str, Any], 
         delay_steps=np.int32(steps),
         control_every=every,
     )  # the Dryden filters: discretised on the host by simulate_batch (with_dryden)
-    sc = build_scenario(spec.scenario, vehicle, omega=spec.omega, duration=spec.duration)
+    sc = _scenario(spec.scenario, spec.vehicle, spec.omega, spec.duration)
     return vehicle, pert, values, sc
+
+
+def batch_size(spec: MCSpec) -> int:
+    """Return the flights per batched call of ``spec``.
+
+    ``spec.batch`` (at most ``spec.flights``), rounded up to a multiple of the host
+    devices so that every call splits over all of them.
+
+    Every call of a spec has this size (a shorter last or resumed batch is padded with
+    copies of its last draw, dropped afterwards): one compiled function per controller,
+    and the layout a stored flight needs to be replayed bit for bit.
+    """
+    devices = len(jax.local_devices())
+    n = min(spec.batch, spec.flights)
+    return -(-n // devices) * devices
 
 
 def control_every(rate_hz: float, dt: float) -> tuple[Any, float]:
@@ -391,26 +454,38 @@ def _metrics(r: Any, spec: MCSpec) -> list[dict[str, Any]]:
     return out
 
 
-def _fly(spec: MCSpec, entry: MCController, indices: list[int]) -> tuple[Any, list[Any]]:
-    """Fly draws ``indices`` in one batched call: (batched SimResult, the draws' inputs)."""
+def _fly(
+    spec: MCSpec, entry: MCController, indices: list[int], size: int | None = None
+) -> tuple[Any, list[Any]]:
+    """Fly draws ``indices`` in one batched call of ``size`` flights.
+
+    ``size`` defaults to :func:`batch_size`; the extra slots fly copies of the last draw.
+    Returns (the batched SimResult of all ``size`` slots, the inputs of ``indices``). The
+    call goes through ``simulate_batch``: split over the host devices, each flying its
+    share in chunks (``sim.api.DEFAULT_CHUNK``) once it exceeds a chunk.
+    """
     from quadctl.sim.api import simulate_batch
 
+    size = batch_size(spec) if size is None else size
+    if not 0 < len(indices) <= size:
+        raise MonteCarloError(f"a batch holds 1 to {size} draws, got {len(indices)}")
     inputs = [_flight_inputs(spec, i) for i in indices]
-    vehicles = stack_trees([v for v, _, _, _ in inputs])
-    perts = stack_trees([p for _, p, _, _ in inputs])
+    padded = inputs + [inputs[-1]] * (size - len(inputs))
+    seeds = [flight_seed(spec, i) for i in indices]
+    seeds += [seeds[-1]] * (size - len(seeds))
     sc = inputs[0][3]
-    x0 = stack_trees([s.initial_state(v) for v, _, _, s in inputs])
+    vehicles = stack_trees([v for v, _, _, _ in padded])
     r = simulate_batch(
         entry.name,
         sc.reference,
         batched=("x0", "vehicle", "perturbation", "key"),
         vehicle=vehicles,
         gains=_gains(entry),
-        x0=x0,
+        x0=_initial_states(sc, vehicles),
         config=sim_config(spec),
         disturbance=sc.disturbance,
-        perturbation=perts,
-        seed=np.array([flight_seed(spec, i) for i in indices], dtype=np.uint32),
+        perturbation=stack_trees([p for _, p, _, _ in padded]),
+        seed=np.array(seeds, dtype=np.uint32),
         meta={"montecarlo": spec.name, "label": entry.label},
     )
     return r, inputs
@@ -428,12 +503,11 @@ def fly_batch(spec: MCSpec, entry: MCController, indices: list[int]) -> list[dic
     (``batch_size``, ``batch_slot``), which :func:`replay_draw` needs to reproduce it bit
     for bit.
     """
-    r, inputs = _fly(spec, entry, indices)
-    recs = _metrics(r, spec)
+    size = batch_size(spec)
+    r, inputs = _fly(spec, entry, indices, size)
+    recs = _metrics(r, spec)[: len(indices)]
     for slot, (rec, i, (_, _, values, _)) in enumerate(zip(recs, indices, inputs)):
-        rec.update(
-            {"index": int(i), "params": values, "batch_size": len(indices), "batch_slot": slot}
-        )
+        rec.update({"index": int(i), "params": values, "batch_size": size, "batch_slot": slot})
     return recs
 
 
@@ -617,7 +691,7 @@ def replay_draw(
     meta = {"montecarlo": spec.name, "label": label, "index": index}
     size, slot = (stored or {}).get("batch_size"), (stored or {}).get("batch_slot")
     if isinstance(size, int) and isinstance(slot, int) and 0 <= slot < size:
-        rb, inputs = _fly(spec, entry, [index] * size)
+        rb, inputs = _fly(spec, entry, [index], size)  # the other slots: copies of it
         m = _metrics(rb, spec)[slot]
         values = inputs[0][2]
         r = rb.run(slot)

@@ -60,7 +60,7 @@ _MAX_ALTITUDE_FT = 1000.0
 _MIN_AIRSPEED = 1.0  # m/s: the frozen-turbulence filters need V > 0
 
 
-def dryden_low_altitude(w20: Any, altitude: Any) -> tuple[Array, Array]:
+def dryden_low_altitude(w20: Any, altitude: Any) -> tuple[np.ndarray, np.ndarray]:
     """Dryden intensities and scale lengths at low altitude (MIL-F-8785C 3.7.2.3).
 
     Parameters
@@ -74,15 +74,16 @@ def dryden_low_altitude(w20: Any, altitude: Any) -> tuple[Array, Array]:
     Returns
     -------
     sigma, length
-        (sigma_u, sigma_v, sigma_w) [m/s] and (L_u, L_v, L_w) [m], each (3,).
+        (sigma_u, sigma_v, sigma_w) [m/s] and (L_u, L_v, L_w) [m], each (3,), numpy float64
+        (evaluated on the host, once per run).
     """
-    h = jnp.clip(jnp.asarray(altitude) / FT, _MIN_ALTITUDE_FT, _MAX_ALTITUDE_FT)  # ft
-    base = 0.177 + 0.000823 * h
+    h = np.clip(np.asarray(altitude, dtype=np.float64) / FT, _MIN_ALTITUDE_FT, _MAX_ALTITUDE_FT)
+    base = 0.177 + 0.000823 * h  # h in ft
     l_uv = h / base**1.2 * FT
     l_w = h * FT
-    sigma_w = 0.1 * jnp.asarray(w20)
+    sigma_w = 0.1 * np.asarray(w20, dtype=np.float64)
     sigma_uv = sigma_w / base**0.4
-    return jnp.stack([sigma_uv, sigma_uv, sigma_w]), jnp.stack([l_uv, l_uv, l_w])
+    return np.stack([sigma_uv, sigma_uv, sigma_w]), np.stack([l_uv, l_uv, l_w])
 
 
 @pytree_dataclass
