@@ -1,13 +1,16 @@
 """Where a campaign's time goes (run by hand): plan, compile, fly, assess, store, report stages.
 
     python benchmarks/profile_campaign.py [--campaign thesis] [--cache DIR] [--out DIR]
+        [--draw-workers N]
 
-Flies the campaign in this process as ``quadctl campaign`` does (same XLA setting, same
-persistent compilation cache: ``--cache`` or ``$QUADCTL_CACHE_DIR``; an empty folder gives a
-cold run, a filled one a warm run) into a fresh output folder, and prints the wall and CPU
-time of each stage with the number of distinct compilations (JAX's own compile events:
-tracing, lowering, XLA compilation, persistent-cache hits). The stages are timed by
-wrapping the pipeline's functions, so the figures add up to the command's time.
+Runs ``quadctl campaign`` in this process (same XLA setting, same persistent compilation
+cache: ``--cache`` or ``$QUADCTL_CACHE_DIR``; an empty folder gives a cold run, a filled one
+a warm run) into a fresh output folder, and prints the wall and CPU time of each stage with
+the number of distinct compilations (JAX's own compile events: tracing, lowering, XLA
+compilation, persistent-cache hits). The stages are timed by wrapping the pipeline's
+functions. The figures and run pages are drawn by worker processes
+(:mod:`quadctl.campaigns.drawing`), whose time shows only as the report's wait; with
+``--draw-workers 0`` they are drawn in this process and timed stage by stage.
 """
 
 from __future__ import annotations
@@ -67,11 +70,14 @@ def main() -> None:
     ap.add_argument("--campaign", default="thesis")
     ap.add_argument("--cache", default=None, help="compilation cache folder (default: a new one)")
     ap.add_argument("--out", default=None, help="output folder (default: a new temporary one)")
+    ap.add_argument("--draw-workers", default=None, help="drawing workers (default: as the CLI)")
     a = ap.parse_args()
     tmp = tempfile.mkdtemp(prefix="quadctl-profile-")
     os.environ["QUADCTL_CACHE_DIR"] = a.cache or os.environ.get(
         "QUADCTL_CACHE_DIR", os.path.join(tmp, "cache")
     )
+    if a.draw_workers is not None:
+        os.environ["QUADCTL_DRAW_WORKERS"] = str(a.draw_workers)
     out = Path(a.out or os.path.join(tmp, "out"))
     t_start, c_start = time.perf_counter(), time.process_time()
     from quadctl.core.xla_flags import apply_on_import
@@ -81,46 +87,43 @@ def main() -> None:
     import quadctl.campaigns.report as rep
     import quadctl.campaigns.run as run
     import quadctl.campaigns.runpages as rp
-    import quadctl.sim.api as api
-    from quadctl.campaigns import build_report, load_campaign, run_campaign
-    from quadctl.core.compilation_cache import enable_compilation_cache
+    from quadctl.campaigns import load_campaign
+    from quadctl.cli.main import main as cli
 
-    enable_compilation_cache()
     _listen()
     _patch(run, "plan_campaign", "plan")
     _patch(run, "_fly", "fly (trace + compile + run)")
     _patch(run, "judge_alone", "judge (cut, assess status)")
     _patch(run, "assess_run", "assess (metrics)")
     _patch(run, "store_run", "store")
+    _patch(run, "run_campaign", "runs total (run_campaign)")
+    _patch(rep, "build_report", "report total (build_report, drawing waited for)")
     _patch(lr.LinearReasons, "_compute", "report: linearised failure reasons")
-    _patch(rep, "write_run_page", "report: run pages")
+    _patch(rp, "write_run_files", "drawing: run files (csv, png, 3-D view)")
+    _patch(rp, "write_run_page", "drawing: run pages (incl. their files)")
+    rep.write_run_page = rp.write_run_page  # one object, so that it pickles to the workers
+    _patch(rep, "draw_scenario", "drawing: scenario figures")
     _patch(rep, "trajectory_view", "report: 3-D views")
     _patch(rep, "render_page", "report: HTML")
-    for name in (
-        "attitude_figures",
-        "trajectory_figures",
-        "setpoint_figure",
-        "sweep_figure",
-        "regulation_figures",
-    ):
-        if hasattr(rep.figs, name):
-            _patch(rep.figs, name, f"report: figures ({name})")
-    del api, rp
+    import quadctl.campaigns as camp
+
+    camp.build_report = rep.build_report
+    camp.run_campaign = run.run_campaign
     t_import = time.perf_counter() - t_start
     spec = load_campaign(a.campaign)
-    t0, c0 = time.perf_counter(), time.process_time()
-    counts = run_campaign(spec, out, progress=False)
-    t1, c1 = time.perf_counter(), time.process_time()
-    build_report(spec, out)
-    t2, c2 = time.perf_counter(), time.process_time()
+    cli(["campaign", a.campaign, "--out", str(out), "--no-progress"])
+    counts = {}
+    for m in (out / "runs").glob("*/metrics.json"):
+        st = __import__("json").loads(m.read_text())["status"]
+        counts[st] = counts.get(st, 0) + 1
     print(f"campaign {spec.name}: {len(spec.runs)} runs {dict(counts)}; out {out}")
-    print(f"load average {os.getloadavg()[0]:.2f}; cache {os.environ['QUADCTL_CACHE_DIR']}")
+    workers = os.environ.get("QUADCTL_DRAW_WORKERS", "default")
+    print(f"load average {os.getloadavg()[0]:.2f}; cache {os.environ['QUADCTL_CACHE_DIR']}; "
+          f"drawing workers {workers}")  # fmt: skip
     print(f"{'stage':44s} {'calls':>6s} {'wall s':>8s} {'cpu s':>8s}")
     print(f"{'import + start-up':44s} {1:6d} {t_import:8.2f} {'':>8s}")
     for stage in WALL:
         print(f"{stage:44s} {CALLS[stage]:6d} {WALL[stage]:8.2f} {CPU[stage]:8.2f}")
-    print(f"{'runs total (run_campaign)':44s} {1:6d} {t1 - t0:8.2f} {c1 - c0:8.2f}")
-    print(f"{'report total (build_report)':44s} {1:6d} {t2 - t1:8.2f} {c2 - c1:8.2f}")
     total = time.perf_counter() - t_start
     print(f"{'total':44s} {1:6d} {total:8.2f} {time.process_time() - c_start:8.2f}")
     print("\nJAX compile events (count, seconds):")

@@ -352,3 +352,27 @@ def test_progress_on_a_terminal_says_compiling():
     assert p.bar.tasks[0].description == "compiling (first run only)"
     p.finish_group(2)
     p.close()
+
+
+def test_report_drawn_by_worker_processes_equals_the_one_drawn_here(full_run, tmp_path):
+    import shutil
+
+    from quadctl.campaigns.drawing import DrawingPool
+
+    spec, out, _ = full_run
+    drawn = {}
+    for workers in (0, 1):
+        d = tmp_path / f"w{workers}"
+        shutil.copytree(out / "runs", d / "runs", ignore=shutil.ignore_patterns("*.png", "*.csv"))
+        with DrawingPool(workers) as pool:
+            build_report(spec, d, pool=pool)
+        drawn[workers] = {
+            p.relative_to(d).as_posix(): p.read_bytes()
+            for p in sorted(d.rglob("*"))
+            if p.suffix in (".png", ".csv") and p.parent.name != "tables"
+        }
+    assert sum(k.startswith("runs/") for k in drawn[0]) == 3 * len(spec.runs)  # png, png, csv
+    assert sum(k.startswith("figures/") for k in drawn[0]) >= 2 * len(spec.scenario_ids)
+    assert drawn[0].keys() == drawn[1].keys()
+    for name, data in drawn[0].items():
+        assert data == drawn[1][name], name  # the same bytes whichever process drew them

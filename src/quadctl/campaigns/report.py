@@ -17,6 +17,7 @@ import jinja2
 from markupsafe import Markup
 
 from quadctl.campaigns import figures as figs
+from quadctl.campaigns.drawing import DrawingPool, default_workers
 from quadctl.campaigns.linear_reasons import LinearReasons
 from quadctl.campaigns.robustness import robustness_html
 from quadctl.campaigns.runpages import write_run_page
@@ -46,7 +47,7 @@ table{border-collapse:collapse;margin:.6em 0;font-size:.85em;display:block;max-w
   overflow-x:auto}
 th,td{border:1px solid #ccc;padding:.25em .5em;text-align:right}
 th{background:#f3f3f3} td:first-child,th:first-child{text-align:left}
-table.text td,table.text th{text-align:left;overflow-wrap:anywhere}
+table.text td,table.text th{text-align:left;overflow-wrap:break-word}
 img{max-width:100%;border:1px solid #eee;margin:.4em 0}
 .ok{color:#1a7f37} .bad{color:#b42318} .note{color:#555;font-size:.9em}
 .agrees{color:#1a7f37;font-weight:600} .differs{color:#b42318;font-weight:600}
@@ -102,7 +103,9 @@ def render_page(context: dict[str, Any]) -> str:
     return _environment().get_template("report.html.j2").render(css=_CSS, **context)
 
 
-def build_report(spec: CampaignSpec, out: str | Path, mcap: bool = False) -> Path:
+def build_report(
+    spec: CampaignSpec, out: str | Path, mcap: bool = False, pool: DrawingPool | None = None
+) -> Path:
     """Write the campaign report into ``out``.
 
     ``out/index.html``, ``out/comparison.md``, ``out/tables/*``, ``out/figures/*`` and a page
@@ -121,6 +124,9 @@ def build_report(spec: CampaignSpec, out: str | Path, mcap: bool = False) -> Pat
         The campaign's output folder (as given to :func:`quadctl.campaigns.run_campaign`).
     mcap
         Also export each run as MCAP.
+    pool
+        Where the figures and run pages are drawn (:class:`~quadctl.campaigns.drawing.
+        DrawingPool`); default a pool of its own (worker processes for a large campaign).
 
     Returns
     -------
@@ -129,7 +135,7 @@ def build_report(spec: CampaignSpec, out: str | Path, mcap: bool = False) -> Pat
     """
     out = Path(out)
     with locked(out):
-        return _build_report(spec, out, mcap)
+        return _build_report(spec, out, mcap, pool)
 
 
 def _reuse_rows(spec: CampaignSpec, out: Path, missing: dict[str, str]) -> list[list[str]]:
@@ -174,48 +180,73 @@ def _linear_reason(reasons: LinearReasons, m: dict[str, Any]) -> str:
     return reasons.reason(m["controller"], scenario_type(m["scenario"]).attitude_only)
 
 
-def _build_report(spec: CampaignSpec, out: Path, mcap: bool) -> Path:
+def draw_scenario(
+    scenario: str, sid: str, ms: list[dict[str, Any]], order: list[str], out: Path
+) -> tuple[list[Path], list[Path]]:
+    """Draw a scenario's figures from its stored runs (a drawing task, any process).
+
+    Returns the figure files and the results (``result.npz``) its 3-D view shows (none for
+    scenarios without one).
+    """
+    fig_dir = out / "figures"
+    paths = []
+    for m in ms:
+        p = out / RUNS_DIR / m["run_id"] / "result.npz"
+        if m["status"] != "error" and p.is_file():
+            paths.append(p)
+    runs = [SimResult.load_npz(p) for p in paths]
+    if not runs:
+        return [], []
+    shown_as = scenario_type(scenario).figures
+    if shown_as == "attitude":
+        return figs.attitude_figures(scenario, runs, order, fig_dir, sid), []
+    if shown_as != "trajectory":
+        return figs.regulation_figures(scenario, runs, order, fig_dir, sid), []
+    if len({m.get("omega_rad_s") for m in ms}) > 1:  # a sweep
+        images = [figs.sweep_figure(ms, order, fig_dir, sid)]
+        best: dict[str, int] = {}
+        for i, r in enumerate(runs):  # plan view at the slowest frequency each controller flew
+            lab = r.meta["controller_label"]
+            w = r.meta["scenario_params"]["omega"]
+            if lab not in best or w < runs[best[lab]].meta["scenario_params"]["omega"]:
+                best[lab] = i
+        shown = [runs[i] for i in best.values()]
+        images += figs.trajectory_figures(shown, order, fig_dir, sid)
+        return images, [paths[i] for i in best.values()]
+    images = figs.trajectory_figures(runs, order, fig_dir, sid)
+    images.append(figs.setpoint_figure(runs, order, fig_dir, sid))
+    return images, paths
+
+
+def _build_report(spec: CampaignSpec, out: Path, mcap: bool, pool: DrawingPool | None) -> Path:
     missing: dict[str, str] = {}
     metrics = load_run_metrics(out, spec, missing)
+    if pool is None:
+        with DrawingPool(default_workers(len(metrics))) as own:
+            return _build_report(spec, out, mcap, own)
     reasons = LinearReasons(spec)  # failure reasons from the linearised loop, once each
     fig_dir, tab_dir = out / "figures", out / "tables"
     fig_dir.mkdir(parents=True, exist_ok=True)
     tab_dir.mkdir(parents=True, exist_ok=True)
     order = [c.label for c in spec.controllers]
+    by_sid = {sid: [m for m in metrics if m["scenario_id"] == sid] for sid in spec.scenario_ids}
+    by_sid = {sid: ms for sid, ms in by_sid.items() if ms}
+    run_of = {r.run_id: r for r in spec.runs}
+    # the drawing first (worker processes), the tables and linearisations here meanwhile;
+    # files of runs still being drawn (handed over while the campaign flew) are waited for
+    pool.drain()
+    drawn = {
+        sid: pool.submit(draw_scenario, ms[0]["scenario"], sid, ms, order, out)
+        for sid, ms in by_sid.items()
+    }
+    pages = {
+        m["run_id"]: pool.submit(write_run_page, out, spec, run_of[m["run_id"]], m, mcap)
+        for ms in by_sid.values()
+        for m in ms
+    }
     sections, md = [], [f"# {spec.name}: comparison\n\n{spec.description}\n"]
-    for sid in spec.scenario_ids:
-        ms = [m for m in metrics if m["scenario_id"] == sid]
-        if not ms:
-            continue
+    for sid, ms in by_sid.items():
         scenario = ms[0]["scenario"]
-        runs = []
-        for m in ms:
-            p = out / RUNS_DIR / m["run_id"] / "result.npz"
-            if m["status"] != "error" and p.is_file():
-                runs.append(SimResult.load_npz(p))
-        images, view = [], ""
-        if runs:
-            shown_as = scenario_type(scenario).figures
-            if shown_as == "attitude":
-                images = figs.attitude_figures(scenario, runs, order, fig_dir, sid)
-            elif shown_as == "trajectory":
-                sweep = len({m.get("omega_rad_s") for m in ms}) > 1
-                if sweep:
-                    images = [figs.sweep_figure(ms, order, fig_dir, sid)]
-                    best = {}
-                    for r in runs:  # plan view at the slowest frequency each controller flew
-                        lab = r.meta["controller_label"]
-                        w = r.meta["scenario_params"]["omega"]
-                        if lab not in best or w < best[lab].meta["scenario_params"]["omega"]:
-                            best[lab] = r
-                    images += figs.trajectory_figures(list(best.values()), order, fig_dir, sid)
-                    view = trajectory_view(list(best.values()), sid, spec)
-                else:
-                    images = figs.trajectory_figures(runs, order, fig_dir, sid)
-                    view = trajectory_view(runs, sid, spec)
-                    images.append(figs.setpoint_figure(runs, order, fig_dir, sid))
-            else:
-                images = figs.regulation_figures(scenario, runs, order, fig_dir, sid)
         header, rows = scenario_table(sid, metrics, spec)
         (tab_dir / f"{sid}.csv").write_text(to_csv(header, rows))
         (tab_dir / f"{sid}.md").write_text(to_markdown(header, rows) + "\n")
@@ -238,24 +269,26 @@ def _build_report(spec: CampaignSpec, out: Path, mcap: bool) -> Path:
             md.append("Failed runs:\n\n" + "".join(
                 f"- {f['run']}: {f['status']} ({f['reason']}). {f['linear']}\n" for f in failed
             ))  # fmt: skip
-        links = []
-        for m in ms:
-            run = next(r for r in spec.runs if r.run_id == m["run_id"])
-            page = write_run_page(out, spec, run, m, mcap=mcap).relative_to(out)
-            links.append({"href": page.as_posix(), "text": m["run_id"]})
         sections.append(
             {
                 "id": sid,
                 "scenario": scenario,
                 "caption": _CAPTIONS.get(scenario, ""),
-                "images": [_image(p) for p in images],
-                "view": Markup(view) if view else "",
                 "table": _table(header, rows),
-                "links": links,
                 "claims": _table(ch, claim_rows, "text") if claim_rows else None,
                 "failed": failed,
             }
         )
+    for section in sections:
+        sid = section["id"]
+        images, viewed = drawn[sid].result()
+        view = trajectory_view([SimResult.load_npz(p) for p in viewed], sid, spec) if viewed else ""
+        section["images"] = [_image(p) for p in images]
+        section["view"] = Markup(view) if view else ""
+        section["links"] = [
+            {"href": pages[m["run_id"]].result().relative_to(out).as_posix(), "text": m["run_id"]}
+            for m in by_sid[sid]
+        ]
     settings = [
         ["campaign", spec.name],
         ["source", spec.source],

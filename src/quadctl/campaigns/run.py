@@ -316,13 +316,24 @@ def assess_run(result: SimResult, scenario: Scenario) -> dict[str, Any]:
 # ------------------------------------------------------------------ fly, assess, store a batch
 
 
-def run_batch(spec: CampaignSpec, vehicle: Any, batch: Batch, out: Path) -> list[str]:
-    """Fly, assess and store one batch; returns the stored statuses."""
+def run_batch(
+    spec: CampaignSpec,
+    vehicle: Any,
+    batch: Batch,
+    out: Path,
+    on_stored: Callable[[RunSpec, dict[str, Any]], None] | None = None,
+) -> list[str]:
+    """Fly, assess and store one batch; returns the stored statuses.
+
+    ``on_stored(run, metrics)`` is called after each run is stored (e.g. to draw its files).
+    """
     statuses = []
     for p, result, error in fly_batch(vehicle, batch):
         metrics = None if error is not None else assess_run(result, p.scenario)
         m = store_run(out, spec, p.run, p.key, result, metrics, error)
         statuses.append(str(m["status"]))
+        if on_stored is not None:
+            on_stored(p.run, m)
     return statuses
 
 
@@ -338,6 +349,7 @@ def run_campaign(
     progress: bool = True,
     on_group: Callable[[list[str]], None] | None = None,
     max_work: float = DEFAULT_MAX_WORK,
+    on_stored: Callable[[RunSpec, dict[str, Any]], None] | None = None,
 ) -> dict[str, int]:
     """Fly every run of ``spec`` not yet done (intact, same inputs) in ``out``; count per status.
 
@@ -356,6 +368,9 @@ def run_campaign(
         Called with the statuses of each finished batch (used by tests to interrupt).
     max_work
         Limit of the estimated physics steps x vehicles of this call.
+    on_stored
+        Called with each run and its stored metrics once it is stored (``jobs == 1``): the
+        CLI hands the run's page files to the drawing workers while the next batch flies.
 
     Raises
     ------
@@ -396,7 +411,7 @@ def run_campaign(
                     if bar:
                         bar.start_group(len(b.runs), compiling=b.compile_key not in compiled)
                     compiled.add(b.compile_key)
-                    account(run_batch(spec, plan.vehicle, b, out))
+                    account(run_batch(spec, plan.vehicle, b, out, on_stored))
             else:
                 import multiprocessing as mp
 

@@ -29,7 +29,7 @@ table{border-collapse:collapse;margin:.6em 0;font-size:.85em;display:block;max-w
 overflow-x:auto}
 th,td{border:1px solid #ccc;padding:.2em .5em;text-align:right}
 th{background:#f3f3f3} td:first-child,th:first-child{text-align:left}
-table.text td{text-align:left;overflow-wrap:anywhere}
+table.text td{text-align:left;overflow-wrap:break-word}
 img{max-width:100%;border:1px solid #eee;margin:.4em 0}
 pre{background:#f6f6f6;padding:.6em;overflow-x:auto;white-space:pre-wrap}
 .ok{color:#1a7f37} .bad{color:#b42318} .note{color:#555;font-size:.9em}
@@ -153,16 +153,54 @@ def _stale(path: Path, source: Path) -> bool:
     return not path.is_file() or path.stat().st_mtime < source.stat().st_mtime
 
 
-def write_run_page(
-    out: Path, spec: CampaignSpec, run: RunSpec, metrics: dict[str, Any], mcap: bool = False
-) -> Path:
-    """Write ``out/runs/<run_id>/index.html`` and the files it links (see the module)."""
+def write_run_files(
+    out: Path, vehicle: str, run_id: str, label: str, mcap: bool = False
+) -> SimResult | None:
+    """Write the files a run's page links that are older than its ``result.npz``.
+
+    ``log.csv``, ``errors.png``, ``rotors.png``, ``view3d.html`` (and ``log.mcap`` if
+    ``mcap``) in ``out/runs/<run_id>/``; ``vehicle`` is the campaign's vehicle, ``label``
+    the run's controller label. Returns the loaded result (``None`` without one). A file
+    already newer than the result is kept, so files drawn while the campaign flew are not
+    drawn again by the report.
+    """
     from quadctl.sim.plots import plot_errors, plot_rotors
     from quadctl.sim.view3d import write_view
     from quadctl.vehicle import load_vehicle
 
-    d = out / RUNS_DIR / run.run_id
+    d = out / RUNS_DIR / run_id
     npz = d / "result.npz"
+    if not npz.is_file():
+        return None
+    res = SimResult.load_npz(npz)
+    veh = None
+    if _stale(d / "log.csv", npz):
+        res.save_csv(d / "log.csv")
+    if mcap and _stale(d / "log.mcap", npz):
+        from quadctl.sim.mcap_log import write_mcap
+
+        write_mcap(res, d / "log.mcap")
+    if _stale(d / "errors.png", npz) or _stale(d / "rotors.png", npz):
+        veh = load_vehicle(vehicle)
+        plot_errors(res, d / "errors.png")
+        plot_rotors(res, d / "rotors.png", float(veh.max_rotor_speed))
+    if _stale(d / "view3d.html", npz):
+        veh = veh or load_vehicle(vehicle)
+        write_view(
+            [(label, res)],
+            d / "view3d.html",
+            title=run_id,
+            arm_length=float(veh.arm_length),
+            waypoints=res.meta.get("scenario_params", {}).get("waypoints"),
+        )
+    return res
+
+
+def write_run_page(
+    out: Path, spec: CampaignSpec, run: RunSpec, metrics: dict[str, Any], mcap: bool = False
+) -> Path:
+    """Write ``out/runs/<run_id>/index.html`` and the files it links (see the module)."""
+    d = out / RUNS_DIR / run.run_id
     status = str(metrics.get("status"))
     parts = [
         f'<p><a href="../../index.html">&larr; campaign {html.escape(spec.name)}</a></p>',
@@ -174,26 +212,9 @@ def write_run_page(
         + (f" &mdash; {html.escape(str(metrics.get('error', '')))}" if status == "error" else "")
         + "</p>"
     )
-    if status != "error" and npz.is_file():
-        res = SimResult.load_npz(npz)
-        vehicle = load_vehicle(spec.vehicle)
-        if _stale(d / "log.csv", npz):
-            res.save_csv(d / "log.csv")
-        if mcap and _stale(d / "log.mcap", npz):
-            from quadctl.sim.mcap_log import write_mcap
-
-            write_mcap(res, d / "log.mcap")
-        if _stale(d / "errors.png", npz):
-            plot_errors(res, d / "errors.png")
-            plot_rotors(res, d / "rotors.png", float(vehicle.max_rotor_speed))
-        if _stale(d / "view3d.html", npz):
-            write_view(
-                [(run.controller, res)],
-                d / "view3d.html",
-                title=run.run_id,
-                arm_length=float(vehicle.arm_length),
-                waypoints=res.meta.get("scenario_params", {}).get("waypoints"),
-            )
+    res = None if status == "error" else write_run_files(out, spec.vehicle, run.run_id,
+                                                          run.controller, mcap)  # fmt: skip
+    if res is not None:
         flown = flown_gains(spec, run)
         gains = None
         if flown is not None:

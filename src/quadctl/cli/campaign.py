@@ -45,6 +45,8 @@ def add_parsers(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     """Handle ``quadctl campaign``."""
     from quadctl.campaigns import build_report, load_campaign, run_campaign
+    from quadctl.campaigns.drawing import DrawingPool, default_workers
+    from quadctl.campaigns.runpages import write_run_files
     from quadctl.campaigns.store import load_run_metrics
     from quadctl.controllers.plugins import load_plugins
     from quadctl.core.errors import QuadctlError
@@ -64,9 +66,21 @@ def run(args: argparse.Namespace) -> int:
         f"settings.sensor_delay_s)"
     )
     t0 = time.perf_counter()
-    with locked(out):
+    with locked(out), DrawingPool(default_workers(len(spec.runs))) as pool:
+
+        def draw_files(run: Any, m: dict[str, Any]) -> None:  # drawn while the next batch flies
+            if m.get("status") != "error":
+                pool.submit(
+                    write_run_files, out, spec.vehicle, run.run_id, run.controller, args.mcap
+                )
+
         counts = run_campaign(
-            spec, out, jobs=args.jobs, progress=not args.no_progress, max_work=args.max_work
+            spec,
+            out,
+            jobs=args.jobs,
+            progress=not args.no_progress,
+            max_work=args.max_work,
+            on_stored=draw_files,
         )
         if spec.montecarlo:
             from quadctl.campaigns.robustness import run_robustness
@@ -75,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
                 spec, out, flights=args.mc_flights, progress=None if args.no_progress else print
             )
         t1 = time.perf_counter()
-        index = build_report(spec, out, mcap=args.mcap)
+        index = build_report(spec, out, mcap=args.mcap, pool=pool)
     t2 = time.perf_counter()
     done = ", ".join(f"{k} {v}" for k, v in sorted(counts.items())) or "nothing new to run"
     print(

@@ -1,0 +1,95 @@
+"""The report's drawing work (figures, run pages) in worker processes beside the flights.
+
+Matplotlib draws on one core; the runs' PNG and CSV files and the scenario figures are
+independent of each other, so a campaign hands them to a pool of worker processes
+(:class:`DrawingPool`): the files of each run are drawn as soon as it is stored, while the
+next batch flies, and the report's figures in parallel with its linearised failure
+reasons. Small campaigns (fewer than :data:`MIN_RUNS` runs) draw in the calling process,
+where starting workers would cost more than it saves. ``QUADCTL_DRAW_WORKERS`` sets the
+number of workers (``0``: draw in the calling process).
+
+The workers are started with ``spawn`` (never ``fork`` from a process that runs JAX);
+every task writes its own files and returns their paths, so the result is the same
+whichever process drew it.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import Future, ProcessPoolExecutor
+from typing import Any, Callable
+
+WORKERS_ENV = "QUADCTL_DRAW_WORKERS"
+"""Number of drawing worker processes (default: the CPU count, at most 4; ``0``: none)."""
+
+MIN_RUNS = 12
+"""Campaigns with fewer runs draw in the calling process."""
+
+
+def default_workers(runs: int) -> int:
+    """Return the worker processes for a campaign of ``runs`` runs (0: draw in this process)."""
+    raw = os.environ.get(WORKERS_ENV, "").strip()
+    if raw:
+        try:
+            return max(0, int(raw))
+        except ValueError:
+            return 0
+    return 0 if runs < MIN_RUNS else min(os.cpu_count() or 1, 4)
+
+
+def _warm_up() -> None:
+    """Import what the drawing tasks use (run once per worker, while the flights go on)."""
+    import matplotlib.figure  # noqa: F401
+
+    import quadctl.campaigns.figures  # noqa: F401
+    import quadctl.campaigns.runpages  # noqa: F401
+
+
+class DrawingPool:
+    """Worker processes that draw report files, or the calling process when there are none.
+
+    Use as a context manager; :meth:`submit` returns a :class:`~concurrent.futures.Future`
+    either way (already done when drawn in this process).
+    """
+
+    def __init__(self, workers: int) -> None:
+        self.workers = workers
+        self._pool: ProcessPoolExecutor | None = None
+        self._pending: list[Future] = []
+
+    def __enter__(self) -> DrawingPool:
+        """Start the workers (each imports the drawing modules at once)."""
+        if self.workers > 0:
+            import multiprocessing as mp
+
+            self._pool = ProcessPoolExecutor(
+                max_workers=self.workers, mp_context=mp.get_context("spawn")
+            )
+            for _ in range(self.workers):  # start and import now, beside the flights
+                self._pool.submit(_warm_up)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        """Wait for the drawing still running (cancel what has not started on an error)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=exc[0] is not None)
+            self._pool = None
+
+    def drain(self) -> None:
+        """Wait until every task submitted so far has finished (its errors are not raised)."""
+        for f in self._pending:
+            f.exception()
+        self._pending = []
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> Future:
+        """Run ``fn(*args)`` in a worker (or here); ``fn`` must be a module-level function."""
+        if self._pool is not None:
+            future = self._pool.submit(fn, *args)
+            self._pending = [f for f in self._pending if not f.done()] + [future]
+            return future
+        done: Future = Future()
+        try:
+            done.set_result(fn(*args))
+        except Exception as exc:  # noqa: BLE001 - handed to the caller through the future
+            done.set_exception(exc)
+        return done
