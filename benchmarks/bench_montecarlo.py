@@ -1,37 +1,47 @@
-"""Monte Carlo throughput (run by hand): flights/s and vehicle-steps/s.
+"""Monte Carlo throughput (run by hand): flights/s, vehicle-steps/s and the 10,000-flight target.
 
-    python benchmarks/bench_montecarlo.py                     # N = 100, 1000, 10000
-    python benchmarks/bench_montecarlo.py --n 100 1000 --batch 500 --controller geometric-pid
-    python benchmarks/bench_montecarlo.py --ray               # also through 2 local Ray actors
+    python benchmarks/bench_montecarlo.py             # N = 100, 1000, 10000: local and Ray-local
+    python benchmarks/bench_montecarlo.py --target    # 10,000 ten-second flights, target <= 60 s
+    python benchmarks/bench_montecarlo.py --target --scenario hover --controller geometric-pid
 
-Ten-second figure-8 flights (0.5 rad/s) of one controller on flyart, RK4 and controller at
-1 kHz, drawn mass/inertia/motor lag/delay, in three settings that show the cost of each
-perturbation per step: ``nominal`` (no wind, no sensor model), ``wind`` (steady wind +
-Dryden turbulence + drag), ``wind+noise`` (plus the IMU/motion-capture model). Batches are
-flown with :func:`quadctl.campaigns.montecarlo.fly_batch` (sharded over the host
-devices), or through two local Ray actors (one batch each at a time). A warm-up round of
-other draws (compilation) is timed apart; then the N flights are timed as a whole (wall
-clock). Prints one JSON line per measurement, with the machine's CPU count and load
-averages (the numbers mean little on a loaded machine).
+Flights of one controller (default ``geometric``) on flyart, RK4 and controller at 1 kHz,
+drawn mass, inertia, motor lag and sensor delay, flown by
+:func:`quadctl.campaigns.montecarlo.fly_batch` (one ``simulate_batch`` call per batch:
+split over the host devices, each flying its share in chunks of ``DEFAULT_CHUNK``), in three
+settings whose differences are the cost per step of each perturbation: ``nominal`` (no
+wind, no sensor model), ``wind`` (steady wind 0-10 m/s + Dryden turbulence + drag),
+``wind+noise`` (plus the IMU/motion-capture model ``optitrack-imu``). Every measurement
+flies a warm-up round of other draws first (compilation, or loading it from the
+persistent cache), timed apart; then the N flights are timed as a whole: wall clock and
+this process's CPU time (all its threads; on an otherwise idle machine with two cores the
+wall time approaches CPU / 2). Ray-local: two local actors, one batch each at a time (their
+CPU time is not this process's and is not shown).
+
+The default scan flies 1 s flights (flights/s scale with the flight length; vehicle-steps/s
+do not) so that it runs in a few minutes; ``--target`` flies the issue's case, 10,000
+ten-second flights of one controller in batches of 2,000, with and without wind + noise,
+and prints each time against the 60 s target. The machine's core count and load averages
+are printed with every line: on a shared machine the figures are what this process got.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import time
 
+TARGET_S = 60.0
+"""The issue's target: 10,000 ten-second flights of one controller on the 2-core machine [s]."""
 
-def _spec(setting: str, controller: str, batch: int, duration: float):
+
+def _spec(setting: str, controller: str, scenario: str, batch: int, duration: float):
     from quadctl.campaigns.montecarlo import mc_spec_from_dict
 
     d = {
         "name": f"bench-{setting}",
-        "scenario": "figure8",
-        "omega": 0.5,
+        "scenario": scenario,
         "duration": duration,
-        "log_dt": 0.05,
+        "log_dt": 0.02,
         "flights": 10**9,
         "batch": batch,
         "seed": 1,
@@ -45,24 +55,34 @@ def _spec(setting: str, controller: str, batch: int, duration: float):
         },
         "controllers": [{"name": controller}],
     }
+    if scenario == "figure8":
+        d["omega"] = 0.5
     if setting != "nominal":
         d["uncertainty"]["wind_speed"] = {"dist": "uniform", "low": 0.0, "high": 10.0}
+        d["uncertainty"]["wind_direction"] = {"dist": "uniform", "low": 0.0, "high": 360.0}
     if setting == "wind+noise":
         d["sensors"] = "optitrack-imu"
     return mc_spec_from_dict(d, "bench")
 
 
 def measure(
-    setting: str, controller: str, n: int, batch: int, duration: float, runner=None, workers=1
+    setting: str,
+    controller: str,
+    scenario: str,
+    n: int,
+    batch: int,
+    duration: float,
+    runner=None,
+    workers: int = 1,
 ) -> dict:
-    """Fly ``n`` flights in batches of ``batch``, after a warm-up round (compilation).
+    """Fly ``n`` flights in batches of ``batch`` after a warm-up round; return the figures.
 
-    Local: one batch at a time (sharded over the host devices). Ray: ``workers`` batches at
-    a time, one per actor. The ``n`` flights are timed as a whole (wall clock).
+    Local (``runner`` None): one batch at a time in this process. Ray: ``workers`` batches
+    at a time, one per actor.
     """
     from quadctl.campaigns.montecarlo import fly_batch
 
-    spec = _spec(setting, controller, batch, duration)
+    spec = _spec(setting, controller, scenario, batch, duration)
     entry = spec.controllers[0]
     per_round = 1 if runner is None else workers
 
@@ -71,68 +91,108 @@ def measure(
             return [fly_batch(spec, entry, b) for b in batches]
         return runner(spec, entry, batches)
 
-    # warm-up: draws n, n+1, ... (not among the timed ones), one batch per worker
     warm = [list(range(n + k * batch, n + (k + 1) * batch)) for k in range(per_round)]
     t0 = time.perf_counter()
-    fly(warm)
-    first = time.perf_counter() - t0
+    fly(warm)  # draws n, n+1, ...: not among the timed ones
+    warmup = time.perf_counter() - t0
     batches = [list(range(i, min(i + batch, n))) for i in range(0, n, batch)]
     rounds = [batches[i : i + per_round] for i in range(0, len(batches), per_round)]
-    times = []
-    t_all = time.perf_counter()
-    for r in rounds:
-        t = time.perf_counter()
-        fly(r)
-        times.append(time.perf_counter() - t)
-    total = time.perf_counter() - t_all
-    steps = n * duration / 1e-3
+    load0 = os.getloadavg()[0]
+    w0, c0 = time.perf_counter(), time.process_time()
+    flown = sum(len(b) for r in rounds for b in fly(r))
+    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    assert flown == n
     return {
         "setting": setting,
-        "controller": controller,
+        "backend": "local" if runner is None else f"ray-local ({workers} actors)",
         "n": n,
         "batch": batch,
-        "duration_s": duration,
-        "warmup_s": round(first, 2),
-        "median_round_s": round(sorted(times)[len(times) // 2], 3),
-        "time_for_n_s": round(total, 2),
-        "flights_per_s": round(n / total, 1),
-        "vehicle_steps_per_s": round(steps / total),
-        "backend": "local" if runner is None else f"ray ({workers} actors)",
-        "cpus": os.cpu_count(),
-        "load": [round(x, 2) for x in os.getloadavg()],
+        "wall_s": wall,
+        "cpu_s": None if runner is not None else cpu,
+        "flights_per_s": n / wall,
+        "steps_per_s": n * duration / spec.dt / wall,
+        "warmup_s": warmup,
+        "load": (load0, os.getloadavg()[0]),
     }
 
 
-def main() -> None:
-    """Run the measurements and print JSON lines."""
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--n", type=int, nargs="+", default=[100, 1000, 10000])
-    ap.add_argument("--batch", type=int, default=500)
-    ap.add_argument("--controller", default="geometric-pid")
-    ap.add_argument("--duration", type=float, default=10.0)
-    ap.add_argument("--settings", nargs="+", default=["nominal", "wind", "wind+noise"])
-    ap.add_argument("--ray", action="store_true", help="also through 2 local Ray actors")
-    ap.add_argument("--ray-settings", nargs="+", default=["wind+noise"])
-    ap.add_argument(
-        "--ray-n", type=int, nargs="+", default=None, help="N through Ray (default --n)"
+def _row(m: dict, target: float | None = None) -> str:
+    cpu = "-" if m["cpu_s"] is None else f"{m['cpu_s']:.1f}"
+    verdict = ""
+    if target is not None:
+        verdict = f" | {'met' if m['wall_s'] <= target else 'NOT met'} (<= {target:g} s)"
+    return (
+        f"| {m['setting']} | {m['backend']} | {m['n']} | {m['batch']} | {m['wall_s']:.1f} | {cpu} "
+        f"| {m['flights_per_s']:.1f} | {m['steps_per_s']:.3g} | {m['warmup_s']:.0f} "
+        f"| {m['load'][0]:.1f}-{m['load'][1]:.1f}{verdict} |"
     )
+
+
+HEADER = (
+    "| setting | backend | N | batch | wall [s] | CPU [s] | flights/s | vehicle-steps/s "
+    "| warm-up [s] | load (1 min) |"
+)
+
+
+def main() -> None:
+    """Run the scan (default) or the 10,000-flight target and print a table."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--target", action="store_true", help="10,000 ten-second flights vs 60 s")
+    ap.add_argument("--controller", default="geometric")
+    ap.add_argument("--scenario", default="figure8", choices=["figure8", "hover"])
+    ap.add_argument("--n", type=int, nargs="+", default=None, help="flights (scan: 100 1000 10000)")
+    ap.add_argument("--duration", type=float, default=None, help="flight length [s] (1; target 10)")
+    ap.add_argument("--batch", type=int, default=None, help="flights per call (1000; target 2000)")
+    ap.add_argument(
+        "--settings", nargs="+", default=None, choices=["nominal", "wind", "wind+noise"]
+    )
+    ap.add_argument("--no-ray", action="store_true", help="skip the Ray-local rows")
     a = ap.parse_args()
-    import quadctl  # noqa: F401  (XLA flags: host devices)
+    import jax
 
-    for setting in a.settings:
-        for n in a.n:
-            print(
-                json.dumps(measure(setting, a.controller, n, min(a.batch, n), a.duration)),
-                flush=True,
-            )
-    if a.ray:
-        from quadctl.campaigns.montecarlo_ray import ray_runner
+    import quadctl  # noqa: F401  (XLA flags: one host device per core)
 
-        runner = ray_runner(workers=2)
-        for setting in a.ray_settings:
-            for n in a.ray_n or a.n:
-                m = measure(setting, a.controller, n, min(a.batch, n), a.duration, runner, 2)
-                print(json.dumps(m), flush=True)
+    if a.target:
+        ns, duration, batch = a.n or [10_000], a.duration or 10.0, a.batch or 2000
+        settings = a.settings or ["nominal", "wind+noise"]
+    else:
+        ns, duration, batch = a.n or [100, 1000, 10_000], a.duration or 1.0, a.batch or 1000
+        settings = a.settings or ["nominal", "wind", "wind+noise"]
+    print(
+        f"Monte Carlo throughput: {a.controller}, {a.scenario}, {duration:g} s flights at 1 kHz, "
+        f"{os.cpu_count()} cores, {len(jax.local_devices())} host devices, "
+        f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}"
+    )
+    print(HEADER)
+    print("|" + "---|" * 10)
+    rows = []
+    for setting in settings:
+        for n in ns:
+            m = measure(setting, a.controller, a.scenario, n, min(batch, n), duration)
+            rows.append(m)
+            print(_row(m, TARGET_S if a.target else None), flush=True)
+    if not a.target and not a.no_ray:
+        try:
+            from quadctl.campaigns.montecarlo_ray import ray_runner
+
+            runner = ray_runner(workers=2)
+        except Exception as exc:  # noqa: BLE001 - the optional extra is absent: say so
+            print(f"(Ray-local rows skipped: {exc})")
+        else:
+            for setting in ("nominal", "wind+noise"):
+                if setting not in settings:
+                    continue
+                for n in ns:
+                    m = measure(
+                        setting, a.controller, a.scenario, n, min(batch, n), duration, runner, 2
+                    )
+                    print(_row(m), flush=True)
+    local = {(m["setting"], m["n"]): m["steps_per_s"] for m in rows}
+    n_max = max(ns)
+    if ("nominal", n_max) in local:
+        base = local[("nominal", n_max)]
+        costs = [f"{s} {base / local[(s, n_max)]:.2f}x" for s in settings if (s, n_max) in local]
+        print(f"cost per step against nominal (local, N = {n_max}): " + ", ".join(costs))
 
 
 if __name__ == "__main__":

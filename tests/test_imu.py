@@ -83,3 +83,47 @@ def test_sensors_file_validation():
     with pytest.raises(SensorError, match="attitude"):
         sensors_from_dict({"attitude": "kalman"}, 1e-3)
     assert dataclasses.replace(m, attitude="complementary").attitude == "complementary"
+
+
+def test_scale_factors_and_biases_drawn_once_and_applied():
+    """Gyro/accelerometer scale factors and biases are drawn once per run with their stds.
+
+    4000 seeded draws of the initial sensor state: each drawn std within 5 % of the
+    model's (sampling scatter about 1.1 %); and one tick with the noise off reads the gyro
+    as ``(1 + s_g) omega + b_g`` exactly.
+    """
+    import jax
+    import jax.numpy as jnp
+
+    from quadctl.core.signals import Measurement
+    from quadctl.sensors.imu import sensors_init, sensors_measure
+
+    model = SensorModel(
+        gyro_bias=np.float64(0.01),
+        gyro_scale=np.float64(0.02),
+        accel_bias=np.float64(0.05),
+        accel_scale=np.float64(0.03),
+    )
+    with jax.enable_x64(True):
+        m0 = Measurement(
+            pos_E=jnp.zeros(3),
+            vel_E=jnp.zeros(3),
+            quat_wxyz=jnp.array([1.0, 0, 0, 0]),
+            omega_B=jnp.array([0.3, -0.2, 0.1]),
+        )
+        keys = jax.random.split(jax.random.PRNGKey(0), 4000)
+        s = jax.jit(jax.vmap(lambda k: sensors_init(model, m0, k)))(keys)
+        for name, std in (
+            ("gyro_bias", 0.01),
+            ("gyro_scale", 0.02),
+            ("accel_bias", 0.05),
+            ("accel_scale", 0.03),
+        ):
+            np.testing.assert_allclose(np.std(np.asarray(s[name]), axis=0), std, rtol=0.05)
+        one = jax.tree_util.tree_map(lambda a: a[7], s)
+        force = jnp.array([0.0, 0.0, -9.81])
+        meas, _ = sensors_measure(model, one, m0, m0, force, jnp.asarray(True), 1e-3, keys[0])
+        expected = (1.0 + np.asarray(one["gyro_scale"])) * np.asarray(m0.omega_B) + np.asarray(
+            one["gyro_bias"]
+        )
+        np.testing.assert_allclose(np.asarray(meas.omega_B), expected, rtol=0, atol=1e-15)
