@@ -60,14 +60,14 @@ def ray_runner(address: str | None = None, workers: int = 2) -> Any:
     ray = _import_ray()
     if workers < 1:
         raise QuadctlError(f"--workers must be at least 1, got {workers}")
-    import jax
-
     if not ray.is_initialized():
         if address:
             ray.init(address=address, include_dashboard=False, log_to_driver=False)
         else:
             ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
-    cache = jax.config.jax_compilation_cache_dir
+    from quadctl.core.compilation_cache import enable_compilation_cache
+
+    cache = enable_compilation_cache()  # the folder (set up now if nothing compiled yet)
     actor = ray.remote(num_cpus=1)(_Flyer)
     actors = [actor.remote(cache) for _ in range(workers)]
 
