@@ -278,6 +278,8 @@ def check_contract(
         return
     _check_contract_traced(ctrl, vehicle, gains, x0, reference, cfg)
     if key is not None:
+        if len(_CONTRACT_CHECKED) >= 4096:  # bounded, like the compiled rollouts' cache
+            _CONTRACT_CHECKED.clear()
         _CONTRACT_CHECKED.add(key)
 
 
