@@ -54,19 +54,21 @@ def focus_jobs() -> dict[str, dict]:
             "devices": 1,
         },
     }
-    x = "small-loop"  # crazyflow at its fastest XLA setting (stock is in the full table)
-    out[f"cf-m64-1000-10-{x}"] = {
-        "worker": "crazyflow",
-        "spec": {**single, "model": "matched", "precision": "float64"},
-        "xla": x,
-        "devices": 1,
-    }
-    out[f"cf-step-1000-10-{x}"] = {
-        "worker": "crazyflow",
-        "spec": {**single, "model": "matched", "precision": "float64", "driver": "step"},
-        "xla": x,
-        "devices": 1,
-    }
+    # crazyflow as installed (stock XLA: its README sets no XLA option) and at its fastest
+    # setting (the small-loop option quadctl applies on import), each driven both ways
+    for x in ("stock", "small-loop"):
+        out[f"cf-m64-1000-10-{x}"] = {
+            "worker": "crazyflow",
+            "spec": {**single, "model": "matched", "precision": "float64"},
+            "xla": x,
+            "devices": 1,
+        }
+        out[f"cf-step-1000-10-{x}"] = {
+            "worker": "crazyflow",
+            "spec": {**single, "model": "matched", "precision": "float64", "driver": "step"},
+            "xla": x,
+            "devices": 1,
+        }
     return out
 
 
