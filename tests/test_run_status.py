@@ -486,7 +486,7 @@ def test_stationary_turbulent_errors_are_not_unstable_but_growing_oscillations_a
     (Dryden's u scale over the wind speed, tens of metres over a few m/s) and an attitude
     error of 1 deg RMS (sensor noise through the inner loop), 100 seeded flights. The
     window peaks of such errors rise in order by chance (the criterion without the test
-    that the rise is a growing oscillation, a steady drift or large, read 5 of these 100
+    that the rise is a growing oscillation, a steady drift or large, read 4 of these 100
     as unstable, and 11 of 100 Monte Carlo flights of geometric-pid in 0-10 m/s of
     turbulence); none is. Under the same noise, a roll oscillation at 6 rad/s growing
     twelvefold after the transient is unstable in every one of 20 seeded flights, and a

@@ -22,6 +22,35 @@ def _fmt_ci(ci: tuple[float, float]) -> str:
     return "n/a" if any(math.isnan(x) for x in ci) else f"[{ci[0]:.3f}, {ci[1]:.3f}]"
 
 
+def _styles(spec: MCSpec, labels: list[str]) -> dict[str, dict[str, Any]]:
+    """Line style of each label: one colour per control law, one dash per gain set of it.
+
+    Twelve labels (six laws, two gain sets each) would repeat matplotlib's ten default
+    colours; a law keeps its colour across its gain sets, told apart by the line style.
+    """
+    names = {c.label: c.name for c in spec.controllers}
+    laws = list(dict.fromkeys(names.get(label, label) for label in labels))
+    colours = [f"C{i % 10}" for i in range(len(laws))]
+    dashes = ["-", "--", ":", "-."]
+    markers = ["o", "s", "^", "D"]
+    seen: dict[str, int] = {}
+    out = {}
+    for label in labels:
+        law = names.get(label, label)
+        k = seen.get(law, 0)
+        seen[law] = k + 1
+        out[label] = {
+            "color": colours[laws.index(law)],
+            "ls": dashes[k % len(dashes)],
+            "marker": markers[k % len(markers)],
+        }
+    return out
+
+
+def _legend_outside(ax: Any) -> None:
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5), frameon=False)
+
+
 def write_figures(spec: MCSpec, flights: dict[str, list[dict[str, Any]]], out: Path) -> list[Path]:
     """CDF of the RMS error and success rate against the wind speed, as PNGs in ``out``."""
     from quadctl.sim.plots import file_figures
@@ -29,38 +58,43 @@ def write_figures(spec: MCSpec, flights: dict[str, list[dict[str, Any]]], out: P
     plt = file_figures()
     out.mkdir(parents=True, exist_ok=True)
     paths = []
-    fig, ax = plt.subplots(figsize=(7, 4.2))
+    style = _styles(spec, list(flights))
+    fig, ax = plt.subplots(figsize=(9.5, 4.2))
     for label, fl in flights.items():
         e = np.sort([f["rms_error"] for f in fl if math.isfinite(f["rms_error"])])
         if e.size:
-            ax.step(e, np.arange(1, e.size + 1) / len(fl), where="post", label=label)
+            st = {k: v for k, v in style[label].items() if k != "marker"}
+            ax.step(e, np.arange(1, e.size + 1) / len(fl), where="post", label=label, **st)
     ax.axvline(spec.max_rms_error, color="k", ls=":", lw=1, label="success bound")
     ax.set_xscale("log")
     ax.set_xlabel("RMS position error [m]")
     ax.set_ylabel("fraction of flights")
     ax.set_title(f"{spec.name}: CDF of the tracking error")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7)
+    _legend_outside(ax)
     fig.tight_layout()
     p = out / "mc_error_cdf.png"
     fig.savefig(p, dpi=110)
     plt.close(fig)
     paths.append(p)
 
-    fig, ax = plt.subplots(figsize=(7, 4.2))
-    for label, fl in flights.items():
+    fig, ax = plt.subplots(figsize=(9.5, 4.2))
+    width = min(b - a for a, b in zip(spec.wind_bins[:-1], spec.wind_bins[1:]))
+    for k, (label, fl) in enumerate(flights.items()):
         s = summarise(spec, fl)
-        mid = [(b["low"] + b["high"]) / 2 for b in s["wind_bins"] if b["n"]]
+        # each series shifted a little within the bin, so that the bars do not hide each other
+        shift = (k - (len(flights) - 1) / 2) * 0.5 * width / max(len(flights), 1)
+        mid = [(b["low"] + b["high"]) / 2 + shift for b in s["wind_bins"] if b["n"]]
         rate = [b["rate"] for b in s["wind_bins"] if b["n"]]
         lo = [b["rate"] - b["wilson"][0] for b in s["wind_bins"] if b["n"]]
         hi = [b["wilson"][1] - b["rate"] for b in s["wind_bins"] if b["n"]]
-        ax.errorbar(mid, rate, yerr=[lo, hi], marker="o", capsize=3, label=label)
-    ax.set_xlabel("steady wind speed [m/s] (bin centre)")
+        ax.errorbar(mid, rate, yerr=[lo, hi], capsize=2, ms=4, label=label, **style[label])
+    ax.set_xlabel("steady wind speed [m/s] (bin centre; the series side by side within it)")
     ax.set_ylabel("success rate (Wilson 95 %)")
     ax.set_ylim(-0.05, 1.05)
     ax.set_title(f"{spec.name}: success against the wind speed")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7)
+    _legend_outside(ax)
     fig.tight_layout()
     p = out / "mc_success_vs_wind.png"
     fig.savefig(p, dpi=110)
