@@ -95,6 +95,22 @@ def test_gradient_matches_central_differences(loss):
     np.testing.assert_allclose(grad, fd, rtol=1e-5, atol=1e-7 * np.max(np.abs(fd)))
 
 
+def test_reverse_mode_gradient_equals_forward_mode(loss, lee, gains0):
+    # reverse mode through the checkpointed scan: finite (the hover start has zero moment
+    # commands, where the mixer's unused scaling branch has an infinite derivative) and
+    # the forward-mode gradient to 1e-8 relative, away from the start as well
+    fwd = TrajectoryLoss("geometric", lee, gains0, NAMES, loss.cases)  # compiled by `loss`
+    rev = TrajectoryLoss("geometric", lee, gains0, NAMES, loss.cases, mode="reverse")
+    for theta in (fwd.theta0(), fwd.theta0() + np.linspace(-0.1, 0.1, len(NAMES))):
+        jf, gf, mf, okf = fwd.evaluate(theta)
+        jr, gr, mr, okr = rev.evaluate(theta)
+        assert okf and okr and np.all(np.isfinite(gr)) and np.max(np.abs(gf)) > 1e-3
+        assert jr == pytest.approx(jf, rel=1e-12)
+        np.testing.assert_allclose(gr, gf, rtol=1e-8, atol=1e-8 * np.max(np.abs(gf)))
+    with pytest.raises(TuningError, match="gradient mode"):
+        TrajectoryLoss("geometric", lee, gains0, NAMES, loss.cases, mode="sideways")
+
+
 def test_margin_sensitivities_predict_the_margins(loss):
     # the linearised phase/gain margins against the exact check after a small step
     from quadctl.sim.config import SimConfig

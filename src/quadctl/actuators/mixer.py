@@ -96,7 +96,10 @@ def mix(wrench: Array, vehicle: Any, priority: str = DEFAULT_PRIORITY) -> tuple[
         thrust_cut = thrust != wrench[0]
     elif priority == "attitude":
         spread = jnp.max(w_lm) - jnp.min(w_lm)
-        s1 = jnp.where(spread > hi, hi / jnp.maximum(spread, 1e-300), 1.0)
+        # double where: the untaken branch's derivative at spread = 0 (hover) is infinite,
+        # which reverse mode would multiply by a zero cotangent (NaN)
+        over = spread > hi
+        s1 = jnp.where(over, hi / jnp.where(over, spread, 1.0), 1.0)
         w_lm = s1 * w_lm
         c_want = wrench[0] / (4.0 * vehicle.K_T)  # collective per rotor (inv[:, 0] is uniform)
         c = jnp.clip(c_want, -jnp.min(w_lm), hi - jnp.max(w_lm))

@@ -338,14 +338,18 @@ def perturbation_env(
     return (pert, disc), aux
 
 
-def build_rollout(controller: Controller, cfg: SimConfig, with_noise: bool) -> Any:
+def build_rollout(
+    controller: Controller, cfg: SimConfig, with_noise: bool, checkpoint: bool = False
+) -> Any:
     """Return ``rollout(x0, vehicle, gains, reference, disturbance, noise, key, perturbation)``.
 
     The function is pure (not yet jitted): it returns ``(final Carry, LogRecord)`` with
     log arrays of leading length ``cfg.n_log``. ``reference`` is any pytree with a method
     ``at(t) -> Reference``. It scans :func:`build_period`. ``perturbation`` (a
     :class:`Perturbation`, optional) adds wind and drag, faults and a run-time sensor delay;
-    without it the loop is the nominal one, bit for bit.
+    without it the loop is the nominal one, bit for bit. ``checkpoint``: each log sample's
+    periods under ``jax.checkpoint`` (reverse-mode gradients keep the carry per sample
+    and recompute the rest; the values are the same).
     """
     tick = build_period(controller, cfg, with_noise)
 
@@ -391,7 +395,8 @@ def build_rollout(controller: Controller, cfg: SimConfig, with_noise: bool) -> A
             unravel_box[:] = [unravel]
             return c, flat
 
-        carry, rows = jax.lax.scan(block, c0, None, length=cfg.n_log)
+        body = jax.checkpoint(block) if checkpoint else block
+        carry, rows = jax.lax.scan(body, c0, None, length=cfg.n_log)
         return carry, jax.vmap(unravel_box[0])(rows)
 
     return rollout

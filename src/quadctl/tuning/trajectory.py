@@ -13,8 +13,11 @@ mode), each flown by the simulator's own rollout (:func:`quadctl.sim.loop.build_
 
 so every case starts at 1 whatever its units. The parameters are ``theta = log p`` (gains
 stay positive) and ``dJ/dtheta`` is the exact derivative of the whole rollout by
-automatic differentiation in forward mode: one ``jax.jvp`` per tuned gain, about the cost
-of two rollouts each. The update is Adam (``optax.adam``) on ``theta``.
+automatic differentiation, in forward mode (one ``jax.jvp`` per tuned gain, about the cost
+of two rollouts each) or in reverse mode (one ``jax.value_and_grad`` for every gain, the
+periods of each log sample under ``jax.checkpoint``: a few rollouts' cost whatever the
+number of gains, but a longer compilation). The update is Adam (``optax.adam``) on
+``theta``.
 
 Tuning must not buy tracking with fragility. Each proposed update is first projected onto
 the phase and gain margins linearised in ``theta`` (:func:`margin_sensitivities`,
@@ -321,6 +324,10 @@ def _tracking_mse(log: Any, attitude_only: bool) -> jax.Array:  # noqa: ANN401
     return jnp.mean(jnp.sum(e * e, axis=-1))
 
 
+GRADIENT_MODES = ("forward", "reverse")
+"""How :class:`TrajectoryLoss` differentiates a rollout (module docstring)."""
+
+
 @functools.lru_cache(maxsize=32)
 def _case_fn(controller: Controller, cfg: SimConfig, mode: str) -> Any:  # noqa: ANN401
     """Jitted ``(value_grad, value)`` of one case's MSE in the log-scale of every gain.
@@ -330,16 +337,22 @@ def _case_fn(controller: Controller, cfg: SimConfig, mode: str) -> Any:  # noqa:
     tuned); ``value_grad(s, idx, ...) -> (mse, d mse/d s[idx], status)``. The tuned set
     enters as data, so one compilation serves every choice of gains.
     """
-    rollout = build_rollout(controller, cfg, False)
+    if mode not in GRADIENT_MODES:
+        raise TuningError(f"gradient mode must be one of {GRADIENT_MODES}, got '{mode}'")
 
-    def mse(s: jax.Array, x0: Any, vehicle: Any, base: Any, ref: Any, dist: Any) -> Any:  # noqa: ANN401
-        leaves, tree = jax.tree_util.tree_flatten(base)
-        gains = jax.tree_util.tree_unflatten(
-            tree, [leaf * jnp.exp(s[i]) for i, leaf in enumerate(leaves)]
-        )
-        carry, log = rollout(x0, vehicle, gains, ref, dist, SensorNoise(), jax.random.PRNGKey(0))
-        return _tracking_mse(log, cfg.attitude_only), carry.status
+    def make_mse(rollout: Any) -> Any:  # noqa: ANN401
+        def mse(s: jax.Array, x0: Any, vehicle: Any, base: Any, ref: Any, dist: Any) -> Any:  # noqa: ANN401
+            leaves, tree = jax.tree_util.tree_flatten(base)
+            gains = jax.tree_util.tree_unflatten(
+                tree, [leaf * jnp.exp(s[i]) for i, leaf in enumerate(leaves)]
+            )
+            noise, key = SensorNoise(), jax.random.PRNGKey(0)
+            carry, log = rollout(x0, vehicle, gains, ref, dist, noise, key)
+            return _tracking_mse(log, cfg.attitude_only), carry.status
 
+        return mse
+
+    mse = make_mse(build_rollout(controller, cfg, False))
     if mode == "forward":
         # one jvp per tuned gain, one after the other: a jvp of the scan keeps the
         # simulator's loop as fast as the rollout's, a vmap of a dozen (jacfwd) does not
@@ -354,10 +367,15 @@ def _case_fn(controller: Controller, cfg: SimConfig, mode: str) -> Any:  # noqa:
             out = [jvp(s, jnp.asarray(eye[i]), *args) for i in idx]
             return out[0][0], jnp.stack([o[1] for o in out]), out[0][2]
     else:
-        # reverse mode (jax.value_and_grad through the scan) returns NaN gradients on this
-        # rollout (a jnp.where whose untaken branch has a NaN derivative) and compiles in
-        # minutes: not offered until that is found
-        raise TuningError(f"gradient mode must be 'forward', got '{mode}'")
+        # one backward sweep for every gain; each log sample's periods are checkpointed
+        # (the sweep keeps the loop state per sample and recomputes the rest)
+        vg = jax.jit(jax.value_and_grad(make_mse(build_rollout(controller, cfg, False, True)),
+                                        has_aux=True))  # fmt: skip
+
+        def value_grad(s: jax.Array, idx: np.ndarray, *args: Any) -> Any:  # noqa: ANN401
+            (v, status), g = vg(s, *args)
+            return v, g[jnp.asarray(idx)], status
+
     return value_grad, jax.jit(mse)
 
 
@@ -374,7 +392,8 @@ class TrajectoryLoss:
     cases
         The flights of the loss.
     mode
-        ``"forward"``: one ``jax.jvp`` per tuned gain (the only mode so far).
+        ``"forward"``: one ``jax.jvp`` per tuned gain; ``"reverse"``: one backward sweep
+        (``jax.value_and_grad``) for all of them (same values to round-off).
     """
 
     def __init__(
@@ -553,7 +572,7 @@ def tune_trajectory(
     margin_config
         Rates and delay of the linearisation (default: the first case's config).
     mode
-        ``"forward"``: one ``jax.jvp`` per tuned gain (the only mode so far).
+        ``"forward"`` or ``"reverse"`` (:class:`TrajectoryLoss`).
     max_backtracks
         Halvings of a rejected update before it is dropped.
     project
