@@ -1,6 +1,7 @@
 """Benchmark of the tuners (run by hand; prints medians).
 
     .venv/bin/python benchmarks/bench_tuning.py [--repeat N] [--repeat-slow M] [--only thesis|sim]
+                                                [--profile]
 
 Thesis model (issue 4, on a 2-core machine): one two-parameter tuning (backstepping, one
 attitude axis: a1, a2) in at most 1 s; one three-parameter tuning (integral backstepping:
@@ -116,15 +117,62 @@ def sampled_benchmarks(repeat: int, repeat_slow: int) -> None:
               f"{target:g} s: {'OK' if med <= target else 'MISSED'}")  # fmt: skip
 
 
+def profile_two_parameter_tune() -> None:
+    """Print where the time of the 2-parameter sampled tune goes (cProfile, after a warm-up)."""
+    import cProfile
+    import pstats
+
+    from quadctl.controllers import get_controller
+    from quadctl.sim.config import SimConfig
+    from quadctl.tuning.sampled_tune import tune_sampled_axis
+    from quadctl.vehicle import load_vehicle
+
+    veh, bs = load_vehicle("flyart"), get_controller("backstepping")
+    ws = thesis_weights(bs.name, "attitude")
+
+    def two() -> object:
+        return tune_sampled_axis(bs, veh, bs.default_gains(), "roll", ("a1", "a2"), ws,
+                                 SimConfig())  # fmt: skip
+
+    two()
+    prof = cProfile.Profile()
+    c0 = time.process_time()
+    prof.enable()
+    r = two()
+    prof.disable()
+    cpu = time.process_time() - c0
+    stats = pstats.Stats(prof).stats  # type: ignore[attr-defined]
+
+    def cum(path: str, func: str) -> float:
+        return sum(v[3] for k, v in stats.items() if k[0].endswith(path) and k[2] == func)
+
+    total = cum("tuning/sampled_tune.py", "tune_sampled_axis")
+    parts = {
+        "linearise (jitted Jacobian of the period)": cum("tuning/linearise.py", "linearise"),
+        "frequency responses (norm grid)": cum("tuning/sampled.py", "_closed_loop_response"),
+        "stability (unstable-pole test)": cum("tuning/sampled.py", "unstable_poles"),
+        "analyses before/after (margins)": cum("tuning/sampled.py", "analyse_axes"),
+    }
+    parts["the rest (weights, optimiser, Python)"] = total - sum(parts.values())
+    print(f"profile of the 2-parameter tune ({r.n_evals} evaluations; cProfile, "
+          f"{total:.2f} s wall, {cpu:.2f} s CPU with the profiler):")  # fmt: skip
+    for what, sec in parts.items():
+        print(f"  {what:45s} {sec:6.3f} s  {100 * sec / total:5.1f} %  "
+              f"{1e3 * sec / r.n_evals:6.2f} ms per evaluation")  # fmt: skip
+
+
 def main() -> None:
     """Run each tuning ``--repeat`` times and print the median wall time."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--repeat-slow", type=int, default=3, help="runs of the 6-parameter tune")
     ap.add_argument("--only", default=None, help="thesis | sim (default: both)")
+    ap.add_argument("--profile", action="store_true", help="where the 2-parameter tune's time goes")
     args = ap.parse_args()
     print(f"cpus: {os.cpu_count()}, repeats: {args.repeat}, load average "
           f"{os.getloadavg()[0]:.1f}")  # fmt: skip
+    if args.profile:
+        profile_two_parameter_tune()
     if args.only != "thesis":
         sampled_benchmarks(args.repeat, args.repeat_slow)
     if args.only == "sim":

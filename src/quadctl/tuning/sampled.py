@@ -153,18 +153,33 @@ def nilpotent_split(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     the exact sparsity graph among such states: a permutation makes ``N`` strictly
     triangular, so ``N^k = 0`` exactly for some ``k <= len(part)``. The delay line (a
     shift register fed by the plant state) is of this kind; the plant, the motors and
-    integrators (non-zero diagonals) form the core.
+    integrators (non-zero diagonals) form the core. The split depends on the pattern
+    only; the last few are remembered.
     """
+    pattern = a != 0.0
+    key = (pattern.shape, np.packbits(pattern).tobytes())
+    hit = _SPLITS.get(key)
+    if hit is None:
+        hit = _SPLITS[key] = _nilpotent_split(pattern)
+        while len(_SPLITS) > 64:
+            _SPLITS.pop(next(iter(_SPLITS)))
+    return hit[0].copy(), hit[1].copy()
+
+
+_SPLITS: dict[tuple[Any, ...], tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _nilpotent_split(pattern: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     import scipy.sparse
     from scipy.sparse.csgraph import connected_components
 
-    cand = np.flatnonzero(np.diag(a) == 0.0)
+    cand = np.flatnonzero(~np.diag(pattern))
     if cand.size == 0:
-        return np.arange(a.shape[0]), cand
-    sub = scipy.sparse.csr_matrix(a[np.ix_(cand, cand)] != 0.0)
+        return np.arange(pattern.shape[0]), cand
+    sub = scipy.sparse.csr_matrix(pattern[np.ix_(cand, cand)])
     _, label = connected_components(sub, directed=True, connection="strong")
     nil = cand[np.bincount(label)[label] == 1]
-    return np.setdiff1d(np.arange(a.shape[0]), nil), nil
+    return np.setdiff1d(np.arange(pattern.shape[0]), nil), nil
 
 
 DENSE_CORE = 48
@@ -222,7 +237,7 @@ class _DiscreteResponse:
         if not self.dense:
             return self._hessenberg(z)
         k, n_c = self.terms.shape[0], self.n_c
-        powers = z[:, None] ** -np.arange(1.0, k + 1.0)[None, :]  # z^-(k+1)
+        powers = np.cumprod(np.broadcast_to((1.0 / z)[:, None], (z.size, k)), axis=1)  # z^-(k+1)
         s = (powers @ self.terms.reshape(k, -1)).reshape((z.size,) + self.terms.shape[1:])
         m = -(self.a_cc + s[:, :n_c, :n_c])
         idx = np.arange(n_c)
