@@ -86,3 +86,46 @@ def test_pitch_step_30deg_table_32():
     assert abs(m["steady_state_error"]) < np.radians(0.05)
     # roll and yaw stay put (decoupled axes): below 0.01 deg
     assert np.abs(np.degrees(r.euler[:, [0, 2]])).max() < 0.01
+
+
+def test_position_mode_set_point_derivatives_are_those_of_the_reference_tilt(flyart):
+    """The tilt fed to the inner loop, its rate and acceleration, along a moving reference.
+
+    reference_tilt(acc, psi) is thrust_and_tilt's set-point when the measured attitude equals
+    it (to 1e-12 rad). tilt_feedforward's rate and acceleration match central differences of
+    reference_tilt along a reference with acceleration (sin t, cos 2t, 0.3 sin t) m/s^2 and
+    yaw 0.4 t + 0.1 t^2 (h = 1e-4 s: to 1e-8 rad/s and 1e-6 rad/s^2); clipped axes get zero.
+    """
+    import dataclasses
+
+    from quadctl.controllers.euler_common import reference_tilt, thrust_and_tilt, tilt_feedforward
+    from quadctl.references import Hover
+
+    hover = Hover(pos_E=jnp.zeros(3)).at(0.0)
+
+    def ref_at(t):
+        return dataclasses.replace(
+            hover,
+            acc_E=jnp.array([jnp.sin(t), jnp.cos(2 * t), 0.3 * jnp.sin(t)]),
+            jerk_E=jnp.array([jnp.cos(t), -2 * jnp.sin(2 * t), 0.3 * jnp.cos(t)]),
+            snap_E=jnp.array([-jnp.sin(t), -4 * jnp.cos(2 * t), -0.3 * jnp.sin(t)]),
+            yaw=jnp.asarray(0.4 * t + 0.1 * t**2),
+            yaw_rate=jnp.asarray(0.4 + 0.2 * t),
+            yaw_acc=jnp.asarray(0.2),
+        )
+
+    def tilt(t):
+        r = ref_at(t)
+        return np.asarray(reference_tilt(r.acc_E, r.yaw))
+
+    h = 1e-4
+    for t in (0.3, 1.1, 2.7):
+        r = ref_at(t)
+        att = jnp.array([*tilt(t), r.yaw])
+        _, law = thrust_and_tilt(r.acc_E, att, flyart.mass, jnp.asarray(1.0))
+        np.testing.assert_allclose(law, tilt(t), rtol=0, atol=1e-12)
+        rate, acc = tilt_feedforward(r, jnp.asarray(tilt(t)), jnp.asarray(1.0))
+        np.testing.assert_allclose(rate, (tilt(t + h) - tilt(t - h)) / (2 * h), atol=1e-8)
+        np.testing.assert_allclose(acc, (tilt(t + h) - 2 * tilt(t) + tilt(t - h)) / h**2, atol=1e-6)
+        clipped = tilt_feedforward(r, jnp.asarray(tilt(t)), jnp.asarray(1e-3))
+        np.testing.assert_array_equal(np.asarray(clipped), np.zeros((2, 2)))

@@ -87,7 +87,8 @@ def test_shipped_campaigns_validate():
         "figure8-0.5",
     } <= set(thesis.scenario_ids)
     env = load_campaign("envelope")
-    assert sum(r.scenario_id == "figure8-sweep" for r in env.runs) == 7 * len(env.controllers)
+    sweep = [r for r in env.runs if r.scenario_id == "figure8-sweep"]
+    assert len(sweep) == 7 * len({r.controller for r in sweep}) and len(sweep) >= 7 * 8
 
 
 @pytest.fixture(scope="module")

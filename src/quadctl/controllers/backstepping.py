@@ -11,8 +11,10 @@ On model (3.20), V = (e1^2 + e2^2)/2 has dV/dt = -a1 e1^2 - a2 e2^2 (the thesis 
 Ixx [(1 + a1 a2) e1 + (a1 + a2) de1/dt] plus feed-forward and compensation terms.
 
 Position: :mod:`quadctl.controllers.euler_common`. In position mode the roll/pitch
-set-points come from the position law and their derivatives are taken as zero (the
-thesis does the same); yaw follows ``ref.yaw`` with its derivatives.
+set-points come from the position law, with the rate and acceleration of the tilt the
+reference asks for (:func:`~quadctl.controllers.euler_common.tilt_feedforward`; the thesis
+takes them as zero, as the feed-forward mode ``rate`` does); yaw follows ``ref.yaw`` with
+its derivatives.
 
 References
 ----------
@@ -104,7 +106,7 @@ def update(
             meas.pos_E, meas.vel_E, ref, p_first, p_second
         )
         thrust, tilt_d = thrust_and_tilt(acc_star, euler, vehicle.mass, gains.tilt_max)
-        euler_d, rate_d, acc_d = inner_setpoint(tilt_d, ref)
+        euler_d, rate_d, acc_d = inner_setpoint(tilt_d, ref, gains.tilt_max)
     moments = attitude_moments(euler, meas.omega_B, euler_d, rate_d, acc_d, a_odd, a_even, vehicle)
     wrench = jnp.concatenate([jnp.atleast_1d(jnp.asarray(thrust, float)), moments])
     wrench, status = singular_fallback(singular, wrench, vehicle)

@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import jax
 import jax.numpy as jnp
 from jax import Array
 
@@ -166,15 +167,52 @@ def position_acceleration_integral(
     return integral_backstepping_acceleration(e, e_v, xi_pos, ref.acc_E, a_first, a_second, lam)
 
 
-def inner_setpoint(tilt_d: Array, ref: Any) -> tuple[Array, Array, Array]:
+def reference_tilt(acc: Array, psi: Array) -> Array:
+    """Roll and pitch [rad] that point the thrust for the acceleration ``acc`` [m/s^2] (NED).
+
+    (3.36)-(3.40) at the set-point itself: ``f = g e3 - acc = (T/m) R e3``; with ``f'`` the
+    specific thrust turned by ``-psi``, ``sin phi = -f'_y / |f|`` and ``sin theta = f'_x /
+    (|f| cos phi)``, which is :func:`thrust_and_tilt` when the measured attitude equals it.
+    """
+    f = jnp.array([0.0, 0.0, GRAVITY]) - acc
+    c, s = jnp.cos(psi), jnp.sin(psi)
+    fx, fy = c * f[0] + s * f[1], -s * f[0] + c * f[1]
+    norm = jnp.linalg.norm(f)
+    phi = jnp.arcsin(-fy / norm)
+    return jnp.stack([phi, jnp.arcsin(fx / (norm * jnp.cos(phi)))])
+
+
+def tilt_feedforward(ref: Any, tilt_d: Array, tilt_max: Array) -> tuple[Array, Array]:  # noqa: ANN401
+    """Rate [rad/s] and acceleration [rad/s^2] of the tilt the reference asks for, (2,) each.
+
+    The time derivatives of :func:`reference_tilt` along the reference (acceleration, jerk
+    and snap; heading, yaw rate and yaw acceleration), by forward-mode differentiation:
+    the roll/pitch set-point's ``eta_dot_d``, ``eta_ddot_d`` of (3.24)-(3.30) in position
+    mode. They vanish unless the run's feed-forward mode is ``rate+acc`` (no jerk or snap
+    reaches the law otherwise, :mod:`quadctl.references.feedforward`), and on an axis whose
+    set-point is clipped at ``tilt_max``.
+    """
+
+    def rate(a: Array, psi: Array, j: Array, r: Array) -> Array:
+        return jax.jvp(reference_tilt, (a, psi), (j, r))[1]
+
+    a, psi, j, r = ref.acc_E, ref.yaw, ref.jerk_E, ref.yaw_rate
+    tilt_rate, tilt_acc = jax.jvp(rate, (a, psi, j, r), (j, r, ref.snap_E, ref.yaw_acc))
+    live = jnp.abs(tilt_d) < tilt_max
+    return jnp.where(live, tilt_rate, 0.0), jnp.where(live, tilt_acc, 0.0)
+
+
+def inner_setpoint(tilt_d: Array, ref: Any, tilt_max: Array) -> tuple[Array, Array, Array]:  # noqa: ANN401
     """(euler_d, rate_d, acc_d) of the inner loop in position mode.
 
-    Roll/pitch from the position law with their derivatives taken as zero (as the thesis does), yaw
-    from ``ref``.
+    Roll/pitch from the position law, with the rate and acceleration of the tilt the
+    reference asks for (:func:`tilt_feedforward`; the thesis takes them as zero, which the
+    feed-forward mode ``rate`` reproduces), yaw from ``ref``.
     """
+    tilt_rate, tilt_acc = tilt_feedforward(ref, tilt_d, tilt_max)
     euler_d = jnp.stack([tilt_d[0], tilt_d[1], ref.yaw])
-    rate_d = jnp.stack([0.0, 0.0, ref.yaw_rate])
-    acc_d = jnp.stack([0.0, 0.0, ref.yaw_acc])
+    rate_d = jnp.concatenate([tilt_rate, jnp.atleast_1d(ref.yaw_rate)])
+    acc_d = jnp.concatenate([tilt_acc, jnp.atleast_1d(ref.yaw_acc)])
     return euler_d, rate_d, acc_d
 
 

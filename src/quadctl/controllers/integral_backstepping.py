@@ -218,7 +218,7 @@ def cascade_update(
             meas.pos_E, meas.vel_E, ref, state.xi_pos, p_first, p_second, p_lam
         )
         thrust, tilt_d = thrust_and_tilt(acc_star, euler, vehicle.mass, gains.tilt_max)
-        euler_d, rate_d, acc_d = inner_setpoint(tilt_d, ref)
+        euler_d, rate_d, acc_d = inner_setpoint(tilt_d, ref, gains.tilt_max)
         # anti-windup: the integral's acceleration lam a' xi within the loop's authority
         pos_limit = integral_limit(
             gains.xi_pos_max, acceleration_authority(vehicle, gains.tilt_max), p_lam * p_second
