@@ -10,7 +10,10 @@ number of workers (``0``: draw in the calling process).
 
 The workers are started with ``spawn`` (never ``fork`` from a process that runs JAX);
 every task writes its own files and returns their paths, so the result is the same
-whichever process drew it.
+whichever process drew it. ``spawn`` re-imports the caller's main module, so a script that
+passes a pool with workers to :func:`~quadctl.campaigns.build_report` needs the usual
+``if __name__ == "__main__":`` guard (``quadctl campaign`` has it; ``build_report`` without
+a pool draws in the calling process).
 """
 
 from __future__ import annotations

@@ -17,7 +17,7 @@ import jinja2
 from markupsafe import Markup
 
 from quadctl.campaigns import figures as figs
-from quadctl.campaigns.drawing import DrawingPool, default_workers
+from quadctl.campaigns.drawing import DrawingPool
 from quadctl.campaigns.linear_reasons import LinearReasons
 from quadctl.campaigns.robustness import robustness_html
 from quadctl.campaigns.runpages import write_run_page
@@ -126,7 +126,7 @@ def build_report(
         Also export each run as MCAP.
     pool
         Where the figures and run pages are drawn (:class:`~quadctl.campaigns.drawing.
-        DrawingPool`); default a pool of its own (worker processes for a large campaign).
+        DrawingPool`, as ``quadctl campaign`` passes it); default this process.
 
     Returns
     -------
@@ -221,8 +221,8 @@ def draw_scenario(
 def _build_report(spec: CampaignSpec, out: Path, mcap: bool, pool: DrawingPool | None) -> Path:
     missing: dict[str, str] = {}
     metrics = load_run_metrics(out, spec, missing)
-    if pool is None:
-        with DrawingPool(default_workers(len(metrics))) as own:
+    if pool is None:  # drawn here: worker processes need the caller's `__main__` guard
+        with DrawingPool(0) as own:
             return _build_report(spec, out, mcap, own)
     reasons = LinearReasons(spec)  # failure reasons from the linearised loop, once each
     fig_dir, tab_dir = out / "figures", out / "tables"
