@@ -72,13 +72,15 @@ def main() -> None:
     ap.add_argument("--out", default=None, help="output folder (default: a new temporary one)")
     ap.add_argument("--draw-workers", default=None, help="drawing workers (default: as the CLI)")
     a = ap.parse_args()
-    tmp = tempfile.mkdtemp(prefix="quadctl-profile-")
-    os.environ["QUADCTL_CACHE_DIR"] = a.cache or os.environ.get(
-        "QUADCTL_CACHE_DIR", os.path.join(tmp, "cache")
+    tmp = None
+    if not ((a.cache or os.environ.get("QUADCTL_CACHE_DIR")) and a.out):
+        tmp = tempfile.mkdtemp(prefix="quadctl-profile-")  # kept: the output is printed
+    os.environ["QUADCTL_CACHE_DIR"] = (
+        a.cache or os.environ.get("QUADCTL_CACHE_DIR") or os.path.join(str(tmp), "cache")
     )
     if a.draw_workers is not None:
         os.environ["QUADCTL_DRAW_WORKERS"] = str(a.draw_workers)
-    out = Path(a.out or os.path.join(tmp, "out"))
+    out = Path(a.out or os.path.join(str(tmp), "out"))
     t_start, c_start = time.perf_counter(), time.process_time()
     from quadctl.core.xla_flags import apply_on_import
 
