@@ -8,8 +8,6 @@ backend.
 
 from __future__ import annotations
 
-import os
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -47,25 +45,14 @@ def file_figures() -> FileFigures:
     return FileFigures()
 
 
-def _headless() -> bool:
-    """Return True when no display is there to show a window (Linux/BSD without X/Wayland)."""
-    if sys.platform in ("win32", "darwin"):
-        return False
-    return not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
-
-
 def pyplot() -> Any:
     """Return ``matplotlib.pyplot`` for interactive use, with the user's backend.
 
-    The backend is the user's choice (``MPLBACKEND``, matplotlibrc, an earlier
-    ``matplotlib.use``); only when none was chosen and no display is there is Agg selected,
-    so a headless process never tries to open a window. Files are written with
-    :func:`file_figures` instead.
+    quadctl never chooses a backend: the user's choice (``MPLBACKEND``, matplotlibrc, an
+    earlier ``matplotlib.use``) stands, and when there is none matplotlib's own resolution
+    picks an interactive backend where a display is there and Agg where none is (a headless
+    process never tries to open a window). Files are written with :func:`file_figures`.
     """
-    import matplotlib
-
-    if "matplotlib.pyplot" not in sys.modules and _headless() and not os.environ.get("MPLBACKEND"):
-        matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     return plt
