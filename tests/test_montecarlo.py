@@ -169,10 +169,10 @@ def test_shipped_spec_loads():
     }
     # every controller with its table gains and its tuned set, each set loadable
     from quadctl.campaigns.montecarlo import _gains
-    from quadctl.controllers import controller_names
+    from quadctl.controllers import shipped_controller_names
 
     names = {c.name for c in spec.controllers}
-    assert names == set(controller_names())
+    assert names == set(shipped_controller_names())  # plugins other tests registered aside
     for name in names:
         sets = {c.label: c.gains_file for c in spec.controllers if c.name == name}
         assert sets == {f"{name}-thesis": None, f"{name}-tuned": f"{name}-tuned"}

@@ -99,6 +99,11 @@ def controller_names() -> list[str]:
     return sorted(CONTROLLERS)
 
 
+def shipped_controller_names() -> list[str]:
+    """Return the names of the controllers quadctl ships (plugins excluded), sorted."""
+    return sorted(_registry())
+
+
 def tunable_controller_names() -> list[str]:
     """Names of the registered controllers that declare tunable gains."""
     return [n for n in controller_names() if CONTROLLERS[n].tunable]
