@@ -11,7 +11,17 @@ from quadctl.sim.plots import file_figures
 from quadctl.sim.result import SimResult
 from quadctl.sim.scenarios import scenario_type
 
-_EXTRA = ("#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf")
+_EXTRA = (  # variants' colours, none of them a shipped law's (controllers' ``colour``)
+    "#e377c2",
+    "#7f7f7f",
+    "#bcbd22",
+    "#17becf",
+    "#393b79",
+    "#637939",
+    "#8c6d31",
+    "#843c39",
+    "#7b4173",
+)
 _AX = {"roll": 0, "pitch": 1, "yaw": 2}
 
 
@@ -19,14 +29,16 @@ def colour(label: str, order: list[str]) -> str:
     """Return the colour of a campaign's controller label.
 
     A label that is a registered controller's name takes the colour of its record; any
-    other label (a variant: other gains, other options) one of a palette, by its place in
-    ``order``.
+    other label (a variant: other gains, other options) one of a palette of other colours,
+    by its place among the variants of ``order`` (distinct for up to nine variants).
     """
     from quadctl.controllers import CONTROLLERS, controller_names
 
-    if label in controller_names() and CONTROLLERS[label].colour:
+    names = controller_names()
+    if label in names and CONTROLLERS[label].colour:
         return CONTROLLERS[label].colour
-    return _EXTRA[order.index(label) % len(_EXTRA)] if label in order else "#333333"
+    variants = [lb for lb in order if lb not in names]  # by place among the variants only
+    return _EXTRA[variants.index(label) % len(_EXTRA)] if label in variants else "#333333"
 
 
 def _legend_beside(ax: object, fontsize: float = 8, **kwargs: object) -> None:

@@ -48,6 +48,7 @@ table{border-collapse:collapse;margin:.6em 0;font-size:.85em;display:block;max-w
 th,td{border:1px solid #ccc;padding:.25em .5em;text-align:right}
 th{background:#f3f3f3} td:first-child,th:first-child{text-align:left}
 table.text td,table.text th{text-align:left;overflow-wrap:break-word}
+table.criteria td:first-child{white-space:nowrap}
 img{max-width:100%;border:1px solid #eee;margin:.4em 0}
 .ok{color:#1a7f37} .bad{color:#b42318} .note{color:#555;font-size:.9em}
 .agrees{color:#1a7f37;font-weight:600} .differs{color:#b42318;font-weight:600}
@@ -320,7 +321,7 @@ def _build_report(spec: CampaignSpec, out: Path, mcap: bool, pool: DrawingPool |
         {
             "spec": spec,
             "counts": sorted(counts.items(), key=lambda kv: (kv[0] != "ok", kv[0])),
-            "criteria": _table(["status", "criterion"], crit, "text"),
+            "criteria": _table(["status", "criterion"], crit, "text criteria"),
             "overrides": criteria_overrides(),
             "settings": _table(["setting", "value"], settings, "text"),
             "controllers": _table(
