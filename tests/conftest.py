@@ -27,3 +27,32 @@ def flyart():
     from quadctl.vehicle import load_vehicle
 
     return load_vehicle("flyart")
+
+
+@pytest.fixture(scope="session")
+def moving_reference():
+    """Return t -> a reference sample with acceleration (sin t, cos 2t, 0.3 sin t) m/s^2.
+
+    Its jerk and snap are the exact derivatives, its yaw 0.4 t + 0.1 t^2 rad (NED, at the
+    origin): the feed-forward tests differentiate the set-points along it.
+    """
+    import dataclasses
+
+    import jax.numpy as jnp
+
+    from quadctl.references import Hover
+
+    hover = Hover(pos_E=jnp.zeros(3)).at(0.0)
+
+    def at(t):
+        return dataclasses.replace(
+            hover,
+            acc_E=jnp.array([jnp.sin(t), jnp.cos(2 * t), 0.3 * jnp.sin(t)]),
+            jerk_E=jnp.array([jnp.cos(t), -2 * jnp.sin(2 * t), 0.3 * jnp.cos(t)]),
+            snap_E=jnp.array([-jnp.sin(t), -4 * jnp.cos(2 * t), -0.3 * jnp.sin(t)]),
+            yaw=jnp.asarray(0.4 * t + 0.1 * t**2),
+            yaw_rate=jnp.asarray(0.4 + 0.2 * t),
+            yaw_acc=jnp.asarray(0.2),
+        )
+
+    return at

@@ -88,7 +88,9 @@ def test_pitch_step_30deg_table_32():
     assert np.abs(np.degrees(r.euler[:, [0, 2]])).max() < 0.01
 
 
-def test_position_mode_set_point_derivatives_are_those_of_the_reference_tilt(flyart):
+def test_position_mode_set_point_derivatives_are_those_of_the_reference_tilt(
+    flyart, moving_reference
+):
     """The tilt fed to the inner loop, its rate and acceleration, along a moving reference.
 
     reference_tilt(acc, psi) is thrust_and_tilt's set-point when the measured attitude equals
@@ -96,23 +98,9 @@ def test_position_mode_set_point_derivatives_are_those_of_the_reference_tilt(fly
     reference_tilt along a reference with acceleration (sin t, cos 2t, 0.3 sin t) m/s^2 and
     yaw 0.4 t + 0.1 t^2 (h = 1e-4 s: to 1e-8 rad/s and 1e-6 rad/s^2); clipped axes get zero.
     """
-    import dataclasses
-
     from quadctl.controllers.euler_common import reference_tilt, thrust_and_tilt, tilt_feedforward
-    from quadctl.references import Hover
 
-    hover = Hover(pos_E=jnp.zeros(3)).at(0.0)
-
-    def ref_at(t):
-        return dataclasses.replace(
-            hover,
-            acc_E=jnp.array([jnp.sin(t), jnp.cos(2 * t), 0.3 * jnp.sin(t)]),
-            jerk_E=jnp.array([jnp.cos(t), -2 * jnp.sin(2 * t), 0.3 * jnp.cos(t)]),
-            snap_E=jnp.array([-jnp.sin(t), -4 * jnp.cos(2 * t), -0.3 * jnp.sin(t)]),
-            yaw=jnp.asarray(0.4 * t + 0.1 * t**2),
-            yaw_rate=jnp.asarray(0.4 + 0.2 * t),
-            yaw_acc=jnp.asarray(0.2),
-        )
+    ref_at = moving_reference
 
     def tilt(t):
         r = ref_at(t)

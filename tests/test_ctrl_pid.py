@@ -72,7 +72,7 @@ def test_small_angle_position_mapping(flyart):
         np.testing.assert_allclose(thrust, float(flyart.mass) * (9.81 - 0.05), atol=1e-14)
 
 
-def test_tilt_feedforward_is_the_set_points_derivatives(flyart):
+def test_tilt_feedforward_is_the_set_points_derivatives(flyart, moving_reference):
     """The fed-forward tilt rate and acceleration are d/dt and d2/dt2 of the tilt acc_d asks for.
 
     A reference with acceleration (sin t, cos 2t, 0.3 sin t) m/s^2 (jerk and snap its
@@ -82,18 +82,7 @@ def test_tilt_feedforward_is_the_set_points_derivatives(flyart):
     Clipped at tilt_max: both zero.
     """
     z3, kp = jnp.zeros(3), jnp.ones(3)
-    hover = Hover(pos_E=jnp.zeros(3)).at(0.0)
-
-    def ref_at(t):
-        return dataclasses.replace(
-            hover,
-            acc_E=jnp.array([jnp.sin(t), jnp.cos(2 * t), 0.3 * jnp.sin(t)]),
-            jerk_E=jnp.array([jnp.cos(t), -2 * jnp.sin(2 * t), 0.3 * jnp.cos(t)]),
-            snap_E=jnp.array([-jnp.sin(t), -4 * jnp.cos(2 * t), -0.3 * jnp.sin(t)]),
-            yaw=jnp.asarray(0.4 * t + 0.1 * t**2),
-            yaw_rate=jnp.asarray(0.4 + 0.2 * t),
-            yaw_acc=jnp.asarray(0.2),
-        )
+    ref_at = moving_reference
 
     def tilt(t):
         r = ref_at(t)
