@@ -372,8 +372,23 @@ def test_report_drawn_by_worker_processes_equals_the_one_drawn_here(full_run, tm
             for p in sorted(d.rglob("*"))
             if p.suffix in (".png", ".csv") and p.parent.name != "tables"
         }
-    assert sum(k.startswith("runs/") for k in drawn[0]) == 3 * len(spec.runs)  # png, png, csv
+    assert sum(k.startswith("runs/") for k in drawn[0]) == 2 * len(spec.runs)  # png, csv
     assert sum(k.startswith("figures/") for k in drawn[0]) >= 2 * len(spec.scenario_ids)
     assert drawn[0].keys() == drawn[1].keys()
     for name, data in drawn[0].items():
         assert data == drawn[1][name], name  # the same bytes whichever process drew them
+
+
+def test_run_page_figure_reused_equals_a_fresh_one(full_run, tmp_path):
+    """The run-page figure kept between runs writes the bytes a fresh figure writes."""
+    from quadctl.sim import plots
+    from quadctl.sim.result import SimResult
+
+    spec, out, _ = full_run
+    runs = [SimResult.load_npz(out / "runs" / r.run_id / "result.npz") for r in spec.runs[:3]]
+    for i, res in enumerate(runs):  # each after another run of its layout (or first)
+        plots.plot_run_page(res, tmp_path / f"reused{i}.png", 1000.0)
+    for i, res in enumerate(runs):
+        plots._RUN_PAGE_FIGURES.clear()
+        plots.plot_run_page(res, tmp_path / "fresh.png", 1000.0)
+        assert (tmp_path / "fresh.png").read_bytes() == (tmp_path / f"reused{i}.png").read_bytes()

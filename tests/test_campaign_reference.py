@@ -90,8 +90,7 @@ def test_report_embeds_the_3d_view_and_links_run_pages(flown):
         "log.mcap",
         "view3d.html",
         "gains.toml",
-        "errors.png",
-        "rotors.png",
+        "plots.png",
     ):
         assert f'"{f}"' in page and (run / f).stat().st_size > 0, f
     r = SimResult.load_npz(run / "result.npz")
@@ -161,4 +160,4 @@ def test_report_and_run_page_render_in_headless_chromium(flown):
         n_img = page.evaluate("document.images.length")
         browser.close()
     assert errors == []
-    assert n_img == 2 and broken == 0
+    assert n_img == 1 and broken == 0  # plots.png: errors above rotors

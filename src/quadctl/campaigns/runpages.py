@@ -2,10 +2,10 @@
 
 ``runs/<run_id>/index.html`` holds the run's status and metrics, the settings that made it
 (controller and every gain as flown, vehicle, scenario parameters, simulator settings),
-its tracking-error and rotor plots (``errors.png``, ``rotors.png``, as ``quadctl simulate``
-draws them), links to ``result.npz``, ``log.csv``, ``view3d.html`` and, when written,
-``log.mcap``, and the exact ``quadctl simulate`` command that flies the same run on its
-own. The gains are written to ``gains.toml`` beside the page (every value as flown), so the
+one figure of its tracking errors and rotor speeds (``plots.png``,
+:func:`quadctl.sim.plots.plot_run_page`), links to ``result.npz``, ``log.csv``,
+``view3d.html`` and, when written, ``log.mcap``, and the exact ``quadctl simulate`` command
+that flies the same run on its own. The gains are written to ``gains.toml`` beside the page (every value as flown), so the
 command does not depend on the campaign file.
 """
 
@@ -158,13 +158,13 @@ def write_run_files(
 ) -> SimResult | None:
     """Write the files a run's page links that are older than its ``result.npz``.
 
-    ``log.csv``, ``errors.png``, ``rotors.png``, ``view3d.html`` (and ``log.mcap`` if
+    ``log.csv``, ``plots.png``, ``view3d.html`` (and ``log.mcap`` if
     ``mcap``) in ``out/runs/<run_id>/``; ``vehicle`` is the campaign's vehicle, ``label``
     the run's controller label. Returns the loaded result (``None`` without one). A file
     already newer than the result is kept, so files drawn while the campaign flew are not
     drawn again by the report.
     """
-    from quadctl.sim.plots import plot_errors, plot_rotors
+    from quadctl.sim.plots import plot_run_page
     from quadctl.sim.view3d import write_view
     from quadctl.vehicle import load_vehicle
 
@@ -180,10 +180,9 @@ def write_run_files(
         from quadctl.sim.mcap_log import write_mcap
 
         write_mcap(res, d / "log.mcap")
-    if _stale(d / "errors.png", npz) or _stale(d / "rotors.png", npz):
+    if _stale(d / "plots.png", npz):
         veh = load_vehicle(vehicle)
-        plot_errors(res, d / "errors.png")
-        plot_rotors(res, d / "rotors.png", float(veh.max_rotor_speed))
+        plot_run_page(res, d / "plots.png", float(veh.max_rotor_speed))
     if _stale(d / "view3d.html", npz):
         veh = veh or load_vehicle(vehicle)
         write_view(
@@ -244,10 +243,7 @@ def write_run_page(
             if k not in ("axes", "settings_key") and not isinstance(v, dict)
         }
         parts.append(_table(("metric", "value"), [(k, _show(v)) for k, v in other.items()], "text"))
-        parts.append(
-            '<h2>Plots</h2><img src="errors.png" alt="tracking errors">'
-            '<img src="rotors.png" alt="rotors">'
-        )
+        parts.append('<h2>Plots</h2><img src="plots.png" alt="tracking errors and rotor speeds">')
         parts.append(
             "<h2>Reproduce this run alone</h2><pre>" + html.escape(shlex.join(argv)) + "</pre>"
             '<p class="note">Run from the folder the campaign was run from (the vehicle and '

@@ -229,6 +229,104 @@ def plot_rotors(result: Any, path: Path, max_rotor_speed: float | None = None) -
     return path
 
 
+class _RunPageFigure:
+    """The run-page figure of one layout, drawn once and then given each run's data.
+
+    Building the axes, their ticks and legends is most of the cost of a small figure; a
+    worker drawing many run pages keeps one figure per layout (attitude-only or position)
+    and replaces the curves, limits, event line, saturation shading and title of the last
+    run. The layout is fixed (no ``tight_layout``): the margins are sized for the labels.
+    """
+
+    ERROR_PANELS = {
+        True: (("attitude error\n(ref − response) [deg]", ("roll", "pitch", "yaw")),),
+        False: (
+            ("position error\n(response − ref) [m]", ("x (North)", "y (East)", "z (Down)")),
+            ("attitude error\n(set-point − response) [deg]", ("roll", "pitch", "yaw")),
+        ),
+    }
+
+    def __init__(self, attitude_only: bool) -> None:
+        panels = self.ERROR_PANELS[attitude_only]
+        height = 2.6 * (len(panels) + 1) + 0.5  # [in]
+        fig, axes = file_figures().subplots(len(panels) + 1, 1, figsize=(8, height), sharex=True)
+        fig.subplots_adjust(left=0.11, right=0.98, top=1 - 0.42 / height,
+                            bottom=0.45 / height, hspace=0.28)  # fmt: skip
+        self.fig, self.axes, self.curves, self.events, self.shade = fig, axes, [], [], None
+        nan = np.full(2, np.nan)
+        for ax, (ylabel, names) in zip(axes, panels):
+            self.curves.append([ax.plot(nan, nan, color=_AXIS_COLOURS[i], label=f"e_{name}")[0]
+                                for i, name in enumerate(names)])  # fmt: skip
+            ax.set_ylabel(ylabel)
+            ax.legend(fontsize=8, loc="upper right")
+        rotors = axes[-1]
+        self.curves.append([rotors.plot(nan, nan, lw=1.2, label=f"rotor {i + 1}")[0]
+                            for i in range(4)])  # fmt: skip
+        self.limit = rotors.axhline(np.nan, color="red", ls="--", lw=1, label="Ω max")
+        rotors.set_ylabel("rotor speed Ω [rad/s]")
+        rotors.set_xlabel("time [s]")
+        rotors.legend(fontsize=8, ncol=5, loc="lower right")
+        rotors.set_title("rotor speeds (red shade: mixer saturated)", fontsize=10)
+        for ax in axes:
+            ax.grid(alpha=0.3)
+            self.events.append(ax.axvline(0.0, color="red", lw=0.8, ls=":", visible=False))
+        self.title = axes[0].set_title("", fontsize=10)
+
+    def draw(self, result: Any, path: Path, max_rotor_speed: float | None, dpi: float) -> Path:
+        """Write ``path`` with this run's curves (every per-run artist replaced)."""
+        if len(self.curves) == 2:  # attitude only
+            data = [np.degrees(result.ref_euler - result.euler)]  # unwrapped: a spin grows
+        else:
+            data = [result.pos_E - result.ref_pos_E, np.degrees(result.euler_des - result.euler)]
+        data.append(np.asarray(result.rotor_speed))
+        for lines, values in zip(self.curves, data):
+            for i, line in enumerate(lines):
+                line.set_data(result.t, values[:, i])
+        limit = np.nan if max_rotor_speed is None else float(max_rotor_speed)
+        self.limit.set_ydata([limit, limit])
+        self.limit.set_visible(max_rotor_speed is not None)
+        event = bool(np.isfinite(result.t_event))
+        for line in self.events:
+            line.set_visible(event)
+            if event:
+                line.set_xdata([float(result.t_event)] * 2)
+        if self.shade is not None:
+            self.shade.remove()
+            self.shade = None
+        sat = np.asarray(result.saturation) > 0
+        if sat.any():
+            self.shade = self.axes[-1].fill_between(
+                result.t, 0, 1, where=sat, transform=self.axes[-1].get_xaxis_transform(),
+                color="red", alpha=0.08, lw=0,
+            )  # fmt: skip
+        for ax in self.axes:
+            ax.relim(visible_only=True)
+            ax.autoscale_view()
+        self.title.set_text(_title(result, "tracking errors"))
+        self.fig.savefig(path, dpi=dpi)
+        return path
+
+
+_RUN_PAGE_FIGURES: dict[bool, _RunPageFigure] = {}
+
+
+def plot_run_page(
+    result: Any, path: Path, max_rotor_speed: float | None = None, dpi: float = 100
+) -> Path:
+    """One figure of a run for its campaign page: tracking errors above rotor speeds.
+
+    Attitude-only runs: attitude error [deg]; position runs: position error [m] and the
+    attitude error to the position loop's set-point [deg]; then the rotor speeds [rad/s]
+    with the limit and the saturated intervals shaded. The event time (status not ok) is
+    marked on every panel. The figure of each layout is kept and reused in the process
+    (:class:`_RunPageFigure`); the file is the same as one drawn on a fresh figure.
+    """
+    att_only = bool(result.meta.get("config", {}).get("attitude_only", False))
+    if att_only not in _RUN_PAGE_FIGURES:
+        _RUN_PAGE_FIGURES[att_only] = _RunPageFigure(att_only)
+    return _RUN_PAGE_FIGURES[att_only].draw(result, path, max_rotor_speed, dpi)
+
+
 def plot_run(result: Any, out_dir: Path, max_rotor_speed: float | None = None) -> list[Path]:
     """All plots of a run into ``out_dir``; returns the paths written."""
     out_dir.mkdir(parents=True, exist_ok=True)
