@@ -5,8 +5,8 @@
 one figure of its tracking errors and rotor speeds (``plots.png``,
 :func:`quadctl.sim.plots.plot_run_page`), links to ``result.npz``, ``log.csv``,
 ``view3d.html`` and, when written, ``log.mcap``, and the exact ``quadctl simulate`` command
-that flies the same run on its own. The gains are written to ``gains.toml`` beside the page (every value as flown), so the
-command does not depend on the campaign file.
+that flies the same run on its own. The gains are written to ``gains.toml`` beside the page
+(every value as flown), so the command does not depend on the campaign file.
 """
 
 from __future__ import annotations
