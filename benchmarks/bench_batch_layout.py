@@ -1,15 +1,16 @@
 """Batch layout and precision at large N (run by hand), one process.
 
-    python benchmarks/bench_batch_layout.py N PRECISION CHUNKS [ROUNDS]
-    python benchmarks/bench_batch_layout.py 10000 float32 0,250,1000 3
+    python benchmarks/bench_batch_layout.py N PRECISION LAYOUTS [ROUNDS]
+    python benchmarks/bench_batch_layout.py 10000 float32 vmap-of-scan:250,vehicles-last:250 3
 
 Geometric law (Table 3.8) on ``flyart``, hover from random starts, 0.2 s at 1 kHz, log
 10 Hz, flown the way :func:`quadctl.sim.api.simulate_batch` flies it (the batch split over
-the host devices, ``QUADCTL_HOST_DEVICES``, default one per core). ``CHUNKS``: vehicles
-per device flown at a time; 0 is one ``jax.vmap`` over the whole batch, C > 0 is
-``jax.lax.map(..., batch_size=C)`` on each device, whose working set stays in cache.
-Rounds alternate over the layouts; prints vehicle-steps/s per layout (median over rounds)
-and each layout's ratio to the first, paired per round.
+the host devices, ``QUADCTL_HOST_DEVICES``, default one per core). ``LAYOUTS``: a comma list
+of ``LAYOUT:CHUNK`` (``LAYOUT`` one of :data:`quadctl.sim.api.BATCH_LAYOUTS`, default
+``vehicles-last``; ``CHUNK`` vehicles per device flown at a time, 0: all at once). Rounds
+alternate over the layouts; prints per layout the time to trace and lower the rollout,
+the first call (compile included), vehicle-steps/s (median over rounds), CPU time per
+vehicle-step (all threads) and the ratio to the first layout, paired per round.
 """
 
 import statistics
@@ -31,7 +32,10 @@ from quadctl.vehicle import load_vehicle
 
 N = int(sys.argv[1])
 prec = sys.argv[2]
-chunks = [int(c) for c in sys.argv[3].split(",")]
+layouts = []
+for item in sys.argv[3].split(","):
+    name, _, c = item.rpartition(":")
+    layouts.append((name or "vehicles-last", int(c)))
 rounds = int(sys.argv[4]) if len(sys.argv) > 4 else 3
 x64 = prec == "float64"
 jax.config.update("jax_enable_x64", x64)
@@ -46,35 +50,48 @@ cfg = SimConfig(duration=0.2, log_dt=0.1, precision=prec)
 steps = N * round(cfg.duration / cfg.dt)
 args = _as_float((x0, v, ctrl.default_gains(), Hover(), no_disturbance(), SensorNoise()), dtype)
 args = args + (jax.random.PRNGKey(0), None)
+print(f"{jax.device_count()} devices, {steps:.3g} vehicle-steps a call", flush=True)
 fns = {}
-for c in chunks:
+for lay in layouts:
+    name, c = lay
     chunk, devices = batch_layout(N, c)
     placed = _shard_batch(args, ("x0",), devices)
-    fn = compiled_rollout(ctrl, cfg, False, ("x0",), chunk, devices)
+    fn = compiled_rollout(ctrl, cfg, False, ("x0",), chunk, devices, name)
+    t0 = time.perf_counter()
+    fn.lower(*placed)
+    trace = time.perf_counter() - t0
     t0 = time.perf_counter()
     jax.block_until_ready(fn(*placed))
     first = time.perf_counter() - t0
-    print(f"chunk={c} (per device {chunk}, devices {devices}): first call {first:.1f} s")
-    fns[c] = (fn, placed)
-rates = {c: [] for c in chunks}
-for r in range(rounds):
-    order = chunks if r % 2 == 0 else chunks[::-1]
-    for c in order:
-        fn, placed = fns[c]
-        t0 = time.perf_counter()
-        out = jax.block_until_ready(fn(*placed))
-        rates[c].append(steps / (time.perf_counter() - t0))
-base = chunks[0]
-for c in chunks:
-    ratio = statistics.median(a / b for a, b in zip(rates[c], rates[base]))
-    ok = np.mean(np.asarray(fns[c][0](*fns[c][1])[0].status) == 0)
     print(
-        f"N={N} {prec} chunk={c}: {statistics.median(rates[c]):.3g} veh-steps/s, "
-        f"x{ratio:.2f} of chunk={base} (paired), ok fraction {ok:.2f}",
+        f"{name}:{c} (per device {chunk}, devices {devices}): trace+lower {trace:.2f} s, "
+        f"first call {first:.1f} s",
+        flush=True,
+    )
+    fns[lay] = (fn, placed)
+rates = {lay: [] for lay in layouts}
+cpu = {lay: [] for lay in layouts}
+for r in range(rounds):
+    order = layouts if r % 2 == 0 else layouts[::-1]
+    for lay in order:
+        fn, placed = fns[lay]
+        t0, p0 = time.perf_counter(), time.process_time()
+        jax.block_until_ready(fn(*placed))
+        rates[lay].append(steps / (time.perf_counter() - t0))
+        cpu[lay].append((time.process_time() - p0) / steps)
+base = layouts[0]
+print(f"\n| layout:chunk | vehicle-steps/s | CPU us/vehicle-step | vs {base[0]}:{base[1]} | ok |")
+print("|---|---|---|---|---|")
+for lay in layouts:
+    ratio = statistics.median(a / b for a, b in zip(rates[lay], rates[base]))
+    ok = np.mean(np.asarray(fns[lay][0](*fns[lay][1])[0].status) == 0)
+    print(
+        f"| {lay[0]}:{lay[1]} | {statistics.median(rates[lay]):.3g} | "
+        f"{1e6 * statistics.median(cpu[lay]):.3f} | x{ratio:.2f} | {ok:.2f} |",
         flush=True,
     )
 best = max(statistics.median(r) for r in rates.values())
 print(
-    f"target >= 4M vehicle-steps/s at N = 10,000: best layout {best:.3g} "
+    f"\nN={N} {prec}: target >= 4M vehicle-steps/s at N = 10,000: best layout {best:.3g} "
     f"({'met' if N == 10000 and best >= 4e6 else 'missed' if N == 10000 else 'N is not 10,000'})"
 )

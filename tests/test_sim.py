@@ -91,6 +91,42 @@ def test_chunked_batch_equals_one_vmap(flyart):
     assert not np.allclose(whole.pos_E[0], whole.pos_E[-1])  # the vehicles differ
 
 
+def test_batched_layouts_equal_vmap_of_the_rollout(flyart):
+    """The vectorised step inside one scan (both layouts, chunked) = vmap of the rollout.
+
+    The reference is ``jax.vmap`` of the single-vehicle rollout; batched starts, noise
+    seeds and gains, a decimated log (10 periods a sample): equal to 1e-12 m (x64).
+    """
+    from quadctl.controllers import get_controller
+    from quadctl.dynamics.rigid_body import no_disturbance
+    from quadctl.sensors.sensors import SensorNoise
+    from quadctl.sim.api import compiled_rollout
+
+    n = 5
+    ctrl = get_controller("backstepping")
+    cfg = SimConfig(duration=0.1, log_dt=0.01)
+    noise = SensorNoise(pos_std=np.float64(0.01), gyro_bias_std=np.float64(0.02))
+    batched = ("gains", "key", "x0")
+    with jax.enable_x64(True):
+        x0 = jax.vmap(lambda z: hover_state(flyart, pos_E=jnp.array([0.1, 0.0, z])))(
+            jnp.linspace(-2.0, -1.5, n)
+        )
+        gains = _stack([BacksteppingGains(a1=np.float64(a)) for a in np.linspace(2.0, 6.0, n)])
+        keys = jax.vmap(jax.random.PRNGKey)(jnp.arange(n))
+        args = (x0, flyart, gains, Hover(), no_disturbance(), noise, keys, None)
+        ref_carry, ref_log = compiled_rollout(ctrl, cfg, True, batched, 0, 1, "vmap-of-scan")(*args)
+        for layout, chunk in (("vehicles-first", 2), ("vehicles-last", 0)):
+            carry, log = compiled_rollout(ctrl, cfg, True, batched, chunk, 1, layout)(*args)
+            assert log.x.pos_E.shape == ref_log.x.pos_E.shape == (n, 10, 3)
+            np.testing.assert_allclose(log.x.pos_E, ref_log.x.pos_E, atol=1e-12, rtol=0)
+            np.testing.assert_allclose(log.meas.pos_E, ref_log.meas.pos_E, atol=1e-12, rtol=0)
+            np.testing.assert_allclose(log.wrench, ref_log.wrench, atol=1e-9, rtol=0)
+            np.testing.assert_array_equal(log.t, ref_log.t)
+            np.testing.assert_array_equal(carry.status, ref_carry.status)
+            np.testing.assert_array_equal(carry.step, ref_carry.step)
+    assert not np.allclose(ref_log.meas.pos_E[0], ref_log.meas.pos_E[1])  # the runs differ
+
+
 def test_decimated_log_samples_the_same_run():
     ref = AttitudeStep(amplitude=np.array([0.0, 0.3, 0.0]))
     full = simulate(

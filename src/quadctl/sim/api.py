@@ -27,7 +27,7 @@ from quadctl.dynamics.state import PlantState, flying_start
 from quadctl.sensors.sensors import SensorNoise
 from quadctl.sim.assess import DEFAULT_CRITERIA, ControlCriteria, with_assessment
 from quadctl.sim.config import SimConfig, check_work
-from quadctl.sim.loop import build_rollout
+from quadctl.sim.loop import build_batched_rollout, build_rollout
 from quadctl.sim.perturbation import Perturbation, with_dryden
 from quadctl.sim.result import SimResult
 from quadctl.vehicle.params import VehicleParams, list_presets, load_vehicle
@@ -38,9 +38,18 @@ _ARGS = ("x0", "vehicle", "gains", "reference", "disturbance", "noise", "key", "
 DEFAULT_CHUNK = 250
 """Vehicles per device flown at a time by :func:`simulate_batch` (``chunk=None``).
 
-A batch larger than this is flown as a loop over chunks of this many vehicles (``jax.lax.map`` with
-``batch_size``) whose working set stays in the CPU's cache, instead of one ``vmap`` over the
-whole batch. docs/benchmarks.md ("Batch layout") has the measurement behind the value."""
+A batch larger than this is flown as a loop over chunks of this many vehicles (``jax.lax.map``
+over chunks, each one scan over time of the vectorised step) whose working set stays in the
+CPU's cache, instead of all vehicles at once. docs/benchmarks.md ("Batch layout") has the measurement behind the value."""
+
+
+BATCH_LAYOUTS = ("vehicles-first", "vehicles-last", "vmap-of-scan")
+"""How a batch is laid out (:func:`compiled_rollout`): one scan over time whose step is
+vectorised over the vehicles, held on the last (contiguous) or first axis of every carried
+array (:func:`quadctl.sim.loop.build_batched_rollout`); or ``jax.vmap`` of the whole
+single-vehicle rollout (the reference the others are tested against). The first is the
+default: JAX's batching rules move the vehicle axis to the front of most operations
+anyway, so the vehicles-last carry costs transposes (docs/benchmarks.md, "Batch layout")."""
 
 
 @functools.lru_cache(maxsize=64)
@@ -51,43 +60,79 @@ def compiled_rollout(
     batched: tuple[str, ...] = (),
     chunk: int = 0,
     devices: int = 1,
+    layout: str = "vehicles-first",
 ) -> Any:
     """Return the jitted rollout for a controller and config, vectorised over ``batched`` args.
 
     ``batched`` names which of ``x0, vehicle, gains, reference, disturbance, noise, key,
     perturbation`` carry a leading batch axis. ``chunk > 0`` flies the batch (each device's
-    share of it) ``chunk`` vehicles at a time (``jax.lax.map``); ``0`` is one ``jax.vmap``
-    over all. The caller places the arguments split over ``devices`` local devices (see
-    :func:`_shard_batch`); a chunked batch then runs one loop per device (``jax.shard_map``).
-    Cached: a second call with the same settings reuses the compiled function (JAX compiles
-    once per new argument shape).
+    share of it) ``chunk`` vehicles at a time (a ``jax.lax.map`` over chunks); ``0`` flies it
+    all at once. ``layout``: one of :data:`BATCH_LAYOUTS`. The caller places the arguments
+    split over ``devices`` local devices (see :func:`_shard_batch`); the batch then runs one
+    share per device (``jax.shard_map``). Cached: a second call with the same settings
+    reuses the compiled function (JAX compiles once per new argument shape).
     """
     from quadctl.core.compilation_cache import enable_compilation_cache
 
     enable_compilation_cache()  # before the first compilation (opt-out: QUADCTL_CACHE_DIR=off)
-    fn = build_rollout(controller, cfg, with_noise)
-    if batched:
-        unknown = set(batched) - set(_ARGS)
-        if unknown:
-            raise QuadctlError(f"cannot batch over {sorted(unknown)}; choose from {_ARGS}")
-        fn = _vectorised(fn, tuple(a in batched for a in _ARGS), chunk)
-        if devices > 1 and chunk > 0:  # one vmap is split over the devices by XLA itself
-            fn = _per_device(fn, tuple(a in batched for a in _ARGS), devices)
+    if not batched:
+        return jax.jit(build_rollout(controller, cfg, with_noise))
+    unknown = set(batched) - set(_ARGS)
+    if unknown:
+        raise QuadctlError(f"cannot batch over {sorted(unknown)}; choose from {_ARGS}")
+    if layout not in BATCH_LAYOUTS:
+        raise QuadctlError(f"unknown batch layout {layout!r}; choose from {BATCH_LAYOUTS}")
+    is_batched = tuple(a in batched for a in _ARGS)
+    if layout == "vmap-of-scan":
+        fn = jax.vmap(
+            build_rollout(controller, cfg, with_noise),
+            in_axes=tuple(0 if b else None for b in is_batched),
+        )
+    else:
+        fn = build_batched_rollout(
+            controller, cfg, with_noise, is_batched, vehicles_last=layout == "vehicles-last"
+        )
+    fn = _chunked(fn, is_batched, chunk)
+    if devices > 1:
+        fn = _per_device(fn, is_batched, devices)
     return jax.jit(fn)
 
 
-def _vectorised(fn: Any, is_batched: tuple[bool, ...], chunk: int) -> Any:
-    """``fn`` over a leading batch axis of the arguments flagged in ``is_batched``."""
+def _chunked(fn: Any, is_batched: tuple[bool, ...], chunk: int) -> Any:
+    """``fn`` (batched) flown ``chunk`` vehicles at a time: a ``jax.lax.map`` over chunks.
+
+    A batch of ``n`` becomes ``ceil(n / chunk)`` chunks of equal size, the last padded with
+    copies of the last vehicle (flown and dropped); ``chunk <= 0``: ``fn`` itself.
+    """
     if chunk <= 0:
-        return jax.vmap(fn, in_axes=tuple(0 if b else None for b in is_batched))
+        return fn
 
     def chunked(*args: Any) -> Any:
+        n = next(
+            int(np.shape(leaf)[0])
+            for a, b in zip(args, is_batched)
+            if b
+            for leaf in jax.tree_util.tree_leaves(a)
+        )
+        count = -(-n // chunk)
+        size = -(-n // count)
+        pad = count * size - n
+        if count == 1:
+            return fn(*args)
+
+        def split(a: Any) -> Any:
+            if pad:
+                a = jnp.concatenate([a, jnp.broadcast_to(a[-1:], (pad,) + a.shape[1:])])
+            return a.reshape((count, size) + a.shape[1:])
+
+        chunks = tuple(jax.tree_util.tree_map(split, a) for a, b in zip(args, is_batched) if b)
+
         def one(batch_args: tuple[Any, ...]) -> Any:
             it = iter(batch_args)
             return fn(*(next(it) if b else a for a, b in zip(args, is_batched)))
 
-        batch_args = tuple(a for a, b in zip(args, is_batched) if b)
-        return jax.lax.map(one, batch_args, batch_size=chunk)
+        out = jax.lax.map(one, chunks)
+        return jax.tree_util.tree_map(lambda a: a.reshape((count * size,) + a.shape[2:])[:n], out)
 
     return chunked
 
@@ -478,8 +523,8 @@ def simulate_batch(
     as in :func:`simulate` (``criteria=False`` skips that, for callers that cut the runs
     to shorter durations first and judge them then, as campaigns do). The batch is split
     evenly over the local devices when its size divides over them; ``chunk`` vehicles per
-    device are flown at a time (default :data:`DEFAULT_CHUNK`; ``0``: all at once, one
-    ``vmap``). Chunks change the numbers only at round-off (tested to 1e-12).
+    device are flown at a time (default :data:`DEFAULT_CHUNK`; ``0``: all at once).
+    Chunks change the numbers only at round-off (tested to 1e-12).
     """
     ctrl, veh, g = _prepare(controller, vehicle, gains)
     cfg = config or SimConfig()

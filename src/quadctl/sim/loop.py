@@ -344,6 +344,48 @@ def perturbation_env(
     return (pert, disc), aux
 
 
+def _flat_record(rec: LogRecord, unravel_box: list[Any]) -> tuple[Array, Array]:
+    """Return ``(row, saturation)``: the record as one flat row (its saturation zeroed).
+
+    XLA:CPU pays per output buffer and step, so one concatenated row is much cheaper than
+    one buffer per logged leaf; the saturation is returned apart, to be averaged over the
+    log interval. ``unravel_box`` receives the function that rebuilds the record.
+    """
+    flat, unravel = ravel_pytree(rec._replace(saturation=jnp.zeros_like(rec.saturation)))
+    unravel_box[:] = [unravel]
+    return flat, rec.saturation
+
+
+def logged_block(step: Any, log_every: int) -> Any:
+    """Return ``block(carry, _) -> (carry, (row, saturation_sum))`` for ``lax.scan``.
+
+    ``step(carry) -> (carry, row, saturation)`` advances one control period. The block
+    runs ``log_every`` periods in one ``fori_loop`` and keeps the first period's row and
+    the sum of the saturations: ONE traced and compiled copy of the period (peeling the
+    first period off the loop would compile it twice). The row's shape comes from the same
+    trace (``step`` is wrapped in ``jax.jit``, whose trace cache answers the second call).
+    """
+    step = jax.jit(step)
+
+    def block(c: Any, _: Any) -> tuple[Any, tuple[Array, Array]]:
+        if log_every == 1:
+            c, row, sat = step(c)
+            return c, (row, sat)
+        _, row_like, sat_like = jax.eval_shape(step, c)
+
+        def body(i: Any, cs: tuple[Any, Array, Array]) -> tuple[Any, Array, Array]:
+            cc, first, sat_sum = cs
+            cc, row, sat = step(cc)
+            return cc, jnp.where(i == 0, row, first), sat_sum + sat
+
+        first0 = jnp.zeros(row_like.shape, row_like.dtype)
+        sat0 = jnp.zeros(sat_like.shape, sat_like.dtype)
+        c, first, sat_sum = jax.lax.fori_loop(0, log_every, body, (c, first0, sat0))
+        return c, (first, sat_sum)
+
+    return block
+
+
 def build_rollout(
     controller: Controller, cfg: SimConfig, with_noise: bool, checkpoint: bool = False
 ) -> Any:
@@ -381,29 +423,16 @@ def build_rollout(
             bias = (jnp.zeros(3), jnp.zeros(3))
         c0 = initial_carry(controller, cfg, x0, vehicle, gains, key, bias, aux0)
 
-        unravel_box: list[Any] = []  # filled while the scan body is traced (once)
-
-        def block(c: Carry, _: Any) -> tuple[Carry, Array]:
+        def step(c: Carry) -> tuple[Carry, Array, Array]:
             c, rec = tick(c, vehicle, gains, reference, dist, noise, env)
-            if cfg.log_every > 1:
-                sat0 = rec.saturation
+            return c, *_flat_record(rec, unravel_box)
 
-                def body(i: Any, cs: tuple[Carry, Array]) -> tuple[Carry, Array]:
-                    cc, s = cs
-                    cc, r = tick(cc, vehicle, gains, reference, dist, noise, env)
-                    return cc, s + r.saturation
-
-                c, sat = jax.lax.fori_loop(1, cfg.log_every, body, (c, sat0))
-                rec = rec._replace(saturation=sat / cfg.log_every)
-            # One flat row per sample: XLA:CPU pays per output buffer and step, so a
-            # single concatenated row is much cheaper than one buffer per logged leaf.
-            flat, unravel = ravel_pytree(rec)
-            unravel_box[:] = [unravel]
-            return c, flat
-
+        unravel_box: list[Any] = []  # filled while the period is traced (once)
+        block = logged_block(step, cfg.log_every)
         body = jax.checkpoint(block) if checkpoint else block
-        carry, rows = jax.lax.scan(body, c0, None, length=cfg.n_log)
-        return carry, jax.vmap(unravel_box[0])(rows)
+        carry, (rows, sat) = jax.lax.scan(body, c0, None, length=cfg.n_log)
+        log = jax.vmap(unravel_box[0])(rows)
+        return carry, log._replace(saturation=sat / cfg.log_every)
 
     return rollout
 
@@ -411,3 +440,103 @@ def build_rollout(
 def default_noise() -> SensorNoise:
     """Noise-free sensors (the thesis scenarios)."""
     return SensorNoise()
+
+
+def build_batched_rollout(
+    controller: Controller,
+    cfg: SimConfig,
+    with_noise: bool,
+    is_batched: tuple[bool, ...],
+    vehicles_last: bool = False,
+) -> Any:
+    """Return the rollout of :func:`build_rollout` over a batch of vehicles.
+
+    Same arguments (``x0, vehicle, gains, reference, disturbance, noise, key,
+    perturbation``); those flagged in ``is_batched`` carry a leading batch axis. Same result
+    as ``jax.vmap`` of :func:`build_rollout` (final ``Carry`` leaves ``(B, ...)``, log leaves
+    ``(B, n_log, ...)``), computed differently: ONE scan over time whose body is the period
+    (:func:`build_period`) vectorised over the vehicles (``jax.vmap`` of the step inside the
+    scan, not of the scan), so JAX batches the step once instead of a whole scan per
+    fixed-point iteration over the carry. The step counter is shared by the batch (not
+    batched): the reference, the delay line's slot and the log time are computed once per
+    step for all vehicles. ``vehicles_last``: the carry and the batched inputs hold the
+    vehicles on their last (contiguous) axis, so each component of a 3-vector is one
+    contiguous row of the batch (docs/benchmarks.md, "Batch layout").
+    """
+    tick = build_period(controller, cfg, with_noise)
+    ax = -1 if vehicles_last else 0
+
+    def rollout(*args: Any) -> tuple[Carry, LogRecord]:
+        x0, vehicle, gains, reference, dist, noise, key, perturbation = args
+        size = next(
+            int(jnp.shape(leaf)[0])
+            for a, b in zip(args, is_batched)
+            if b
+            for leaf in jax.tree_util.tree_leaves(a)
+        )
+        if vehicles_last:  # once per rollout: every batched input vehicle-last
+            args = tuple(
+                jax.tree_util.tree_map(lambda a: jnp.moveaxis(a, 0, -1), a) if b else a
+                for a, b in zip(args, is_batched)
+            )
+            x0, vehicle, gains, reference, dist, noise, key, perturbation = args
+        axes = tuple(ax if b else None for b in is_batched)
+        x_ax, veh_ax, gains_ax, ref_ax, dist_ax, noise_ax, key_ax, pert_ax = axes
+        vehicle = (
+            jax.vmap(prepare_vehicle, in_axes=veh_ax, out_axes=veh_ax)(vehicle)
+            if is_batched[1]
+            else prepare_vehicle(vehicle)
+        )
+
+        def setup(x0: Any, vehicle: Any, gains: Any, noise: Any, key: Array, pert: Any) -> Carry:
+            _, aux0 = perturbation_env(pert, cfg, key, x0)
+            if with_noise:
+                key, kb1, kb2 = jax.random.split(key, 3)
+                bias = (
+                    noise.gyro_bias_std * jax.random.normal(kb1, (3,)),
+                    noise.att_bias_std * jax.random.normal(kb2, (3,)),
+                )
+            else:
+                bias = (jnp.zeros(3), jnp.zeros(3))
+            return initial_carry(controller, cfg, x0, vehicle, gains, key, bias, aux0)
+
+        c0 = jax.vmap(
+            setup,
+            in_axes=(x_ax, veh_ax, gains_ax, noise_ax, key_ax, pert_ax),
+            out_axes=ax,
+            axis_size=size,
+        )(x0, vehicle, gains, noise, key, perturbation)
+        c0 = c0._replace(step=jnp.int32(0))  # shared by the whole batch
+        carry_ax = c0._replace(**{f: ax for f in Carry._fields if f != "step"}, step=None)
+        pert = Perturbation() if perturbation is None else perturbation
+        env = (pert, pert.dryden)
+        unravel_box: list[Any] = []  # filled while the period is traced (once)
+
+        def one(c: Carry, veh: Any, g: Any, ref: Any, d: Any, n: Any, e: Any) -> Any:
+            c, rec = tick(c, veh, g, ref, d, n, e)
+            return c, *_flat_record(rec, unravel_box)
+
+        vtick = jax.vmap(
+            one,
+            in_axes=(carry_ax, veh_ax, gains_ax, ref_ax, dist_ax, noise_ax, (pert_ax, pert_ax)),
+            out_axes=(carry_ax, 0, 0),
+        )
+        block = logged_block(
+            lambda c: vtick(c, vehicle, gains, reference, dist, noise, env), cfg.log_every
+        )
+        carry, (rows, sat) = jax.lax.scan(block, c0, None, length=cfg.n_log)
+        unravel = jax.vmap(jax.vmap(unravel_box[0]))
+        log = unravel(jnp.swapaxes(rows, 0, 1))
+        log = log._replace(saturation=jnp.swapaxes(sat, 0, 1) / cfg.log_every)
+        carry = carry._replace(step=jnp.broadcast_to(carry.step, (size,)))
+        if vehicles_last:
+            carry = carry._replace(
+                **{
+                    f: jax.tree_util.tree_map(lambda a: jnp.moveaxis(a, -1, 0), getattr(carry, f))
+                    for f in Carry._fields
+                    if f != "step"
+                }
+            )
+        return carry, log
+
+    return rollout
