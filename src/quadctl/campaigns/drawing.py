@@ -8,12 +8,15 @@ reasons. Small campaigns (fewer than :data:`MIN_RUNS` runs) draw in the calling 
 where starting workers would cost more than it saves. ``QUADCTL_DRAW_WORKERS`` sets the
 number of workers (``0``: draw in the calling process).
 
-The workers are started with ``spawn`` (never ``fork`` from a process that runs JAX);
-every task writes its own files and returns their paths, so the result is the same
-whichever process drew it. ``spawn`` re-imports the caller's main module, so a script that
-passes a pool with workers to :func:`~quadctl.campaigns.build_report` needs the usual
-``if __name__ == "__main__":`` guard (``quadctl campaign`` has it; ``build_report`` without
-a pool draws in the calling process).
+The workers are forked from a ``forkserver`` process that has imported the drawing
+modules (:data:`PRELOAD`, about 3 s of CPU, paid once instead of once per worker), never
+``fork`` ed from a process that runs JAX; where there is no ``forkserver``, they are
+started with ``spawn``. Every task writes its own files and returns their paths, so the
+result is the same whichever process drew it. ``spawn`` re-imports the caller's main
+module, so a script that passes a pool with workers to
+:func:`~quadctl.campaigns.build_report` needs the usual ``if __name__ == "__main__":``
+guard (``quadctl campaign`` has it; ``build_report`` without a pool draws in the calling
+process).
 """
 
 from __future__ import annotations
@@ -40,12 +43,48 @@ def default_workers(runs: int) -> int:
     return 0 if runs < MIN_RUNS else min(os.cpu_count() or 1, 4)
 
 
-def _warm_up() -> None:
-    """Import what the drawing tasks use (run once per worker, while the flights go on)."""
-    import matplotlib.figure  # noqa: F401
+PRELOAD = (
+    "matplotlib.figure",
+    "matplotlib.backends.backend_agg",
+    "quadctl.campaigns.figures",
+    "quadctl.campaigns.runpages",
+    "quadctl.sim.plots",
+    "quadctl.sim.view3d",
+    "quadctl.vehicle",
+)
+"""Modules the drawing tasks use, imported by the fork server (or by each spawned worker)."""
 
-    import quadctl.campaigns.figures  # noqa: F401
-    import quadctl.campaigns.runpages  # noqa: F401
+
+def _warm_up() -> None:
+    """Import what the drawing tasks use (once per worker, while the flights go on)."""
+    import importlib
+
+    for name in PRELOAD:
+        importlib.import_module(name)
+
+
+def _context() -> Any:
+    """Return the multiprocessing context of the workers: a preloaded fork server, or spawn."""
+    import multiprocessing as mp
+
+    if "forkserver" not in mp.get_all_start_methods():
+        return mp.get_context("spawn")
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(list(PRELOAD))  # read when the server starts (once a process)
+    return ctx
+
+
+def _stop_fork_server() -> None:
+    """Stop the fork server and wait for it (its CPU time then counts as this process's).
+
+    The server outlives the pool otherwise (until this process exits, unwaited), and the
+    time of the workers it forked would show in no parent's accounting.
+    """
+    from multiprocessing import forkserver
+
+    stop = getattr(getattr(forkserver, "_forkserver", None), "_stop", None)
+    if stop is not None:  # CPython's own stop (closes the server's socket, waits for it)
+        stop()
 
 
 class DrawingPool:
@@ -63,11 +102,7 @@ class DrawingPool:
     def __enter__(self) -> DrawingPool:
         """Start the workers (each imports the drawing modules at once)."""
         if self.workers > 0:
-            import multiprocessing as mp
-
-            self._pool = ProcessPoolExecutor(
-                max_workers=self.workers, mp_context=mp.get_context("spawn")
-            )
+            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=_context())
             for _ in range(self.workers):  # start and import now, beside the flights
                 self._pool.submit(_warm_up)
         return self
@@ -77,6 +112,7 @@ class DrawingPool:
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=exc[0] is not None)
             self._pool = None
+            _stop_fork_server()
 
     def drain(self) -> None:
         """Wait until every task submitted so far has finished (its errors are not raised)."""

@@ -41,19 +41,49 @@ def colour(label: str, order: list[str]) -> str:
     return _EXTRA[variants.index(label) % len(_EXTRA)] if label in variants else "#333333"
 
 
-def _legend_beside(ax: object, fontsize: float = 8, **kwargs: object) -> None:
-    """Put the legend of ``ax`` to the right of it, outside the plotting area.
+def _legend_beside(ax: object, fontsize: float = 8, **kwargs: object) -> object:
+    """Put the legend of ``ax`` to the right of it, outside the plotting area; return it.
 
     A legend inside the axes hides the curves it names (with ten controllers or more it
-    covers half a step response); ``tight_layout`` then shrinks the axes to make room.
+    covers half a step response); :func:`_fixed_layout` then leaves room for it.
     """
-    ax.legend(  # type: ignore[attr-defined]
+    return ax.legend(  # type: ignore[attr-defined]
         loc="upper left",
         bbox_to_anchor=(1.01, 1.0),
         borderaxespad=0.0,
         fontsize=fontsize,
         frameon=False,
         **kwargs,
+    )
+
+
+MARGINS_IN = {"left": 0.8, "right": 0.2, "top": 0.4, "bottom": 0.55}
+"""Fixed figure margins [in]: tick labels and axis labels (left, bottom), the title (top)."""
+
+
+def _fixed_layout(
+    fig: object, legend: object = None, hspace: float = 0.12, wspace: float = 0.2
+) -> None:
+    """Place the axes with fixed margins [in] and room on the right for ``legend``.
+
+    Instead of ``tight_layout``, which lays out and measures every tick label of every axes
+    (about as long as drawing the figure), only the legend beside the axes is measured:
+    its width [in] is added to the right margin.
+    """
+    width, height = fig.get_size_inches()  # type: ignore[attr-defined]
+    right = MARGINS_IN["right"]
+    if legend is not None:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+        renderer = FigureCanvasAgg(fig).get_renderer()  # type: ignore[arg-type]
+        right += legend.get_window_extent(renderer).width / fig.dpi + 0.1  # type: ignore[attr-defined]
+    fig.subplots_adjust(  # type: ignore[attr-defined]
+        left=MARGINS_IN["left"] / width,
+        right=1.0 - right / width,
+        top=1.0 - MARGINS_IN["top"] / height,
+        bottom=MARGINS_IN["bottom"] / height,
+        hspace=hspace,
+        wspace=wspace,
     )
 
 
@@ -108,10 +138,10 @@ def attitude_figures(
         _clip_to_reference(ax, refs)
         ax.set_ylabel(f"{an} [deg]")
         ax.grid(alpha=0.3)
-    _legend_beside(axs[0, 0])
+    leg = _legend_beside(axs[0, 0])
     axs[-1, 0].set_xlabel("time [s]")
     axs[0, 0].set_title(f"{stem}: response against reference", fontsize=10)
-    fig.tight_layout()
+    _fixed_layout(fig, leg)
     p = out / f"{stem}_response.png"
     fig.savefig(p, dpi=100)
     plt.close(fig)
@@ -133,10 +163,10 @@ def attitude_figures(
             )
         ax.set_ylabel(f"{an} error [deg]")
         ax.grid(alpha=0.3)
-    _legend_beside(axs[0, 0])
+    leg = _legend_beside(axs[0, 0])
     axs[-1, 0].set_xlabel("time [s]")
     axs[0, 0].set_title(f"{stem}: tracking error (reference − response)", fontsize=10)
-    fig.tight_layout()
+    _fixed_layout(fig, leg)
     p = out / f"{stem}_error.png"
     fig.savefig(p, dpi=100)
     plt.close(fig)
@@ -164,12 +194,14 @@ def trajectory_figures(runs: list[SimResult], order: list[str], out: Path, stem:
     a1.grid(alpha=0.3)
     a1.set_title(f"{stem}: plan view", fontsize=10)
     handles, labels = a1.get_legend_handles_labels()
-    _legend_beside(a2, fontsize=7, handles=handles, labels=labels)  # the plan view stays clear
+    leg = _legend_beside(
+        a2, fontsize=7, handles=handles, labels=labels
+    )  # the plan view stays clear
     a2.set_xlabel("time [s]")
     a2.set_ylabel("altitude −z [m]")
     a2.grid(alpha=0.3)
     a2.set_title("altitude", fontsize=10)
-    fig.tight_layout()
+    _fixed_layout(fig, leg, wspace=0.3)
     p1 = out / f"{stem}_xy_z.png"
     fig.savefig(p1, dpi=100)
     plt.close(fig)
@@ -193,9 +225,9 @@ def trajectory_figures(runs: list[SimResult], order: list[str], out: Path, stem:
     axs[3].set_ylabel("roll/pitch error [deg]")
     axs[3].grid(alpha=0.3)
     axs[3].set_xlabel("time [s]")
-    _legend_beside(axs[0], fontsize=7)
+    leg = _legend_beside(axs[0], fontsize=7)
     axs[0].set_title(f"{stem}: tracking errors (response − reference)", fontsize=10)
-    fig.tight_layout()
+    _fixed_layout(fig, leg)
     p2 = out / f"{stem}_errors.png"
     fig.savefig(p2, dpi=100)
     plt.close(fig)
@@ -231,12 +263,12 @@ def setpoint_figure(runs: list[SimResult], order: list[str], out: Path, stem: st
     axs[3].set_ylabel("attitude error [deg]")
     axs[3].grid(alpha=0.3)
     axs[3].set_xlabel("time [s]")
-    _legend_beside(axs[0], fontsize=7)
+    leg = _legend_beside(axs[0], fontsize=7)
     axs[0].set_title(
         f"{stem}: attitude set-point (dashed) from the position loop and response (solid)",
         fontsize=10,
     )
-    fig.tight_layout()
+    _fixed_layout(fig, leg)
     p = out / f"{stem}_setpoints.png"
     fig.savefig(p, dpi=100)
     plt.close(fig)
@@ -273,11 +305,11 @@ def sweep_figure(metrics: list[dict], order: list[str], out: Path, stem: str) ->
     ax.set_xlabel("figure-8 frequency ω [rad/s]")
     ax.set_ylabel("position RMS error [m]")
     ax.grid(alpha=0.3, which="both")
-    _legend_beside(ax)
+    leg = _legend_beside(ax)
     ax.set_title(
         f"{stem}: tracking error against frequency (× on the axis: run failed)", fontsize=10
     )
-    fig.tight_layout()
+    _fixed_layout(fig, leg)
     p = out / f"{stem}_sweep.png"
     fig.savefig(p, dpi=100)
     plt.close(fig)
@@ -303,9 +335,9 @@ def regulation_figures(
     axs[2].set_xlabel("time [s]")
     for a in axs:
         a.grid(alpha=0.3)
-    _legend_beside(axs[0])
+    leg = _legend_beside(axs[0])
     axs[0].set_title(f"{stem}: recovery", fontsize=10)
-    fig.tight_layout()
+    _fixed_layout(fig, leg)
     p = out / f"{stem}_recovery.png"
     fig.savefig(p, dpi=100)
     plt.close(fig)
