@@ -197,6 +197,14 @@ _WRENCH = slice(12, 16)
 """Where the wrench command sits in the outputs (:data:`OUTPUTS`)."""
 
 
+COMPILER_OPTIONS = {"xla_backend_optimization_level": 0}
+"""XLA options of the Jacobian's compilation. The one-period Jacobian runs once per
+linearisation (about 10 ms), so its compilation is what costs: 7-15 s of CPU per law at the
+default LLVM level, about 40 % less at level 0 (``benchmarks/bench_campaign.py``,
+docs/benchmarks.md "Campaign and compile time"); the matrices agree to round-off
+(1e-15 on entries up to 50) and the call runs as fast."""
+
+
 @functools.lru_cache(maxsize=32)
 def _jacobian_fn(controller: Controller, cfg: SimConfig) -> Any:  # noqa: ANN401
     """Jitted ``(vehicle, gains, pos_E, yaw) -> (A, B, C, D, wrench*, residual)``."""
@@ -227,7 +235,7 @@ def _jacobian_fn(controller: Controller, cfg: SimConfig) -> Any:  # noqa: ANN401
         z1, y0 = step(z0, v0)
         return a, b, c, d, y0[_WRENCH], jnp.max(jnp.abs(z1 - z0))
 
-    return jax.jit(jacobians)
+    return jax.jit(jacobians, compiler_options=COMPILER_OPTIONS)
 
 
 def linearise(
