@@ -119,12 +119,7 @@ def _safe_norm(v: Array) -> Array:
 
 def rc_from_force(A: Array, psi_d: Array) -> Array:
     """``R_c`` (3, 3) of (3.74)-(3.78): ``b3c = -A/||A||``, heading ``psi_d`` [rad]."""
-    b3 = -A / _safe_norm(A)
-    b1d = jnp.stack([jnp.cos(psi_d), jnp.sin(psi_d), 0.0 * psi_d])
-    c = jnp.cross(b3, b1d)
-    b2 = c / _safe_norm(c)
-    b1 = jnp.cross(b2, b3)
-    return jnp.stack([b1, b2, b3], axis=1)
+    return _frame(A, psi_d).R
 
 
 def _curve_derivatives(
@@ -144,21 +139,106 @@ def _curve_derivatives(
     return value, d1, d2
 
 
+def _unit(v: Array) -> tuple[Array, Array, Array]:
+    """``u = v/n``, ``n = ||v||`` floored like :func:`_safe_norm`, and whether ``n`` is above it."""
+    vv = v @ v
+    n = jnp.sqrt(jnp.maximum(vv, _NORM_FLOOR**2))
+    return v / n, n, vv > _NORM_FLOOR**2
+
+
+def _unit_rate(u: Array, n: Array, live: Array, v_dot: Array) -> tuple[Array, Array]:
+    """``du/dt``, ``dn/dt`` of :func:`_unit`: ``n_dot = u.v_dot``, ``(v_dot - u n_dot)/n``."""
+    n_dot = jnp.where(live, u @ v_dot, 0.0)
+    return (v_dot - u * n_dot) / n, n_dot
+
+
+def _unit_acc(
+    u: Array, n: Array, live: Array, u_dot: Array, n_dot: Array, v_dot: Array, v_ddot: Array
+) -> Array:
+    """``d^2u/dt^2 = (v_ddot - 2 u_dot n_dot - u n_ddot)/n``, ``n_ddot = u_dot.v_dot+u.v_ddot``."""
+    n_ddot = jnp.where(live, u_dot @ v_dot + u @ v_ddot, 0.0)
+    return (v_ddot - 2.0 * u_dot * n_dot - u * n_ddot) / n
+
+
 def _unit_derivatives(v: Array, v_dot: Array, v_ddot: Array) -> tuple[Array, Array, Array]:
     """``u = v/n``, ``du/dt``, ``d^2u/dt^2`` with ``n = ||v||`` floored like :func:`_safe_norm`.
 
     ``n_dot = u . v_dot``, ``u_dot = (v_dot - u n_dot)/n``, ``n_ddot = u_dot . v_dot + u . v_ddot``,
     ``u_ddot = (v_ddot - 2 u_dot n_dot - u n_ddot)/n`` (below the floor ``n`` is constant).
     """
-    vv = v @ v
-    live = vv > _NORM_FLOOR**2
-    n = jnp.sqrt(jnp.maximum(vv, _NORM_FLOOR**2))
-    u = v / n
-    n_dot = jnp.where(live, u @ v_dot, 0.0)
-    u_dot = (v_dot - u * n_dot) / n
-    n_ddot = jnp.where(live, u_dot @ v_dot + u @ v_ddot, 0.0)
-    u_ddot = (v_ddot - 2.0 * u_dot * n_dot - u * n_ddot) / n
-    return u, u_dot, u_ddot
+    u, n, live = _unit(v)
+    u_dot, n_dot = _unit_rate(u, n, live, v_dot)
+    return u, u_dot, _unit_acc(u, n, live, u_dot, n_dot, v_dot, v_ddot)
+
+
+class _Frame(NamedTuple):
+    """The columns of ``R_c`` (3.74)-(3.78) and what their derivatives reuse."""
+
+    b1: Array
+    b2: Array
+    b3: Array
+    b1d: Array
+    b1d_perp: Array
+    c: Array
+    n3: Array
+    n2: Array
+    live3: Array
+    live2: Array
+
+    @property
+    def R(self) -> Array:  # noqa: N802  (R_c as in the thesis)
+        return jnp.stack([self.b1, self.b2, self.b3], axis=1)
+
+
+class _FrameRate(NamedTuple):
+    """The first time derivatives of the columns of ``R_c`` and of their intermediates."""
+
+    b1: Array
+    b2: Array
+    b3: Array
+    b1d: Array
+    c: Array
+    n3: Array
+    n2: Array
+
+    @property
+    def R(self) -> Array:  # noqa: N802
+        return jnp.stack([self.b1, self.b2, self.b3], axis=1)
+
+
+def _frame(A: Array, psi: Array) -> _Frame:
+    """``R_c`` of (3.74)-(3.78) column by column: ``b3 = -A/||A||``, ``c = b3 x b1d``, ..."""
+    b3, n3, live3 = _unit(-A)
+    cs, sn = jnp.cos(psi), jnp.sin(psi)
+    zero = 0.0 * psi
+    b1d = jnp.stack([cs, sn, zero])
+    b1d_perp = jnp.stack([-sn, cs, zero])
+    c = jnp.cross(b3, b1d)
+    b2, n2, live2 = _unit(c)
+    b1 = jnp.cross(b2, b3)
+    return _Frame(b1, b2, b3, b1d, b1d_perp, c, n3, n2, live3, live2)
+
+
+def _frame_rate(fr: _Frame, A_dot: Array, psi_dot: Array) -> _FrameRate:
+    """First derivatives of :func:`_frame` along ``(A_dot, psi_dot)`` (product rule)."""
+    b3_d, n3_d = _unit_rate(fr.b3, fr.n3, fr.live3, -A_dot)
+    b1d_d = psi_dot * fr.b1d_perp
+    c_d = jnp.cross(b3_d, fr.b1d) + jnp.cross(fr.b3, b1d_d)
+    b2_d, n2_d = _unit_rate(fr.b2, fr.n2, fr.live2, c_d)
+    b1_d = jnp.cross(b2_d, fr.b3) + jnp.cross(fr.b2, b3_d)
+    return _FrameRate(b1_d, b2_d, b3_d, b1d_d, c_d, n3_d, n2_d)
+
+
+def _frame_acc(
+    fr: _Frame, fd: _FrameRate, A_dot: Array, A_ddot: Array, psi_dot: Array, psi_ddot: Array
+) -> Array:
+    """``d^2R_c/dt^2`` (3, 3) of :func:`_frame` (product rule on the first derivatives)."""
+    b3_dd = _unit_acc(fr.b3, fr.n3, fr.live3, fd.b3, fd.n3, -A_dot, -A_ddot)
+    b1d_dd = psi_ddot * fr.b1d_perp - psi_dot**2 * fr.b1d
+    c_dd = jnp.cross(b3_dd, fr.b1d) + 2.0 * jnp.cross(fd.b3, fd.b1d) + jnp.cross(fr.b3, b1d_dd)
+    b2_dd = _unit_acc(fr.b2, fr.n2, fr.live2, fd.b2, fd.n2, fd.c, c_dd)
+    b1_dd = jnp.cross(b2_dd, fr.b3) + 2.0 * jnp.cross(fd.b2, fd.b3) + jnp.cross(fr.b2, b3_dd)
+    return jnp.stack([b1_dd, b2_dd, b3_dd], axis=1)
 
 
 def rc_from_force_derivatives(
@@ -177,22 +257,9 @@ def rc_from_force_derivatives(
     R_c, R_c_dot, R_c_ddot
         (3, 3) each; columns ``b1, b2, b3`` and their derivatives [1/s, 1/s^2].
     """
-    b3, b3_d, b3_dd = _unit_derivatives(-A, -A_dot, -A_ddot)
-    cs, sn = jnp.cos(psi), jnp.sin(psi)
-    zero = 0.0 * psi
-    b1d = jnp.stack([cs, sn, zero])
-    b1d_perp = jnp.stack([-sn, cs, zero])
-    b1d_d = psi_dot * b1d_perp
-    b1d_dd = psi_ddot * b1d_perp - psi_dot**2 * b1d
-    c = jnp.cross(b3, b1d)
-    c_d = jnp.cross(b3_d, b1d) + jnp.cross(b3, b1d_d)
-    c_dd = jnp.cross(b3_dd, b1d) + 2.0 * jnp.cross(b3_d, b1d_d) + jnp.cross(b3, b1d_dd)
-    b2, b2_d, b2_dd = _unit_derivatives(c, c_d, c_dd)
-    b1 = jnp.cross(b2, b3)
-    b1_d = jnp.cross(b2_d, b3) + jnp.cross(b2, b3_d)
-    b1_dd = jnp.cross(b2_dd, b3) + 2.0 * jnp.cross(b2_d, b3_d) + jnp.cross(b2, b3_dd)
-    cols = lambda x, y, z: jnp.stack([x, y, z], axis=1)  # noqa: E731
-    return cols(b1, b2, b3), cols(b1_d, b2_d, b3_d), cols(b1_dd, b2_dd, b3_dd)
+    fr = _frame(A, psi)
+    fd = _frame_rate(fr, A_dot, psi_dot)
+    return fr.R, fd.R, _frame_acc(fr, fd, A_dot, A_ddot, psi_dot, psi_ddot)
 
 
 def frame_rates(R_c: Array, R_c_dot: Array, R_c_ddot: Array) -> tuple[Array, Array]:
@@ -302,7 +369,11 @@ def _gains(g: GeometricGains) -> tuple[Array, Array, Array, Array]:
 
 def _thrust(A: Array, psi_d: Array, R: Array, gains: GeometricGains, k_R: Array) -> Array:
     """Thrust f [N] of the chosen ``thrust_mode`` (0 thesis c(Psi)||A||, 1 projection)."""
-    R_c = rc_from_force(A, psi_d)
+    return _thrust_of(A, rc_from_force(A, psi_d), R, gains, k_R)
+
+
+def _thrust_of(A: Array, R_c: Array, R: Array, gains: GeometricGains, k_R: Array) -> Array:
+    """:func:`_thrust` with ``R_c = rc_from_force(A, psi_d)`` already computed."""
     f_thesis = thrust_scale(psi_error(R_c, R, k_R), gains.psi_max) * _safe_norm(A)  # (3.73)
     f_proj = jnp.maximum(-(A @ (R @ _e3())), 0.0)  # Lee et al. (2010)
     return jnp.where(gains.thrust_mode > 0.5, f_proj, f_thesis)
@@ -328,23 +399,21 @@ def position_command(
     e_v = meas.vel_E - ref.vel_E
     F, F_dot, F_ddot = (jnp.zeros(3),) * 3 if extra_force is None else extra_force
     A = -k_x * e_x - k_v * e_v - m * GRAVITY * _e3() + m * ref.acc_E + F  # (3.73)
-    f = _thrust(A, ref.yaw, R, gains, k_R)
+    # R_c (3.74)-(3.78) once, then its rate along (A, A_dot) gives f_dot; A_ddot needs
+    # f_dot (the jerk), then the second derivative of R_c follows, each stage reusing the
+    # last (rc_from_force_derivatives in three stages: same numbers, docs/benchmarks.md).
+    frame = _frame(A, ref.yaw)
+    R_c = frame.R
+    f = _thrust_of(A, R_c, R, gains, k_R)
     acc = GRAVITY * _e3() - (f / m) * (R @ _e3())  # model prediction (thesis D_f)
     A_dot = -k_x * e_v - k_v * (acc - ref.acc_E) + m * ref.jerk_E + F_dot
     R_dot = R @ hat(meas.omega_B)
-    # R_c and its rate along (A, A_dot) give f_dot; A_ddot needs f_dot (the jerk), then the
-    # second derivative of R_c follows. Closed form (rc_from_force_derivatives) instead of
-    # nested forward-mode: same numbers, a third of the work (docs/benchmarks.md).
-    zero3 = jnp.zeros(3)
-    R_c1, Rc_dot1, _ = rc_from_force_derivatives(
-        A, A_dot, zero3, ref.yaw, ref.yaw_rate, 0.0 * ref.yaw
-    )
-    f_dot = _thrust_rate(A, A_dot, R, R_dot, R_c1, Rc_dot1, f, gains, k_R)
+    frame_rate = _frame_rate(frame, A_dot, ref.yaw_rate)
+    Rc_dot = frame_rate.R
+    f_dot = _thrust_rate(A, A_dot, R, R_dot, R_c, Rc_dot, f, gains, k_R)
     jerk = -(f_dot * (R @ _e3()) + f * (R_dot @ _e3())) / m
     A_ddot = -k_x * (acc - ref.acc_E) - k_v * (jerk - ref.jerk_E) + m * ref.snap_E + F_ddot
-    R_c, Rc_dot, Rc_ddot = rc_from_force_derivatives(
-        A, A_dot, A_ddot, ref.yaw, ref.yaw_rate, ref.yaw_acc
-    )
+    Rc_ddot = _frame_acc(frame, frame_rate, A_dot, A_ddot, ref.yaw_rate, ref.yaw_acc)
     omega_c, omega_c_dot = frame_rates(R_c, Rc_dot, Rc_ddot)  # (3.80), corrected
     return AttitudeCommand(R_c=R_c, omega_c=omega_c, omega_c_dot=omega_c_dot, thrust=f, A=A)
 

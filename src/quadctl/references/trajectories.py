@@ -39,8 +39,10 @@ class Hover:
         t
             Time [s].
         """
-        z3 = jnp.zeros(3) + 0.0 * t
-        y = jnp.asarray(self.yaw) + 0.0 * t
+        # constant in t: inside a compiled loop XLA computes it (and e.g. cos, sin of the
+        # yaw in a law) once, outside the loop
+        z3 = jnp.zeros(3)
+        y = jnp.asarray(self.yaw)
         return Reference(
             pos_E=jnp.asarray(self.pos_E) + z3,
             vel_E=z3,
@@ -58,8 +60,8 @@ class Hover:
 
 def _along_curve(curve: Any, t: Array) -> Reference:
     """Return the reference of a curve with analytic ``derivative(t, k)`` at constant yaw."""
-    y = jnp.asarray(curve.yaw) + 0.0 * t
-    z3 = jnp.zeros(3) + 0.0 * t
+    y = jnp.asarray(curve.yaw)  # constant in t (computed once outside a compiled loop)
+    z3 = jnp.zeros(3)
     return Reference(
         pos_E=curve.derivative(t, 0),
         vel_E=curve.derivative(t, 1),
@@ -73,6 +75,15 @@ def _along_curve(curve: Any, t: Array) -> Reference:
         euler_rate=z3,
         euler_acc=z3,
     )
+
+
+def _sin_derivative(phase: Array, k: int) -> Array:
+    """``sin(phase + k pi/2)``, the k-th derivative of ``sin`` over ``w^k``, as +-sin or +-cos.
+
+    The same sine and cosine for every ``k`` (XLA computes each once per time).
+    """
+    value = jnp.sin(phase) if k % 2 == 0 else jnp.cos(phase)
+    return -value if k % 4 >= 2 else value
 
 
 @pytree_dataclass
@@ -102,11 +113,10 @@ class Figure8:
             Order of the derivative (0 is the position).
         """
         a, w = self.amplitude, self.omega
-        ph = k * jnp.pi / 2.0
-        x = a * w**k * jnp.sin(w * t + ph)
-        y = 0.5 * a * (2.0 * w) ** k * jnp.sin(2.0 * w * t + ph)
-        z = -self.altitude * (1.0 if k == 0 else 0.0) + 0.0 * t
-        return jnp.stack([x, y, jnp.asarray(z)])
+        x = a * w**k * _sin_derivative(w * t, k)
+        y = 0.5 * a * (2.0 * w) ** k * _sin_derivative(2.0 * w * t, k)
+        z = -self.altitude if k == 0 else 0.0 * self.altitude
+        return jnp.stack([x, y, jnp.broadcast_to(z, jnp.shape(x))])
 
     def at(self, t: Array) -> Reference:
         """Return the reference at time ``t`` [s].

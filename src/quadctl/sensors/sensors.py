@@ -47,14 +47,32 @@ def _as_measurement(x: PlantState) -> Measurement:
     return Measurement(pos_E=x.pos_E, vel_E=x.vel_E, quat_wxyz=x.quat_wxyz, omega_B=x.omega_B)
 
 
-def delay_init(x0: PlantState, delay_steps: int) -> Measurement:
-    """Return a delay line of ``delay_steps`` copies of the initial measurement (leading axis)."""
-    m = _as_measurement(x0)
+_ROW = (("pos_E", 0, 3), ("vel_E", 3, 6), ("quat_wxyz", 6, 10), ("omega_B", 10, 13))
+"""Where each measured quantity sits in a row of the delay line."""
+
+
+def _row(x: PlantState) -> Array:
+    """Return the measured part of ``x`` as one row (13,): position, velocity, quaternion, rates."""
+    return jnp.concatenate([x.pos_E, x.vel_E, x.quat_wxyz, x.omega_B])
+
+
+def _from_row(row: Array) -> Measurement:
+    """Return the :class:`Measurement` of a row of :func:`_row` (static slices)."""
+    return Measurement(**{name: row[a:b] for name, a, b in _ROW})
+
+
+def delay_init(x0: PlantState, delay_steps: int) -> Array:
+    """Return a delay line of ``delay_steps`` copies of the initial measurement, (d, 13).
+
+    One array, one row per slot (:func:`_row`): the ring is read and written with one
+    indexed access per step instead of one per measured quantity.
+    """
     n = max(delay_steps, 1)
-    return jax.tree_util.tree_map(lambda a: jnp.broadcast_to(a, (n,) + a.shape), m)
+    row = _row(x0)
+    return jnp.broadcast_to(row, (n,) + row.shape)
 
 
-def delay_push(line: Measurement, x: PlantState, delay_steps: int, step: Array) -> Measurement:
+def delay_push(line: Array, x: PlantState, delay_steps: int, step: Array) -> Array:
     """Store ``x``, the state of physics step ``step``, in the ring buffer.
 
     The line is a ring of ``d = delay_steps`` slots: the state of step ``j`` lives in slot
@@ -62,16 +80,12 @@ def delay_push(line: Measurement, x: PlantState, delay_steps: int, step: Array) 
     has just read. One indexed write per step instead of shifting the whole line.
     """
     if delay_steps == 0:
-        return jax.tree_util.tree_map(lambda a: a[None], _as_measurement(x))
+        return _row(x)[None]
     slot = jnp.mod(step, delay_steps)
-    return jax.tree_util.tree_map(
-        lambda buf, new: jax.lax.dynamic_update_index_in_dim(buf, new, slot, 0),
-        line,
-        _as_measurement(x),
-    )
+    return jax.lax.dynamic_update_index_in_dim(line, _row(x), slot, 0)
 
 
-def delay_output(line: Measurement, x: PlantState, delay_steps: int, step: Array) -> Measurement:
+def delay_output(line: Array, x: PlantState, delay_steps: int, step: Array) -> Measurement:
     """Return the measurement at physics step ``step``.
 
     The state of step ``step - d`` (slot ``step mod d``, the initial state before the line fills),
@@ -80,13 +94,11 @@ def delay_output(line: Measurement, x: PlantState, delay_steps: int, step: Array
     if delay_steps == 0:
         return _as_measurement(x)
     slot = jnp.mod(step, delay_steps)
-    return jax.tree_util.tree_map(
-        lambda buf: jax.lax.dynamic_index_in_dim(buf, slot, 0, keepdims=False), line
-    )
+    return _from_row(jax.lax.dynamic_index_in_dim(line, slot, 0, keepdims=False))
 
 
 def delay_read(
-    line: Measurement, x: PlantState, buffer_steps: int, delay: Array, step: Array
+    line: Array, x: PlantState, buffer_steps: int, delay: Array, step: Array
 ) -> Measurement:
     """Return the measurement ``delay`` physics steps old (a run-time int in [0, buffer_steps]).
 
@@ -94,18 +106,12 @@ def delay_read(
     step ``step``: the state of step ``step - delay`` is in slot ``(step - delay) mod D``
     (the initial state before the line fills); delay 0 is the current state.
     """
-    m = _as_measurement(x)
     if buffer_steps == 0:
-        return m
+        return _as_measurement(x)
     delay = jnp.clip(delay, 0, buffer_steps)
     slot = jnp.mod(step - delay, buffer_steps)
-    return jax.tree_util.tree_map(
-        lambda buf, now: jnp.where(
-            delay == 0, now, jax.lax.dynamic_index_in_dim(buf, slot, 0, keepdims=False)
-        ),
-        line,
-        m,
-    )
+    old = jax.lax.dynamic_index_in_dim(line, slot, 0, keepdims=False)
+    return _from_row(jnp.where(delay == 0, _row(x), old))
 
 
 def _small_rotation_quat(v: Array) -> Array:
@@ -120,7 +126,7 @@ def _quat_mul(a: Array, b: Array) -> Array:
 
 
 def measure(
-    line: Measurement,
+    line: Array,
     x: PlantState,
     delay_steps: int,
     noise: SensorNoise | None,
