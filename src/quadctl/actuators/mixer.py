@@ -34,7 +34,9 @@ from quadctl.core.conventions import GRAVITY
 def _largest_feasible_scale(base: Array, delta: Array, hi: Array) -> Array:
     """Largest s in [0, 1] with 0 <= base + s delta <= hi for every rotor (base feasible)."""
     safe = jnp.where(delta == 0.0, 1.0, delta)
-    room = jnp.where(delta > 0.0, (hi - base) / safe, jnp.where(delta < 0.0, -base / safe, jnp.inf))
+    # one division: the room to the bound the rotor moves towards, over its rate
+    moves = (delta > 0.0) | (delta < 0.0)
+    room = jnp.where(moves, jnp.where(delta > 0.0, hi - base, -base) / safe, jnp.inf)
     return jnp.clip(jnp.min(room), 0.0, 1.0)
 
 
@@ -95,14 +97,16 @@ def mix(wrench: Array, vehicle: Any, priority: str = DEFAULT_PRIORITY) -> tuple[
         w1 = w_t + s1 * w_lm
         thrust_cut = thrust != wrench[0]
     elif priority == "attitude":
-        spread = jnp.max(w_lm) - jnp.min(w_lm)
+        lo_lm, hi_lm = jnp.min(w_lm), jnp.max(w_lm)
+        spread = hi_lm - lo_lm
         # double where: the untaken branch's derivative at spread = 0 (hover) is infinite,
         # which reverse mode would multiply by a zero cotangent (NaN)
         over = spread > hi
         s1 = jnp.where(over, hi / jnp.where(over, spread, 1.0), 1.0)
         w_lm = s1 * w_lm
         c_want = wrench[0] / (4.0 * vehicle.K_T)  # collective per rotor (inv[:, 0] is uniform)
-        c = jnp.clip(c_want, -jnp.min(w_lm), hi - jnp.max(w_lm))
+        # min/max of s1 w_lm are s1 min/max of w_lm (s1 >= 0; rounding is monotonic), bit for bit
+        c = jnp.clip(c_want, -(s1 * lo_lm), hi - s1 * hi_lm)
         w1 = c + w_lm
         thrust_cut = c != c_want
     else:

@@ -42,6 +42,18 @@ def quat_wxyz_to_R(q: Array) -> Array:
     )
 
 
+def quat_wxyz_rotate(q: Array, v: Array) -> Array:
+    """``quat_wxyz_to_R(q) @ v`` without the matrix: ``v + w t + u x t``, ``t = 2 u x v``.
+
+    ``q = (w, u)``; the same expression as the matrix of :func:`quat_wxyz_to_R` for any
+    ``q`` (``I (1 - 2|u|^2) + 2 u u^T + 2 w hat(u)``), in fewer operations; equal to it to
+    round-off.
+    """
+    w, u = q[0], q[1:]
+    t = 2.0 * jnp.cross(u, v)
+    return v + w * t + jnp.cross(u, t)
+
+
 def quat_wxyz_derivative(q: Array, omega_B: Array) -> Array:
     """Time derivative of ``q`` (wxyz) for body rates ``omega_B`` [rad/s]: ``0.5 q ⊗ (0, ω)``."""
     w, x, y, z = q[0], q[1], q[2], q[3]

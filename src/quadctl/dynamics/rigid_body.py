@@ -24,7 +24,7 @@ from jax import Array
 
 from quadctl.actuators.motor import motor_derivative
 from quadctl.core.conventions import GRAVITY
-from quadctl.core.lie import quat_wxyz_derivative, quat_wxyz_to_R
+from quadctl.core.lie import quat_wxyz_derivative, quat_wxyz_rotate
 from quadctl.core.precision import float64
 from quadctl.core.pytree import pytree_dataclass
 from quadctl.dynamics.aero import aero_force_B
@@ -97,16 +97,22 @@ def plant_derivative(
         Fraction of its nominal thrust and drag torque each rotor produces, (4,) (a loss of
         effectiveness fault, :mod:`quadctl.actuators.faults`); ``None`` means all 1.
     """
-    R = quat_wxyz_to_R(x.quat_wxyz)
+    q = x.quat_wxyz
     if rotor_effectiveness is None:
         wrench = rotor_wrench(x.rotor_speed, vehicle)
     else:
         wrench = vehicle.mixer @ (rotor_effectiveness * x.rotor_speed**2)
     f_dist_E, f_dist_B, m_dist_B = disturbance.at(t)
     thrust_B = jnp.array([0.0, 0.0, -wrench[0]])  # (2.35)-(2.36): along -z_B
-    if wind_E is not None:
-        f_dist_B = f_dist_B + aero_force_B(R.T @ (x.vel_E - wind_E), x.rotor_speed, vehicle)
-    force_E = R @ (thrust_B + f_dist_B) + jnp.array([0.0, 0.0, vehicle.mass * GRAVITY]) + f_dist_E
+    if wind_E is not None:  # R^T v: the rotation of the conjugate quaternion
+        air_B = quat_wxyz_rotate(q * jnp.array([1.0, -1.0, -1.0, -1.0]), x.vel_E - wind_E)
+        f_dist_B = f_dist_B + aero_force_B(air_B, x.rotor_speed, vehicle)
+    # R v without building R (4 times per RK4 step): the same to round-off, fewer operations
+    force_E = (
+        quat_wxyz_rotate(q, thrust_B + f_dist_B)
+        + jnp.array([0.0, 0.0, vehicle.mass * GRAVITY])
+        + f_dist_E
+    )
     # Ground (4.1.1): at z >= 0 with a net downward (or zero) force, the vehicle rests.
     resting = (x.pos_E[2] >= 0.0) & (force_E[2] >= 0.0)
     acc_E = jnp.where(resting, 0.0, force_E / vehicle.mass)
