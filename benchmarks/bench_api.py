@@ -9,7 +9,9 @@ Each measurement is a fresh process that does what the README does: ``import qua
 other setting at its default (flyart, 10 ms sensor delay, default logging). Timed: the
 first call (compilation included, persistent cache off) and the median of 10 further
 calls (the whole ``simulate()``: argument checks, the compiled rollout, the result
-arrays). Variants: ``readme`` (as above), ``f32`` (``precision="float32"``), ``fast-100hz``
+arrays), and the median of 10 calls of the compiled rollout alone (to the host), whose
+difference to the whole call is ``simulate()``'s overhead (target <= 1 ms). Variants:
+``readme`` (as above), ``f32`` (``precision="float32"``), ``fast-100hz``
 (``enable_fast_cpu_loops`` called explicitly and ``log_dt=0.01``, for trees whose import
 does not apply it). Rounds alternate the order of the trees; ratios are paired per round.
 """
@@ -63,7 +65,9 @@ def child(variant: str) -> dict:
         ts.append(time.perf_counter() - t0)
         cs.append(time.process_time() - c0)
     err = float(np.max(np.linalg.norm(r.pos_E - r.ref_pos_E, axis=-1)))
+    rollout = _rollout_alone(cfg, ref)
     return {
+        "rollout_s": rollout,
         "variant": variant,
         "import_s": t_import,
         "first_call_s": first,
@@ -74,6 +78,45 @@ def child(variant: str) -> dict:
         "max_err_m": err,
         "xla_flags": os.environ.get("XLA_FLAGS", ""),
     }
+
+
+def _rollout_alone(cfg, ref) -> float:
+    """Median time of the compiled call alone (what ``simulate()`` runs), to the host."""
+    import jax
+
+    from quadctl.sim import api
+
+    ctrl, veh, g = api._prepare("geometric", "flyart", None)
+    ts = []
+    if hasattr(api, "_single_run"):  # this tree: the packed single run
+        dtype = api._dtype(cfg)
+        with jax.enable_x64(cfg.precision == "float64"):
+            x0 = None
+            if cfg.precision != "float64":
+                with jax.enable_x64(True):
+                    x0 = jax.device_get(api._flying_start(veh, ref))
+            args = api._as_float(
+                (x0, veh, g, ref, api._no_disturbance_np(), api.SensorNoise()), dtype
+            )
+            args = args + (api._seed(0, dtype), None)
+            call, leaves, _ = api._single_run(ctrl, cfg, False).lookup(*args)
+            for _ in range(10):
+                t0 = time.perf_counter()
+                jax.device_get(call(*leaves))
+                ts.append(time.perf_counter() - t0)
+        return statistics.median(ts)
+    with jax.enable_x64(True):  # an older tree: its compiled rollout
+        x0 = api._flying_start(veh, ref)
+        args = api._as_f64((x0, veh, g, ref, api._no_disturbance_np(), api.SensorNoise()))
+    with jax.enable_x64(cfg.precision == "float64"):
+        args = api._as_float(args, api._dtype(cfg)) if hasattr(api, "_as_float") else args
+        fn = api.compiled_rollout(ctrl, cfg, False)
+        key = jax.random.PRNGKey(0)
+        for _ in range(10):
+            t0 = time.perf_counter()
+            jax.device_get(fn(*args, key, None))
+            ts.append(time.perf_counter() - t0)
+    return statistics.median(ts)
 
 
 def main() -> None:
@@ -122,14 +165,18 @@ def main() -> None:
     )
     print(
         "| tree | variant | simulate() after compilation, median [ms] | CPU time [ms] | "
-        "target <= 10 ms | first call [s] | samples |"
+        "target <= 10 ms | the compiled rollout alone [ms] | simulate()'s overhead [ms] | "
+        "target <= 1 ms | first call [s] | samples |"
     )
-    print("|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for (tree, v), rs in rows.items():
         run = statistics.median(r["run_s"] for r in rs) * 1e3
         cpu = statistics.median(r.get("cpu_s", float("nan")) for r in rs) * 1e3
+        alone = statistics.median(r.get("rollout_s", float("nan")) for r in rs) * 1e3
+        over = statistics.median(r["run_s"] - r.get("rollout_s", float("nan")) for r in rs) * 1e3
         print(
             f"| {tree} | {v} | {run:.2f} | {cpu:.2f} | {'met' if run <= 10.0 else 'missed'} | "
+            f"{alone:.2f} | {over:.2f} | {'met' if over <= 1.0 else 'missed'} | "
             f"{statistics.median(r['first_call_s'] for r in rs):.2f} | {rs[0]['samples']} |"
         )
     if "other" in trees:

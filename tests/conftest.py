@@ -17,6 +17,7 @@ _CACHE = Path(
     os.environ.get("QUADCTL_TEST_JAX_CACHE", Path(__file__).resolve().parent.parent / ".jax_cache")
 )
 _CACHE.mkdir(parents=True, exist_ok=True)
+os.environ.setdefault("QUADCTL_CACHE_DIR", str(_CACHE))  # exported rollouts beside it (export/)
 jax.config.update("jax_compilation_cache_dir", str(_CACHE))
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
 

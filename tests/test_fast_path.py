@@ -82,6 +82,18 @@ def test_api_uses_the_persistent_cache(tmp_path):
     assert off.stdout.split() == ["None", "None"]
 
 
+def test_cli_uses_the_persistent_cache(tmp_path):
+    cache = tmp_path / "cli-cache"
+    out = _python(
+        "from quadctl.cli import main; import jax; main(['controllers'])\n"
+        "print(jax.config.jax_compilation_cache_dir)",
+        QUADCTL_CACHE_DIR=str(cache),
+        QUADCTL_FAST_CPU_LOOPS="0",
+    )
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().splitlines()[-1] == str(cache) and cache.is_dir()
+
+
 def test_default_log_rate_is_200_hz_and_full_rate_on_request():
     ref = AttitudeStep(amplitude=np.array([0.0, 0.3, 0.0]))
     cfg = SimConfig(duration=0.5, attitude_only=True)

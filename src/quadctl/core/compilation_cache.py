@@ -49,7 +49,9 @@ def enable_compilation_cache() -> str | None:
     try:
         os.makedirs(path, exist_ok=True)
         jax.config.update("jax_compilation_cache_dir", path)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
+        # every compilation is kept, also the small ones (a flying start, a short rollout):
+        # loading one costs milliseconds, compiling it again tens to hundreds
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     except OSError as exc:  # read-only home etc.: run uncached
         _state["problem"] = str(exc)
         path = None

@@ -21,6 +21,7 @@ from quadctl.controllers import get_controller
 from quadctl.controllers.base import Controller
 from quadctl.controllers.gains import gains_to_dict, validate_gains
 from quadctl.core.errors import QuadctlError
+from quadctl.core.export_cache import ExportedFunction
 from quadctl.core.lie import quats_to_euler_zyx, unwrap_time
 from quadctl.dynamics.rigid_body import Disturbance, no_disturbance
 from quadctl.dynamics.state import PlantState, flying_start
@@ -156,12 +157,29 @@ def _no_disturbance_np() -> Disturbance:
     return jax.tree_util.tree_map(np.asarray, no_disturbance())
 
 
-_flying_start = jax.jit(flying_start)
-""":func:`flying_start` compiled once per reference type, as :func:`simulate` uses it
-(evaluating ``reference.at`` op by op costs more than a whole short flight)."""
+def _flying_start_fields(vehicle: Any, reference: Any) -> tuple[Any, ...]:
+    x0 = flying_start(vehicle, reference)
+    return tuple(getattr(x0, f.name) for f in dataclasses.fields(PlantState))
+
+
+_flying_start_exported = ExportedFunction(_flying_start_fields, "flying_start", exportable=True)
+
+
+def _flying_start(vehicle: Any, reference: Any) -> PlantState:
+    """Return :func:`flying_start`, compiled once per reference type and exported.
+
+    No tracing in a process with a filled cache (evaluating ``reference.at`` op by op costs
+    more than a whole short flight).
+    """
+    return PlantState(*_flying_start_exported(vehicle, reference))
 
 
 def _check_finite(tree: Any, what: str) -> None:
+    if all(
+        np.asarray(a).dtype.kind != "f" or np.isfinite(a).all()
+        for a in jax.tree_util.tree_leaves(tree)
+    ):
+        return
     for path, leaf in jax.tree_util.tree_flatten_with_path(tree)[0]:
         a = np.asarray(leaf)
         if a.dtype.kind == "f" and not np.all(np.isfinite(a)):
@@ -174,6 +192,8 @@ def _as_float(tree: Any, dtype: Any) -> Any:
     def cast(a: Any) -> Any:
         # numpy stays numpy (the compiled rollout takes it as is; one device transfer per
         # call instead of one eager JAX operation per leaf); JAX arrays change only if needed
+        if type(a) is np.ndarray:  # the usual leaf, quickly
+            return a.astype(dtype) if a.dtype.kind == "f" and a.dtype != dtype else a
         if isinstance(a, jax.Array):
             floating = jnp.issubdtype(a.dtype, jnp.floating)
             return a.astype(dtype) if floating and a.dtype != dtype else a
@@ -192,42 +212,200 @@ def _dtype(cfg: SimConfig) -> Any:
     return np.float32 if cfg.precision == "float32" else np.float64
 
 
-def _to_result(carry: Any, log: Any, meta: dict[str, Any]) -> SimResult:
-    log = jax.device_get(log)
-    carry = jax.device_get(carry)
+_PACKED = (
+    ("t", 1),
+    ("pos_E", 3),
+    ("vel_E", 3),
+    ("quat_wxyz", 4),
+    ("omega_B", 3),
+    ("rotor_speed", 4),
+    ("meas_pos_E", 3),
+    ("meas_vel_E", 3),
+    ("meas_quat_wxyz", 4),
+    ("meas_omega_B", 3),
+    ("ref_pos_E", 3),
+    ("ref_vel_E", 3),
+    ("ref_euler", 3),
+    ("euler_des", 3),
+    ("wrench", 4),
+    ("throttle", 4),
+    ("saturation", 1),
+)
+"""Columns of a single run's packed log row (:func:`_single_run`): field, width."""
+_DERIVED = (("euler", 3), ("meas_euler", 3), ("set_point_error_deg", 1))
+"""Columns the float64 single run adds: Euler angles (wrapped) and the set-point error."""
+
+
+def _over_leading(fn: Any, a: Any, width: int) -> Any:
+    """``fn`` of one sample (last axis) vmapped over every leading axis of ``a``."""
+    flat = jnp.reshape(a, (-1, a.shape[-1]))
+    return jnp.reshape(jax.vmap(fn)(flat), a.shape[:-1] + (width,))
+
+
+def _log_fields(carry: Any, log: Any, cfg: SimConfig) -> tuple[dict[str, Any], tuple[Any, ...]]:
+    """Return the logged fields a :class:`SimResult` holds and the run summary, traced.
+
+    In float64, the Euler angles of the true and measured attitude and the attitude error
+    angle the status judgement reads (:func:`quadctl.sim.assess.set_point_error_deg`) are
+    computed here too (the same functions, vmapped), instead of by separate host calls
+    (each a compilation of its own in a new process). The summary is (status, t_event,
+    saturation time).
+    """
+    from quadctl.core.lie import euler_zyx_to_quat_wxyz, quat_wxyz_to_euler_zyx
+
     x, m = log.x, log.meas
-    t = np.asarray(log.t)
-    if t.ndim == 2:
-        t = t[0]
-    return SimResult(
-        t=t,
-        pos_E=np.asarray(x.pos_E),
-        vel_E=np.asarray(x.vel_E),
-        quat_wxyz=np.asarray(x.quat_wxyz),
-        omega_B=np.asarray(x.omega_B),
-        euler=unwrap_time(quats_to_euler_zyx(x.quat_wxyz)),
-        rotor_speed=np.asarray(x.rotor_speed),
-        meas_pos_E=np.asarray(m.pos_E),
-        meas_vel_E=np.asarray(m.vel_E),
-        meas_quat_wxyz=np.asarray(m.quat_wxyz),
-        meas_omega_B=np.asarray(m.omega_B),
-        meas_euler=unwrap_time(quats_to_euler_zyx(m.quat_wxyz)),
-        ref_pos_E=np.asarray(log.ref_pos_E),
-        ref_vel_E=np.asarray(log.ref_vel_E),
-        ref_euler=np.asarray(log.ref_euler),
-        euler_des=np.asarray(log.euler_des),
-        wrench=np.asarray(log.wrench),
-        throttle=np.asarray(log.throttle),
-        saturation=np.asarray(log.saturation),
-        status=np.asarray(carry.status),
-        t_event=np.asarray(carry.t_event),
-        saturation_time=np.asarray(carry.sat_time),
-        meta=meta,
+    fields = {
+        "t": log.t,
+        "pos_E": x.pos_E,
+        "vel_E": x.vel_E,
+        "quat_wxyz": x.quat_wxyz,
+        "omega_B": x.omega_B,
+        "rotor_speed": x.rotor_speed,
+        "meas_pos_E": m.pos_E,
+        "meas_vel_E": m.vel_E,
+        "meas_quat_wxyz": m.quat_wxyz,
+        "meas_omega_B": m.omega_B,
+        "ref_pos_E": log.ref_pos_E,
+        "ref_vel_E": log.ref_vel_E,
+        "ref_euler": log.ref_euler,
+        "euler_des": log.euler_des,
+        "wrench": log.wrench,
+        "throttle": log.throttle,
+        "saturation": log.saturation,
+    }
+    if cfg.precision == "float64":
+        fields["euler"] = _over_leading(quat_wxyz_to_euler_zyx, x.quat_wxyz, 3)
+        fields["meas_euler"] = _over_leading(quat_wxyz_to_euler_zyx, m.quat_wxyz, 3)
+        des = log.ref_euler if cfg.attitude_only else log.euler_des
+        q_ref = _over_leading(euler_zyx_to_quat_wxyz, des, 4)
+        dot = jnp.abs(jnp.sum(q_ref * x.quat_wxyz, axis=-1))  # assess.attitude_error_angle
+        fields["set_point_error_deg"] = jnp.degrees(2.0 * jnp.arccos(jnp.clip(dot, 0.0, 1.0)))
+    return fields, (carry.status, carry.t_event, carry.sat_time)
+
+
+def _layout(cfg: SimConfig) -> tuple[tuple[str, int], ...]:
+    return _PACKED + (_DERIVED if cfg.precision == "float64" else ())
+
+
+def _log_columns(carry: Any, log: Any, cfg: SimConfig) -> tuple[Any, Any]:
+    """One run's log as one (k, N) array (a row per column) and its summary.
+
+    Traced inside the compiled call (:func:`_log_fields`), so the host gets one array
+    instead of one per field. The summary is (status, t_event, sat_time), in the log's dtype.
+    """
+    fields, (status, t_event, sat_time) = _log_fields(carry, log, cfg)
+    dtype = log.x.pos_E.dtype
+    n = log.t.shape[0]
+    # one row per column (k, N): each field is then a contiguous block, read as its transpose
+    cols = [jnp.reshape(fields[k], (n, w)).T.astype(dtype) for k, w in _layout(cfg)]
+    return jnp.concatenate(cols), jnp.stack([status.astype(dtype), t_event, sat_time])
+
+
+def _batch_outputs(carry: Any, log: Any, cfg: SimConfig) -> tuple[Any, ...]:
+    """Return a batch's fields (in :func:`_layout` order) and summary as a flat tuple."""
+    fields, summary = _log_fields(carry, log, cfg)
+    return tuple(fields[k] for k, _ in _layout(cfg)) + summary
+
+
+def _result(
+    cols: dict[str, np.ndarray], summary: Any, meta: dict[str, Any]
+) -> tuple[SimResult, np.ndarray | None]:
+    """Return the :class:`SimResult` of the call's fields and the set-point error (or None)."""
+    att = cols.pop("set_point_error_deg", None)
+    if cols["t"].ndim == 2:
+        cols["t"] = cols["t"][0]
+    if "euler" not in cols:
+        cols["euler"] = quats_to_euler_zyx(cols["quat_wxyz"])
+        cols["meas_euler"] = quats_to_euler_zyx(cols["meas_quat_wxyz"])
+    cols["euler"] = unwrap_time(cols["euler"])
+    cols["meas_euler"] = unwrap_time(cols["meas_euler"])
+    status, t_event, sat_time = (np.asarray(v) for v in summary)
+    result = SimResult(
+        **cols, status=status.astype(np.int32), t_event=t_event, saturation_time=sat_time, meta=meta
     )
+    return result, att
+
+
+@functools.lru_cache(maxsize=1)
+def _shipped() -> dict[str, Controller]:
+    from quadctl.controllers import _registry
+
+    return _registry()
+
+
+@functools.lru_cache(maxsize=64)
+def _single_run(controller: Controller, cfg: SimConfig, with_noise: bool) -> Any:
+    """Return the single run's compiled call: the rollout and its packed log (one output).
+
+    Its arguments are :func:`compiled_rollout`'s, with the seed instead of the key and
+    (float64) ``x0=None`` for a flying start (:func:`flying_start`, computed inside).
+
+    An :class:`quadctl.core.export_cache.ExportedFunction` around :func:`compiled_rollout`:
+    exported to the cache folder when the controller is a shipped one (its code is then
+    quadctl's source), so a later process runs it without tracing.
+    """
+    rollout = compiled_rollout(controller, cfg, with_noise)
+
+    def run(
+        x0: Any, veh: Any, g: Any, ref: Any, dist: Any, noise: Any, seed: Any, pert: Any
+    ) -> Any:
+        if x0 is None:
+            x0 = flying_start(veh, ref)
+        key = jax.random.PRNGKey(seed)  # traced: no eager JAX work per process
+        return _log_columns(*rollout(x0, veh, g, ref, dist, noise, key, pert), cfg)
+
+    shipped = _shipped().get(controller.name) == controller
+    key = f"single {controller.name} {cfg!r} noise={with_noise}"
+    return ExportedFunction(run, key, exportable=shipped)
+
+
+def _unpack(packed: Any, summary: Any, meta: dict[str, Any]) -> tuple[SimResult, Any]:
+    """Return the :class:`SimResult` of a packed single run and its set-point error (or None).
+
+    The time histories are views of the one transferred array (no copies).
+    """
+    packed, summary = jax.device_get((packed, summary))  # one transfer of each
+    derived = packed.shape[0] > sum(w for _, w in _PACKED)
+    cols: dict[str, np.ndarray] = {}
+    i = 0
+    for name, w in _PACKED + (_DERIVED if derived else ()):
+        cols[name] = packed[i] if w == 1 else packed[i : i + w].T
+        i += w
+    return _result(cols, summary, meta)
+
+
+@functools.lru_cache(maxsize=64)
+def _batch_run(
+    controller: Controller,
+    cfg: SimConfig,
+    with_noise: bool,
+    batched: tuple[str, ...],
+    chunk: int,
+    devices: int,
+) -> Any:
+    """Return a batch's compiled call (:func:`compiled_rollout`, then :func:`_batch_outputs`).
+
+    Its arguments are :func:`compiled_rollout`'s with the seed (or array of seeds, ``key``
+    batched) instead of the key.
+
+    Exported like :func:`_single_run` when the controller is a shipped one.
+    """
+    rollout = compiled_rollout(controller, cfg, with_noise, batched, chunk, devices)
+    make_key = jax.vmap(jax.random.PRNGKey) if "key" in batched else jax.random.PRNGKey
+
+    def run(*args: Any) -> tuple[Any, ...]:
+        args = args[:6] + (make_key(args[6]),) + args[7:]  # seed(s) to key(s), traced
+        return _batch_outputs(*rollout(*args), cfg)
+
+    shipped = _shipped().get(controller.name) == controller
+    key = f"batch {controller.name} {cfg!r} noise={with_noise} {batched} {chunk} {devices}"
+    return ExportedFunction(run, key, exportable=shipped)
 
 
 def _first(tree: Any) -> Any:
-    return jax.tree_util.tree_map(lambda a: jnp.asarray(a)[0], tree)
+    return jax.tree_util.tree_map(
+        lambda a: a[0] if hasattr(a, "shape") else jnp.asarray(a)[0], tree
+    )
 
 
 def _shapes(tree: Any) -> Any:
@@ -424,18 +602,26 @@ def simulate(
         )
     validate_gains(g, f"gains of '{ctrl.name}'")
     check_work(cfg, 1)
+    dtype = _dtype(cfg)
+    dist = _no_disturbance_np() if disturbance is None else disturbance
     with jax.enable_x64(True):
-        if x0 is None:
-            x0 = _flying_start(veh, reference)
-        dist = _no_disturbance_np() if disturbance is None else disturbance
-        _check_finite((x0, reference, dist), "simulation input")
-        args = _as_f64((x0, veh, g, reference, dist, noise or SensorNoise()))
-        check_contract(ctrl, args[1], args[2], args[0], args[3], cfg)
-    with jax.enable_x64(cfg.precision == "float64"):
-        args = _as_float(args, _dtype(cfg))
-        fn = compiled_rollout(ctrl, cfg, noise is not None)
+        if x0 is None and cfg.precision != "float64":  # float64 runs start inside the call
+            x0 = jax.device_get(_flying_start(veh, reference))
         pert = with_dryden(perturbation, cfg.dt)  # the Dryden filters on the host
-        carry, log = fn(*args, jax.random.PRNGKey(seed), _as_float(_as_f64(pert), _dtype(cfg)))
+    _check_finite((x0, reference, dist), "simulation input")
+    with jax.enable_x64(cfg.precision == "float64"):
+        args = _as_float((x0, veh, g, reference, dist, noise or SensorNoise()), dtype)
+        args = args + (_seed(seed, dtype), _as_float(pert, dtype))
+        run = _single_run(ctrl, cfg, noise is not None)
+        call, leaves, _ = run.lookup(*args)
+        if call is None:  # to be traced (not in memory, not exported): check the contract first
+            with jax.enable_x64(True):
+                single = _as_f64(args[:4])
+                x = single[0] if x0 is not None else jax.eval_shape(flying_start, *single[1:4:2])
+                check_contract(ctrl, single[1], single[2], x, single[3], cfg)
+            rows, summary = run(*args)
+        else:
+            rows, summary = call(*leaves)
         info = {
             "controller": ctrl.name,
             "vehicle": veh.name,
@@ -446,9 +632,15 @@ def simulate(
             else {k: float(v) for k, v in dataclasses.asdict(noise).items()},
             **(meta or {}),
         }
-        return with_assessment(
-            _to_result(carry, log, info), cfg.attitude_only, criteria or DEFAULT_CRITERIA
-        )
+        result, att = _unpack(rows, summary, info)
+    return with_assessment(result, cfg.attitude_only, criteria or DEFAULT_CRITERIA, att)
+
+
+def _seed(seed: Any, dtype: Any) -> np.ndarray:
+    """Return the PRNG seed as the integer array the compiled single run makes its key of."""
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
+        raise QuadctlError(f"seed must be an integer, got {seed!r}")
+    return np.asarray(seed, dtype=np.int64 if np.dtype(dtype) == np.float64 else np.int32)
 
 
 def simulate_batch(
@@ -497,24 +689,27 @@ def simulate_batch(
             x0 = _flying_start(veh, reference)
         dist = _no_disturbance_np() if disturbance is None else disturbance
         _check_finite((x0, reference, dist, g), "simulation input")
-        if "key" in b:
-            key = jax.vmap(jax.random.PRNGKey)(jnp.asarray(seed))
-        else:
-            key = jax.random.PRNGKey(int(seed))
+        seeds = np.asarray(seed, dtype=np.int64) if "key" in b else int(seed)  # keys: in the call
         args = _as_f64((x0, veh, g, reference, dist, noise or SensorNoise())) + (
-            key,
+            seeds,
             _as_f64(with_dryden(perturbation, cfg.dt)),  # the Dryden filters on the host
         )
         check_work(cfg, _batch_size(args, b) or 1)
-        single = [_first(a) if n in b else a for n, a in zip(_ARGS, args)]
-        check_contract(ctrl, single[1], single[2], single[0], single[3], cfg)
     with jax.enable_x64(cfg.precision == "float64"):
         dtype = _dtype(cfg)
-        args = _as_float(args[:6], dtype) + (args[6], _as_float(args[7], dtype))
-        chunk_size, devices = batch_layout(_batch_size(args, b) or 1, chunk)
-        args = _shard_batch(args, b, devices)
-        fn = compiled_rollout(ctrl, cfg, noise is not None, b, chunk_size, devices)
-        carry, log = fn(*args)
+        seeds = _seed(seeds, dtype) if "key" not in b else seeds.astype(_seed(0, dtype).dtype)
+        cast = _as_float(args[:6], dtype) + (seeds, _as_float(args[7], dtype))
+        chunk_size, devices = batch_layout(_batch_size(cast, b) or 1, chunk)
+        cast = _shard_batch(cast, b, devices)
+        run = _batch_run(ctrl, cfg, noise is not None, b, chunk_size, devices)
+        call, leaves, _ = run.lookup(*cast)
+        if call is None:  # to be traced (not in memory, not exported): check the contract first
+            with jax.enable_x64(True):
+                single = [_first(a) if n in b else a for n, a in zip(_ARGS, args)]
+                check_contract(ctrl, single[1], single[2], single[0], single[3], cfg)
+            out = jax.device_get(run(*cast))
+        else:  # exported: no tracing in a process with a filled cache
+            out = jax.device_get(call(*leaves))
         info = {
             "controller": ctrl.name,
             "vehicle": veh.name,
@@ -522,9 +717,9 @@ def simulate_batch(
             "config": dataclasses.asdict(cfg),
             **(meta or {}),
         }
-        result = _to_result(carry, log, info)
+        result, att = _result(dict(zip((k for k, _ in _layout(cfg)), out)), out[-3:], info)
         return (
             result
             if criteria is False
-            else with_assessment(result, cfg.attitude_only, criteria or DEFAULT_CRITERIA)
+            else with_assessment(result, cfg.attitude_only, criteria or DEFAULT_CRITERIA, att)
         )

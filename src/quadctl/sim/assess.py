@@ -391,7 +391,8 @@ def assess(
             )
     # the inner set-point's yaw is wrapped to (-pi, pi]; a reference turning past 180 deg is
     # a turn asked for, not a jump
-    yaw_ref = np.unwrap(np.asarray(result.ref_euler if attitude_only else result.euler_des)[:, 2])
+    des = np.unwrap(np.asarray(result.ref_euler if attitude_only else result.euler_des), axis=0)
+    yaw_ref = des[:, 2]
     excess = np.degrees(
         np.abs(vertical_turn(t, result.quat_wxyz, result.omega_B) - (yaw_ref - yaw_ref[0]))
     )
@@ -405,7 +406,7 @@ def assess(
                 f"rotation)",
             )
         )
-    axes = axis_errors(result, attitude_only)  # the components a growing oscillation lives in
+    axes = axis_errors(result, attitude_only, des)  # the components an oscillation lives in
     parts = axes if attitude_only else np.asarray(result.pos_E) - np.asarray(result.ref_pos_E)
     signals = [(err, unit, "tracking error", ref_constant(result, attitude_only, n), False, parts)]
     if not attitude_only:
@@ -421,7 +422,7 @@ def assess(
     if whole is not None and whole[0] >= 1.0 / criteria.growth_ratio:
         # one axis growing while the run's error as a whole does not decay (not the
         # coupling of a decaying transient into another axis)
-        found += _axis_growth(result, attitude_only, t, criteria)
+        found += _axis_growth(result, attitude_only, t, criteria, axes)
     if not found:  # last: a run at its limits that none of the above explains
         sat = _saturated(err, unit, np.asarray(result.saturation), criteria)
         found += [sat] if sat is not None else []
@@ -635,16 +636,27 @@ def sine_fraction(t: np.ndarray, e: np.ndarray) -> float:
     return float(1.0 - np.var(e - basis @ coef) / np.var(e))
 
 
-def axis_errors(result: Any, attitude_only: bool) -> np.ndarray:
+def axis_errors(
+    result: Any, attitude_only: bool, unwrapped: np.ndarray | None = None
+) -> np.ndarray:
     """Roll, pitch and yaw errors [deg], (N, 3).
 
-    Against the reference (attitude-only runs) or the inner loop's set-point (position runs).
+    Against the reference (attitude-only runs) or the inner loop's set-point (position runs);
+    ``unwrapped``: that set-point already unwrapped along time, if at hand.
     """
-    des = np.asarray(result.ref_euler if attitude_only else result.euler_des)
-    return np.degrees(np.unwrap(des, axis=0) - np.asarray(result.euler))
+    if unwrapped is None:
+        des = np.asarray(result.ref_euler if attitude_only else result.euler_des)
+        unwrapped = np.unwrap(des, axis=0)
+    return np.degrees(unwrapped - np.asarray(result.euler))
 
 
-def _axis_growth(result: Any, attitude_only: bool, t: np.ndarray, c: ControlCriteria) -> list:
+def _axis_growth(
+    result: Any,
+    attitude_only: bool,
+    t: np.ndarray,
+    c: ControlCriteria,
+    axes: np.ndarray | None = None,
+) -> list:
     """``unstable`` findings of the roll, pitch and yaw errors one by one, by their swings.
 
     A slowly growing oscillation of one axis (an unstable yaw mode) is masked in the
@@ -653,9 +665,9 @@ def _axis_growth(result: Any, attitude_only: bool, t: np.ndarray, c: ControlCrit
     runs) is judged on its own, with the floor ``c.growth_floor_axis_deg``. Asked only of
     runs whose tracking error as a whole does not decay (its envelope falls by less than
     ``1 / c.growth_ratio``): a decaying transient coupling into another axis is no
-    instability of that axis.
+    instability of that axis. ``axes``: the run's :func:`axis_errors`, if already computed.
     """
-    err = axis_errors(result, attitude_only)
+    err = axis_errors(result, attitude_only) if axes is None else axes
     out = []
     for k, name in enumerate(("roll", "pitch", "yaw")):
         grown = growth_factor(t, err[:, k], c, swing=True)
@@ -738,21 +750,28 @@ def _growth(
 
 
 def with_assessment(
-    result: Any, attitude_only: bool, criteria: ControlCriteria = DEFAULT_CRITERIA
+    result: Any,
+    attitude_only: bool,
+    criteria: ControlCriteria = DEFAULT_CRITERIA,
+    attitude_error: np.ndarray | None = None,
 ) -> Any:
     """Return the result (single run or batch) with its status and event time set by :func:`assess`.
 
-    The reasons go to ``meta["status_reason"]`` (a list for a batch).
+    The reasons go to ``meta["status_reason"]`` (a list for a batch). ``attitude_error``:
+    the :func:`set_point_error_deg` of the result, if already computed (the compiled single
+    run does).
     """
     if not result.batched:
-        a = assess(result, attitude_only, criteria)
+        a = assess(result, attitude_only, criteria, attitude_error)
         return dataclasses.replace(
             result,
             status=np.asarray(int(a.status)),
             t_event=np.asarray(a.t_event),
             meta={**result.meta, "status_reason": a.reason},
         )
-    att = set_point_error_deg(result, attitude_only)  # one conversion for the whole batch
+    att = (  # one conversion for the whole batch
+        set_point_error_deg(result, attitude_only) if attitude_error is None else attitude_error
+    )
     found = [assess(result.run(i), attitude_only, criteria, att[i]) for i in range(len(result))]
     return dataclasses.replace(
         result,

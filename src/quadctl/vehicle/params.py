@@ -285,22 +285,40 @@ def vehicle_from_dict(d: dict[str, Any], source: str = "vehicle") -> VehiclePara
     return vehicle
 
 
+_DERIVED_CHECKED = (
+    "weight",
+    "disc_area",
+    "thrust_coefficient",
+    "hover_rotor_speed",
+    "max_throttle",
+    "damping",
+    "mixer",
+    "mixer_inv",
+)
+
+
+def _derived_values(vehicle: VehicleParams) -> tuple[Array, ...]:
+    return tuple(getattr(vehicle, name) for name in _DERIVED_CHECKED)
+
+
+_derived_compiled: list[Any] = []
+
+
 def _check_derived(vehicle: VehicleParams, source: str) -> None:
-    """Every derived quantity finite (a guard: the bounds already imply it)."""
-    with np.errstate(all="ignore"):
-        for name in (
-            "weight",
-            "disc_area",
-            "thrust_coefficient",
-            "hover_rotor_speed",
-            "max_throttle",
-            "damping",
-            "mixer",
-            "mixer_inv",
-        ):
-            value = np.asarray(getattr(vehicle, name))
-            if not np.all(np.isfinite(value)):
-                raise VehicleError(f"{source}: derived quantity '{name}' is not finite ({value})")
+    """Every derived quantity finite (a guard: the bounds already imply it).
+
+    Evaluated as one compiled (and exported, :mod:`quadctl.core.export_cache`) function:
+    op by op, its JAX operations would each compile once per process.
+    """
+    if not _derived_compiled:
+        from quadctl.core.export_cache import ExportedFunction
+
+        _derived_compiled.append(ExportedFunction(_derived_values, "vehicle derived", True))
+    values = _derived_compiled[0](vehicle)
+    for name, value in zip(_DERIVED_CHECKED, values):
+        value = np.asarray(value)
+        if not np.all(np.isfinite(value)):
+            raise VehicleError(f"{source}: derived quantity '{name}' is not finite ({value})")
 
 
 def list_presets() -> list[str]:
