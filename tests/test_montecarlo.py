@@ -13,6 +13,7 @@ from scipy import stats
 from quadctl.campaigns.montecarlo import (
     MonteCarloError,
     _fly,
+    _metrics,
     _stop,
     intervals,
     load_mc_spec,
@@ -178,3 +179,36 @@ def test_shipped_spec_loads():
         assert sets == {f"{name}-thesis": None, f"{name}-tuned": f"{name}-tuned"}
     for c in spec.controllers:
         _gains(c)
+
+
+def test_flight_status_is_judged_with_the_scenarios_envelope():
+    """A hover pushed 2-5 m off its point is lost control: its envelope is 2 m, not 5 m.
+
+    geometric-tuned (no integral action, k_x = 1.55 N/m) in 9.5-10 m/s of steady wind: the
+    drag (about 4 N) pushes it about 3 m away within 3 s, well inside the default 5 m
+    envelope (``DEFAULT_CRITERIA``) that Monte Carlo used to judge every flight with, and
+    outside the hover's own 2 m (``Scenario.criteria``), which ``quadctl simulate`` and the
+    campaigns use.
+    """
+    from quadctl.sim.assess import DEFAULT_CRITERIA
+    from quadctl.sim.scenarios import build_scenario
+    from quadctl.vehicle import load_vehicle
+
+    spec = _tiny(
+        name="windy-hover",
+        duration=3.0,
+        flights=2,
+        wind={"turbulence": False, "altitude": 2.0},
+        uncertainty={"wind_speed": {"dist": "uniform", "low": 9.5, "high": 10.0}},
+        controllers=[{"name": "geometric", "gains_file": "geometric-tuned"}],
+    )
+    envelope = build_scenario("hover", load_vehicle("flyart")).criteria.position_envelope_m
+    assert envelope == 2.0 < DEFAULT_CRITERIA.position_envelope_m
+    r, _ = _fly(spec, spec.controllers[0], [0, 1])
+    err = np.linalg.norm(np.asarray(r.pos_E) - np.asarray(r.ref_pos_E), axis=-1)
+    assert np.all((err.max(axis=1) > 2.5) & (err.max(axis=1) < 4.5)), err.max(axis=1)
+    assert r.status_name == ["lost_control", "lost_control"]
+    for why in r.meta["status_reason"]:
+        assert "beyond the 2 m envelope" in why, why
+    for rec in _metrics(r, spec):
+        assert rec["status"] == "lost_control" and not rec["success"]

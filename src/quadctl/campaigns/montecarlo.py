@@ -17,7 +17,9 @@ draw is flown again with :func:`replay_draw` (``quadctl montecarlo SPEC --replay
 LABEL:INDEX``): draw ``i`` of seed ``s`` does not depend on the others, and flown in a
 batch of its stored size at its stored slot it equals the stored flight bit for bit.
 
-Success (``[success]``): run status ok, RMS position error <= ``max_rms_error`` [m], peak
+Success (``[success]``): run status ok (judged with the scenario's envelope,
+``Scenario.criteria``, as ``quadctl simulate`` and the campaigns judge it: the figure-8's is
+its 1 m amplitude), RMS position error <= ``max_rms_error`` [m], peak
 position error <= ``max_error`` [m], rotor-saturation time <= ``max_saturation_time`` [s].
 """
 
@@ -487,6 +489,7 @@ def _fly(
         perturbation=stack_trees([p for _, p, _, _ in padded]),
         seed=np.array(seeds, dtype=np.uint32),
         meta={"montecarlo": spec.name, "label": entry.label},
+        criteria=sc.criteria,  # the scenario's envelope, as every other run of it is judged
     )
     return r, inputs
 
@@ -709,6 +712,7 @@ def replay_draw(
         perturbation=pert,
         seed=flight_seed(spec, index),
         meta={**meta, "params": values},
+        criteria=sc.criteria,
     )
     m = _metrics(_Batched1(r), spec)[0]
     return r, {**m, "index": index, "params": values}

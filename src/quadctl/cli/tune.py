@@ -486,7 +486,9 @@ def format_sampled_tuning(controller: str, vehicle: str, cfg: object, base: str,
     lines = [
         f"{controller} tuned on the linearised simulated loop: {vehicle}, sensor delay "
         f"{cfg.sensor_delay:g} s, {1 / cfg.control_period:g} Hz control; start: {base}",  # type: ignore[attr-defined]
-        "gamma = max(||W_S S||, ||W_T T||, ||W_K KS||) per axis (<= 1 meets every bound)",
+        "gamma = max(||W_S S||, ||W_T T||, ||W_K KS||"
+        + (", ||W_D SG||" if any(r.weights.D is not None for r in results) else "")
+        + ") per axis (<= 1 meets every bound)",
     ]
     for r in results:
         gam = ", ".join(f"{k} {v:.3f}" for k, v in r.gammas.items())
@@ -498,5 +500,5 @@ def format_sampled_tuning(controller: str, vehicle: str, cfg: object, base: str,
             f"{r.n_evals} evaluations, {r.seconds:.1f} s",
             f"  before: {margins(r.before)}",
             f"  after:  {margins(r.after)}",
-        ]
+        ] + [f"  {n}" for n in getattr(r, "notes", ())]
     return "\n".join(lines)

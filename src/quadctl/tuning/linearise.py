@@ -14,6 +14,9 @@ trim ``z*`` (hover by default) the period map is ``z+ = F(z, u, r)`` with
 
 * ``u``: additive perturbation of the wrench the mixer receives, ``(T, L, M, N)`` [N, N m]
   (the mixer gets the controller's command plus ``u``);
+* ``d``: external disturbance acting on the body (:class:`quadctl.dynamics.rigid_body.
+  Disturbance`): force ``(d_fx, d_fy, d_fz)`` [N] in NED and moment ``(d_L, d_M, d_N)``
+  [N m] in body axes (wind, a thrust bias: what integral action rejects);
 * ``r``: reference perturbation: ``(dx, dy, dz, dpsi)`` [m, rad] in position mode,
   ``(dphi, dtheta, dpsi)`` [rad] in attitude-only mode.
 
@@ -51,7 +54,7 @@ from quadctl.controllers.base import Controller
 from quadctl.core.errors import QuadctlError
 from quadctl.core.lie import quat_wxyz_to_euler_zyx
 from quadctl.core.signals import ControlOutput, Reference
-from quadctl.dynamics.rigid_body import no_disturbance
+from quadctl.dynamics.rigid_body import Disturbance
 from quadctl.dynamics.state import PlantState, hover_state
 from quadctl.references import Hover
 from quadctl.sensors.sensors import SensorNoise
@@ -61,6 +64,9 @@ from quadctl.vehicle.params import VehicleParams, load_vehicle
 
 CHANNELS = ("T", "L", "M", "N")
 """Wrench channels at which the loop can be opened: thrust [N], moments [N m]."""
+
+DISTURBANCES = ("d_fx", "d_fy", "d_fz", "d_L", "d_M", "d_N")
+"""External disturbance inputs: force in NED [N], moment in body axes [N m]."""
 
 OUTPUTS = (
     ("x", "y", "z"),
@@ -207,10 +213,13 @@ def _jacobian_fn(controller: Controller, cfg: SimConfig) -> Any:  # noqa: ANN401
         ref0 = Hover(pos_E=pos_E, yaw=yaw).at(jnp.zeros(()))
         c0 = initial_carry(controller, cfg, x0, vehicle, gains, jax.random.PRNGKey(0))
         z0, unravel = ravel_pytree((c0.x, c0.ctrl, c0.line))
-        dist, noise = no_disturbance(), SensorNoise()
+        noise = SensorNoise()
+        n_d = len(DISTURBANCES)
 
         def step(z: jax.Array, v: jax.Array) -> tuple[jax.Array, jax.Array]:
-            u, r = v[:4], v[4:]
+            u, d, r = v[:4], v[4 : 4 + n_d], v[4 + n_d :]
+            dist = Disturbance(force_E=d[:3], torque_B=d[3:], force_B=jnp.zeros(3),
+                               t_start=jnp.zeros(()))  # fmt: skip
             ref = _ConstantReference(_perturbed_reference(ref0, r, cfg.attitude_only))
             x, ctrl, line = unravel(z)
             c = c0._replace(x=x, ctrl=ctrl, line=line)
@@ -222,7 +231,7 @@ def _jacobian_fn(controller: Controller, cfg: SimConfig) -> Any:  # noqa: ANN401
             z_next = ravel_pytree((c_next.x, c_next.ctrl, line))[0]
             return z_next, _outputs(c.x, rec.wrench - u, rec.euler_des)  # its own command
 
-        v0 = jnp.zeros(4 + n_r)
+        v0 = jnp.zeros(4 + n_d + n_r)
         (a, b), (c, d) = jax.jacfwd(step, argnums=(0, 1))(z0, v0)
         z1, y0 = step(z0, v0)
         return a, b, c, d, y0[_WRENCH], jnp.max(jnp.abs(z1 - z0))
@@ -256,7 +265,8 @@ def linearise(
     Returns
     -------
     LinearLoop
-        The closed loop: inputs ``u_T, u_L, u_M, u_N`` and the reference perturbations,
+        The closed loop: inputs ``u_T, u_L, u_M, u_N``, the disturbances
+        :data:`DISTURBANCES` and the reference perturbations,
         outputs :data:`OUTPUT_NAMES`; :meth:`LinearLoop.loop_gain` opens it.
 
     Raises
@@ -288,7 +298,7 @@ def linearise(
         C=c,
         D=d,
         dt=cfg.control_period,
-        input_names=tuple(f"u_{ch}" for ch in CHANNELS) + refs,
+        input_names=tuple(f"u_{ch}" for ch in CHANNELS) + DISTURBANCES + refs,
         output_names=OUTPUT_NAMES,
         trim_wrench=wrench0,
         residual=float(resid),

@@ -238,7 +238,8 @@ class _DiscreteResponse:
             return self._hessenberg(z)
         k, n_c = self.terms.shape[0], self.n_c
         powers = np.cumprod(np.broadcast_to((1.0 / z)[:, None], (z.size, k)), axis=1)  # z^-(k+1)
-        s = (powers @ self.terms.reshape(k, -1)).reshape((z.size,) + self.terms.shape[1:])
+        flat = self.terms.reshape(k, int(np.prod(self.terms.shape[1:])))  # k = 0: no delay line
+        s = (powers @ flat).reshape((z.size,) + self.terms.shape[1:])
         m = -(self.a_cc + s[:, :n_c, :n_c])
         idx = np.arange(n_c)
         m[:, idx, idx] += z[:, None]

@@ -5,7 +5,7 @@ the loop the simulator flies (:mod:`quadctl.tuning.linearise`: delay exact in sa
 motor lag, rotor damping, mixer, controller rate) instead of the continuous-time
 ``1/(s^2 (1 + T_m s))`` model: over the chosen gains ``p`` of any controller,
 
-    minimise  gamma(p) = max( ||W_S S||, ||W_T T||, ||W_K KS|| )   (on the unit circle)
+    minimise  gamma(p) = max( ||W_S S||, ||W_T T||, ||W_K KS|| [, ||W_D SG||] )  (unit circle)
     subject to  every pole of the axis's closed loop inside the unit circle,
                 ||S_i|| <= 2 at the channel that drives the axis (input sensitivity),
 
@@ -23,7 +23,23 @@ y          position              ref_y -> y                 ref_y -> g phi_d
 z          position              ref_z -> z                 ref_z -> T / m
 =========  ====================  =========================  ======================================
 
-and ``S = 1 - T`` (reference -> error). The weights are evaluated at ``w`` on
+and ``S = 1 - T`` (reference -> error). The optional disturbance rejection ``SG``
+(:mod:`quadctl.tuning.weights`) is the map from the axis's external disturbance to its
+output, per unit of the acceleration the disturbance causes [s^2]:
+
+=========  ===========================  ==============================
+axis       disturbance                  SG
+=========  ===========================  ==============================
+roll       moment d_L [N m]             phi / (d_L / Ixx)
+pitch      moment d_M                   theta / (d_M / Iyy)
+yaw        moment d_N                   psi / (d_N / Izz)
+x, y, z    force d_fx, d_fy, d_fz [N]   x / (d_fx / m), ...  (NED)
+=========  ===========================  ==============================
+
+It is imposed only on an axis whose tuned gains include its integral action: ``SG(0) = 0``
+with the gains, and ``SG(0) != 0`` once one of them is zero (:func:`integral_gains`);
+elsewhere no gain can meet its low-frequency bound, and it is dropped (the result says so).
+The weights are evaluated at ``w`` on
 ``[1e-2, pi/dt)`` rad/s. Gains are searched as ``log p`` within each gain's bounds (the
 controller record's :class:`~quadctl.controllers.base.TunableGain`): a scrambled Sobol
 sample of the box, Nelder-Mead from the best few samples that lie in distinct places
@@ -74,6 +90,16 @@ _CONTROL = {
     "z": ("cmd_T", lambda v: 1.0 / float(v.mass)),
 }
 
+_DISTURBANCE = {
+    # axis: (external disturbance input, scale of SG to [s^2]: output per unit acceleration)
+    "roll": ("d_L", lambda v: float(v.inertia[0])),
+    "pitch": ("d_M", lambda v: float(v.inertia[1])),
+    "yaw": ("d_N", lambda v: float(v.inertia[2])),
+    "x": ("d_fx", lambda v: float(v.mass)),
+    "y": ("d_fy", lambda v: float(v.mass)),
+    "z": ("d_fz", lambda v: float(v.mass)),
+}
+
 
 def axis_loop(axis: str) -> str:
     """Return the loop an axis is tuned in: ``"attitude"`` (roll, pitch, yaw) or ``"position"``."""
@@ -104,7 +130,10 @@ class SampledTuning:
         :class:`quadctl.tuning.sampled.AxisAnalysis` of the axis with the starting and the
         tuned gains.
     weights
-        The requirements' weights.
+        The requirements' weights as imposed (D dropped where the axis has no integral
+        action its gains tune).
+    notes
+        What the tuner decided beside the optimum (e.g. a requirement dropped, and why).
     n_evals, seconds
         Objective evaluations and wall-clock time [s].
     """
@@ -120,6 +149,7 @@ class SampledTuning:
     weights: WeightSet
     n_evals: int
     seconds: float
+    notes: tuple[str, ...] = ()
 
 
 def _axis_row(axis: str) -> tuple[str, str, str, str]:
@@ -139,16 +169,81 @@ every tuned axis beside the weighted requirements."""
 def axis_norms(controller: Any, vehicle: Any, gains: Any, cfg: SimConfig, axis: str,  # noqa: ANN401
                weights: WeightSet, w: np.ndarray) -> tuple[dict[str, float], float] | None:  # noqa: E501  # fmt: skip
     """Weighted peaks ``||W_X X||`` on ``w`` and ``||S_i||`` of one axis; None if unstable."""
-    loop, ch, ref, out = _axis_row(axis)
+    loop, ch, _, _ = _axis_row(axis)
     lin = linearise(controller, vehicle, gains, loop_config(cfg, loop))
     if unstable_poles(lin, ch, tol=-1e-12):
         return None
-    control, scale = _CONTROL[axis]
-    g = _closed_loop_response(lin, w, [ref, f"u_{ch}"], [out, control, f"cmd_{ch}"])
-    t = g[:, 0, 0]
-    resp = {"T": t, "S": 1.0 - t, "KS": g[:, 1, 0] * scale(vehicle)}
+    resp, s_in = axis_responses(lin, axis, vehicle, w)
     peaks = {n: float(np.max(wt.mag(w) * np.abs(resp[n]))) for n, wt in weights.items()}
-    return peaks, float(np.max(np.abs(1.0 + g[:, 2, 1])))  # S_i: u -> cmd + u
+    return peaks, float(np.max(np.abs(s_in)))
+
+
+def axis_responses(lin: Any, axis: str, vehicle: Any,  # noqa: ANN401
+                   w: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:  # fmt: skip
+    """Frequency responses of one axis's requirements on ``w`` [rad/s], in the module's units.
+
+    Parameters
+    ----------
+    lin
+        The linearised loop (:class:`quadctl.tuning.linearise.LinearLoop`) in the axis's mode.
+    axis
+        The axis (module table).
+    vehicle
+        Its ``inertia`` [kg m^2] and ``mass`` [kg] scale KS and SG to the thesis's units.
+    w
+        Frequencies [rad/s].
+
+    Returns
+    -------
+    dict, numpy.ndarray
+        ``"S"``, ``"T"``, ``"KS"``, ``"D"`` (the map SG [s^2]) -> complex response, and the
+        input sensitivity ``S_i`` at the axis's channel.
+    """
+    _, ch, ref, out = _axis_row(axis)
+    control, scale = _CONTROL[axis]
+    dist, dist_scale = _DISTURBANCE[axis]
+    g = _closed_loop_response(lin, w, [ref, f"u_{ch}", dist], [out, control, f"cmd_{ch}"])
+    t = g[:, 0, 0]
+    resp = {
+        "T": t,
+        "S": 1.0 - t,
+        "KS": g[:, 1, 0] * scale(vehicle),
+        "D": g[:, 0, 2] * dist_scale(vehicle),  # SG [s^2]
+    }
+    return resp, 1.0 + g[:, 2, 1]  # S_i: u -> cmd + u
+
+
+def static_rejection(lin: Any, axis: str, vehicle: Any) -> float:  # noqa: ANN401
+    """``|SG(0)|`` of one axis [s^2]: the steady output per unit of a constant disturbance.
+
+    Zero (to round-off, :data:`INTEGRAL_TOLERANCE`) where the loop ``lin`` integrates the
+    axis's error; ``1/k_p`` for a PD on a double integrator (module table).
+    """
+    resp, _ = axis_responses(lin, axis, vehicle, np.array([0.0, 1e-2]))
+    dc, low = np.abs(resp["D"])
+    return 0.0 if dc <= INTEGRAL_TOLERANCE * low else float(dc)
+
+
+INTEGRAL_TOLERANCE = 1e-9
+"""``|SG(0)|`` below this fraction of ``|SG(j 0.01)|`` counts as zero (round-off of an
+integrator; a proportional loop's ``SG(0)`` is of the order of ``SG(j 0.01)``)."""
+
+
+def integral_gains(controller: Any, vehicle: Any, gains: Any, cfg: SimConfig, axis: str,  # noqa: ANN401
+                   names: tuple[str, ...]) -> tuple[str, ...]:  # fmt: skip
+    """Return the gains among ``names`` that give ``axis`` its integral action.
+
+    Those whose zeroing turns ``SG(0) = 0`` (:func:`static_rejection`) into a non-zero
+    value; none if the loop does not integrate the axis's error with ``gains``.
+    """
+    lcfg = loop_config(cfg, axis_loop(axis))
+
+    def sg0(g: Any) -> float:  # noqa: ANN401
+        return static_rejection(linearise(controller, vehicle, g, lcfg), axis, vehicle)
+
+    if sg0(gains) != 0.0:
+        return ()
+    return tuple(n for n in names if sg0(dataclasses.replace(gains, **{n: np.float64(0.0)})) != 0.0)
 
 
 def weighted_norms(controller: Any, vehicle: Any, gains: Any, cfg: SimConfig, axis: str,  # noqa: ANN401
@@ -246,11 +341,28 @@ def tune_sampled_axis(
     lo, hi = np.log([b[0] for b in box]), np.log([b[1] for b in box])
     w = frequency_grid(cfg.control_period, per_decade=per_decade)
     n_evals = 0
+    notes: list[str] = []
 
     def gains_at(x: np.ndarray) -> Any:  # noqa: ANN401
         return dataclasses.replace(
             base_gains, **{n: np.float64(math.exp(v)) for n, v in zip(names, x)}
         )
+
+    if weights.D is not None:
+        x_in = np.clip(np.log([max(float(getattr(base_gains, n)), 1e-300) for n in names]), lo, hi)
+        integral = integral_gains(controller, vehicle, gains_at(x_in), cfg, axis, names)
+        if integral:
+            notes.append(f"D imposed: integral action through {', '.join(integral)}")
+        else:
+            weights = dataclasses.replace(weights, D=None)
+            lin0 = linearise(controller, vehicle, gains_at(x_in), loop_config(cfg, axis_loop(axis)))
+            sg0 = static_rejection(lin0, axis, vehicle)
+            why = (
+                f"SG(0) = {sg0:.3g} s^2 at the start"
+                if sg0
+                else "SG(0) = 0 through gains not tuned here"
+            )
+            notes.append(f"D not imposed: no tuned gain integrates the {axis} error ({why})")
 
     def objective(x: np.ndarray) -> float:
         nonlocal n_evals
@@ -311,6 +423,7 @@ def tune_sampled_axis(
         weights=weights,
         n_evals=n_evals,
         seconds=time.perf_counter() - t0,
+        notes=tuple(notes),
     )
 
 

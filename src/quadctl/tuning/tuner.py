@@ -33,6 +33,7 @@ from scipy.optimize import minimize
 from scipy.stats import qmc
 
 from quadctl.controllers.base import TunableGain
+from quadctl.tuning.errors import TuningError
 from quadctl.tuning.loops import Loop, PIDGains
 from quadctl.tuning.norms import GRID_PER_DECADE, hinf_norm, log_grid
 from quadctl.tuning.quasipoly import DelayTF, QuasiPoly
@@ -75,6 +76,14 @@ class TuningProblem:
     bounds: tuple[tuple[float, float], ...]
     w: np.ndarray
     seeds: tuple[tuple[float, ...], ...] = ()
+
+    def __post_init__(self) -> None:
+        """Refuse the disturbance rejection D: this model has no disturbance input."""
+        if self.weights.D is not None:
+            raise TuningError(
+                "requirement D (disturbance rejection) is tuned on the linearised simulated "
+                "loop only: use --model sim, or drop [D] from the weights file"
+            )
 
     def loop(self, params: np.ndarray, name: str = "") -> Loop:
         """Return the closed loop at ``params``."""

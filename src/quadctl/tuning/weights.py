@@ -23,6 +23,25 @@ position loop ``0.1 / 0.2 / 18.09`` (Table 3.1).  The gains A, M are not printed
 thesis (only the plots Figs. 3.2-3.5); the defaults below are documented choices, see
 ``docs/tuning.md``.
 
+A fourth requirement, disturbance rejection ``||W_D SG||_inf <= gamma`` (the role of systune's
+``TuningGoal.Rejection``), bounds the map ``SG`` from an external disturbance acting on the
+axis (a moment for roll, pitch and yaw, a force for x, y, z; :data:`quadctl.tuning.linearise.
+DISTURBANCES`) to the axis's output, in the thesis's units: the disturbance as the
+acceleration it causes (moment / inertia [rad/s^2], force / mass [m/s^2]), so ``SG`` is in
+[s^2] (rad per rad/s^2, m per m/s^2). It has the form of ``W_S``:
+
+    W_D(s) = (s / M_D + w_I) / (s + w_I A_D)          1/|W_D|: A_D at DC, M_D at HF,
+                                                       omega / w_I in between
+
+On a double integrator with the PID ``(k_p, k_d, k_i)`` (per unit inertia or mass),
+``SG(s) = s / (s^3 + k_d s^2 + k_p s + k_i)``: a proportional-derivative law leaves
+``SG(0) = 1/k_p`` (a constant disturbance gives a steady offset), an integral one
+``|SG(j w)| ~ w / k_i`` at low frequency, so the bound ``w / w_I`` asks ``k_i >= w_I / gamma``
+and ``M_D`` bounds the transient. It applies only where the loop can meet it: on an axis
+whose loop has no integral action (``SG(0) != 0``) the tuner drops it
+(:func:`quadctl.tuning.sampled_tune.tune_sampled_axis`). It is none by default and exists
+for the sampled-loop tuner only (``quadctl tune --model sim``).
+
 Users may give any stable, proper weight as numerator/denominator coefficient lists in a
 TOML weights file (:func:`load_weights_file`).
 """
@@ -41,8 +60,8 @@ from quadctl.core.errors import QuadctlError
 from quadctl.core.schema import FileModel, ShortText, finite, read_toml, validate
 from quadctl.tuning.errors import TuningError, WeightsError
 
-REQUIREMENTS = ("S", "T", "KS")
-"""Names of the three requirements, in the order of (3.47)."""
+REQUIREMENTS = ("S", "T", "KS", "D")
+"""Names of the requirements: the three of (3.47), then disturbance rejection."""
 
 # Default low/high-frequency gains of the first-order weights (docs/tuning.md, "Weights").
 DEFAULT_M_S = 2.0  # |S| <= 2 (6 dB) at high frequency (Skogestad's usual peak bound)
@@ -157,6 +176,25 @@ def control_weight(w_bk: float, m: float, a: float) -> Weight:
     return Weight(np.array([1.0, w_bk]), np.array([a, m * w_bk]), f"W_K(wBK={w_bk:g})")
 
 
+def rejection_weight(w_i: float, m: float, a: float) -> Weight:
+    """``W_D(s) = (s/M + w_I) / (s + w_I A)``; ``1/|W_D|`` is A at DC, M at HF, w/w_I between.
+
+    The bound on ``|SG|``, the disturbance-to-output map in [s^2] (module docstring).
+
+    Parameters
+    ----------
+    w_i
+        Integral rate w_I [1/s^3]: the bound ``w / w_I`` asks an integral gain
+        ``k_i >= w_I`` (per unit inertia or mass) at ``gamma = 1``.
+    m
+        High-frequency bound M on ``|SG|`` [s^2] (the transient's peak).
+    a
+        Low-frequency bound A on ``|SG|`` [s^2] (below ``A w_I`` rad/s).
+    """
+    _check_positive(w_i=w_i, M=m, A=a)
+    return Weight(np.array([1.0 / m, w_i]), np.array([1.0, w_i * a]), f"W_D(wI={w_i:g})")
+
+
 def _check_positive(**kw: float) -> None:
     for k, v in kw.items():
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
@@ -170,7 +208,7 @@ class FirstOrderSpec:
     Attributes
     ----------
     w
-        Frequency [rad/s]: w_B, w_BT or w_BK.
+        Frequency [rad/s]: w_B, w_BT or w_BK (w_I [1/s^3] of the rejection weight).
     M, A
         Low/high-frequency gains as defined in the module docstring.
     """
@@ -182,12 +220,14 @@ class FirstOrderSpec:
 
 @dataclass(frozen=True)
 class WeightSet:
-    """The three weights of one loop; a requirement whose weight is None is not imposed.
+    """The weights of one loop; a requirement whose weight is None is not imposed.
 
     Attributes
     ----------
     S, T, KS
         Weights of the sensitivity, complementary sensitivity and control sensitivity.
+    D
+        Weight of the disturbance rejection ``SG`` (module docstring); None: not imposed.
     specs
         First-order parameters behind each weight (None for user transfer functions).
     source
@@ -199,13 +239,19 @@ class WeightSet:
     KS: Weight | None
     specs: dict[str, FirstOrderSpec | None] = field(default_factory=dict)
     source: str = "custom"
+    D: Weight | None = None
 
     def items(self) -> list[tuple[str, Weight]]:
-        """``(name, weight)`` of the imposed requirements, in the order S, T, KS."""
+        """``(name, weight)`` of the imposed requirements, in the order S, T, KS, D."""
         return [(n, getattr(self, n)) for n in REQUIREMENTS if getattr(self, n) is not None]
 
 
-_BUILDERS = {"S": sensitivity_weight, "T": complementary_weight, "KS": control_weight}
+_BUILDERS = {
+    "S": sensitivity_weight,
+    "T": complementary_weight,
+    "KS": control_weight,
+    "D": rejection_weight,
+}
 
 
 def first_order_set(
@@ -232,7 +278,7 @@ def first_order_set(
 
 def _from_specs(specs: dict[str, FirstOrderSpec | None], source: str) -> WeightSet:
     ws = {n: (None if sp is None else _BUILDERS[n](sp.w, sp.M, sp.A)) for n, sp in specs.items()}
-    return WeightSet(ws["S"], ws["T"], ws["KS"], dict(specs), source)
+    return WeightSet(ws["S"], ws["T"], ws["KS"], dict(specs), source, ws.get("D"))
 
 
 DEFAULT_SHAPING = {
@@ -332,7 +378,7 @@ def _apply(base: WeightSet, doc: dict[str, Any], where: str) -> WeightSet:
         if name in doc:
             w, sp = _requirement_from_table(name, doc[name], specs.get(name), f"{where}[{name}]")
             ws[name], specs[name] = w, sp
-    return replace(base, S=ws["S"], T=ws["T"], KS=ws["KS"], specs=specs)
+    return replace(base, S=ws["S"], T=ws["T"], KS=ws["KS"], D=ws["D"], specs=specs)
 
 
 COEFF_LIMIT = 1e12
@@ -358,6 +404,7 @@ class AxisTables(FileModel):
     S: RequirementTable | None = None
     T: RequirementTable | None = None
     KS: RequirementTable | None = None
+    D: RequirementTable | None = None
 
 
 class WeightsFile(AxisTables):
@@ -380,9 +427,10 @@ def load_weights_file(
 ) -> dict[str, WeightSet]:
     """Read a TOML weights file over ``base`` for each of ``axes``.
 
-    The file holds up to three tables ``[S]``, ``[T]``, ``[KS]`` for every axis, and
+    The file holds up to four tables ``[S]``, ``[T]``, ``[KS]``, ``[D]`` for every axis, and
     optional per-axis overrides ``[axis.<name>.S]`` etc.  Each table is either a first-order
-    weight (``wB`` [rad/s], ``M``, ``A``; omitted keys keep ``base``'s value), or any
+    weight (``wB`` [rad/s], ``M``, ``A``; omitted keys keep ``base``'s value; for ``[D]``,
+    which ``base`` never holds, all three, ``wB`` being w_I [1/s^3]), or any
     stable proper transfer function (``num = [...]``, ``den = [...]``, highest power of s
     first), or ``enabled = false`` to drop the requirement::
 
