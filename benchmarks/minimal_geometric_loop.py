@@ -320,10 +320,13 @@ def main() -> None:
         pv = prepare_vehicle(veh)
         q_step = jax.jit(lambda c: tick(c, pv, gains, ref, dist, noise)[0])
         ring0 = jnp.broadcast_to(x0_flat[:13], (DELAY, 13))
-        m_step = jax.jit(lambda c: step(jnp.int32(5), c, params))
+        m_step = jax.jit(lambda c, k, p: step(k, c, p))  # everything an argument, as quadctl's
         rows = [
             ("quadctl tick", q_step.lower(c0).compile().as_text()),
-            ("minimal step", m_step.lower((x0_flat, ring0)).compile().as_text()),
+            (
+                "minimal step",
+                m_step.lower((x0_flat, ring0), jnp.int32(5), params).compile().as_text(),
+            ),
         ]
         counts = [(n, _hlo_counts(t)) for n, t in rows]
         keys = list(counts[0][1])
