@@ -263,3 +263,21 @@ def test_contract_traced_once_per_signature_and_breaks_still_caught():
     v1, v2 = api._preset_vehicle("flyart"), api._preset_vehicle("flyart")
     assert v1.inertia is not v2.inertia  # the cached preset is handed out as a copy
     np.testing.assert_array_equal(v1.inertia, v2.inertia)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_quaternion_rotation_equals_the_matrix_also_off_the_unit_sphere(seed):
+    """``quat_wxyz_rotate(q, v)`` is ``quat_wxyz_to_R(q) @ v`` for any q (the RK4 stages')."""
+    from quadctl.core.lie import quat_wxyz_rotate, quat_wxyz_to_R
+
+    rng = np.random.default_rng(seed)
+    v = jnp.asarray(rng.normal(size=3))
+    for scale in (1.0, 1.0 + 1e-4, 0.9):  # unit, as inside an RK4 stage, far off
+        q = rng.normal(size=4)
+        q = jnp.asarray(scale * q / np.linalg.norm(q))
+        np.testing.assert_allclose(quat_wxyz_rotate(q, v), quat_wxyz_to_R(q) @ v, atol=1e-14)
+    # the conjugate rotates back (R^T v), as the plant's air velocity uses it
+    q = jnp.asarray(rng.normal(size=4))
+    q = q / jnp.linalg.norm(q)
+    conj = q * jnp.array([1.0, -1.0, -1.0, -1.0])
+    np.testing.assert_allclose(quat_wxyz_rotate(conj, v), quat_wxyz_to_R(q).T @ v, atol=1e-14)
