@@ -65,9 +65,10 @@ def child(variant: str) -> dict:
         ts.append(time.perf_counter() - t0)
         cs.append(time.process_time() - c0)
     err = float(np.max(np.linalg.norm(r.pos_E - r.ref_pos_E, axis=-1)))
-    rollout = _rollout_alone(cfg, ref)
+    rollout, rollout_cpu = _rollout_alone(cfg, ref)
     return {
         "rollout_s": rollout,
+        "rollout_cpu_s": rollout_cpu,
         "variant": variant,
         "import_s": t_import,
         "first_call_s": first,
@@ -80,14 +81,14 @@ def child(variant: str) -> dict:
     }
 
 
-def _rollout_alone(cfg, ref) -> float:
-    """Median time of the compiled call alone (what ``simulate()`` runs), to the host."""
+def _rollout_alone(cfg, ref) -> tuple[float, float]:
+    """Median wall and CPU time of the compiled call alone (what ``simulate()`` runs)."""
     import jax
 
     from quadctl.sim import api
 
     ctrl, veh, g = api._prepare("geometric", "flyart", None)
-    ts = []
+    ts, cs = [], []
     if hasattr(api, "_single_run"):  # this tree: the packed single run
         dtype = api._dtype(cfg)
         with jax.enable_x64(cfg.precision == "float64"):
@@ -101,10 +102,11 @@ def _rollout_alone(cfg, ref) -> float:
             args = args + (api._seed(0, dtype), None)
             call, leaves, _ = api._single_run(ctrl, cfg, False).lookup(*args)
             for _ in range(10):
-                t0 = time.perf_counter()
+                c0, t0 = time.process_time(), time.perf_counter()
                 jax.device_get(call(*leaves))
                 ts.append(time.perf_counter() - t0)
-        return statistics.median(ts)
+                cs.append(time.process_time() - c0)
+        return statistics.median(ts), statistics.median(cs)
     with jax.enable_x64(True):  # an older tree: its compiled rollout
         x0 = api._flying_start(veh, ref)
         args = api._as_f64((x0, veh, g, ref, api._no_disturbance_np(), api.SensorNoise()))
@@ -113,10 +115,11 @@ def _rollout_alone(cfg, ref) -> float:
         fn = api.compiled_rollout(ctrl, cfg, False)
         key = jax.random.PRNGKey(0)
         for _ in range(10):
-            t0 = time.perf_counter()
+            c0, t0 = time.process_time(), time.perf_counter()
             jax.device_get(fn(*args, key, None))
             ts.append(time.perf_counter() - t0)
-    return statistics.median(ts)
+            cs.append(time.process_time() - c0)
+    return statistics.median(ts), statistics.median(cs)
 
 
 def main() -> None:
@@ -166,17 +169,19 @@ def main() -> None:
     print(
         "| tree | variant | simulate() after compilation, median [ms] | CPU time [ms] | "
         "target <= 10 ms | the compiled rollout alone [ms] | simulate()'s overhead [ms] | "
-        "target <= 1 ms | first call [s] | samples |"
+        "target <= 1 ms | overhead, CPU [ms] | first call [s] | samples |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for (tree, v), rs in rows.items():
         run = statistics.median(r["run_s"] for r in rs) * 1e3
         cpu = statistics.median(r.get("cpu_s", float("nan")) for r in rs) * 1e3
         alone = statistics.median(r.get("rollout_s", float("nan")) for r in rs) * 1e3
         over = statistics.median(r["run_s"] - r.get("rollout_s", float("nan")) for r in rs) * 1e3
+        nan = float("nan")
+        over_cpu = statistics.median(r["cpu_s"] - r.get("rollout_cpu_s", nan) for r in rs) * 1e3
         print(
             f"| {tree} | {v} | {run:.2f} | {cpu:.2f} | {'met' if run <= 10.0 else 'missed'} | "
-            f"{alone:.2f} | {over:.2f} | {'met' if over <= 1.0 else 'missed'} | "
+            f"{alone:.2f} | {over:.2f} | {'met' if over <= 1.0 else 'missed'} | {over_cpu:.2f} | "
             f"{statistics.median(r['first_call_s'] for r in rs):.2f} | {rs[0]['samples']} |"
         )
     if "other" in trees:

@@ -573,11 +573,22 @@ def _preset_vehicle(name: str) -> VehicleParams:
     return jax.tree_util.tree_map(np.copy, _preset_vehicle_cached(name))
 
 
+@functools.lru_cache(maxsize=1)
+def _preset_names() -> tuple[str, ...]:
+    """Return the shipped vehicle presets (package data: listed once per process)."""
+    return tuple(list_presets())
+
+
+@functools.lru_cache(maxsize=64)
+def _config_dict(cfg: SimConfig) -> dict[str, Any]:
+    return dataclasses.asdict(cfg)
+
+
 def _prepare(
     controller: str | Controller, vehicle: str | VehicleParams, gains: Any
 ) -> tuple[Controller, VehicleParams, Any]:
     ctrl = get_controller(controller) if isinstance(controller, str) else controller
-    if isinstance(vehicle, str) and vehicle in list_presets():
+    if isinstance(vehicle, str) and vehicle in _preset_names():
         veh = _preset_vehicle(vehicle)
     else:
         veh = load_vehicle(vehicle) if isinstance(vehicle, str) else vehicle
@@ -671,7 +682,7 @@ def simulate(
             "controller": ctrl.name,
             "vehicle": veh.name,
             "gains": gains_to_dict(g),
-            "config": dataclasses.asdict(cfg),
+            "config": dict(_config_dict(cfg)),  # its values are numbers, strings, None
             "noise": None
             if noise is None
             else {k: float(v) for k, v in dataclasses.asdict(noise).items()},
