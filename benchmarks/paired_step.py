@@ -20,6 +20,7 @@ device).
 from __future__ import annotations
 
 import argparse
+import atexit
 import dataclasses
 import importlib
 import os
@@ -40,6 +41,7 @@ import quadctl  # noqa: F401  (the XLA:CPU setting before JAX starts)
 def _import_old(src: Path) -> object:
     """Copy ``src/quadctl`` to a temporary folder as ``quadctl_old`` and import it."""
     tmp = Path(tempfile.mkdtemp(prefix="quadctl_old_"))
+    atexit.register(shutil.rmtree, tmp, ignore_errors=True)  # the copy goes with the process
     dst = tmp / "quadctl_old"
     shutil.copytree(src / "quadctl", dst, ignore=shutil.ignore_patterns("__pycache__"))
     pattern = re.compile(r"\bquadctl(?=[.\s])")
