@@ -1,16 +1,17 @@
 """Batch layout and precision at large N (run by hand), one process.
 
     python benchmarks/bench_batch_layout.py N PRECISION LAYOUTS [ROUNDS]
-    python benchmarks/bench_batch_layout.py 10000 float32 vmap-of-scan:250,vehicles-last:250 3
+    python benchmarks/bench_batch_layout.py 10000 float32 vmap-of-scan:250,250,vehicles-last:250 3
 
 Geometric law (Table 3.8) on ``flyart``, hover from random starts, 0.2 s at 1 kHz, log
 10 Hz, flown the way :func:`quadctl.sim.api.simulate_batch` flies it (the batch split over
 the host devices, ``QUADCTL_HOST_DEVICES``, default one per core). ``LAYOUTS``: a comma list
-of ``LAYOUT:CHUNK`` (``LAYOUT`` one of :data:`quadctl.sim.api.BATCH_LAYOUTS`, default
-``vehicles-last``; ``CHUNK`` vehicles per device flown at a time, 0: all at once). Rounds
-alternate over the layouts; prints per layout the time to trace and lower the rollout,
-the first call (compile included), vehicle-steps/s (median over rounds), CPU time per
-vehicle-step (all threads) and the ratio to the first layout, paired per round.
+of ``LAYOUT:CHUNK`` or ``CHUNK`` (``LAYOUT`` one of :data:`quadctl.sim.api.BATCH_LAYOUTS`,
+default the first, what ``simulate_batch`` flies; ``CHUNK`` vehicles per device flown at a
+time, 0: all at once). Rounds alternate over the layouts; prints per layout the time to
+trace and lower the rollout, the first call (compile included), vehicle-steps/s (median
+over rounds), CPU time per vehicle-step (all threads) and the ratio to the first layout,
+paired per round.
 """
 
 import statistics
@@ -26,7 +27,13 @@ from quadctl.dynamics.rigid_body import no_disturbance
 from quadctl.dynamics.state import hover_state
 from quadctl.references import Hover
 from quadctl.sensors.sensors import SensorNoise
-from quadctl.sim.api import _as_float, _shard_batch, batch_layout, compiled_rollout
+from quadctl.sim.api import (
+    BATCH_LAYOUTS,
+    _as_float,
+    _shard_batch,
+    batch_layout,
+    compiled_rollout,
+)
 from quadctl.sim.config import SimConfig
 from quadctl.vehicle import load_vehicle
 
@@ -35,7 +42,7 @@ prec = sys.argv[2]
 layouts = []
 for item in sys.argv[3].split(","):
     name, _, c = item.rpartition(":")
-    layouts.append((name or "vehicles-last", int(c)))
+    layouts.append((name or BATCH_LAYOUTS[0], int(c)))
 rounds = int(sys.argv[4]) if len(sys.argv) > 4 else 3
 x64 = prec == "float64"
 jax.config.update("jax_enable_x64", x64)

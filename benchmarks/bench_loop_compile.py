@@ -7,7 +7,8 @@ persistent compilation cache off (``QUADCTL_CACHE_DIR=off``), each measurement i
 process: a single 20 s figure-8 logged every step and at 100 Hz (the decimated log), and a
 batch of N = 1000 hovers, 1 s logged at 10 Hz, flown as ``simulate_batch`` flies it. Prints
 per case the time to trace and lower (``jax.jit(f).lower``), to compile
-(``.compile()``) and to run (median of 5 calls after the first), for this tree and, with
+(``.compile()``, wall and CPU time) and to run (median of 5 calls after the first, wall,
+and CPU time per vehicle-step), for this tree and, with
 ``--against``, for another ``src`` directory (alternating, medians over the rounds).
 """
 
@@ -72,21 +73,22 @@ def _child(case: str) -> dict:
     t0 = time.perf_counter()
     lowered = fn.lower(*args)
     t_trace = time.perf_counter() - t0
-    t0 = time.perf_counter()
+    t0, p0 = time.perf_counter(), time.process_time()
     compiled = lowered.compile()
-    t_compile = time.perf_counter() - t0
+    t_compile, cpu_compile = time.perf_counter() - t0, time.process_time() - p0
     jax.block_until_ready(compiled(*args))
-    ts = []
+    ts, cpu = [], []
     for _ in range(5):
-        t0 = time.perf_counter()
+        t0, p0 = time.perf_counter(), time.process_time()
         jax.block_until_ready(compiled(*args))
         ts.append(time.perf_counter() - t0)
-    run = statistics.median(ts)
+        cpu.append(time.process_time() - p0)
     return {
         "trace_s": t_trace,
         "compile_s": t_compile,
-        "run_s": run,
-        "us_per_step": 1e6 * run / steps,
+        "compile_cpu_s": cpu_compile,
+        "run_s": statistics.median(ts),
+        "cpu_us_per_step": 1e6 * statistics.median(cpu) / steps,
     }
 
 
@@ -122,15 +124,19 @@ def main() -> None:
                 res.setdefault((case, name), []).append(rec)
                 print(name, case, rec, flush=True)
     print(f"\nload average {os.getloadavg()[0]:.1f}, {a.rounds} rounds, medians")
-    print("| case | tree | trace+lower [s] | compile [s] | run [ms] | run per vehicle-step [us] |")
-    print("|---|---|---|---|---|---|")
+    print(
+        "| case | tree | trace+lower [s] | compile [s] | compile, CPU [s] | run [ms] "
+        "| run, CPU per vehicle-step [us] |"
+    )
+    print("|---|---|---|---|---|---|---|")
     for case in CASES:
         for name in trees:
             rs = res[(case, name)]
             med = {k: statistics.median(x[k] for x in rs) for k in rs[0]}
             print(
                 f"| {case} | {name} | {med['trace_s']:.2f} | {med['compile_s']:.2f} | "
-                f"{1e3 * med['run_s']:.1f} | {med['us_per_step']:.3f} |"
+                f"{med['compile_cpu_s']:.2f} | {1e3 * med['run_s']:.1f} | "
+                f"{med['cpu_us_per_step']:.3f} |"
             )
 
 

@@ -41,7 +41,8 @@ DEFAULT_CHUNK = 250
 
 A batch larger than this is flown as a loop over chunks of this many vehicles (``jax.lax.map``
 over chunks, each one scan over time of the vectorised step) whose working set stays in the
-CPU's cache, instead of all vehicles at once. docs/benchmarks.md ("Batch layout") has the measurement behind the value."""
+CPU's cache, instead of all vehicles at once. docs/benchmarks.md ("Batch layout") has the
+measurement behind the value."""
 
 
 BATCH_LAYOUTS = ("vehicles-first", "vehicles-last", "vmap-of-scan")
