@@ -108,12 +108,14 @@ def test_tiny_campaign_resumes_and_replays(tmp_path):
 
 
 def test_chunked_batches_fly_the_flights_of_small_ones(tmp_path, monkeypatch):
-    """A batch past the chunk size flies each draw as the small batches do, bit for bit.
+    """A batch past the chunk size flies each draw as the small batches do, to round-off.
 
     Eight turbulent draws in one call (two host devices, each flying its four in chunks
-    of three: ``jax.lax.map`` over ``vmap``-ed chunks inside ``shard_map``) give the same
-    records, every float equal, as the same draws in four calls of two (one ``vmap``
-    each, the layout of batches smaller than a chunk); a last batch shorter than the
+    of three) give the same records as the same draws in four calls of two (the layout
+    of batches smaller than a chunk): statuses, parameters and flags equal, every float
+    within 1e-12 relative (XLA vectorises a chunk of three and a batch of two
+    differently, so the last bit may differ; a replay in the stored layout is bit for
+    bit, ``test_tiny_campaign_resumes_and_replays``). A last batch shorter than the
     spec's is padded to its size (one compiled function) and its padding dropped.
     """
     import quadctl.sim.api as api
@@ -127,10 +129,14 @@ def test_chunked_batches_fly_the_flights_of_small_ones(tmp_path, monkeypatch):
     assert [f["index"] for f in res_big] == list(range(7))
     assert {(f["batch_size"], f["batch_slot"]) for f in res_big} == {(8, i) for i in range(7)}
     layout = ("batch_size", "batch_slot")
+    assert (len(res_small), len(res_big)) == (8, 7)
     for a, b in zip(res_small, res_big):
-        assert {k: v for k, v in a.items() if k not in layout} == {
-            k: v for k, v in b.items() if k not in layout
-        }
+        assert set(a) == set(b)
+        for k in set(a) - set(layout):
+            if isinstance(a[k], float):
+                assert b[k] == pytest.approx(a[k], rel=1e-12, abs=1e-15), k
+            else:
+                assert a[k] == b[k], k
 
 
 @pytest.mark.parametrize(
