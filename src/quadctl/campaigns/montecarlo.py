@@ -41,7 +41,13 @@ from scipy import stats
 
 from quadctl.core.errors import QuadctlError
 from quadctl.core.pytree import stack_trees
-from quadctl.sim.uncertainty import Distribution, apply_to_vehicle, distribution_from_dict, draw
+from quadctl.sim.uncertainty import (
+    NON_VEHICLE,
+    Distribution,
+    apply_to_vehicle,
+    distribution_from_dict,
+    draw,
+)
 
 FLIGHTS_FILE = "flights.jsonl"
 
@@ -370,11 +376,15 @@ def _flight_inputs(spec: MCSpec, index: int) -> tuple[Any, Any, dict[str, Any], 
     every = None
     if "controller_rate" in d.values:
         every, values["controller_rate"] = control_every(d.values["controller_rate"], spec.dt)
+    # a drawn mass, inertia or motor lag is a model error: the controller (and its mixer)
+    # knows only the nominal vehicle, the plant flies the drawn one
+    drawn_vehicle = any(name not in NON_VEHICLE for name in spec.uncertainty)
     pert = Perturbation(
         wind=wind,
         sensors=sensors,
         delay_steps=np.int32(steps),
         control_every=every,
+        model=nominal if drawn_vehicle else None,
     )  # the Dryden filters: discretised on the host by simulate_batch (with_dryden)
     sc = _scenario(spec.scenario, spec.vehicle, spec.omega, spec.duration)
     return vehicle, pert, values, sc

@@ -192,13 +192,14 @@ def build_period(controller: Controller, cfg: SimConfig, with_noise: bool) -> An
             c = c._replace(aux={**c.aux, "sens": sens})
         ref = reference.at(t)
         held = pert.control_every is not None
+        software = vehicle if pert.model is None else pert.model  # what the controller knows
         out = controller.update(
             t,
             meas,
             feedforward(ref, cfg.feedforward),
             c.ctrl,
             gains,
-            vehicle,
+            software,
             dt=pert.control_every * cfg.control_period if held else cfg.control_period,
             attitude_only=cfg.attitude_only,
         )
@@ -220,8 +221,8 @@ def build_period(controller: Controller, cfg: SimConfig, with_noise: bool) -> An
         status = jnp.where(running, ctrl_status, c.status).astype(jnp.int32)
         t_event = jnp.where(running & ctrl_bad, t, c.t_event)
         ctrl = _tree_where(running & ~ctrl_bad, out.state, c.ctrl)
-        rotor_cmd, saturated = mix(wrench, vehicle, cfg.mixer_priority)
-        throttle = throttle_command(rotor_cmd, vehicle)
+        rotor_cmd, saturated = mix(wrench, software, cfg.mixer_priority)
+        throttle = throttle_command(rotor_cmd, software)
         if pert.faults is not None:
             throttle = faulty_throttle(t, throttle, pert.faults, vehicle)
         c = c._replace(ctrl=ctrl, status=status, t_event=t_event, key=key)
@@ -386,6 +387,20 @@ def logged_block(step: Any, log_every: int) -> Any:
     return block
 
 
+def _prepared_model(perturbation: Perturbation | None) -> Perturbation | None:
+    """``perturbation`` with its software vehicle (``Perturbation.model``) prepared once."""
+    if perturbation is None or perturbation.model is None:
+        return perturbation
+    return dataclasses.replace(perturbation, model=prepare_vehicle(perturbation.model))
+
+
+def _software(vehicle: Any, perturbation: Perturbation | None) -> Any:
+    """Return the vehicle the flight software knows: ``Perturbation.model`` or the flown one."""
+    if perturbation is None or perturbation.model is None:
+        return vehicle
+    return perturbation.model
+
+
 def build_rollout(
     controller: Controller, cfg: SimConfig, with_noise: bool, checkpoint: bool = False
 ) -> Any:
@@ -411,6 +426,7 @@ def build_rollout(
         key: Array,
         perturbation: Perturbation | None = None,
     ) -> tuple[Carry, LogRecord]:
+        perturbation = _prepared_model(perturbation)
         env, aux0 = perturbation_env(perturbation, cfg, key, x0)
         vehicle = prepare_vehicle(vehicle)  # mixer, damping, ... once, not every step
         if with_noise:
@@ -421,7 +437,9 @@ def build_rollout(
             )
         else:
             bias = (jnp.zeros(3), jnp.zeros(3))
-        c0 = initial_carry(controller, cfg, x0, vehicle, gains, key, bias, aux0)
+        c0 = initial_carry(
+            controller, cfg, x0, _software(vehicle, perturbation), gains, key, bias, aux0
+        )
 
         def step(c: Carry) -> tuple[Carry, Array, Array]:
             c, rec = tick(c, vehicle, gains, reference, dist, noise, env)
@@ -487,6 +505,14 @@ def build_batched_rollout(
             if is_batched[1]
             else prepare_vehicle(vehicle)
         )
+        if perturbation is not None and perturbation.model is not None:
+            model = perturbation.model
+            model = (
+                jax.vmap(prepare_vehicle, in_axes=pert_ax, out_axes=pert_ax)(model)
+                if is_batched[7]
+                else prepare_vehicle(model)
+            )
+            perturbation = dataclasses.replace(perturbation, model=model)
 
         def setup(x0: Any, vehicle: Any, gains: Any, noise: Any, key: Array, pert: Any) -> Carry:
             _, aux0 = perturbation_env(pert, cfg, key, x0)
@@ -498,7 +524,9 @@ def build_batched_rollout(
                 )
             else:
                 bias = (jnp.zeros(3), jnp.zeros(3))
-            return initial_carry(controller, cfg, x0, vehicle, gains, key, bias, aux0)
+            return initial_carry(
+                controller, cfg, x0, _software(vehicle, pert), gains, key, bias, aux0
+            )
 
         c0 = jax.vmap(
             setup,

@@ -42,6 +42,12 @@ class Perturbation:
     every physics step (``SimConfig.control_dt`` unset or equal to ``dt``); ``None``: the
     config's rate."""
 
+    model: Any = None
+    """``VehicleParams`` the flight software is built for (the controller's model, its mixer
+    and throttle map) when it differs from the flown vehicle: a robustness draw of mass,
+    inertia or motor lag flies the drawn vehicle under a controller that knows only the
+    nominal one. ``None``: the software knows the flown vehicle exactly."""
+
     @property
     def turbulent(self) -> bool:
         """Whether the run has Dryden turbulence."""
