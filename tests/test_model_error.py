@@ -32,22 +32,9 @@ def test_unknown_mass_holds_the_hover_low_by_the_weight_gap():
     gains = load_gains("geometric", resolve_gains_path("geometric-tuned"))
     cfg = SimConfig(duration=12.0, log_dt=0.05)
     ref = Hover()
-    knows = simulate("geometric", ref, vehicle=heavy, gains=gains, config=cfg)
-    unknown = simulate(
-        "geometric",
-        ref,
-        vehicle=heavy,
-        gains=gains,
-        config=cfg,
-        perturbation=Perturbation(model=nominal),
-    )
-    same = simulate(
-        "geometric",
-        ref,
-        vehicle=heavy,
-        gains=gains,
-        config=cfg,
-        perturbation=Perturbation(model=heavy),
+    knows, unknown, same = (
+        simulate("geometric", ref, vehicle=heavy, gains=gains, config=cfg, perturbation=p)
+        for p in (None, Perturbation(model=nominal), Perturbation(model=heavy))
     )
     assert knows.status_name == unknown.status_name == "ok"
     np.testing.assert_array_equal(same.pos_E, knows.pos_E)

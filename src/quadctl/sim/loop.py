@@ -401,6 +401,35 @@ def _software(vehicle: Any, perturbation: Perturbation | None) -> Any:
     return perturbation.model
 
 
+def _start(
+    controller: Controller,
+    cfg: SimConfig,
+    with_noise: bool,
+    x0: PlantState,
+    vehicle: Any,
+    gains: Any,
+    noise: Any,
+    key: Array,
+    perturbation: Perturbation | None,
+) -> tuple[Any, Carry]:
+    """Return ``(env, carry at t = 0)`` of one vehicle's run.
+
+    ``env`` and the perturbations' state come from :func:`perturbation_env`; with noise,
+    the gyro and attitude biases are drawn from ``key`` (the rest of it seeds the noise).
+    """
+    env, aux0 = perturbation_env(perturbation, cfg, key, x0)
+    if with_noise:
+        key, kb1, kb2 = jax.random.split(key, 3)
+        bias = (
+            noise.gyro_bias_std * jax.random.normal(kb1, (3,)),
+            noise.att_bias_std * jax.random.normal(kb2, (3,)),
+        )
+    else:
+        bias = (jnp.zeros(3), jnp.zeros(3))
+    software = _software(vehicle, perturbation)
+    return env, initial_carry(controller, cfg, x0, software, gains, key, bias, aux0)
+
+
 def build_rollout(
     controller: Controller, cfg: SimConfig, with_noise: bool, checkpoint: bool = False
 ) -> Any:
@@ -427,19 +456,8 @@ def build_rollout(
         perturbation: Perturbation | None = None,
     ) -> tuple[Carry, LogRecord]:
         perturbation = _prepared_model(perturbation)
-        env, aux0 = perturbation_env(perturbation, cfg, key, x0)
         vehicle = prepare_vehicle(vehicle)  # mixer, damping, ... once, not every step
-        if with_noise:
-            key, kb1, kb2 = jax.random.split(key, 3)
-            bias = (
-                noise.gyro_bias_std * jax.random.normal(kb1, (3,)),
-                noise.att_bias_std * jax.random.normal(kb2, (3,)),
-            )
-        else:
-            bias = (jnp.zeros(3), jnp.zeros(3))
-        c0 = initial_carry(
-            controller, cfg, x0, _software(vehicle, perturbation), gains, key, bias, aux0
-        )
+        env, c0 = _start(controller, cfg, with_noise, x0, vehicle, gains, noise, key, perturbation)
 
         def step(c: Carry) -> tuple[Carry, Array, Array]:
             c, rec = tick(c, vehicle, gains, reference, dist, noise, env)
@@ -515,18 +533,7 @@ def build_batched_rollout(
             perturbation = dataclasses.replace(perturbation, model=model)
 
         def setup(x0: Any, vehicle: Any, gains: Any, noise: Any, key: Array, pert: Any) -> Carry:
-            _, aux0 = perturbation_env(pert, cfg, key, x0)
-            if with_noise:
-                key, kb1, kb2 = jax.random.split(key, 3)
-                bias = (
-                    noise.gyro_bias_std * jax.random.normal(kb1, (3,)),
-                    noise.att_bias_std * jax.random.normal(kb2, (3,)),
-                )
-            else:
-                bias = (jnp.zeros(3), jnp.zeros(3))
-            return initial_carry(
-                controller, cfg, x0, _software(vehicle, pert), gains, key, bias, aux0
-            )
+            return _start(controller, cfg, with_noise, x0, vehicle, gains, noise, key, pert)[1]
 
         c0 = jax.vmap(
             setup,
