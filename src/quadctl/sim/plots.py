@@ -61,7 +61,8 @@ def pyplot() -> Any:
 def _title(result: Any, what: str) -> str:
     meta = result.meta
     status = Status(int(result.status)).name.lower()
-    s = f"{meta.get('controller', '')} — {meta.get('scenario', '')}: {what}"
+    who = meta.get("controller_label") or meta.get("controller", "")  # a campaign's label
+    s = f"{who} — {meta.get('scenario', '')}: {what}"
     if status != "ok":
         s += f"  [status: {status} at t = {float(result.t_event):.2f} s]"
     return s
