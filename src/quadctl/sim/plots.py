@@ -251,7 +251,7 @@ class _RunPageFigure:
         panels = self.ERROR_PANELS[attitude_only]
         height = 2.6 * (len(panels) + 1) + 0.5  # [in]
         fig, axes = file_figures().subplots(len(panels) + 1, 1, figsize=(8, height), sharex=True)
-        fig.subplots_adjust(left=0.11, right=0.98, top=1 - 0.42 / height,
+        fig.subplots_adjust(left=0.13, right=0.98, top=1 - 0.42 / height,
                             bottom=0.45 / height, hspace=0.28)  # fmt: skip
         self.fig, self.axes, self.curves, self.events, self.shade = fig, axes, [], [], None
         nan = np.full(2, np.nan)
