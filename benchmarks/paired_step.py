@@ -52,15 +52,26 @@ def _import_old(src: Path) -> object:
     return importlib.import_module("quadctl_old")
 
 
+_MODULES = (
+    "controllers",
+    "sim.api",
+    "sim.config",
+    "references",
+    "dynamics.rigid_body",
+    "sensors.sensors",
+    "vehicle",
+    "dynamics.state",
+)
+
+
+def _modules(pkg: str) -> list[object]:
+    """Return the modules ``_MODULES`` of ``pkg`` (``quadctl`` or ``quadctl_old``), in order."""
+    return [importlib.import_module(f"{pkg}.{m}") for m in _MODULES]
+
+
 def _single(pkg: str, name: str) -> tuple[object, tuple]:
     """Return the compiled 20 s figure-8 rollout of controller ``name`` in package ``pkg``."""
-    ctrls = importlib.import_module(f"{pkg}.controllers")
-    api = importlib.import_module(f"{pkg}.sim.api")
-    cfg_mod = importlib.import_module(f"{pkg}.sim.config")
-    refs = importlib.import_module(f"{pkg}.references")
-    rb = importlib.import_module(f"{pkg}.dynamics.rigid_body")
-    sens = importlib.import_module(f"{pkg}.sensors.sensors")
-    veh_mod = importlib.import_module(f"{pkg}.vehicle")
+    ctrls, api, cfg_mod, refs, rb, sens, veh_mod, _ = _modules(pkg)
     ctrl = ctrls.get_controller(name)
     veh = veh_mod.load_vehicle("flyart")
     ref = refs.Figure8(omega=np.float64(0.5))
@@ -80,14 +91,7 @@ def _single(pkg: str, name: str) -> tuple[object, tuple]:
 
 def _batch(pkg: str, n: int, precision: str, chunk: int) -> tuple[object, tuple]:
     """Return the batched hover rollout of ``bench_batch_layout.py`` in package ``pkg``."""
-    ctrls = importlib.import_module(f"{pkg}.controllers")
-    api = importlib.import_module(f"{pkg}.sim.api")
-    cfg_mod = importlib.import_module(f"{pkg}.sim.config")
-    refs = importlib.import_module(f"{pkg}.references")
-    rb = importlib.import_module(f"{pkg}.dynamics.rigid_body")
-    sens = importlib.import_module(f"{pkg}.sensors.sensors")
-    st = importlib.import_module(f"{pkg}.dynamics.state")
-    veh_mod = importlib.import_module(f"{pkg}.vehicle")
+    ctrls, api, cfg_mod, refs, rb, sens, veh_mod, st = _modules(pkg)
     dtype = np.float64 if precision == "float64" else np.float32
     v = veh_mod.load_vehicle("flyart")
     rng = np.random.default_rng(0)

@@ -183,8 +183,8 @@ def fault_survival(spec: Any, out: str | Path, progress: Any = None) -> list[dic
         doc = json.loads(path.read_text())
         if doc.get("key") == key:
             stored = doc.get("flights", {})
-    except (OSError, ValueError, AttributeError):
-        pass
+    except (OSError, ValueError, AttributeError):  # absent or unreadable: every entry flies again
+        stored = {}
     for entry in spec.controllers:
         recs = stored.get(entry.label)
         if not recs or recs[0].get("entry") != dataclasses.asdict(entry):

@@ -38,8 +38,8 @@ def resolve_mc_spec(name: str, campaign_src: str) -> str:
         try:
             if Path(campaign_src).is_file():
                 p = Path(campaign_src).resolve().parent / p
-        except (OSError, ValueError):
-            pass
+        except (OSError, ValueError):  # not a readable path: the name stays relative to the cwd
+            p = Path(name)
     return str(p)
 
 

@@ -245,14 +245,16 @@ def _store(folder: str, text: str, payload: bytes) -> None:
     body = text.encode()
     head = _MAGIC + len(body).to_bytes(8, "little") + body
     check = hashlib.sha256(payload).digest()
+    tmp = None
     try:
         os.makedirs(folder, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
         with os.fdopen(fd, "wb") as fh:
             fh.write(head + check + payload)
         os.replace(tmp, _path(folder, text))
-    except OSError:
-        pass
+    except OSError:  # a read-only or full cache folder: the run goes on, the next one retraces
+        if tmp is not None and os.path.exists(tmp):
+            os.unlink(tmp)
 
 
 def _load(text: str) -> Callable[..., Any] | None:
