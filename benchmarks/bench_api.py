@@ -4,7 +4,7 @@
     python benchmarks/bench_api.py --rounds 5 --against OLD/src     # paired A/B with another tree
 
 Each measurement is a fresh process that does what the README does: ``import quadctl``
-(which applies the fast XLA:CPU setting, :mod:`quadctl.core.xla_flags`), then
+(which applies the fast XLA:CPU setting, :mod:`quadctl.runtime.xla_flags`), then
 ``simulate("geometric", Figure8(omega=0.5), config=SimConfig(duration=20.0))`` with every
 other setting at its default (flyart, 10 ms sensor delay, default logging). Timed: the
 first call (compilation included, persistent cache off) and the median of 10 further
@@ -35,7 +35,7 @@ def child(variant: str) -> dict:
     """One measurement in this process."""
     if variant == "fast-100hz":
         try:
-            from quadctl.core.xla_flags import enable_fast_cpu_loops
+            from quadctl.runtime.xla_flags import enable_fast_cpu_loops
         except ImportError:  # older layout
             from quadctl.xla_flags import enable_fast_cpu_loops
         enable_fast_cpu_loops(host_devices=2)

@@ -19,7 +19,7 @@ import dataclasses
 import os
 import time
 
-from quadctl.core.xla_flags import enable_fast_cpu_loops
+from quadctl.runtime.xla_flags import enable_fast_cpu_loops
 
 enable_fast_cpu_loops(host_devices=2)
 

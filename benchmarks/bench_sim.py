@@ -10,7 +10,7 @@ RK4 at 1 kHz, controller at 1 kHz, 10 ms sensor delay.
 
 Each measurement runs in a fresh process, twice: with XLA:CPU's stock settings and with
 the small-while-loop threshold raised and one host device per core
-(``quadctl.core.xla_flags.enable_fast_cpu_loops``, what the ``quadctl`` command sets; batches are
+(``quadctl.runtime.xla_flags.enable_fast_cpu_loops``, what the ``quadctl`` command sets; batches are
 then sharded over the devices), alternating, so the two are compared in the same run.
 """
 
@@ -135,7 +135,7 @@ def main() -> None:
         else:
             print(json.dumps(_batch(int(rest[0]), float(rest[1]), a.repeats)))
         return
-    from quadctl.core.xla_flags import FAST_CPU_LOOPS
+    from quadctl.runtime.xla_flags import FAST_CPU_LOOPS
 
     jobs = ["single:none", "single:0.01"]
     sizes = [1, 100, 1000] if a.quick else [1, 100, 1000, 10000]

@@ -82,7 +82,7 @@ def main() -> None:
         os.environ["QUADCTL_DRAW_WORKERS"] = str(a.draw_workers)
     out = Path(a.out or os.path.join(str(tmp), "out"))
     t_start, c_start = time.perf_counter(), time.process_time()
-    from quadctl.core.xla_flags import apply_on_import
+    from quadctl.runtime.xla_flags import apply_on_import
 
     apply_on_import()
     import quadctl.campaigns.linear_reasons as lr

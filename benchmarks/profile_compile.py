@@ -53,7 +53,7 @@ with jax.enable_x64(True):
     api.check_contract(ctrl, args[1], args[2], args[0], args[3], cfg)
     args = args + (jax.random.PRNGKey(0), api._as_f64(with_dryden(None, cfg.dt)))
 mark("Python before the compiled call", t0, c0)
-from quadctl.core.compilation_cache import enable_compilation_cache
+from quadctl.runtime.compilation_cache import enable_compilation_cache
 enable_compilation_cache()
 from quadctl.sim.loop import build_rollout
 with jax.enable_x64(True):

@@ -9,7 +9,7 @@ the whole 20 s figure-8 rollout is timed with and without the delay, with full-r
 100 Hz logging, with the controller at 500 Hz, and with a constant-wrench controller; the
 last rows time the whole README-style ``simulate()`` call of the same flight and what it
 adds around the compiled rollout. Medians over ``--repeats`` calls, after compilation,
-XLA:CPU with the small-loop setting (``quadctl.core.xla_flags``) on one device, as wall
+XLA:CPU with the small-loop setting (``quadctl.runtime.xla_flags``) on one device, as wall
 time and as CPU time of this process (``time.process_time``: on a shared machine the
 process is descheduled part of the wall time, CPU time is not). Prints one Markdown table,
 in microseconds per physics step.

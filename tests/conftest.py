@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from quadctl.core.xla_flags import enable_fast_cpu_loops
+from quadctl.runtime.xla_flags import enable_fast_cpu_loops
 
 enable_fast_cpu_loops(host_devices=2)  # as the CLI does (2 cores); must precede JAX's backend start
 

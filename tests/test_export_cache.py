@@ -1,4 +1,4 @@
-"""Exported rollouts on disk (quadctl.core.export_cache): hits skip tracing, stale entries miss."""
+"""Exported rollouts on disk (quadctl.runtime.export_cache): hits skip tracing, stale miss."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ import sys
 import numpy as np
 import pytest
 
-from quadctl.core import export_cache
-from quadctl.core.export_cache import ExportedFunction
+from quadctl.runtime import export_cache
+from quadctl.runtime.export_cache import ExportedFunction
 
 
 def _affine(x, y):

@@ -61,7 +61,7 @@ def test_opt_out_leaves_xla_flags_alone():
 def test_warns_once_when_jax_started_first():
     code = (
         "import jax; jax.numpy.zeros(1).block_until_ready(); import quadctl\n"
-        "from quadctl.core import xla_flags; print(xla_flags.apply_on_import())"
+        "from quadctl.runtime import xla_flags; print(xla_flags.apply_on_import())"
     )
     out = _python(code)
     assert out.returncode == 0, out.stderr
@@ -72,7 +72,8 @@ def test_warns_once_when_jax_started_first():
 
 def test_api_uses_the_persistent_cache(tmp_path):
     code = (
-        "import quadctl, jax\nfrom quadctl.core.compilation_cache import enable_compilation_cache\n"
+        "import quadctl, jax\n"
+        "from quadctl.runtime.compilation_cache import enable_compilation_cache\n"
         "print(enable_compilation_cache()); print(jax.config.jax_compilation_cache_dir)"
     )
     on = _python(code, QUADCTL_CACHE_DIR=str(tmp_path / "c"), QUADCTL_FAST_CPU_LOOPS="0")

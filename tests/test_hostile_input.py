@@ -31,7 +31,7 @@ from quadctl.cli import main
 from quadctl.controllers.base import ControllerError
 from quadctl.controllers.gains import GainsError, load_gains
 from quadctl.core.errors import QuadctlError
-from quadctl.core.outdir import LOCK_NAME, OutputError, atomic_write, inside
+from quadctl.runtime.outdir import LOCK_NAME, OutputError, atomic_write, inside
 from quadctl.sim.config import SimConfig, SimError, check_work
 from quadctl.sim.metrics import sine_metrics, step_metrics
 from quadctl.tuning.errors import WeightsError

@@ -4,6 +4,7 @@ The layers, bottom first (docs/architecture.md says the same in prose):
 
 ====  =================================  ==============================================
  0    ``core``                           conventions, errors, signals, status, pytrees, Lie
+ 0.5  ``runtime``                        XLA flags, compilation/export caches, output folder
  1    ``vehicle``                        vehicle parameters and presets
  2    ``actuators``                      motors and the mixer
  3    ``dynamics``                       rigid-body plant and its state
@@ -31,6 +32,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / "src" / "quadctl"
 
 LAYERS: list[tuple[str, ...]] = [
     ("core",),
+    ("runtime",),
     ("vehicle",),
     ("actuators",),
     ("dynamics",),

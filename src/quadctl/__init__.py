@@ -6,7 +6,7 @@ Conventions (NED/FRD, rotor layout, units) are in :mod:`quadctl.core.conventions
 layout of the package in ``docs/architecture.md``.
 
 Importing quadctl before JAX starts applies the fast XLA:CPU loop setting and one CPU host
-device per core (:mod:`quadctl.core.xla_flags`; opt out with ``QUADCTL_FAST_CPU_LOOPS=0``).
+device per core (:mod:`quadctl.runtime.xla_flags`; opt out with ``QUADCTL_FAST_CPU_LOOPS=0``).
 The names are loaded on first use, so that ``import quadctl`` stays cheap.
 """
 
@@ -15,7 +15,7 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-from quadctl.core import xla_flags as _xla_flags
+from quadctl.runtime import xla_flags as _xla_flags
 
 _xla_flags.apply_on_import()
 
@@ -29,7 +29,7 @@ _API: dict[str, str] = {
     "SimResult": "quadctl.sim.result",
     "build_scenario": "quadctl.sim.scenarios",
     "SCENARIOS": "quadctl.sim.scenarios",
-    "enable_fast_cpu_loops": "quadctl.core.xla_flags",
+    "enable_fast_cpu_loops": "quadctl.runtime.xla_flags",
     # controllers: the registry and the record
     "Controller": "quadctl.controllers",
     "TunableGain": "quadctl.controllers",

@@ -35,7 +35,7 @@ class _Flyer:
     """A Ray actor that flies batches and keeps its compiled functions."""
 
     def __init__(self, cache_dir: str | None) -> None:
-        from quadctl.core.xla_flags import apply_on_import
+        from quadctl.runtime.xla_flags import apply_on_import
 
         apply_on_import()  # XLA flags and host devices, as in the driver (before JAX starts)
         import jax
@@ -65,7 +65,7 @@ def ray_runner(address: str | None = None, workers: int = 2) -> Any:
             ray.init(address=address, include_dashboard=False, log_to_driver=False)
         else:
             ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
-    from quadctl.core.compilation_cache import enable_compilation_cache
+    from quadctl.runtime.compilation_cache import enable_compilation_cache
 
     cache = enable_compilation_cache()  # the folder (set up now if nothing compiled yet)
     actor = ray.remote(num_cpus=1)(_Flyer)

@@ -25,8 +25,8 @@ from quadctl.campaigns.spec import CampaignSpec
 from quadctl.campaigns.store import LAST_CALL, RUNS_DIR, load_run_metrics
 from quadctl.campaigns.tables import _fmt, claims_rows, scenario_table, to_csv, to_markdown
 from quadctl.campaigns.views import trajectory_view
-from quadctl.core.outdir import atomic_write, locked
 from quadctl.core.status import FAILED, LOOP_STATUSES, Status
+from quadctl.runtime.outdir import atomic_write, locked
 from quadctl.sim.assess import DEFAULT_CRITERIA
 from quadctl.sim.result import SimResult
 from quadctl.sim.scenarios import criteria_overrides, scenario_type

@@ -52,8 +52,8 @@ from quadctl.campaigns.store import (
     store_run,
     write_last_call,
 )
-from quadctl.core.outdir import locked, prepare_out_dir
 from quadctl.core.pytree import stack_trees
+from quadctl.runtime.outdir import locked, prepare_out_dir
 from quadctl.sim.config import DEFAULT_MAX_WORK, SimConfig, SimError
 from quadctl.sim.result import SimResult
 from quadctl.sim.scenarios import Scenario

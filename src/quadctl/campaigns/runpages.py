@@ -19,7 +19,7 @@ from typing import Any
 
 from quadctl.campaigns.spec import REFERENCE_SCENARIO, CampaignSpec, RunSpec
 from quadctl.campaigns.store import RUNS_DIR
-from quadctl.core.outdir import atomic_write
+from quadctl.runtime.outdir import atomic_write
 from quadctl.sim.result import SimResult
 
 _CSS = """

@@ -27,7 +27,7 @@ import jax
 import numpy as np
 
 from quadctl.campaigns.spec import CampaignSpec, ControllerEntry, RunSpec
-from quadctl.core.outdir import atomic_write, inside
+from quadctl.runtime.outdir import atomic_write, inside
 from quadctl.sim.result import SimResult
 
 RUNS_DIR = "runs"

@@ -50,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
     from quadctl.campaigns.store import load_run_metrics
     from quadctl.controllers.plugins import load_plugins
     from quadctl.core.errors import QuadctlError
-    from quadctl.core.outdir import locked, prepare_out_dir
+    from quadctl.runtime.outdir import locked, prepare_out_dir
 
     load_plugins(args.plugin)
     if args.jobs > 1 and args.plugin:

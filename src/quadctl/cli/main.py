@@ -47,11 +47,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _enable_compilation_cache() -> None:
-    """Turn on the persistent JAX compilation cache (``quadctl.core.compilation_cache``).
+    """Turn on the persistent JAX compilation cache (``quadctl.runtime.compilation_cache``).
 
     A second invocation then starts fast; says so when the folder cannot be used.
     """
-    from quadctl.core.compilation_cache import cache_problem, enable_compilation_cache
+    from quadctl.runtime.compilation_cache import cache_problem, enable_compilation_cache
 
     enable_compilation_cache()
     if cache_problem():
@@ -63,7 +63,7 @@ def _enable_compilation_cache() -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``quadctl`` console script; returns the exit status."""
-    from quadctl.core.xla_flags import apply_on_import
+    from quadctl.runtime.xla_flags import apply_on_import
 
     apply_on_import()  # done by `import quadctl` already: fast XLA:CPU loops, host devices
 

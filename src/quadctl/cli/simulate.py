@@ -189,7 +189,7 @@ def run_simulate(args: argparse.Namespace) -> int:
     from quadctl.controllers import get_controller
     from quadctl.controllers.gains import load_gains
     from quadctl.controllers.plugins import load_plugins
-    from quadctl.core.outdir import prepare_out_dir
+    from quadctl.runtime.outdir import prepare_out_dir
     from quadctl.sim.api import simulate
     from quadctl.sim.config import SimConfig, check_work
     from quadctl.sim.metrics import format_metrics, json_safe, scenario_metrics

@@ -207,7 +207,7 @@ def tune_command(args: argparse.Namespace) -> int:
         if args.weights is not None
         else {ax: default_w for ax in axes}
     )
-    from quadctl.core.outdir import prepare_out_dir
+    from quadctl.runtime.outdir import prepare_out_dir
 
     out = prepare_out_dir(args.out)  # before the tuning: a bad folder fails at once
     vehicle = _vehicle(args.vehicle)
@@ -430,7 +430,7 @@ def _tune_sim(args: argparse.Namespace) -> int:
             weights.update({a: per_axis[a] for a in lp_axes})
         else:
             weights.update({a: w for a in lp_axes})
-    from quadctl.core.outdir import prepare_out_dir
+    from quadctl.runtime.outdir import prepare_out_dir
 
     out = prepare_out_dir(args.out)  # before the tuning: a bad folder fails at once
     results = tune_sampled_controller(

@@ -69,7 +69,7 @@ def trajectory_command(args: argparse.Namespace) -> int:
     from quadctl.controllers import get_controller
     from quadctl.controllers.gains import gains_to_dict, load_gains, write_gains
     from quadctl.controllers.plugins import load_plugins
-    from quadctl.core.outdir import prepare_out_dir
+    from quadctl.runtime.outdir import prepare_out_dir
     from quadctl.sim.config import SimConfig
     from quadctl.tuning.trajectory import MarginLimits, scenario_cases, tune_trajectory
     from quadctl.vehicle import load_vehicle

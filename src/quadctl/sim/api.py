@@ -21,10 +21,10 @@ from quadctl.controllers import get_controller
 from quadctl.controllers.base import Controller
 from quadctl.controllers.gains import gains_to_dict, validate_gains
 from quadctl.core.errors import QuadctlError
-from quadctl.core.export_cache import ExportedFunction
 from quadctl.core.lie import quats_to_euler_zyx, unwrap_time
 from quadctl.dynamics.rigid_body import Disturbance, no_disturbance
 from quadctl.dynamics.state import PlantState, flying_start
+from quadctl.runtime.export_cache import ExportedFunction
 from quadctl.sensors.sensors import SensorNoise
 from quadctl.sim.assess import DEFAULT_CRITERIA, ControlCriteria, with_assessment
 from quadctl.sim.config import SimConfig, check_work
@@ -74,7 +74,7 @@ def compiled_rollout(
     share per device (``jax.shard_map``). Cached: a second call with the same settings
     reuses the compiled function (JAX compiles once per new argument shape).
     """
-    from quadctl.core.compilation_cache import enable_compilation_cache
+    from quadctl.runtime.compilation_cache import enable_compilation_cache
 
     enable_compilation_cache()  # before the first compilation (opt-out: QUADCTL_CACHE_DIR=off)
     if not batched:
@@ -163,7 +163,7 @@ def _shard_count(n: int | None) -> int:
     """Return how many local devices a batch of ``n`` is split over (1: not split).
 
     All devices (e.g. several CPU host devices, see
-    :func:`quadctl.core.xla_flags.enable_fast_cpu_loops`) when ``n`` divides evenly over them;
+    :func:`quadctl.runtime.xla_flags.enable_fast_cpu_loops`) when ``n`` divides evenly over them;
     XLA then runs one share per device, i.e. per core.
     """
     count = len(jax.local_devices())
@@ -386,7 +386,7 @@ def _single_run(controller: Controller, cfg: SimConfig, with_noise: bool) -> Any
     Its arguments are :func:`compiled_rollout`'s, with the seed instead of the key and
     (float64) ``x0=None`` for a flying start (:func:`flying_start`, computed inside).
 
-    An :class:`quadctl.core.export_cache.ExportedFunction` around :func:`compiled_rollout`:
+    An :class:`quadctl.runtime.export_cache.ExportedFunction` around :func:`compiled_rollout`:
     exported to the cache folder when the controller is a shipped one (its code is then
     quadctl's source), so a later process runs it without tracing.
     """

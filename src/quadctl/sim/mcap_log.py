@@ -41,8 +41,8 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from quadctl.core.errors import QuadctlError
-from quadctl.core.outdir import atomic_write
 from quadctl.core.status import Status
+from quadctl.runtime.outdir import atomic_write
 from quadctl.sim.result import SimResult
 
 PROFILE = ""

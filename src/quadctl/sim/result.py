@@ -17,8 +17,8 @@ from typing import Any
 import numpy as np
 
 from quadctl.core.errors import QuadctlError
-from quadctl.core.outdir import atomic_write
 from quadctl.core.status import Status
+from quadctl.runtime.outdir import atomic_write
 
 _ARRAYS = (
     ("t", "s"),

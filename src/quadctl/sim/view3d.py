@@ -21,7 +21,7 @@ import numpy as np
 
 from quadctl.core.conventions import ROTOR_LAYOUT
 from quadctl.core.errors import QuadctlError
-from quadctl.core.outdir import atomic_write
+from quadctl.runtime.outdir import atomic_write
 from quadctl.sim.result import SimResult
 
 COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#17becf")

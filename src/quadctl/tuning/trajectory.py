@@ -400,7 +400,7 @@ class TrajectoryLoss:
         self, controller: str | Controller, vehicle: str | VehicleParams, base_gains: Any,  # noqa: ANN401
         names: tuple[str, ...], cases: list[TrajectoryCase], mode: str = "forward",
     ) -> None:  # fmt: skip
-        from quadctl.core.compilation_cache import enable_compilation_cache
+        from quadctl.runtime.compilation_cache import enable_compilation_cache
         from quadctl.sim.api import _as_f64, flying_start
 
         enable_compilation_cache()  # before the first compilation, as simulate does

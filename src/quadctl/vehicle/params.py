@@ -307,11 +307,11 @@ _derived_compiled: list[Any] = []
 def _check_derived(vehicle: VehicleParams, source: str) -> None:
     """Every derived quantity finite (a guard: the bounds already imply it).
 
-    Evaluated as one compiled (and exported, :mod:`quadctl.core.export_cache`) function:
+    Evaluated as one compiled (and exported, :mod:`quadctl.runtime.export_cache`) function:
     op by op, its JAX operations would each compile once per process.
     """
     if not _derived_compiled:
-        from quadctl.core.export_cache import ExportedFunction
+        from quadctl.runtime.export_cache import ExportedFunction
 
         _derived_compiled.append(ExportedFunction(_derived_values, "vehicle derived", True))
     values = _derived_compiled[0](vehicle)

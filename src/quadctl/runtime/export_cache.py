@@ -1,6 +1,6 @@
 """Exported rollouts on disk: a fresh process with a filled cache runs them without tracing.
 
-The persistent compilation cache (:mod:`quadctl.core.compilation_cache`) saves the XLA
+The persistent compilation cache (:mod:`quadctl.runtime.compilation_cache`) saves the XLA
 compilation, but every new process still traces and lowers the rollout (about half a second
 for the geometric law). :class:`ExportedFunction` therefore serialises the traced function
 (``jax.export``, StableHLO) to ``export/`` in the cache folder and, in a later process, calls the
@@ -41,7 +41,7 @@ _source: list[str] = []
 
 def export_dir() -> str | None:
     """Return the folder of exported entries, or None when switched off."""
-    from quadctl.core.compilation_cache import cache_dir
+    from quadctl.runtime.compilation_cache import cache_dir
 
     if os.environ.get(EXPORT_ENV, "").strip().lower() in ("0", "off", "no", "false"):
         return None
@@ -162,7 +162,7 @@ class ExportedFunction:
         if hit is not None:
             self.last = "memory"
             return hit[0], _pack(leaves, hit[1]), mem
-        from quadctl.core.compilation_cache import enable_compilation_cache
+        from quadctl.runtime.compilation_cache import enable_compilation_cache
 
         enable_compilation_cache()  # before the first compilation (or cache load)
         groups = _groups(leaves)

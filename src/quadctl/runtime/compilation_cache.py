@@ -6,7 +6,7 @@ executable instead (docs/benchmarks.md). The folder is ``$QUADCTL_CACHE_DIR`` if
 else ``~/.cache/quadctl/jax``. Opt out with ``QUADCTL_CACHE_DIR=off`` (or ``0``/``none``);
 a cache folder the user configured in JAX already (``jax_compilation_cache_dir``) is kept.
 Every compilation is kept, however short. The exported rollouts
-(:mod:`quadctl.core.export_cache`) live in ``export/`` of the same folder.
+(:mod:`quadctl.runtime.export_cache`) live in ``export/`` of the same folder.
 """
 
 from __future__ import annotations
