@@ -8,7 +8,7 @@ is compiled). Warm: the same cache (now filled), a new empty output folder (ever
 flown again and the whole report drawn; nothing is reused from an earlier store, only the
 compiled executables). Each is one ``quadctl campaign`` process, timed from its start to its
 end (start-up, flights, report), wall time and CPU time (the process and the drawing
-workers it waited for). Targets on the 2-core machine (issue 14): ≤ 30 s cold, ≤ 10 s warm.
+workers it waited for). Targets on the 2-core machine: ≤ 30 s cold, ≤ 10 s warm.
 
 **Compile.** The first ``simulate()`` call of a 20 s figure-8 (geometric law, the README's
 call) and the first ``simulate_batch()`` call of 1,000 vehicles over 1 s, each in a fresh

@@ -6,8 +6,8 @@ Flies the 0.5 rad/s figure-8 with the geometric law for 10 s, RK4 and log at 1 k
 (10,000 samples), then times :func:`quadctl.sim.mcap_log.write_mcap` and, when present,
 :func:`quadctl.sim.view3d.write_view` (medians over ``--repeats`` writes), and prints the
 file sizes and the machine's load, as JSON. On a shared machine the process CPU time
-(``*_cpu_s``) is the steadier figure; the wall time is what a user waits. Target (issue
-15): MCAP export <= 1 s.
+(``*_cpu_s``) is the steadier figure; the wall time is what a user waits. Target: MCAP
+export <= 1 s.
 """
 
 from __future__ import annotations

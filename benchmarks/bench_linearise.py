@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/bench_linearise.py [--repeat N]
 
-Targets (issue 12, item 8, on a 2-core machine): linearisation plus margins of one
+Targets (on a 2-core machine): linearisation plus margins of one
 controller at most 1 s after compilation; an H-infinity tune of a 2-parameter loop at
 most 2 s. Measured here: per controller, the first call (compilation of the Jacobian),
 then the median of N calls of ``linearise`` + ``analyse_axes`` for the attitude and the

@@ -18,7 +18,7 @@ wall time approaches CPU / 2). Ray-local: two local actors, one batch each at a 
 CPU time is not this process's and is not shown).
 
 The default scan flies 1 s flights (flights/s scale with the flight length; vehicle-steps/s
-do not) so that it runs in a few minutes; ``--target`` flies the issue's case, 10,000
+do not) so that it runs in a few minutes; ``--target`` flies the target case, 10,000
 ten-second flights of one controller in batches of 2,000, with and without wind + noise,
 and prints each time against the 60 s target. The machine's core count and load averages
 are printed with every line: on a shared machine the figures are what this process got.
@@ -31,7 +31,7 @@ import os
 import time
 
 TARGET_S = 60.0
-"""The issue's target: 10,000 ten-second flights of one controller on the 2-core machine [s]."""
+"""The target: 10,000 ten-second flights of one controller on the 2-core machine [s]."""
 
 
 def _spec(setting: str, controller: str, scenario: str, batch: int, duration: float):

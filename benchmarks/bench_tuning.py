@@ -3,12 +3,12 @@
     .venv/bin/python benchmarks/bench_tuning.py [--repeat N] [--repeat-slow M] [--only thesis|sim]
                                                 [--profile]
 
-Thesis model (issue 4, on a 2-core machine): one two-parameter tuning (backstepping, one
+Thesis model (on a 2-core machine): one two-parameter tuning (backstepping, one
 attitude axis: a1, a2) in at most 1 s; one three-parameter tuning (integral backstepping:
 a1, a2, lambda) in at most 3 s.  Both with the thesis weights, the 0.02 s exact delay,
 the default multi-start (Sobol sample + 4 Nelder-Mead runs + polish + tie-break).
 
-Linearised simulated loop (issue 12, item 8; flyart, 1 kHz, 10 ms delay, thesis weights):
+Linearised simulated loop (flyart, 1 kHz, 10 ms delay, thesis weights):
 linearisation plus margins of one controller (both loops, 7 axes) at most 1 s after
 compilation; the H-infinity tune of a 2-parameter loop (backstepping roll: a1, a2) at most
 2 s; the 6-parameter geometric tune (kR1, kw1, kR2, kw2, kR3, kw3: roll, pitch, yaw in

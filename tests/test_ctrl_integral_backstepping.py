@@ -156,7 +156,7 @@ def test_moment_authority_matches_linear_programme(flyart):
 
     lp = [_authority_by_lp(flyart, i) for i in (1, 2, 3)]
     np.testing.assert_allclose(np.asarray(moment_authority(flyart)), lp, rtol=1e-6)
-    assert lp[2] == pytest.approx(0.1425, abs=5e-4)  # the yaw authority of flyart (issue figure)
+    assert lp[2] == pytest.approx(0.1425, abs=5e-4)  # the yaw authority of flyart
 
 
 def test_integrators_clamp_and_reset(flyart):

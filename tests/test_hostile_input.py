@@ -618,7 +618,7 @@ def test_simulate_batch_refuses_zero_gains() -> None:
         )
 
 
-# ----------------------------------------------------------- issue 10: stale results, permissions
+# ----------------------------------------------------------- stale results, permissions
 
 
 def test_changed_inputs_rerun_and_the_report_says_what_was_reused(tmp_path: Path) -> None:

@@ -3,7 +3,7 @@
 Metrics that mean what they say: unwrapped angles, the run's own duration, nothing after the event.
 
 The criteria are checked on synthetic runs whose event times are known in closed form,
-then on the issue's real case (integral backstepping spinning on a 30 deg yaw step).
+then on a real case (integral backstepping spinning on a 30 deg yaw step).
 """
 
 from __future__ import annotations
@@ -191,7 +191,7 @@ def test_euler_of_quaternions_matches_scipy():
 
 
 def test_integral_backstepping_yaw_limit_cycle_is_unstable(flyart):
-    """The issue's case.
+    """A real case.
 
     Table 3.5 on a 30 deg yaw step (flagged ok before). With the anti-windup sized from the yaw
     authority it no longer spins, but it still cycles about the set-point by about +-20 deg:

@@ -1,4 +1,4 @@
-"""Why a run failed, read from the linearisation of the loop it flew (issue 12, item 7).
+"""Why a run failed, read from the linearisation of the loop it flew.
 
 For a run whose status is not ``ok``, the campaign's loop (controller, its gains, the
 vehicle, the physics rate and the sensor delay) is linearised at hover in the scenario's
