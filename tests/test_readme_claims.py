@@ -167,3 +167,12 @@ def test_every_record_states_its_date_machine_load_commit_and_command():
         head = r.read_text().split("---", 1)[0]
         for field in ("Date", "Machine", "Load", "Commit", "Command"):
             assert f"**{field}" in head, f"{r.name} does not state its {field.lower()}"
+
+
+@pytest.mark.slow
+def test_readme_python_example_runs(capsys):
+    code = re.search(r"```python\n(.*?)```", README, re.S)
+    assert code, "README has no Python example"
+    exec(compile(code.group(1), "README.md", "exec"), {})  # the example as written
+    printed = capsys.readouterr().out.splitlines()
+    assert printed[0].startswith("ok ")  # a 30 deg pitch step of backstepping settles
