@@ -12,6 +12,21 @@ ROOT = Path(__file__).resolve().parent.parent
 DESIGN = ROOT / "docs" / "design.md"
 
 
+ISSUE_CITATION = re.compile(r"\bissues? *#? *\d+|\bthe issue\b|\bthe issue's", re.I)
+"""A citation of the tracker ("issue 12", "the issue's case") instead of what the code does."""
+
+
+def test_code_and_benchmarks_cite_no_issue():
+    this = Path(__file__).resolve()
+    files = [*(ROOT / "src").rglob("*.py"), *(ROOT / "benchmarks").rglob("*.py")]
+    files += [*(ROOT / "benchmarks" / "results").glob("*.md"), *(ROOT / "tests").glob("*.py")]
+    for f in files:
+        if f.resolve() == this:
+            continue
+        for i, line in enumerate(f.read_text().splitlines(), 1):
+            assert not ISSUE_CITATION.search(line), f"{f.relative_to(ROOT)}:{i}: {line.strip()}"
+
+
 def test_code_cites_the_design_document_in_the_repository():
     assert DESIGN.is_file()
     text = DESIGN.read_text()
@@ -54,7 +69,9 @@ def test_docs_are_written_for_a_user():
     # remarks about where and how a page was written (an accelerator "not lent to this task")
     # instead of the machine, the date and the command of its figures
     banned = re.compile(
-        r"this task|lent (to|an)|accelerator was|device status|engineers?\b|\bsessions?\b", re.I
+        r"this task|lent (to|an)|accelerator was|device status|engineers?\b|\bsessions?\b|"
+        + ISSUE_CITATION.pattern,
+        re.I,
     )
     for f in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
         for i, line in enumerate(f.read_text().splitlines(), 1):
