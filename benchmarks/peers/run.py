@@ -3,7 +3,10 @@
 
     .venv-bench/bin/python benchmarks/peers/run.py                # full run, about 40 min
     .venv-bench/bin/python benchmarks/peers/run.py --quick        # 1 round, fewer configs
-    .venv-bench/bin/python benchmarks/peers/run.py --doc docs/peers.md   # also update the doc
+    .venv-bench/bin/python benchmarks/peers/run.py --doc FILE    # also rewrite a record's tables
+
+FILE is a dated record in benchmarks/results/ holding the results markers (docs/peers.md,
+"Reproduce").
 
 Run it with the bench venv (``pip install -e '.[bench]'`` into a venv of its own, see
 docs/peers.md). Every measurement is a fresh process (``*_worker.py``), so peak memory is
