@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from quadctl.campaigns.montecarlo import MonteCarloError, control_every, mc_spec_from_dict
+from quadctl.campaigns.montecarlo import control_every
+from quadctl.campaigns.spec import CampaignError, campaign_from_dict
 from quadctl.references import Figure8
 from quadctl.sim.api import simulate
 from quadctl.sim.config import SimConfig, SimError
@@ -46,10 +47,10 @@ def test_controller_rate_needs_the_physics_step_and_is_rounded(flyart):
     k, rate = control_every(300.0, 1e-3)  # 3.33 ms -> 3 steps -> 333.3 Hz
     assert int(k) == 3 and rate == pytest.approx(1000.0 / 3, rel=1e-12)
     assert int(control_every(5000.0, 1e-3)[0]) == 1
-    base = {"controllers": [{"name": "pid"}], "scenario": "hover"}
+    base = {"name": "c", "controllers": [{"name": "pid"}], "scenarios": [{"scenario": "hover"}]}
     for bad in (
         {"dist": "uniform", "low": 0.0, "high": 500.0},
         {"dist": "normal", "mean": 500.0, "std": 50.0},
     ):
-        with pytest.raises(MonteCarloError, match="controller_rate"):
-            mc_spec_from_dict({**base, "uncertainty": {"controller_rate": bad}})
+        with pytest.raises(CampaignError, match="controller_rate"):
+            campaign_from_dict({**base, "montecarlo": {"uncertainty": {"controller_rate": bad}}})

@@ -6,7 +6,8 @@ import dataclasses
 
 import numpy as np
 
-from quadctl.campaigns.montecarlo import _flight_inputs, mc_spec_from_dict
+from quadctl.campaigns.montecarlo import _flight_inputs
+from quadctl.campaigns.spec import campaign_from_dict
 from quadctl.controllers.gain_presets import resolve_gains_path
 from quadctl.controllers.gains import load_gains
 from quadctl.core.conventions import GRAVITY
@@ -46,14 +47,15 @@ def test_unknown_mass_holds_the_hover_low_by_the_weight_gap():
 
 def test_monte_carlo_draws_fly_under_the_nominal_model():
     """A spec that draws the mass hands the controller the nominal vehicle, not the draw."""
-    spec = mc_spec_from_dict(
+    spec = campaign_from_dict(
         {
             "name": "m",
-            "scenario": "hover",
-            "duration": 1.0,
-            "flights": 2,
-            "uncertainty": {
-                "mass": {"dist": "uniform", "low": -0.2, "high": 0.2, "relative": True}
+            "scenarios": [{"scenario": "hover", "duration_s": 1.0}],
+            "montecarlo": {
+                "flights": 2,
+                "uncertainty": {
+                    "mass": {"dist": "uniform", "low": -0.2, "high": 0.2, "relative": True}
+                },
             },
             "controllers": [{"name": "geometric"}],
         },
@@ -63,7 +65,11 @@ def test_monte_carlo_draws_fly_under_the_nominal_model():
     nominal = load_vehicle("flyart")
     assert pert.model is not None and float(pert.model.mass) == float(nominal.mass)
     assert float(vehicle.mass) != float(nominal.mass)
+    mc = spec.montecarlo
     delay_only = dataclasses.replace(
-        spec, uncertainty={k: v for k, v in spec.uncertainty.items() if k != "mass"}
+        spec,
+        montecarlo=dataclasses.replace(
+            mc, uncertainty={k: v for k, v in mc.uncertainty.items() if k != "mass"}
+        ),
     )
     assert _flight_inputs(delay_only, 0)[1].model is None

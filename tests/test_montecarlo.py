@@ -1,9 +1,8 @@
-"""Monte Carlo: intervals, spec validation, early stopping, a tiny resumable run, replay."""
+"""Monte Carlo stage: intervals, the schema, early stopping, a tiny resumable run, replay."""
 
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 
 import numpy as np
@@ -11,18 +10,17 @@ import pytest
 from scipy import stats
 
 from quadctl.campaigns.montecarlo import (
-    MonteCarloError,
+    FLIGHTS_DIR,
     _fly,
-    _metrics,
     _stop,
+    flight_metrics,
     intervals,
-    load_mc_spec,
-    mc_spec_from_dict,
-    read_flights,
     replay_draw,
     run_montecarlo,
+    stored_flights,
     summarise,
 )
+from quadctl.campaigns.spec import CampaignError, campaign_from_dict, load_campaign
 
 
 def test_intervals_match_their_formulas():
@@ -44,37 +42,48 @@ def test_intervals_match_their_formulas():
     )
 
 
-def _tiny(**kw):
-    d = {
+TINY_MC = {
+    "flights": 4,
+    "batch": 2,
+    "seed": 5,
+    "log_rate_hz": 20.0,
+    "wind": {"turbulence": True, "altitude": 2.0},
+    "success": {"max_rms_error": 0.05},
+    "uncertainty": {
+        # light wind: a 1 s hover in 3-6 m/s of turbulence is still in its transient and is
+        # judged unstable by the growth criterion (sim/assess.py), which this test is not about
+        "wind_speed": {"dist": "uniform", "low": 0.0, "high": 1.5},
+        "mass": {"dist": "uniform", "low": -0.2, "high": 0.2, "relative": True},
+        "sensor_delay": {"dist": "uniform", "low": 0.005, "high": 0.02},
+    },
+}
+
+
+def tiny_document(entries=None, duration=1.0, **mc):
+    """Return a campaign of a 1 s hover with a [montecarlo] section (``mc``: its keys)."""
+    return {
         "name": "tiny",
-        "scenario": "hover",
-        "duration": 1.0,
-        "log_dt": 0.05,
-        "flights": 4,
-        "batch": 2,
-        "seed": 5,
-        "wind": {"turbulence": True, "altitude": 2.0},
-        "success": {"max_rms_error": 0.05},
-        "uncertainty": {
-            # light wind: a 1 s hover in 3-6 m/s of turbulence is still in its transient and is
-            # judged unstable by the growth criterion (sim/assess.py), which this test is not about
-            "wind_speed": {"dist": "uniform", "low": 0.0, "high": 1.5},
-            "mass": {"dist": "uniform", "low": -0.2, "high": 0.2, "relative": True},
-            "sensor_delay": {"dist": "uniform", "low": 0.005, "high": 0.02},
-        },
-        "controllers": [{"name": "geometric-pid"}],
+        "controllers": entries or [{"name": "geometric-pid"}],
+        "scenarios": [{"id": "hover", "scenario": "hover", "duration_s": duration}],
+        "montecarlo": {**TINY_MC, **mc},
     }
-    d.update(kw)
-    return mc_spec_from_dict(d, "tiny")
+
+
+def _tiny(entries=None, duration=1.0, **mc):
+    return campaign_from_dict(tiny_document(entries, duration, **mc), "tiny")
 
 
 def test_early_stopping_on_interval_width():
-    spec = dataclasses.replace(_tiny(), flights=1000, ci_width=0.1, min_flights=50)
+    mc = dataclasses.replace(_tiny().montecarlo, flights=1000, ci_width=0.1, min_flights=50)
     ok = [{"success": True}] * 60
-    assert not _stop(spec, ok[:40])  # below min_flights
-    assert _stop(spec, ok)  # 60/60: CP interval [0.94, 1] is 0.06 wide
+    assert not _stop(mc, ok[:40])  # below min_flights
+    assert _stop(mc, ok)  # 60/60: CP interval [0.94, 1] is 0.06 wide
     mixed = [{"success": i % 2 == 0} for i in range(60)]
-    assert not _stop(spec, mixed)  # 30/60: ~0.26 wide
+    assert not _stop(mc, mixed)  # 30/60: ~0.26 wide
+
+
+def _store_files(out):
+    return {p: p.read_bytes() for p in sorted((out / FLIGHTS_DIR).rglob("*")) if p.is_file()}
 
 
 def test_tiny_campaign_resumes_and_replays(tmp_path):
@@ -84,27 +93,28 @@ def test_tiny_campaign_resumes_and_replays(tmp_path):
     assert [f["index"] for f in fl] == [0, 1, 2, 3]
     assert all(f["status"] == "ok" for f in fl)
     assert len({f["params"]["wind_speed"] for f in fl}) == 4
-    # resume: nothing new is flown, the store is unchanged
-    before = (tmp_path / "geometric-pid" / "flights.jsonl").read_text()
-    run_montecarlo(spec, tmp_path)
-    assert (tmp_path / "geometric-pid" / "flights.jsonl").read_text() == before
-    s = summarise(spec, fl)
+    # two batches of two, each one checksummed record of the store; a resume flies nothing
+    # and leaves the store as it was
+    before = _store_files(tmp_path)
+    assert len([p for p in before if p.name == "metrics.json"]) == 2
+    assert run_montecarlo(spec, tmp_path)["geometric-pid"] == fl
+    assert _store_files(tmp_path) == before
+    s = summarise(spec.montecarlo, fl)
     assert s["n"] == 4 and s["k"] == sum(f["success"] for f in fl)
     # replay draw 3 (slot 1 of the batch [2, 3]) in its stored batch layout: the same
     # flight bit for bit, its metrics equal to the stored ones exactly and its time
     # histories equal to that batch's row
-    stored = next(f for f in read_flights(tmp_path, "geometric-pid") if f["index"] == 3)
-    assert (stored["batch_size"], stored["batch_slot"]) == (2, 1)
+    stored = next(f for f in stored_flights(tmp_path, spec, "geometric-pid")[0] if f["index"] == 3)
+    assert stored == fl[3] and (stored["batch_size"], stored["batch_slot"]) == (2, 1)
     r, m = replay_draw(spec, "geometric-pid", 3, stored)
     assert {k: m[k] for k in stored} == stored
-    batch, _ = _fly(spec, spec.controllers[0], [2, 3])
+    batch, _ = _fly(spec, "geometric-pid", [2, 3])
     for name in ("pos_E", "vel_E", "quat_wxyz", "omega_B", "rotor_speed", "wrench"):
         np.testing.assert_array_equal(getattr(r, name), np.asarray(getattr(batch, name))[1])
     # alone (no layout): the same draw, equal to rounding (batched and single numerics)
     _, m1 = replay_draw(spec, "geometric-pid", 3)
     assert m1["params"] == stored["params"] and m1["status"] == stored["status"]
     np.testing.assert_allclose(m1["rms_error"], stored["rms_error"], rtol=1e-9)
-    assert json.loads((tmp_path / "spec.json").read_text())["name"] == "tiny"
 
 
 def test_chunked_batches_fly_the_flights_of_small_ones(tmp_path, monkeypatch):
@@ -142,30 +152,29 @@ def test_chunked_batches_fly_the_flights_of_small_ones(tmp_path, monkeypatch):
 @pytest.mark.parametrize(
     "change, match",
     [
-        ({"controllers": []}, "at least one"),
-        ({"controllers": [{"name": "nope"}]}, "unknown controller"),
-        ({"flights": 0}, "positive integer"),
-        ({"scenario": "loop-the-loop"}, "unknown scenario"),
-        ({"success": {"max_rms": 1.0}}, "success"),
+        ({"controllers": []}, "montecarlo.controllers"),
+        ({"controllers": ["nope"]}, "not in the campaign"),
+        ({"flights": 0}, "greater than or equal to 1"),
+        ({"flights": 10**7}, "less than or equal to 1000000"),
+        ({"scenario": "loop-the-loop"}, "no \\[\\[scenarios\\]\\] entry"),
+        ({"success": {"max_rms": 1.0}}, "unknown key"),
         ({"uncertainty": {"mass": {"dist": "uniform", "low": 1, "high": 0}}}, "below"),
+        ({"uncertainty": {"mass": {"dist": "gamma"}}}, "montecarlo.uncertainty.mass.dist"),
         ({"extra": 1}, "unknown key"),
-        ({"controllers": [{"name": "pid", "label": "../x"}]}, "label"),
+        ({"seed": 10**6}, "montecarlo.seed"),
+        ({"wind_bins": [0.0, 4.0, 2.0]}, "must increase"),
+        ({"max_sensor_delay_s": 0.01}, "shorter than the delays flown"),
     ],
 )
 def test_bad_specs(change, match):
-    with pytest.raises(MonteCarloError, match=match):
+    with pytest.raises(CampaignError, match=match):
         _tiny(**change)
 
 
 def test_shipped_spec_loads():
-    spec = load_mc_spec("robustness")
-    assert {c.name for c in spec.controllers} >= {
-        "backstepping",
-        "geometric",
-        "geometric-pid",
-        "pid",
-    }
-    assert set(spec.uncertainty) == {
+    spec = load_campaign("robustness")
+    mc = spec.montecarlo
+    assert set(mc.uncertainty) == {
         "wind_speed",
         "wind_direction",
         "mass",
@@ -174,17 +183,24 @@ def test_shipped_spec_loads():
         "sensor_delay",
         "controller_rate",
     }
-    # every controller with its table gains and its tuned set, each set loadable
-    from quadctl.campaigns.montecarlo import _gains
+    # every controller with its table gains and its tuned set, each set loadable, flown by
+    # the nominal run, the Monte Carlo and the fault table alike
+    from quadctl.campaigns.run import resolve_gains
     from quadctl.controllers import shipped_controller_names
 
     names = {c.name for c in spec.controllers}
     assert names == set(shipped_controller_names())  # plugins other tests registered aside
     for name in names:
         sets = {c.label: c.gains_file for c in spec.controllers if c.name == name}
-        assert sets == {f"{name}-thesis": None, f"{name}-tuned": f"{name}-tuned"}
+        assert set(sets) == {f"{name}-thesis", f"{name}-tuned"}
+        assert sets[f"{name}-thesis"] is None and sets[f"{name}-tuned"].endswith(
+            f"{name}-tuned.toml"
+        )
+    labels = tuple(c.label for c in spec.controllers)
+    assert mc.controllers == spec.faults.controllers == labels
+    assert [r.run_id for r in spec.runs] == [f"figure8-nominal__{x}" for x in labels]
     for c in spec.controllers:
-        _gains(c)
+        resolve_gains(c)
 
 
 def test_flight_status_is_judged_with_the_scenarios_envelope():
@@ -201,20 +217,19 @@ def test_flight_status_is_judged_with_the_scenarios_envelope():
     from quadctl.vehicle import load_vehicle
 
     spec = _tiny(
-        name="windy-hover",
+        entries=[{"name": "geometric", "gains_file": "geometric-tuned"}],
         duration=3.0,
         flights=2,
         wind={"turbulence": False, "altitude": 2.0},
         uncertainty={"wind_speed": {"dist": "uniform", "low": 9.5, "high": 10.0}},
-        controllers=[{"name": "geometric", "gains_file": "geometric-tuned"}],
     )
     envelope = build_scenario("hover", load_vehicle("flyart")).criteria.position_envelope_m
     assert envelope == 2.0 < DEFAULT_CRITERIA.position_envelope_m
-    r, _ = _fly(spec, spec.controllers[0], [0, 1])
+    r, _ = _fly(spec, "geometric", [0, 1])
     err = np.linalg.norm(np.asarray(r.pos_E) - np.asarray(r.ref_pos_E), axis=-1)
     assert np.all((err.max(axis=1) > 2.5) & (err.max(axis=1) < 4.5)), err.max(axis=1)
     assert r.status_name == ["lost_control", "lost_control"]
     for why in r.meta["status_reason"]:
         assert "beyond the 2 m envelope" in why, why
-    for rec in _metrics(r, spec):
+    for rec in flight_metrics(r, spec.montecarlo):
         assert rec["status"] == "lost_control" and not rec["success"]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 from test_montecarlo import _tiny
 
-from quadctl.campaigns.montecarlo import run_montecarlo
+from quadctl.campaigns.montecarlo import run_montecarlo, stored_flights
 
 ray = pytest.importorskip("ray")
 
@@ -20,6 +20,6 @@ def test_ray_equals_local_bit_for_bit(tmp_path):
         run_montecarlo(spec, tmp_path / "ray", runner=runner, parallel_batches=2)
     finally:
         ray.shutdown()
-    a = (tmp_path / "local" / "geometric-pid" / "flights.jsonl").read_text().splitlines()
-    b = (tmp_path / "ray" / "geometric-pid" / "flights.jsonl").read_text().splitlines()
-    assert len(a) == 4 and sorted(a) == sorted(b)  # identical JSON lines: every float equal
+    a, _ = stored_flights(tmp_path / "local", spec, "geometric-pid")
+    b, _ = stored_flights(tmp_path / "ray", spec, "geometric-pid")
+    assert len(a) == 4 and a == b  # identical records: every float equal

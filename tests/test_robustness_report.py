@@ -1,51 +1,60 @@
-"""`quadctl campaign` with a Monte Carlo spec: flights, fault table, the report's section."""
+"""`quadctl campaign` with [montecarlo] and [faults]: the stages, their store, the report."""
 
 from __future__ import annotations
 
-import json
-
-from quadctl.campaigns.faults_table import FAULT_CASES
+from quadctl.campaigns.fault_cases import CASE_NAMES
+from quadctl.campaigns.faults_table import read_fault_survival
+from quadctl.campaigns.montecarlo import FLIGHTS_DIR, read_flights
 from quadctl.campaigns.spec import load_campaign
 from quadctl.cli import main
 
-# The tiny spec of tests/test_montecarlo.py (same settings: its compiled rollout is shared).
-_MC = """
-name = "tiny"
+# The tiny Monte Carlo of tests/test_montecarlo.py (same settings: its compiled rollout is
+# shared), with the fault table of the same hover.
+CAMPAIGN = """
+name = "rb"
+[[controllers]]
+name = "geometric-pid"
+[[scenarios]]
+id = "hover"
 scenario = "hover"
-duration = 1.0
-log_dt = 0.05
+duration_s = 1.0
+[montecarlo]
+scenario = "hover"
 flights = 4
 batch = 2
 seed = 5
-[wind]
+log_rate_hz = 20.0
+[montecarlo.wind]
 turbulence = true
 altitude = 2.0
-[success]
+[montecarlo.success]
 max_rms_error = 0.05
-[uncertainty]
+[montecarlo.uncertainty]
 wind_speed = { dist = "uniform", low = 0.0, high = 1.5 }
 mass = { dist = "uniform", low = -0.2, high = 0.2, relative = true }
 sensor_delay = { dist = "uniform", low = 0.005, high = 0.02 }
-[[controllers]]
-name = "geometric-pid"
+[faults]
 """
 
 
-def test_campaign_with_montecarlo_writes_the_robustness_section(tmp_path):
-    (tmp_path / "tiny.toml").write_text(_MC)
+def _files(out):
+    return {
+        p: p.read_bytes() for p in sorted(out.rglob("metrics.json")) if "replays" not in p.parts
+    }
+
+
+def test_campaign_with_montecarlo_writes_the_robustness_section(tmp_path, capsys):
     camp = tmp_path / "camp.toml"
-    camp.write_text('name = "rb"\nmontecarlo = "tiny.toml"\n')  # relative to the campaign file
+    camp.write_text(CAMPAIGN)
     spec = load_campaign(camp)
-    # controllers and the nominal run come from the spec
-    assert [c.label for c in spec.controllers] == ["geometric-pid"]
-    assert [r.run_id for r in spec.runs] == ["hover-nominal__geometric-pid"]
+    assert [r.run_id for r in spec.runs] == ["hover__geometric-pid"]
     out = tmp_path / "out"
     assert main(["campaign", str(camp), "--out", str(out), "--no-progress"]) == 0
-    flights = (out / "montecarlo" / "geometric-pid" / "flights.jsonl").read_text().splitlines()
-    assert len(flights) == 4
-    faults = json.loads((out / "montecarlo" / "faults.json").read_text())["flights"]
-    by_case = {f["case"]: f for f in faults["geometric-pid"]}
-    assert set(by_case) == {c.name for c in FAULT_CASES}
+    flights = read_flights(out, spec)["geometric-pid"]
+    assert [f["index"] for f in flights] == [0, 1, 2, 3]
+    assert len(list((out / FLIGHTS_DIR / "geometric-pid").iterdir())) == 2  # two batches
+    by_case = {f["case"]: f for f in read_fault_survival(spec, out)}
+    assert set(by_case) == set(CASE_NAMES)
     # measured, and physically as expected in a hover: a speed cap above the hover speed
     # (472 rad/s) never binds, so the flight is the nominal one (error at rounding level);
     # a dead rotor brings the vehicle down
@@ -56,24 +65,31 @@ def test_campaign_with_montecarlo_writes_the_robustness_section(tmp_path):
     page = (out / "index.html").read_text()
     for text in (
         'id="robustness"',
-        "Robustness: tiny",
+        "Robustness: rb",
         "Clopper",
         "Fault survival",
         "dead1",
-        f"quadctl montecarlo {tmp_path / 'tiny.toml'} --out {out / 'montecarlo'} --replay "
-        "geometric-pid:",
+        f"quadctl montecarlo {camp} --out {out} --replay geometric-pid:",
         "mc_error_cdf",
         "mc_success_vs_wind",
     ):
         assert text in page, text
-    # a second call flies nothing new and keeps the stored flights
-    before = (out / "montecarlo" / "geometric-pid" / "flights.jsonl").read_text()
+    # a second call flies nothing new and keeps every stored record as it was
+    before = _files(out)
     assert main(["campaign", str(camp), "--out", str(out), "--no-progress"]) == 0
-    assert (out / "montecarlo" / "geometric-pid" / "flights.jsonl").read_text() == before
+    assert _files(out) == before
+    # the front door flies the same stage into the same store: nothing new either, and a
+    # stored draw replays bit for bit
+    assert main(["montecarlo", str(camp), "--out", str(out)]) == 0
+    assert _files(out) == before and (out / "robustness.html").is_file()
+    capsys.readouterr()
+    assert main(["montecarlo", str(camp), "--out", str(out), "--replay", "geometric-pid:3"]) == 0
+    assert "stored flight: identical metrics, bit for bit" in capsys.readouterr().out
+    assert (out / "replays" / "geometric-pid-3" / "result.npz").is_file()
 
 
 def test_shipped_robustness_campaign_loads():
     spec = load_campaign("robustness")
-    assert spec.montecarlo == "robustness"
+    assert spec.montecarlo is not None and spec.faults is not None
     assert len(spec.runs) == len(spec.controllers) >= 6
     assert {r.scenario for r in spec.runs} == {"figure8"}

@@ -1,236 +1,196 @@
-"""Fault survival: each fault kind flown by each controller of a Monte Carlo spec.
+"""The fault stage of a campaign: each fault case flown by each controller entry.
 
-Every controller and gain set of the spec flies the spec's scenario on the nominal vehicle
-(no wind, no parameter draws, the spec's nominal sensor delay and sensors off), once per
-fault of :data:`FAULT_CASES`, the fault switching on at :data:`FAULT_ONSET` x the flight's
-duration (2 s of a 10 s flight) and staying (a delay spike lasts :data:`SPIKE_LENGTH` x the
-duration). The cases of one controller fly as one batch
-(``simulate_batch`` over the ``Faults`` pytree). A flight *survives* when its run status
-is ok (not diverged, lost control, unstable or on the ground) and its position error stays
-within the spec's success bounds (RMS <= ``max_rms_error``, peak <= ``max_error``); the
-rotor-saturation time is listed beside it but not judged (a capped or dead rotor saturates
-by design). The thesis's laws are not expected to survive a dead rotor.
-
-Results are stored as ``DIR/faults.json`` (one record per controller and case) and reused
-while the spec's scenario and the cases are unchanged, per controller entry (a new entry
-is flown alone).
+A campaign's ``[faults]`` section (:mod:`quadctl.campaigns.robustness_spec`) names one of
+its scenarios and the cases (:data:`~quadctl.campaigns.fault_cases.FAULT_CASES`). Every
+entry flies the scenario on the nominal vehicle (no wind, no parameter draws, the
+campaign's nominal sensor delay, sensors off) once per case, the fault switching on at
+:data:`~quadctl.campaigns.fault_cases.FAULT_ONSET` x the flight's duration. The stage is
+the pipeline's: the cases of one entry fly as one batch (``simulate_batch`` over the
+``Faults`` pytree, the entry's gains resolved as every run's), are assessed
+(:func:`~quadctl.campaigns.montecarlo.flight_metrics`) and stored as one record of the
+campaign store (``DIR/faults/<label>/metrics.json``, keyed by the contents of every input:
+a changed input flies again). A flight *survives* when its run status is ok (not diverged,
+lost control, unstable or on the ground) and its position error stays within the
+section's bounds (RMS <= ``max_rms_error``, peak <= ``max_error``); the rotor-saturation
+time is listed beside it but not judged (a capped or dead rotor saturates by design). The
+thesis's laws are not expected to survive a dead rotor.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import json
 import math
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
-import numpy as np
-
-from quadctl.actuators.faults import Faults, no_faults
-from quadctl.core.pytree import stack_trees
-
-FAULT_ONSET = 0.2
-"""Time the faults switch on, as a fraction of the flight's duration."""
-SPIKE_LENGTH = 0.1
-"""Length of a delay spike, as a fraction of the flight's duration."""
-FAULTS_FILE = "faults.json"
-
-
-@dataclass(frozen=True)
-class FaultCase:
-    """One fault kind with its size."""
-
-    name: str
-    """Short id (a column of the table)."""
-    description: str
-    """What happens, in words."""
-    loe: tuple[float, float, float, float] | None = None
-    """Thrust fraction per rotor after the onset (0: dead)."""
-    speed_cap: float | None = None
-    """Rotor-speed cap of every rotor after the onset [rad/s]."""
-    stuck_rotor1_at_hover: bool = False
-    """Rotor 1 held at the hover speed after the onset."""
-    spike_delay: float | None = None
-    """Sensor delay during the spike [s]."""
-
-    def faults(self, vehicle: Any, dt: float, duration: float) -> Faults:
-        """Build the ``Faults`` pytree of this case.
-
-        For ``vehicle``, physics step ``dt`` [s] and a flight of ``duration`` [s].
-        """
-        f = no_faults()
-        t0 = np.float64(FAULT_ONSET * duration)
-        if self.loe is not None:
-            f = dataclasses.replace(f, effectiveness=np.array(self.loe), loe_start=t0)
-        if self.speed_cap is not None:
-            f = dataclasses.replace(f, speed_cap=np.full(4, self.speed_cap), cap_start=t0)
-        if self.stuck_rotor1_at_hover:
-            hover = float(np.sqrt(float(vehicle.weight) / (4.0 * float(vehicle.K_T))))
-            f = dataclasses.replace(
-                f,
-                stuck=np.array([1.0, 0.0, 0.0, 0.0]),
-                stuck_speed=np.full(4, hover),
-                stuck_start=t0,
-            )
-        if self.spike_delay is not None:
-            f = dataclasses.replace(
-                f,
-                spike_delay_steps=np.int32(round(self.spike_delay / dt)),
-                spike_start=t0,
-                spike_end=np.float64((FAULT_ONSET + SPIKE_LENGTH) * duration),
-            )
-        return f
-
-
-FAULT_CASES = (
-    FaultCase("none", "no fault: the nominal flight, for reference"),
-    FaultCase("loe1-10%", "rotor 1 loses 10 % of its thrust", loe=(0.9, 1.0, 1.0, 1.0)),
-    FaultCase("loe1-25%", "rotor 1 loses 25 % of its thrust", loe=(0.75, 1.0, 1.0, 1.0)),
-    FaultCase("loe1-50%", "rotor 1 loses 50 % of its thrust", loe=(0.5, 1.0, 1.0, 1.0)),
-    FaultCase("loe-all-20%", "every rotor loses 20 % of its thrust", loe=(0.8, 0.8, 0.8, 0.8)),
-    FaultCase("cap-600", "rotor speeds capped at 600 rad/s (battery sag)", speed_cap=600.0),
-    FaultCase("cap-520", "rotor speeds capped at 520 rad/s (battery sag)", speed_cap=520.0),
-    FaultCase(
-        "delay-50ms",
-        f"sensor delay 50 ms for {SPIKE_LENGTH:.0%} of the flight (a late packet stream)",
-        spike_delay=0.05,
-    ),
-    FaultCase("stuck1", "rotor 1 stuck at the hover speed", stuck_rotor1_at_hover=True),
-    FaultCase("dead1", "rotor 1 dead (no thrust, no torque)", loe=(0.0, 1.0, 1.0, 1.0)),
+from quadctl.campaigns.fault_cases import FAULT_ONSET, SPIKE_LENGTH
+from quadctl.campaigns.montecarlo import (
+    entry,
+    flight_metrics,
+    nominal_vehicle,
+    stage_run,
+    stage_scenario,
 )
-"""The faults of the table (onset at :data:`FAULT_ONSET` x the duration)."""
+from quadctl.campaigns.run import resolve_gains
+from quadctl.campaigns.spec import CampaignError, CampaignSpec
+from quadctl.campaigns.store import entry_inputs, hash_key, read_record, write_record
+from quadctl.core.pytree import stack_trees
+from quadctl.runtime.outdir import inside
 
-_MAX_DELAY = 0.06
-"""Delay line of the fault flights [s]: room for the spike."""
+FAULTS_DIR = "faults"
+"""Folder of the fault records inside a campaign's output folder."""
 
 
-def _config(spec: Any) -> Any:
-    from quadctl.campaigns.montecarlo import sim_config
+def faults_of(spec: CampaignSpec) -> Any:
+    """Return the campaign's :class:`~quadctl.campaigns.robustness_spec.FaultsSpec`.
 
-    return dataclasses.replace(
-        sim_config(spec), max_sensor_delay=max(_MAX_DELAY, spec.max_sensor_delay)
+    Raises
+    ------
+    CampaignError
+        If the campaign has no ``[faults]`` section.
+    """
+    if spec.faults is None:
+        raise CampaignError(f"campaign {spec.name} ({spec.source}) has no [faults] section")
+    return spec.faults
+
+
+def sim_config(spec: CampaignSpec, label: str) -> Any:
+    """Return the ``SimConfig`` of the fault flights of entry ``label``."""
+    from quadctl.sim.config import SimConfig
+
+    fa = faults_of(spec)
+    sc = stage_scenario(spec, fa.scenario_id)
+    return SimConfig(
+        duration=sc.duration,
+        dt=1.0 / spec.rate_hz,
+        sensor_delay=spec.sensor_delay_s,
+        max_sensor_delay=fa.max_sensor_delay,
+        log_dt=fa.log_dt,
+        attitude_only=sc.attitude_only,
+        mixer_priority=entry(spec, label).mixer_priority,
+        feedforward=stage_run(spec, fa.scenario_id, label).feedforward,
+        precision=spec.precision,
     )
 
 
-def _key(spec: Any) -> str:
-    """Hash of what every fault flight of ``spec`` shares (each entry is checked apart)."""
-    what = {
-        "scenario": [spec.vehicle, spec.scenario, spec.omega, spec.duration, spec.dt],
-        "delay": spec.sensor_delay,
-        "bounds": [spec.max_rms_error, spec.max_error],
-        "cases": [dataclasses.asdict(c) for c in FAULT_CASES],
-        "onset": [FAULT_ONSET, SPIKE_LENGTH],
-    }
-    return hashlib.sha256(json.dumps(what, sort_keys=True).encode()).hexdigest()[:16]
+def faults_key(spec: CampaignSpec, label: str) -> str:
+    """Key of an entry's fault record: its inputs, the scenario, the cases and the bounds."""
+    fa = faults_of(spec)
+    run = stage_run(spec, fa.scenario_id, label)
+    return hash_key(
+        {
+            "stage": "faults",
+            "run": {k: v for k, v in dataclasses.asdict(run).items() if k != "run_id"},
+            "cases": [dataclasses.asdict(c) for c in fa.cases],
+            "onset": [FAULT_ONSET, SPIKE_LENGTH],
+            "bounds": [fa.max_rms_error, fa.max_error],
+            "log_dt": fa.log_dt,
+            "max_sensor_delay": fa.max_sensor_delay,
+            **entry_inputs(spec, entry(spec, label), run.feedforward),
+        }
+    )
 
 
-def fly_faults(spec: Any, entry: Any) -> list[dict[str, Any]]:
-    """Fly every fault case with controller ``entry`` of ``spec`` (one batch); one record each."""
-    from quadctl.campaigns.montecarlo import _gains, _metrics
+def fly_faults(spec: CampaignSpec, label: str) -> list[dict[str, Any]]:
+    """Fly and assess every fault case with entry ``label`` (one batch); one record each."""
     from quadctl.sim.api import simulate_batch
     from quadctl.sim.perturbation import Perturbation
-    from quadctl.sim.scenarios import build_scenario
-    from quadctl.vehicle import load_vehicle
 
-    vehicle = load_vehicle(spec.vehicle)
-    sc = build_scenario(spec.scenario, vehicle, omega=spec.omega, duration=spec.duration)
-    cases = list(FAULT_CASES)
+    fa = faults_of(spec)
+    vehicle = nominal_vehicle(spec)
+    sc = stage_scenario(spec, fa.scenario_id)
+    cases = list(fa.cases)
     if len(cases) % 2:  # an even batch spreads over two host devices; the copy is dropped
         cases.append(cases[-1])
-    faults = [c.faults(vehicle, spec.dt, spec.duration) for c in cases]
-    pert = Perturbation(faults=stack_trees(faults))
-    x0 = sc.initial_state(vehicle)
+    dt = 1.0 / spec.rate_hz
+    faults = [c.faults(vehicle, dt, sc.duration) for c in cases]
+    e = entry(spec, label)
     r = simulate_batch(
-        entry.name,
+        e.name,
         sc.reference,
         batched=("perturbation",),
         vehicle=vehicle,
-        gains=_gains(entry),
-        x0=x0,
-        config=_config(spec),
+        gains=resolve_gains(e),
+        x0=sc.initial_state(vehicle),
+        config=sim_config(spec, label),
         disturbance=sc.disturbance,
-        perturbation=pert,
+        perturbation=Perturbation(faults=stack_trees(faults)),
     )
     recs = []
-    for case, m in zip(FAULT_CASES, _metrics(r, spec)):
-        survived = (
-            m["status"] == "ok"
-            and m["rms_error"] <= spec.max_rms_error
-            and m["max_error"] <= spec.max_error
-        )
-        recs.append(
-            {
-                "label": entry.label,
-                "entry": dataclasses.asdict(entry),
-                "case": case.name,
-                **m,
-                "survived": bool(survived),
-            }
-        )
+    for case, m in zip(fa.cases, flight_metrics(r, fa)):
+        del m["success"]  # survival is judged here (no saturation limit)
+        survived = m["status"] == "ok" and m["rms_error"] <= fa.max_rms_error
+        survived = survived and m["max_error"] <= fa.max_error
+        recs.append({"label": label, "case": case.name, **m, "survived": bool(survived)})
     return recs
 
 
-def fault_survival(spec: Any, out: str | Path, progress: Any = None) -> list[dict[str, Any]]:
-    """Fly (or reuse from ``out/faults.json``) every fault case for every controller of ``spec``."""
+def _folder(out: Path, label: str) -> Path:
+    return inside(out, FAULTS_DIR, label)
+
+
+def stored_faults(out: Path, spec: CampaignSpec, label: str) -> list[dict[str, Any]] | None:
+    """Return the intact fault flights of ``label`` flown with the current inputs, else None."""
+    m, _ = read_record(_folder(out, label))
+    if m is None or m.get("settings_key") != faults_key(spec, label):
+        return None
+    return [
+        {
+            k: (math.inf if v is None and k.endswith(("_error", "_time")) else v)
+            for k, v in f.items()
+        }
+        for f in m.get("flights", [])
+    ]
+
+
+def fault_survival(
+    spec: CampaignSpec, out: str | Path, progress: Callable[[str], None] | None = None
+) -> tuple[list[dict[str, Any]], int]:
+    """Fly (or reuse) every fault case for every entry; returns (the flights, entries flown).
+
+    The caller holds the output folder's lock (:func:`quadctl.campaigns.robustness.
+    run_robustness`).
+    """
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / FAULTS_FILE
-    key = _key(spec)
-    stored: dict[str, Any] = {}
-    try:
-        doc = json.loads(path.read_text())
-        if doc.get("key") == key:
-            stored = doc.get("flights", {})
-    except (OSError, ValueError, AttributeError):  # absent or unreadable: every entry flies again
-        stored = {}
-    for entry in spec.controllers:
-        recs = stored.get(entry.label)
-        if not recs or recs[0].get("entry") != dataclasses.asdict(entry):
-            stored[entry.label] = fly_faults(spec, entry)
-            tmp = path.with_suffix(".tmp")
-            tmp.write_text(json.dumps({"key": key, "flights": stored}, indent=1, sort_keys=True))
-            tmp.replace(path)
+    flights, flown = [], 0
+    for label in faults_of(spec).controllers:
+        recs = stored_faults(out, spec, label)
+        if recs is None:
+            recs = fly_faults(spec, label)
+            write_record(_folder(out, label), {"flights": recs}, faults_key(spec, label))
+            flown += 1
             if progress:
-                recs = [f for f in stored[entry.label] if f["case"] != "none"]
-                n = sum(f["survived"] for f in recs)
-                progress(f"faults {entry.label}: survives {n} of {len(recs)}")
-    return [f for e in spec.controllers for f in stored[e.label]]
+                hit = [f for f in recs if f["case"] != "none"]
+                n = sum(f["survived"] for f in hit)
+                progress(f"faults {label}: survives {n} of {len(hit)}")
+        flights += recs
+    return flights, flown
 
 
-def read_fault_survival(spec: Any, out: str | Path) -> list[dict[str, Any]] | None:
-    """Return the stored fault flights of ``spec`` in ``out`` (None: absent or other inputs)."""
-    try:
-        doc = json.loads((Path(out) / FAULTS_FILE).read_text())
-    except (OSError, ValueError):
+def read_fault_survival(spec: CampaignSpec, out: str | Path) -> list[dict[str, Any]] | None:
+    """Return the stored fault flights of ``spec`` in ``out`` (None: none flown yet)."""
+    if spec.faults is None:
         return None
-    if not isinstance(doc, dict) or doc.get("key") != _key(spec):
-        return None
-    fl = doc.get("flights", {})
     recs = [
-        f
-        for e in spec.controllers
-        for f in fl.get(e.label, [])
-        if f.get("entry") == dataclasses.asdict(e)
+        f for label in spec.faults.controllers for f in stored_faults(Path(out), spec, label) or []
     ]
     return recs or None
 
 
 def survival_rows(
-    spec: Any, flights: list[dict[str, Any]]
+    spec: CampaignSpec, flights: list[dict[str, Any]]
 ) -> tuple[list[str], list[list[str]], list[list[str]]]:
     """Build the table: header, rows and legend.
 
     One row per controller (``yes`` with the RMS error, or ``no`` with the status or the
     peak error, per case); the legend rows are (case, what happens).
     """
-    header = ["controller"] + [c.name for c in FAULT_CASES] + ["faults survived"]
+    header = ["controller"] + [c.name for c in faults_of(spec).cases] + ["faults survived"]
     rows = []
-    for e in spec.controllers:
-        by_case = {f["case"]: f for f in flights if f["label"] == e.label}
+    for label in faults_of(spec).controllers:
+        by_case = {f["case"]: f for f in flights if f["label"] == label}
         cells = []
-        for c in FAULT_CASES:
+        for c in faults_of(spec).cases:
             f = by_case.get(c.name)
             if f is None:
                 cells.append("-")
@@ -239,10 +199,10 @@ def survival_rows(
             else:
                 why = f["status"] if f["status"] != "ok" else f"error {_num(f['max_error'])} m"
                 cells.append(f"no ({why})")
-        faults = [c for c in FAULT_CASES if c.name != "none"]
+        faults = [c for c in faults_of(spec).cases if c.name != "none"]
         n = sum(bool(by_case.get(c.name, {}).get("survived")) for c in faults)
-        rows.append([e.label, *cells, f"{n}/{len(faults)}"])
-    legend = [[c.name, c.description] for c in FAULT_CASES]
+        rows.append([label, *cells, f"{n}/{len(faults)}"])
+    legend = [[c.name, c.description] for c in faults_of(spec).cases]
     return header, rows, legend
 
 

@@ -1,37 +1,45 @@
-"""Monte Carlo robustness campaigns: N perturbed flights per controller and gain set.
+"""The Monte Carlo stage of a campaign: N perturbed flights per controller entry.
 
-A spec (TOML, :func:`load_mc_spec`; shipped: ``robustness``) names a vehicle, a scenario,
-the perturbations (steady wind with Dryden turbulence and drag, the IMU/motion-capture
-model, parameter distributions of :mod:`quadctl.sim.uncertainty`), the success criteria and
-the controllers. :func:`run_montecarlo` flies the draws in batches of :func:`batch_size`
-(one ``simulate_batch`` call each: split over the host devices, each device flying its
-share in chunks of ``sim.api.DEFAULT_CHUNK``; a batch of any size flies each draw as a
-batch smaller than a chunk does, bit for bit, tested), appends one JSON line per flight to
-``DIR/<label>/flights.jsonl`` after each batch (resumable: finished draws are skipped, a
-killed run loses at most the batch in flight), and stops a
-controller early once the 95 % Clopper-Pearson interval of its success rate is narrower
+A campaign's ``[montecarlo]`` section (:mod:`quadctl.campaigns.robustness_spec`) names one
+of its scenarios, the perturbations (steady wind with Dryden turbulence and drag, the
+IMU/motion-capture model, parameter distributions of :mod:`quadctl.sim.uncertainty`), the
+success criteria and the stopping rule. The stage is the pipeline's, per controller entry:
+
+- **plan**: the draws not yet stored, in batches of :func:`batch_size` (every call of a
+  campaign has this size: a shorter last or resumed batch is padded with copies of its
+  last draw, dropped afterwards; one compiled function per law, and the layout a stored
+  flight needs to be replayed bit for bit);
+- **fly** (:func:`fly_batch`): one ``simulate_batch`` call per batch (split over the host
+  devices, each flying its share in chunks of ``sim.api.DEFAULT_CHUNK``), the entry's gains
+  resolved as every campaign run's (:func:`~quadctl.campaigns.run.resolve_gains`);
+- **assess** (:func:`flight_metrics`): RMS and peak position error, saturation time and
+  success of each flight;
+- **store**: each batch is one record of the campaign store
+  (``DIR/montecarlo/<label>/<first draw>-<key>/metrics.json``,
+  :func:`~quadctl.campaigns.store.write_record`: checksummed, keyed by the contents of
+  every input and the batch's draws and size). A stored batch is used only while its key
+  is the one the current inputs give: a changed spec, vehicle, gains file or source flies
+  into new keys and the old batches are left unread (:func:`stored_flights` counts them).
+
+An entry stops early once the 95 % Clopper-Pearson interval of its success rate is narrower
 than ``stop.ci_width``. :func:`summarise` gives the success rate with Wilson and
 Clopper-Pearson 95 % intervals (``scipy.stats.binomtest``), percentiles of the tracking
-error, the success rate per wind-speed bin and the worst draws with their parameters; any
-draw is flown again with :func:`replay_draw` (``quadctl montecarlo SPEC --replay
-LABEL:INDEX``): draw ``i`` of seed ``s`` does not depend on the others, and flown in a
-batch of its stored size at its stored slot it equals the stored flight bit for bit.
+error, the success rate per wind-speed bin and the worst draws; any draw is flown again with
+:func:`replay_draw` (``quadctl montecarlo SPEC --replay LABEL:INDEX``): draw ``i`` of seed
+``s`` does not depend on the others, and flown in a batch of its stored size at its stored
+slot it equals the stored flight bit for bit.
 
-Success (``[success]``): run status ok (judged with the scenario's envelope,
-``Scenario.criteria``, as ``quadctl simulate`` and the campaigns judge it: the figure-8's is
-its 1 m amplitude), RMS position error <= ``max_rms_error`` [m], peak
-position error <= ``max_error`` [m], rotor-saturation time <= ``max_saturation_time`` [s].
+Success: run status ok (judged with the scenario's envelope, ``Scenario.criteria``, as
+``quadctl simulate`` and the campaign's runs are judged), RMS position error <=
+``max_rms_error`` [m], peak position error <= ``max_error`` [m], rotor-saturation time <=
+``max_saturation_time`` [s].
 """
 
 from __future__ import annotations
 
 import dataclasses
 import functools
-import json
 import math
-import tomllib
-from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any, Callable
 
@@ -39,293 +47,86 @@ import jax
 import numpy as np
 from scipy import stats
 
-from quadctl.core.errors import QuadctlError
-from quadctl.core.pytree import stack_trees
-from quadctl.sim.uncertainty import (
-    NON_VEHICLE,
-    Distribution,
-    apply_to_vehicle,
-    distribution_from_dict,
-    draw,
+from quadctl.campaigns.run import resolve_gains
+from quadctl.campaigns.spec import (
+    CampaignError,
+    CampaignSpec,
+    ControllerEntry,
+    RunSpec,
+    scenario_for,
 )
+from quadctl.campaigns.store import entry_inputs, file_digest, hash_key, read_record, write_record
+from quadctl.core.pytree import stack_trees
+from quadctl.runtime.outdir import inside
+from quadctl.sim.uncertainty import NON_VEHICLE, apply_to_vehicle, draw
 
-FLIGHTS_FILE = "flights.jsonl"
-
-
-class MonteCarloError(QuadctlError):
-    """An invalid Monte Carlo spec or replay request."""
-
-
-@dataclass(frozen=True)
-class MCController:
-    """One controller and gain set of a spec."""
-
-    name: str
-    label: str
-    gains_file: str | None = None
+FLIGHTS_DIR = "montecarlo"
+"""Folder of the Monte Carlo records inside a campaign's output folder."""
+_NON_FINITE = ("rms_error", "max_error", "saturation_time")
+"""Flight fields that may be infinite (stored as null, read back as inf)."""
 
 
-@dataclass(frozen=True)
-class MCSpec:
-    """A Monte Carlo spec (see the module docstring); units SI, angles in degrees."""
-
-    name: str
-    controllers: tuple[MCController, ...]
-    uncertainty: dict[str, Distribution]
-    vehicle: str = "flyart"
-    scenario: str = "figure8"
-    omega: float | None = None
-    duration: float = 10.0
-    dt: float = 1e-3
-    control_dt: float | None = None
-    sensor_delay: float = 0.01
-    max_sensor_delay: float = 0.02
-    log_dt: float = 0.02
-    flights: int = 100
-    batch: int = 100
-    seed: int = 0
-    turbulence: bool = True
-    altitude: float = 2.0
-    sensors: str | None = None
-    max_rms_error: float = 0.5
-    max_error: float = 1.5
-    max_saturation_time: float = 1.0
-    ci_width: float = 0.0
-    min_flights: int = 100
-    wind_bins: tuple[float, ...] = (0.0, 2.0, 4.0, 6.0, 8.0, 10.0)
-    description: str = ""
-    source: str = field(default="", compare=False)
+class MonteCarloError(CampaignError):
+    """A campaign without ``[montecarlo]``, or an invalid replay request."""
 
 
-_TOP = {
-    "name",
-    "description",
-    "vehicle",
-    "scenario",
-    "omega",
-    "duration",
-    "dt",
-    "control_dt",
-    "sensor_delay",
-    "max_sensor_delay",
-    "log_dt",
-    "flights",
-    "batch",
-    "seed",
-    "sensors",
-    "wind",
-    "success",
-    "stop",
-    "uncertainty",
-    "controllers",
-    "wind_bins",
-}
-
-
-def _num(
-    d: dict[str, Any], k: str, src: str, *, positive: bool = True, integer: bool = False
-) -> Any:
-    v = d[k]
-    ok = isinstance(v, int) if integer else isinstance(v, (int, float))
-    if isinstance(v, bool) or not ok or not math.isfinite(v) or (v <= 0 if positive else v < 0):
-        kind = (
-            "a positive integer"
-            if integer
-            else ("a positive number" if positive else "a number >= 0")
-        )
-        raise MonteCarloError(f"{src}: '{k}' must be {kind}, got {v!r}")
-    return int(v) if integer else float(v)
-
-
-def mc_spec_from_dict(d: dict[str, Any], source: str = "spec") -> MCSpec:
-    """Validate a Monte Carlo spec table.
+def montecarlo_of(spec: CampaignSpec) -> Any:
+    """Return the campaign's :class:`~quadctl.campaigns.robustness_spec.MonteCarloSpec`.
 
     Raises
     ------
     MonteCarloError
-        Unknown keys, missing controllers, non-positive numbers, unknown controllers,
-        scenario or sensors, invalid distributions.
+        If the campaign has no ``[montecarlo]`` section.
     """
-    from quadctl.controllers import get_controller
-    from quadctl.sim.scenarios import SCENARIOS
-    from quadctl.sim.uncertainty import UncertaintyError
-
-    unknown = sorted(set(d) - _TOP)
-    if unknown:
-        raise MonteCarloError(f"{source}: unknown key(s) {unknown}; allowed: {sorted(_TOP)}")
-    kw: dict[str, Any] = {}
-    for k in (
-        "duration",
-        "dt",
-        "log_dt",
-        "omega",
-        "control_dt",
-        "max_sensor_delay",
-        "sensor_delay",
-    ):
-        if k in d:
-            kw[k] = _num(d, k, source, positive=k != "sensor_delay")
-    for k in ("flights", "batch"):
-        if k in d:
-            kw[k] = _num(d, k, source, integer=True)
-    if "seed" in d:
-        if isinstance(d["seed"], bool) or not isinstance(d["seed"], int) or d["seed"] < 0:
-            raise MonteCarloError(f"{source}: 'seed' must be an integer >= 0")
-        kw["seed"] = d["seed"]
-    for k in ("name", "description", "vehicle", "scenario", "sensors"):
-        if k in d:
-            if not isinstance(d[k], str):
-                raise MonteCarloError(f"{source}: '{k}' must be a string")
-            kw[k] = d[k]
-    if kw.get("scenario", "figure8") not in SCENARIOS:
-        raise MonteCarloError(
-            f"{source}: unknown scenario {kw['scenario']!r}; known: {', '.join(SCENARIOS)}"
-        )
-    wind = d.get("wind", {})
-    if not isinstance(wind, dict) or set(wind) - {"turbulence", "altitude"}:
-        raise MonteCarloError(f"{source}: [wind] takes 'turbulence' (bool) and 'altitude' (m)")
-    if "turbulence" in wind:
-        if not isinstance(wind["turbulence"], bool):
-            raise MonteCarloError(f"{source}: wind.turbulence must be true or false")
-        kw["turbulence"] = wind["turbulence"]
-    if "altitude" in wind:
-        kw["altitude"] = _num(wind, "altitude", source)
-    succ = d.get("success", {})
-    allowed_s = {"max_rms_error", "max_error", "max_saturation_time"}
-    if not isinstance(succ, dict) or set(succ) - allowed_s:
-        raise MonteCarloError(f"{source}: [success] takes {sorted(allowed_s)}")
-    for k in succ:
-        kw[k] = _num(succ, k, source, positive=k != "max_saturation_time")
-    stop = d.get("stop", {})
-    if not isinstance(stop, dict) or set(stop) - {"ci_width", "min_flights"}:
-        raise MonteCarloError(f"{source}: [stop] takes 'ci_width' and 'min_flights'")
-    if "ci_width" in stop:
-        kw["ci_width"] = _num(stop, "ci_width", source, positive=False)
-    if "min_flights" in stop:
-        kw["min_flights"] = _num(stop, "min_flights", source, integer=True)
-    if "wind_bins" in d:
-        b = d["wind_bins"]
-        if (
-            not isinstance(b, list)
-            or len(b) < 2
-            or any(not isinstance(x, (int, float)) for x in b)
-            or sorted(b) != b
-        ):
-            raise MonteCarloError(
-                f"{source}: 'wind_bins' must be an increasing list of speeds [m/s]"
-            )
-        kw["wind_bins"] = tuple(float(x) for x in b)
-    unc_raw = d.get("uncertainty", {})
-    if not isinstance(unc_raw, dict):
-        raise MonteCarloError(f"{source}: [uncertainty] must be a table")
-    try:
-        unc = {k: distribution_from_dict(k, v) for k, v in unc_raw.items()}
-    except UncertaintyError as exc:
-        raise MonteCarloError(f"{source}: {exc}") from None
-    rate = unc.get("controller_rate")
-    if rate is not None:
-        if rate.relative or not rate.bounds[0] > 0:
-            raise MonteCarloError(
-                f"{source}: uncertainty 'controller_rate' is absolute [Hz] with a positive lower "
-                "bound (uniform or truncnormal with low > 0)"
-            )
-        if kw.get("control_dt") not in (None, kw.get("dt", 1e-3)):
-            raise MonteCarloError(
-                f"{source}: a drawn 'controller_rate' needs the controller at the physics "
-                "step: leave 'control_dt' out"
-            )
-    ctrls = d.get("controllers")
-    if not isinstance(ctrls, list) or not ctrls:
-        raise MonteCarloError(f"{source}: give at least one [[controllers]] entry (name = ...)")
-    entries = []
-    for c in ctrls:
-        if not isinstance(c, dict) or "name" not in c or set(c) - {"name", "label", "gains_file"}:
-            raise MonteCarloError(
-                f"{source}: a [[controllers]] entry takes name, label, gains_file"
-            )
-        try:
-            get_controller(c["name"])
-        except QuadctlError as exc:
-            raise MonteCarloError(f"{source}: {exc}") from None
-        gf = c.get("gains_file")
-        if gf is not None and not isinstance(gf, str):
-            raise MonteCarloError(f"{source}: 'gains_file' must be a path")
-        entries.append(MCController(name=c["name"], label=c.get("label", c["name"]), gains_file=gf))
-    labels = [e.label for e in entries]
-    if len(set(labels)) != len(labels):
-        raise MonteCarloError(f"{source}: controller labels must be unique, got {labels}")
-    for e in entries:
-        if not e.label.replace("-", "").replace("_", "").isalnum():
-            raise MonteCarloError(
-                f"{source}: label {e.label!r} may hold letters, digits, - and _ only"
-            )
-    return MCSpec(
-        controllers=tuple(entries), uncertainty=unc, source=source, **{"name": "custom", **kw}
-    )
+    if spec.montecarlo is None:
+        raise MonteCarloError(f"campaign {spec.name} ({spec.source}) has no [montecarlo] section")
+    return spec.montecarlo
 
 
-def list_mc_presets() -> list[str]:
-    """Names of the shipped Monte Carlo specs."""
-    files = resources.files("quadctl.campaigns").joinpath("montecarlo_presets").iterdir()
-    return sorted(p.name[:-5] for p in files if p.name.endswith(".toml"))
+def entry(spec: CampaignSpec, label: str) -> ControllerEntry:
+    """Return the controller entry labelled ``label``."""
+    return next(c for c in spec.controllers if c.label == label)
 
 
-def load_mc_spec(name_or_path: str | Path) -> MCSpec:
-    """Load a shipped spec by name (``robustness``) or a TOML file by path."""
-    s = str(name_or_path)
-    if s in list_mc_presets():
-        text = (
-            resources.files("quadctl.campaigns")
-            .joinpath("montecarlo_presets", f"{s}.toml")
-            .read_text()
-        )
-        src = f"Monte Carlo preset '{s}'"
-    else:
-        p = Path(s)
-        if not p.is_file():
-            raise MonteCarloError(
-                f"Monte Carlo spec '{s}' is neither a preset ({', '.join(list_mc_presets())}) nor "
-                f"a file"
-            )
-        text, src = p.read_text(), str(p)
-    try:
-        d = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise MonteCarloError(f"{src}: not valid TOML ({exc})") from None
-    return mc_spec_from_dict(d, src)
+def stage_run(spec: CampaignSpec, scenario_id: str, label: str) -> RunSpec:
+    """Return the run a robustness stage perturbs: scenario ``scenario_id`` flown by ``label``."""
+    return spec.stage_runs[f"{scenario_id}__{label}"]
 
 
-# ----- one batch of draws ---------------------------------------------------------------------
-def _gains(entry: MCController) -> Any:
-    from quadctl.controllers import get_controller
-    from quadctl.controllers.gain_presets import resolve_gains_path
-    from quadctl.controllers.gains import load_gains
-
-    ctrl = get_controller(entry.name)
-    if entry.gains_file is None:
-        return ctrl.default_gains()
-    return load_gains(entry.name, resolve_gains_path(entry.gains_file))
-
-
+# ----- inputs of one draw ---------------------------------------------------------------------
 @functools.lru_cache(maxsize=8)
-def _nominal_vehicle(name: str) -> Any:
-    """Return the spec's vehicle, loaded and validated once per process."""
+def _nominal_vehicle(name: str, stamp: tuple[int, int]) -> Any:
+    """Return the campaign's vehicle, loaded and validated once per file version."""
     from quadctl.vehicle import load_vehicle
 
+    del stamp  # cache key only
     return load_vehicle(name)
 
 
-@functools.lru_cache(maxsize=8)
-def _scenario(name: str, vehicle: str, omega: float | None, duration: float) -> Any:
-    """Return the spec's scenario, built once for the nominal vehicle (every flight's)."""
-    from quadctl.sim.scenarios import build_scenario
+def nominal_vehicle(spec: CampaignSpec) -> Any:
+    """Return the campaign's vehicle (loaded once per process and file version)."""
+    from quadctl.campaigns.store import stat_key
 
-    return build_scenario(name, _nominal_vehicle(vehicle), omega=omega, duration=duration)
+    return _nominal_vehicle(spec.vehicle, stat_key(spec.vehicle))
+
+
+@functools.lru_cache(maxsize=16)
+def _scenario(run: RunSpec, vehicle: str, stamp: tuple[int, int]) -> Any:
+    return scenario_for(run, _nominal_vehicle(vehicle, stamp))
+
+
+def stage_scenario(spec: CampaignSpec, scenario_id: str) -> Any:
+    """Return the scenario a stage flies (built once for the nominal vehicle, every flight's)."""
+    run = next(r for r in spec.stage_runs.values() if r.scenario_id == scenario_id)
+    from quadctl.campaigns.store import stat_key
+
+    run = dataclasses.replace(run, controller="", run_id="", feedforward="")
+    return _scenario(run, spec.vehicle, stat_key(spec.vehicle))
 
 
 @functools.lru_cache(maxsize=8)
 def _sensors(name: str, dt: float) -> Any:
-    """Return the spec's sensor model, loaded once per process."""
+    """Return the sensor model, loaded once per process."""
     from quadctl.sensors.imu import load_sensors
 
     return load_sensors(name, dt)
@@ -349,62 +150,6 @@ def _initial_states(scenario: Any, vehicles: Any) -> Any:
         return jax.tree_util.tree_map(np.asarray, x0)
 
 
-def _flight_inputs(spec: MCSpec, index: int) -> tuple[Any, Any, dict[str, Any], Any]:
-    """(vehicle, perturbation, drawn values, scenario) of draw ``index``.
-
-    The scenario (reference, disturbance) is the nominal vehicle's, the same for every
-    draw; the initial state is each draw's own (``scenario.initial_state(vehicle)``).
-    """
-    from quadctl.dynamics.wind import make_wind
-    from quadctl.sim.perturbation import Perturbation
-
-    nominal = _nominal_vehicle(spec.vehicle)
-    d = draw(spec.uncertainty, nominal, spec.seed, index)
-    vehicle = apply_to_vehicle(nominal, d, spec.uncertainty)
-    speed = d.values.get("wind_speed", 0.0)
-    direction = math.radians(d.values.get("wind_direction", 0.0))
-    steady = (speed * math.cos(direction), speed * math.sin(direction), 0.0)
-    wind = make_wind(
-        steady, turbulence_w20=speed if spec.turbulence else None, altitude=spec.altitude
-    )
-    if "wind_speed" not in spec.uncertainty and not spec.turbulence:
-        wind = None  # no wind at all: the drag-free nominal plant
-    delay = d.values.get("sensor_delay", spec.sensor_delay)
-    steps = int(round(delay / spec.dt))
-    sensors = _sensors(spec.sensors, spec.dt) if spec.sensors else None
-    values = {**d.values, "sensor_delay": steps * spec.dt}
-    every = None
-    if "controller_rate" in d.values:
-        every, values["controller_rate"] = control_every(d.values["controller_rate"], spec.dt)
-    # a drawn mass, inertia or motor lag is a model error: the controller (and its mixer)
-    # knows only the nominal vehicle, the plant flies the drawn one
-    drawn_vehicle = any(name not in NON_VEHICLE for name in spec.uncertainty)
-    pert = Perturbation(
-        wind=wind,
-        sensors=sensors,
-        delay_steps=np.int32(steps),
-        control_every=every,
-        model=nominal if drawn_vehicle else None,
-    )  # the Dryden filters: discretised on the host by simulate_batch (with_dryden)
-    sc = _scenario(spec.scenario, spec.vehicle, spec.omega, spec.duration)
-    return vehicle, pert, values, sc
-
-
-def batch_size(spec: MCSpec) -> int:
-    """Return the flights per batched call of ``spec``.
-
-    ``spec.batch`` (at most ``spec.flights``), rounded up to a multiple of the host
-    devices so that every call splits over all of them.
-
-    Every call of a spec has this size (a shorter last or resumed batch is padded with
-    copies of its last draw, dropped afterwards): one compiled function per controller,
-    and the layout a stored flight needs to be replayed bit for bit.
-    """
-    devices = len(jax.local_devices())
-    n = min(spec.batch, spec.flights)
-    return -(-n // devices) * devices
-
-
 def control_every(rate_hz: float, dt: float) -> tuple[Any, float]:
     """Physics steps per controller update for a drawn controller rate, and the rate flown.
 
@@ -422,37 +167,110 @@ def control_every(rate_hz: float, dt: float) -> tuple[Any, float]:
     return np.int32(k), 1.0 / (k * dt)
 
 
-def sim_config(spec: MCSpec) -> Any:
-    """Return the ``SimConfig`` every flight of ``spec`` shares."""
+def flight_seed(spec: CampaignSpec, index: int) -> int:
+    """PRNG seed of draw ``index`` (turbulence and sensor noise)."""
+    return montecarlo_of(spec).seed * 1_000_003 + index
+
+
+def _flight_inputs(spec: CampaignSpec, index: int) -> tuple[Any, Any, dict[str, Any], Any]:
+    """(vehicle, perturbation, drawn values, scenario) of draw ``index``.
+
+    The scenario (reference, disturbance) is the nominal vehicle's, the same for every
+    draw; the initial state is each draw's own (``scenario.initial_state(vehicle)``).
+    """
+    from quadctl.dynamics.wind import make_wind
+    from quadctl.sim.perturbation import Perturbation
+
+    mc = montecarlo_of(spec)
+    dt = 1.0 / spec.rate_hz
+    nominal = nominal_vehicle(spec)
+    d = draw(mc.uncertainty, nominal, mc.seed, index)
+    vehicle = apply_to_vehicle(nominal, d, mc.uncertainty)
+    speed = d.values.get("wind_speed", 0.0)
+    direction = math.radians(d.values.get("wind_direction", 0.0))
+    steady = (speed * math.cos(direction), speed * math.sin(direction), 0.0)
+    wind = make_wind(steady, turbulence_w20=speed if mc.turbulence else None, altitude=mc.altitude)
+    if "wind_speed" not in mc.uncertainty and not mc.turbulence:
+        wind = None  # no wind at all: the drag-free nominal plant
+    delay = d.values.get("sensor_delay", spec.sensor_delay_s)
+    steps = int(round(delay / dt))
+    sensors = _sensors(mc.sensors, dt) if mc.sensors else None
+    values = {**d.values, "sensor_delay": steps * dt}
+    every = None
+    if "controller_rate" in d.values:
+        every, values["controller_rate"] = control_every(d.values["controller_rate"], dt)
+    # a drawn mass, inertia or motor lag is a model error: the controller (and its mixer)
+    # knows only the nominal vehicle, the plant flies the drawn one
+    drawn_vehicle = any(name not in NON_VEHICLE for name in mc.uncertainty)
+    pert = Perturbation(
+        wind=wind,
+        sensors=sensors,
+        delay_steps=np.int32(steps),
+        control_every=every,
+        model=nominal if drawn_vehicle else None,
+    )  # the Dryden filters: discretised on the host by simulate_batch (with_dryden)
+    return vehicle, pert, values, stage_scenario(spec, mc.scenario_id)
+
+
+def batch_size(spec: CampaignSpec) -> int:
+    """Return the flights per batched call of the Monte Carlo.
+
+    ``batch`` (at most ``flights``), rounded up to a multiple of the host devices so that
+    every call splits over all of them.
+    """
+    mc = montecarlo_of(spec)
+    devices = len(jax.local_devices())
+    n = min(mc.batch, mc.flights)
+    return -(-n // devices) * devices
+
+
+def sim_config(spec: CampaignSpec, label: str) -> Any:
+    """Return the ``SimConfig`` every Monte Carlo flight of entry ``label`` shares."""
     from quadctl.sim.config import SimConfig
 
+    mc = montecarlo_of(spec)
+    sc = stage_scenario(spec, mc.scenario_id)
     return SimConfig(
-        duration=spec.duration,
-        dt=spec.dt,
-        control_dt=spec.control_dt,
-        sensor_delay=spec.sensor_delay,
-        max_sensor_delay=spec.max_sensor_delay,
-        log_dt=spec.log_dt,
+        duration=sc.duration,
+        dt=1.0 / spec.rate_hz,
+        control_dt=mc.control_dt,
+        sensor_delay=spec.sensor_delay_s,
+        max_sensor_delay=mc.max_sensor_delay,
+        log_dt=mc.log_dt,
+        attitude_only=sc.attitude_only,
+        mixer_priority=entry(spec, label).mixer_priority,
+        feedforward=stage_run(spec, mc.scenario_id, label).feedforward,
+        precision=spec.precision,
     )
 
 
-def _metrics(r: Any, spec: MCSpec) -> list[dict[str, Any]]:
-    """Per-flight metrics of a batched result."""
-    err = np.linalg.norm(r.pos_E - r.ref_pos_E, axis=-1)  # (B, T)
-    status = np.atleast_1d(r.status_name if isinstance(r.status_name, list) else [r.status_name])
+# ----- fly and assess one batch ---------------------------------------------------------------
+def flight_metrics(r: Any, bounds: Any) -> list[dict[str, Any]]:
+    """Per-flight metrics of a batched result, judged against ``bounds``' success limits.
+
+    ``r`` is a batched result (or a single flight, a batch of one); ``bounds`` has
+    ``max_rms_error``, ``max_error`` [m] and ``max_saturation_time`` [s] (a
+    :class:`~quadctl.campaigns.robustness_spec.MonteCarloSpec`); ``success`` is False when
+    it has no saturation limit (the fault table judges survival itself).
+    """
+    pos, ref = np.asarray(r.pos_E), np.asarray(r.ref_pos_E)
+    if pos.ndim == 2:  # a single flight: a batch of one
+        pos, ref = pos[None], ref[None]
+    err = np.linalg.norm(pos - ref, axis=-1)  # (B, T) [m]
+    status = list(r.status_name) if isinstance(r.status_name, list) else [r.status_name]
+    sat_all = np.atleast_1d(r.saturation_time)
     out = []
     for b in range(err.shape[0]):
         e = err[b]
         finite = np.all(np.isfinite(e))
         rms = float(np.sqrt(np.mean(e**2))) if finite else math.inf
         peak = float(np.max(e)) if finite else math.inf
-        sat = float(np.atleast_1d(r.saturation_time)[b])
-        ok = str(status[b]) == "ok"
+        sat = float(sat_all[b])
         success = (
-            ok
-            and rms <= spec.max_rms_error
-            and peak <= spec.max_error
-            and sat <= spec.max_saturation_time
+            str(status[b]) == "ok"
+            and rms <= bounds.max_rms_error
+            and peak <= bounds.max_error
+            and sat <= getattr(bounds, "max_saturation_time", -math.inf)
         )
         out.append(
             {
@@ -467,14 +285,12 @@ def _metrics(r: Any, spec: MCSpec) -> list[dict[str, Any]]:
 
 
 def _fly(
-    spec: MCSpec, entry: MCController, indices: list[int], size: int | None = None
+    spec: CampaignSpec, label: str, indices: list[int], size: int | None = None
 ) -> tuple[Any, list[Any]]:
-    """Fly draws ``indices`` in one batched call of ``size`` flights.
+    """Fly draws ``indices`` with entry ``label`` in one batched call of ``size`` flights.
 
     ``size`` defaults to :func:`batch_size`; the extra slots fly copies of the last draw.
-    Returns (the batched SimResult of all ``size`` slots, the inputs of ``indices``). The
-    call goes through ``simulate_batch``: split over the host devices, each flying its
-    share in chunks (``sim.api.DEFAULT_CHUNK``) once it exceeds a chunk.
+    Returns (the batched SimResult of all ``size`` slots, the inputs of ``indices``).
     """
     from quadctl.sim.api import simulate_batch
 
@@ -487,67 +303,109 @@ def _fly(
     seeds += [seeds[-1]] * (size - len(seeds))
     sc = inputs[0][3]
     vehicles = stack_trees([v for v, _, _, _ in padded])
-    r = simulate_batch(
-        entry.name,
+    e = entry(spec, label)
+    return simulate_batch(
+        e.name,
         sc.reference,
         batched=("x0", "vehicle", "perturbation", "key"),
         vehicle=vehicles,
-        gains=_gains(entry),
+        gains=resolve_gains(e),
         x0=_initial_states(sc, vehicles),
-        config=sim_config(spec),
+        config=sim_config(spec, label),
         disturbance=sc.disturbance,
         perturbation=stack_trees([p for _, p, _, _ in padded]),
         seed=np.array(seeds, dtype=np.uint32),
-        meta={"montecarlo": spec.name, "label": entry.label},
+        meta={"montecarlo": spec.name, "label": label},
         criteria=sc.criteria,  # the scenario's envelope, as every other run of it is judged
-    )
-    return r, inputs
+    ), inputs
 
 
-def flight_seed(spec: MCSpec, index: int) -> int:
-    """PRNG seed of draw ``index`` (turbulence and sensor noise)."""
-    return spec.seed * 1_000_003 + index
-
-
-def fly_batch(spec: MCSpec, entry: MCController, indices: list[int]) -> list[dict[str, Any]]:
-    """Fly draws ``indices`` of ``spec`` with controller ``entry`` in one batched call.
+def fly_batch(spec: CampaignSpec, label: str, indices: list[int]) -> list[dict[str, Any]]:
+    """Fly and assess draws ``indices`` with entry ``label`` in one batched call.
 
     Each record holds the draw's metrics, its parameters and where it flew in the batch
     (``batch_size``, ``batch_slot``), which :func:`replay_draw` needs to reproduce it bit
     for bit.
     """
     size = batch_size(spec)
-    r, inputs = _fly(spec, entry, indices, size)
-    recs = _metrics(r, spec)[: len(indices)]
+    r, inputs = _fly(spec, label, indices, size)
+    recs = flight_metrics(r, montecarlo_of(spec))[: len(indices)]
     for slot, (rec, i, (_, _, values, _)) in enumerate(zip(recs, indices, inputs)):
         rec.update({"index": int(i), "params": values, "batch_size": size, "batch_slot": slot})
     return recs
 
 
-# ----- the campaign -----------------------------------------------------------------------------
-def read_flights(out: Path, label: str) -> list[dict[str, Any]]:
-    """Return the flights stored for ``label`` (a truncated last line is ignored)."""
-    p = out / label / FLIGHTS_FILE
-    if not p.is_file():
-        return []
-    recs = []
-    for line in p.read_text().splitlines():
-        try:
-            recs.append(json.loads(line))
-        except ValueError:
+# ----- the store ------------------------------------------------------------------------------
+def batch_key(spec: CampaignSpec, label: str, indices: list[int], size: int) -> str:
+    """Key of a stored batch: the entry's inputs, the stage's settings, the draws and size."""
+    mc = montecarlo_of(spec)
+    run = stage_run(spec, mc.scenario_id, label)
+    what = {
+        "stage": "montecarlo",
+        "run": {k: v for k, v in dataclasses.asdict(run).items() if k != "run_id"},
+        "uncertainty": {k: dataclasses.asdict(v) for k, v in sorted(mc.uncertainty.items())},
+        "seed": mc.seed,
+        "sensors": None
+        if mc.sensors is None
+        else (mc.sensors if not Path(mc.sensors).is_file() else file_digest(mc.sensors)),
+        "wind": [mc.turbulence, mc.altitude],
+        "log_dt": mc.log_dt,
+        "control_dt": mc.control_dt,
+        "max_sensor_delay": mc.max_sensor_delay,
+        "success": [mc.max_rms_error, mc.max_error, mc.max_saturation_time],
+        "indices": list(indices),
+        "batch_size": size,
+        **entry_inputs(spec, entry(spec, label), run.feedforward),
+    }
+    return hash_key(what)
+
+
+def _label_dir(out: Path, label: str) -> Path:
+    return inside(out, FLIGHTS_DIR, label)
+
+
+def _from_json(rec: dict[str, Any]) -> dict[str, Any]:
+    """Return a stored flight as it was flown: a non-finite error (stored as null) is inf."""
+    return {k: (math.inf if k in _NON_FINITE and v is None else v) for k, v in rec.items()}
+
+
+def stored_flights(out: Path, spec: CampaignSpec, label: str) -> tuple[list[dict[str, Any]], int]:
+    """Return the intact stored flights of entry ``label`` flown with the current inputs.
+
+    In draw order; and the number of stored batches left unread (other inputs, damaged).
+    """
+    folder = _label_dir(out, label)
+    if not folder.is_dir():
+        return [], 0
+    flights: dict[int, dict[str, Any]] = {}
+    stale = 0
+    for d in sorted(p for p in folder.iterdir() if p.is_dir()):
+        m, _ = read_record(d)
+        ok = (
+            m is not None
+            and isinstance(m.get("indices"), list)
+            and isinstance(m.get("batch_size"), int)
+            and isinstance(m.get("flights"), list)
+            and m.get("settings_key") == batch_key(spec, label, m["indices"], m["batch_size"])
+        )
+        if not ok:
+            stale += 1
             continue
-    return recs
+        for f in m["flights"]:
+            flights.setdefault(int(f["index"]), _from_json(f))
+    return [flights[i] for i in sorted(flights)], stale
 
 
-def _append(out: Path, label: str, recs: list[dict[str, Any]]) -> None:
-    d = out / label
-    d.mkdir(parents=True, exist_ok=True)
-    with open(d / FLIGHTS_FILE, "a") as fh:
-        for r in recs:
-            fh.write(json.dumps(r, sort_keys=True, allow_nan=True) + "\n")
-        fh.flush()
+def store_batch(out: Path, spec: CampaignSpec, label: str, recs: list[dict[str, Any]]) -> None:
+    """Store one flown batch (a record of the campaign store, keyed by its inputs)."""
+    indices = [int(r["index"]) for r in recs]
+    size = int(recs[0]["batch_size"])
+    key = batch_key(spec, label, indices, size)
+    record = {"label": label, "indices": indices, "batch_size": size, "flights": recs}
+    write_record(_label_dir(out, label) / f"{indices[0]:07d}-{key[:16]}", record, key)
 
 
+# ----- the stage ------------------------------------------------------------------------------
 def intervals(k: int, n: int) -> dict[str, Any]:
     """Success rate k/n with Wilson and Clopper-Pearson (exact) 95 % intervals."""
     if n == 0:
@@ -570,53 +428,67 @@ def intervals(k: int, n: int) -> dict[str, Any]:
     }
 
 
-def _stop(spec: MCSpec, recs: list[dict[str, Any]]) -> bool:
+def _stop(mc: Any, recs: list[dict[str, Any]]) -> bool:
     n = len(recs)
-    if n >= spec.flights:
+    if n >= mc.flights:
         return True
-    if spec.ci_width <= 0 or n < spec.min_flights:
+    if mc.ci_width <= 0 or n < mc.min_flights:
         return False
     lo, hi = intervals(sum(r["success"] for r in recs), n)["clopper_pearson"]
-    return hi - lo < spec.ci_width
+    return hi - lo < mc.ci_width
 
 
-BatchRunner = Callable[[MCSpec, MCController, list[list[int]]], list[list[dict[str, Any]]]]
+BatchRunner = Callable[[CampaignSpec, str, list[list[int]]], list[list[dict[str, Any]]]]
 
 
 def local_runner(
-    spec: MCSpec, entry: MCController, batches: list[list[int]]
+    spec: CampaignSpec, label: str, batches: list[list[int]]
 ) -> list[list[dict[str, Any]]]:
     """Fly batches one after the other in this process (sharded over its host devices)."""
-    return [fly_batch(spec, entry, b) for b in batches]
+    return [fly_batch(spec, label, b) for b in batches]
+
+
+def estimated_work(spec: CampaignSpec) -> int:
+    """Physics steps x vehicles of every Monte Carlo flight of ``spec`` (padding included)."""
+    mc = montecarlo_of(spec)
+    steps = round(stage_scenario(spec, mc.scenario_id).duration * spec.rate_hz)
+    calls = -(-mc.flights // mc.batch)
+    return len(mc.controllers) * calls * batch_size(spec) * steps
 
 
 def run_montecarlo(
-    spec: MCSpec,
+    spec: CampaignSpec,
     out: str | Path,
     *,
     runner: BatchRunner = local_runner,
     parallel_batches: int = 1,
     progress: Callable[[str], None] | None = None,
 ) -> dict[str, list[dict[str, Any]]]:
-    """Fly (or resume) every controller of ``spec``; returns ``{label: flights}``.
+    """Fly (or resume) every controller entry of the Monte Carlo; returns ``{label: flights}``.
 
     ``runner`` flies a list of batches (:func:`local_runner`, or the Ray backend of
     :mod:`quadctl.campaigns.montecarlo_ray`), ``parallel_batches`` at a time; between
-    rounds the early-stopping rule is checked and the flights are appended to the store.
+    rounds the stopping rule is checked and the batches are stored. The caller holds the
+    output folder's lock (:func:`quadctl.campaigns.robustness.run_robustness`).
     """
+    mc = montecarlo_of(spec)
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "spec.json").write_text(json.dumps(_spec_json(spec), indent=1, sort_keys=True))
     results: dict[str, list[dict[str, Any]]] = {}
-    for entry in spec.controllers:
-        recs = read_flights(out, entry.label)
+    for label in mc.controllers:
+        recs, stale = stored_flights(out, spec, label)
+        recs = [r for r in recs if r["index"] < mc.flights]
+        if stale and progress:
+            progress(
+                f"{label}: {stale} stored Monte Carlo batches were flown with other inputs "
+                "(or are damaged): not reused"
+            )
         done = {r["index"] for r in recs}
         nxt = 0
-        while not _stop(spec, recs):
+        while not _stop(mc, recs):
             batches = []
             for _ in range(parallel_batches):
                 idx = []
-                while len(idx) < spec.batch and nxt < spec.flights:
+                while len(idx) < mc.batch and nxt < mc.flights:
                     if nxt not in done:
                         idx.append(nxt)
                     nxt += 1
@@ -624,25 +496,29 @@ def run_montecarlo(
                     batches.append(idx)
             if not batches:
                 break
-            for new in runner(spec, entry, batches):
-                _append(out, entry.label, new)
+            for new in runner(spec, label, batches):
+                store_batch(out, spec, label, new)
                 recs.extend(new)
                 done.update(r["index"] for r in new)
             if progress:
                 s = intervals(sum(r["success"] for r in recs), len(recs))
-                progress(f"{entry.label}: {len(recs)} flights, success {s['rate']:.3f}")
-        results[entry.label] = sorted(recs, key=lambda r: r["index"])
+                progress(f"{label}: {len(recs)} flights, success {s['rate']:.3f}")
+        results[label] = sorted(recs, key=lambda r: r["index"])
     return results
 
 
-def _spec_json(spec: MCSpec) -> dict[str, Any]:
-    d = dataclasses.asdict(spec)
-    d["uncertainty"] = {k: dataclasses.asdict(v) for k, v in spec.uncertainty.items()}
-    d["controllers"] = [dataclasses.asdict(c) for c in spec.controllers]
-    return d
+def read_flights(out: str | Path, spec: CampaignSpec) -> dict[str, list[dict[str, Any]]]:
+    """Return the stored flights of every entry flown with the current inputs (none: left out)."""
+    mc = montecarlo_of(spec)
+    found = {}
+    for label in mc.controllers:
+        recs = [r for r in stored_flights(Path(out), spec, label)[0] if r["index"] < mc.flights]
+        if recs:
+            found[label] = recs
+    return found
 
 
-def summarise(spec: MCSpec, flights: list[dict[str, Any]], worst: int = 5) -> dict[str, Any]:
+def summarise(mc: Any, flights: list[dict[str, Any]], worst: int = 5) -> dict[str, Any]:
     """Success rate with 95 % intervals, error percentiles, success per wind bin, worst draws."""
     n = len(flights)
     k = sum(f["success"] for f in flights)
@@ -651,7 +527,7 @@ def summarise(spec: MCSpec, flights: list[dict[str, Any]], worst: int = 5) -> di
     pct = {p: float(np.percentile(finite, p)) if finite.size else math.nan for p in (5, 50, 95, 99)}
     bins = []
     speeds = np.array([f["params"].get("wind_speed", 0.0) for f in flights])
-    edges = spec.wind_bins
+    edges = mc.wind_bins
     for lo, hi in zip(edges[:-1], edges[1:]):
         sel = [f for f, s in zip(flights, speeds) if lo <= s < hi or (hi == edges[-1] and s == hi)]
         bins.append({"low": lo, "high": hi, **intervals(sum(f["success"] for f in sel), len(sel))})
@@ -680,59 +556,54 @@ def summarise(spec: MCSpec, flights: list[dict[str, Any]], worst: int = 5) -> di
 
 
 def replay_draw(
-    spec: MCSpec, label: str, index: int, stored: dict[str, Any] | None = None
+    spec: CampaignSpec, label: str, index: int, stored: dict[str, Any] | None = None
 ) -> tuple[Any, dict[str, Any]]:
-    """Fly draw ``index`` of controller ``label`` again; returns (SimResult, its metrics).
+    """Fly draw ``index`` of entry ``label`` again; returns (SimResult, its metrics).
 
-    With the ``stored`` record of the draw (from :func:`read_flights`, holding
+    With the ``stored`` record of the draw (from :func:`stored_flights`, holding
     ``batch_size`` and ``batch_slot``), the draw flies in a batch of the same size at the
     same slot, the other slots holding copies of it: the same compiled function on the same
-    numbers, so the flight equals the Monte Carlo's bit for bit (XLA's vectorised numerics
+    numbers, so the flight equals the stored one bit for bit (XLA's vectorised numerics
     depend on the batch layout, not on the other slots' values). Without it the draw flies
     alone (``simulate``), equal to rounding.
+
+    Raises
+    ------
+    MonteCarloError
+        If ``label`` is not an entry of the Monte Carlo or ``index`` is out of range.
     """
     from quadctl.sim.api import simulate
 
-    entry = next((c for c in spec.controllers if c.label == label), None)
-    if entry is None:
+    mc = montecarlo_of(spec)
+    if label not in mc.controllers:
         raise MonteCarloError(
-            f"no controller labelled {label!r} in the spec; have "
-            f"{[c.label for c in spec.controllers]}"
+            f"no controller labelled {label!r} in the Monte Carlo; have {list(mc.controllers)}"
         )
-    if not 0 <= index < spec.flights:
-        raise MonteCarloError(f"draw index must be in [0, {spec.flights}), got {index}")
+    if not 0 <= index < mc.flights:
+        raise MonteCarloError(f"draw index must be in [0, {mc.flights}), got {index}")
     meta = {"montecarlo": spec.name, "label": label, "index": index}
     size, slot = (stored or {}).get("batch_size"), (stored or {}).get("batch_slot")
     if isinstance(size, int) and isinstance(slot, int) and 0 <= slot < size:
-        rb, inputs = _fly(spec, entry, [index], size)  # the other slots: copies of it
-        m = _metrics(rb, spec)[slot]
+        rb, inputs = _fly(spec, label, [index], size)  # the other slots: copies of it
+        m = flight_metrics(rb, mc)[slot]
         values = inputs[0][2]
         r = rb.run(slot)
         r.meta.update({**meta, "params": values, "batch_size": size, "batch_slot": slot})
         return r, {**m, "index": index, "params": values, "batch_size": size, "batch_slot": slot}
     vehicle, pert, values, sc = _flight_inputs(spec, index)
+    e = entry(spec, label)
     r = simulate(
-        entry.name,
+        e.name,
         sc.reference,
         vehicle=vehicle,
-        gains=_gains(entry),
+        gains=resolve_gains(e),
         x0=sc.x0,
-        config=sim_config(spec),
+        config=sim_config(spec, label),
         disturbance=sc.disturbance,
         perturbation=pert,
         seed=flight_seed(spec, index),
         meta={**meta, "params": values},
         criteria=sc.criteria,
     )
-    m = _metrics(_Batched1(r), spec)[0]
+    m = flight_metrics(r, mc)[0]
     return r, {**m, "index": index, "params": values}
-
-
-class _Batched1:
-    """A single result seen as a batch of one (for :func:`_metrics`)."""
-
-    def __init__(self, r: Any) -> None:
-        self.pos_E = r.pos_E[None]
-        self.ref_pos_E = r.ref_pos_E[None]
-        self.status_name = [r.status_name]
-        self.saturation_time = np.atleast_1d(r.saturation_time)

@@ -4,7 +4,7 @@
 each actor imports quadctl once and keeps its compiled rollouts (the ``compiled_rollout``
 cache lives in the actor's process), so a batch after the first costs only its flight
 time. The driver hands out whole batches and appends the returned flights to the same
-resumable store as the local backend (:func:`quadctl.campaigns.montecarlo.run_montecarlo`);
+campaign store as the local backend (:func:`quadctl.campaigns.montecarlo.run_montecarlo`);
 a batch flies the same draws with the same seeds on either backend, so the stored flights
 are identical (tested with a local two-worker cluster).
 
@@ -19,7 +19,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from quadctl.campaigns.montecarlo import MCController, MCSpec, fly_batch
+from quadctl.campaigns.montecarlo import fly_batch
+from quadctl.campaigns.spec import CampaignSpec
 from quadctl.core.errors import QuadctlError
 
 
@@ -44,9 +45,9 @@ class _Flyer:
         if cache_dir:
             jax.config.update("jax_compilation_cache_dir", cache_dir)
 
-    def fly(self, spec: MCSpec, entry: MCController, indices: list[int]) -> list[dict[str, Any]]:
+    def fly(self, spec: CampaignSpec, label: str, indices: list[int]) -> list[dict[str, Any]]:
         """Fly one batch (:func:`quadctl.campaigns.montecarlo.fly_batch`)."""
-        return fly_batch(spec, entry, indices)
+        return fly_batch(spec, label, indices)
 
 
 def ray_runner(address: str | None = None, workers: int = 2) -> Any:
@@ -72,10 +73,10 @@ def ray_runner(address: str | None = None, workers: int = 2) -> Any:
     actors = [actor.remote(cache) for _ in range(workers)]
 
     def runner(
-        spec: MCSpec, entry: MCController, batches: list[list[int]]
+        spec: CampaignSpec, label: str, batches: list[list[int]]
     ) -> list[list[dict[str, Any]]]:
         futures = [
-            actors[i % len(actors)].fly.remote(spec, entry, b) for i, b in enumerate(batches)
+            actors[i % len(actors)].fly.remote(spec, label, b) for i, b in enumerate(batches)
         ]
         return ray.get(futures)
 

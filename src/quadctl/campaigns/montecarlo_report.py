@@ -1,4 +1,4 @@
-"""The robustness section: tables and plots of a Monte Carlo campaign (HTML + Markdown).
+"""The robustness section: tables and plots of a campaign's robustness stages (HTML + Markdown).
 
 Per controller: success rate with Wilson and Clopper-Pearson 95 % intervals, RMS-error
 percentiles, the wind speed tolerated (the largest wind bin edge up to which every bin has
@@ -15,20 +15,23 @@ from typing import Any
 
 import numpy as np
 
-from quadctl.campaigns.montecarlo import MCSpec, summarise
+from quadctl.campaigns.montecarlo import summarise
+from quadctl.campaigns.render import image, render, table
+from quadctl.campaigns.spec import CampaignSpec
+from quadctl.campaigns.tables import to_markdown
 
 
 def _fmt_ci(ci: tuple[float, float]) -> str:
     return "n/a" if any(math.isnan(x) for x in ci) else f"[{ci[0]:.3f}, {ci[1]:.3f}]"
 
 
-def _styles(spec: MCSpec, labels: list[str]) -> dict[str, dict[str, Any]]:
+def _styles(spec: CampaignSpec, labels: list[str]) -> dict[str, dict[str, Any]]:
     """Line style of each label: one colour per control law, one dash per gain set of it.
 
     Twelve labels (six laws, two gain sets each) would repeat matplotlib's ten default
     colours; a law keeps its colour across its gain sets, told apart by the line style.
     """
-    names = {c.label: c.name for c in spec.controllers}
+    names = {c.label: c.name for c in spec.controllers}  # label -> law
     laws = list(dict.fromkeys(names.get(label, label) for label in labels))
     colours = [f"C{i % 10}" for i in range(len(laws))]
     dashes = ["-", "--", ":", "-."]
@@ -51,10 +54,13 @@ def _legend_outside(ax: Any) -> None:
     ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5), frameon=False)
 
 
-def write_figures(spec: MCSpec, flights: dict[str, list[dict[str, Any]]], out: Path) -> list[Path]:
+def write_figures(
+    spec: CampaignSpec, flights: dict[str, list[dict[str, Any]]], out: Path
+) -> list[Path]:
     """CDF of the RMS error and success rate against the wind speed, as PNGs in ``out``."""
     from quadctl.sim.plots import file_figures
 
+    mc = spec.montecarlo
     plt = file_figures()
     out.mkdir(parents=True, exist_ok=True)
     paths = []
@@ -65,7 +71,7 @@ def write_figures(spec: MCSpec, flights: dict[str, list[dict[str, Any]]], out: P
         if e.size:
             st = {k: v for k, v in style[label].items() if k != "marker"}
             ax.step(e, np.arange(1, e.size + 1) / len(fl), where="post", label=label, **st)
-    ax.axvline(spec.max_rms_error, color="k", ls=":", lw=1, label="success bound")
+    ax.axvline(mc.max_rms_error, color="k", ls=":", lw=1, label="success bound")
     ax.set_xscale("log")
     ax.set_xlabel("RMS position error [m]")
     ax.set_ylabel("fraction of flights")
@@ -79,9 +85,9 @@ def write_figures(spec: MCSpec, flights: dict[str, list[dict[str, Any]]], out: P
     paths.append(p)
 
     fig, ax = plt.subplots(figsize=(9.5, 4.2))
-    width = min(b - a for a, b in zip(spec.wind_bins[:-1], spec.wind_bins[1:]))
+    width = min(b - a for a, b in zip(mc.wind_bins[:-1], mc.wind_bins[1:]))
     for k, (label, fl) in enumerate(flights.items()):
-        s = summarise(spec, fl)
+        s = summarise(mc, fl)
         # each series shifted a little within the bin, so that the bars do not hide each other
         shift = (k - (len(flights) - 1) / 2) * 0.5 * width / max(len(flights), 1)
         mid = [(b["low"] + b["high"]) / 2 + shift for b in s["wind_bins"] if b["n"]]
@@ -103,81 +109,24 @@ def write_figures(spec: MCSpec, flights: dict[str, list[dict[str, Any]]], out: P
     return paths
 
 
-def tables_markdown(spec: MCSpec, flights: dict[str, list[dict[str, Any]]], replay: str) -> str:
-    """Return the robustness tables as Markdown (``replay``: the command that replays a draw)."""
-    lines = [
-        f"# Robustness: {spec.name}",
-        "",
-        spec.description,
-        "",
-        f"Success: status ok, RMS position error <= {spec.max_rms_error} m, peak <= "
-        f"{spec.max_error} m, "
-        f"rotor saturation <= {spec.max_saturation_time} s.",
-        "",
-        "| controller | flights | success | Wilson 95 % | Clopper-Pearson 95 % | RMS p50 [m] | "
-        "RMS p95 [m] | wind tolerated [m/s] | failures |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
-    worst_lines = [
-        "",
-        "## Worst draws",
-        "",
-        "| controller | draw | status | RMS [m] | parameters | replay |",
-        "|---|---|---|---|---|---|",
-    ]
-    for label, fl in flights.items():
-        s = summarise(spec, fl)
-        fails = ", ".join(f"{k} {v}" for k, v in s["failures"].items() if k != "ok") or "-"
-        lines.append(
-            f"| {label} | {s['n']} | {s['rate']:.3f} | {_fmt_ci(s['wilson'])} | "
-            f"{_fmt_ci(s['clopper_pearson'])} | "
-            f"{s['rms_percentiles'][50]:.3f} | {s['rms_percentiles'][95]:.3f} | "
-            f"{s['wind_tolerated']:.0f} | {fails} |"
-        )
-        for f in s["worst"][:3]:
-            params = ", ".join(f"{k}={v:.4g}" for k, v in sorted(f["params"].items()))
-            worst_lines.append(
-                f"| {label} | {f['index']} | {f['status']} | {f['rms_error']:.3g} | {params} | "
-                f"`{replay} --replay {label}:{f['index']}` |"
-            )
-    return "\n".join(lines + worst_lines) + "\n"
+def _criteria(spec: CampaignSpec) -> str:
+    mc = spec.montecarlo
+    run = next(r for r in spec.stage_runs.values() if r.scenario_id == mc.scenario_id)
+    duration = "" if run.duration_s is None else f"{run.duration_s:g} s flights, "
+    return (
+        f"Success: status ok, RMS position error <= {mc.max_rms_error} m, peak <= "
+        f"{mc.max_error} m, rotor saturation <= {mc.max_saturation_time} s. "
+        f"{duration}scenario {run.scenario} ({mc.scenario_id})."
+    )
 
 
-def section_context(
-    spec: MCSpec,
-    flights: dict[str, list[dict[str, Any]]],
-    fig_dir: Path,
-    command: str,
-    replay: str,
-    faults: list[dict[str, Any]] | None = None,
-    level: int = 1,
-) -> dict[str, Any]:
-    """Build what ``templates/robustness_section.html.j2`` shows (``rb``).
-
-    The figures are written to ``fig_dir``.
-
-    Parameters
-    ----------
-    spec, flights
-        The Monte Carlo spec and its flights per label (:func:`run_montecarlo`).
-    fig_dir
-        Folder of the PNG figures.
-    command
-        The command that flew the flights (shown).
-    replay
-        The command prefix that replays a draw (``... --replay LABEL:INDEX`` is appended).
-    faults
-        Fault-survival flights (:mod:`quadctl.campaigns.faults_table`), or None.
-    level
-        Heading level of the section's title.
-    """
-    from quadctl.campaigns.faults_table import FAULT_ONSET, survival_rows
-    from quadctl.campaigns.report import _image, _table
-
-    figs = write_figures(spec, flights, fig_dir)
+def _rows(
+    spec: CampaignSpec, flights: dict[str, list[dict[str, Any]]], replay: str
+) -> tuple[list[list[Any]], list[list[Any]], list[list[Any]]]:
+    """Summary, wind-bin and worst-draw rows, one summary row per entry."""
     summary, bins, worst = [], [], []
     for label, fl in flights.items():
-        s = summarise(spec, fl)
+        s = summarise(spec.montecarlo, fl)
         fails = ", ".join(f"{k} {v}" for k, v in s["failures"].items() if k != "ok") or "-"
         summary.append(
             [
@@ -208,8 +157,41 @@ def section_context(
                     f"{replay} --replay {label}:{f['index']}",
                 ]
             )
-    edges = spec.wind_bins
-    unc = [
+    return summary, bins, worst
+
+
+SUMMARY_HEADER = [
+    "controller",
+    "flights",
+    "success",
+    "Wilson 95 %",
+    "Clopper-Pearson 95 %",
+    "RMS p50 [m]",
+    "RMS p95 [m]",
+    "wind tolerated [m/s]",
+    "failures",
+]
+WORST_HEADER = ["controller", "draw", "status", "RMS [m]", "parameters", "replay"]
+
+
+def tables_markdown(
+    spec: CampaignSpec, flights: dict[str, list[dict[str, Any]]], replay: str
+) -> str:
+    """Return the robustness tables as Markdown (``replay``: the command that replays a draw)."""
+    summary, _, worst = _rows(spec, flights, replay)
+    for row in worst:
+        row[-1] = f"`{row[-1]}`"
+    return (
+        f"# Robustness: {spec.name}\n\n{spec.description}\n\n{_criteria(spec)}\n\n"
+        + to_markdown(SUMMARY_HEADER, summary)
+        + "\n\n## Worst draws\n\n"
+        + to_markdown(WORST_HEADER, worst)
+        + "\n"
+    )
+
+
+def _uncertainty_rows(spec: CampaignSpec) -> list[list[str]]:
+    return [
         [
             k,
             d.kind,
@@ -221,62 +203,88 @@ def section_context(
                 and not (n in ("mean", "std") and d.kind == "uniform")
             ),
         ]
-        for k, d in sorted(spec.uncertainty.items())
+        for k, d in sorted(spec.montecarlo.uncertainty.items())
     ]
+
+
+def section_context(
+    spec: CampaignSpec,
+    flights: dict[str, list[dict[str, Any]]],
+    fig_dir: Path,
+    command: str,
+    replay: str,
+    faults: list[dict[str, Any]] | None = None,
+    level: int = 1,
+) -> dict[str, Any]:
+    """Build what ``templates/robustness_section.html.j2`` shows (``rb``).
+
+    The figures are written to ``fig_dir``.
+
+    Parameters
+    ----------
+    spec, flights
+        The campaign and its Monte Carlo flights per label
+        (:func:`~quadctl.campaigns.montecarlo.read_flights`; empty: no Monte Carlo part).
+    fig_dir
+        Folder of the PNG figures.
+    command
+        The command that flew the flights (shown).
+    replay
+        The command prefix that replays a draw (``... --replay LABEL:INDEX`` is appended).
+    faults
+        Fault-survival flights (:mod:`quadctl.campaigns.faults_table`), or None.
+    level
+        Heading level of the section's title.
+    """
+    from quadctl.campaigns.fault_cases import FAULT_ONSET
+    from quadctl.campaigns.faults_table import survival_rows
+
     rb: dict[str, Any] = {
         "level": level,
         "name": spec.name,
         "description": spec.description,
-        "criteria": (
-            f"Success: status ok, RMS position error <= {spec.max_rms_error} m, "
-            f"peak <= {spec.max_error} m, rotor saturation <= {spec.max_saturation_time} s. "
-            f"{spec.duration:g} s flights, scenario {spec.scenario}."
-        ),
-        "summary": _table(
-            [
-                "controller",
-                "flights",
-                "success",
-                "Wilson 95 %",
-                "Clopper-Pearson 95 %",
-                "RMS p50 [m]",
-                "RMS p95 [m]",
-                "wind tolerated [m/s]",
-                "failures",
-            ],
-            summary,
-        ),
-        "bins": _table(
-            ["controller"] + [f"{lo:g}-{hi:g} m/s" for lo, hi in zip(edges[:-1], edges[1:])], bins
-        ),
-        "worst": _table(
-            ["controller", "draw", "status", "RMS [m]", "parameters", "replay"], worst, "text"
-        ),
-        "uncertainty": _table(["parameter", "distribution", "kind", "values"], unc, "text"),
-        "images": [_image(p) for p in figs],
+        "criteria": "",
+        "summary": None,
         "command": command,
         "faults": None,
         "faults_legend": None,
         "faults_note": "",
     }
+    if flights:
+        mc = spec.montecarlo
+        summary, bins, worst = _rows(spec, flights, replay)
+        edges = mc.wind_bins
+        bins_header = [f"{lo:g}-{hi:g} m/s" for lo, hi in zip(edges[:-1], edges[1:])]
+        rb |= {
+            "criteria": _criteria(spec),
+            "summary": table(SUMMARY_HEADER, summary),
+            "bins": table(["controller", *bins_header], bins),
+            "worst": table(WORST_HEADER, worst, "text"),
+            "uncertainty": table(
+                ["parameter", "distribution", "kind", "values"], _uncertainty_rows(spec), "text"
+            ),
+            "images": [image(p) for p in write_figures(spec, flights, fig_dir)],
+        }
     if faults:
+        fa = spec.faults
+        run = next(r for r in spec.stage_runs.values() if r.scenario_id == fa.scenario_id)
         header, rows, legend = survival_rows(spec, faults)
-        rb["faults"] = _table(header, rows, "text")
-        rb["faults_legend"] = _table(["fault", "what happens"], legend, "text")
+        rb["faults"] = table(header, rows, "text")
+        rb["faults_legend"] = table(["fault", "what happens"], legend, "text")
+        onset = "" if run.duration_s is None else f" at t = {FAULT_ONSET * run.duration_s:g} s"
         rb["faults_note"] = (
-            f"Each controller flies the {spec.scenario} ({spec.duration:g} s) on the nominal "
-            f"vehicle without wind, the fault switching on at t = "
-            f"{FAULT_ONSET * spec.duration:g} s. Survived: status ok and the position error "
-            f"within the success bounds (RMS <= {spec.max_rms_error} m, peak <= "
-            f"{spec.max_error} m); the RMS error in brackets, else the status or the peak error."
+            f"Each controller flies {fa.scenario_id} ({run.scenario}) on the nominal vehicle "
+            f"without wind, the fault switching on{onset} ({FAULT_ONSET:.0%} of the flight). "
+            f"Survived: status ok and the position error within the bounds (RMS <= "
+            f"{fa.max_rms_error} m, peak <= {fa.max_error} m); the RMS error in brackets, "
+            "else the status or the peak error."
         )
     return rb
 
 
-def faults_markdown(spec: MCSpec, faults: list[dict[str, Any]]) -> str:
+def faults_markdown(spec: CampaignSpec, faults: list[dict[str, Any]]) -> str:
     """Return the fault-survival table as Markdown."""
     from quadctl.campaigns.faults_table import survival_rows
-    from quadctl.campaigns.tables import to_markdown
 
     header, rows, legend = survival_rows(spec, faults)
     return (
@@ -289,7 +297,7 @@ def faults_markdown(spec: MCSpec, faults: list[dict[str, Any]]) -> str:
 
 
 def write_report(
-    spec: MCSpec,
+    spec: CampaignSpec,
     flights: dict[str, list[dict[str, Any]]],
     out: str | Path,
     spec_arg: str,
@@ -299,28 +307,24 @@ def write_report(
     import datetime as _dt
     import platform
 
-    from quadctl.campaigns.report import _CSS, _environment
+    from quadctl.runtime.outdir import atomic_write
 
     out = Path(out)
     replay = f"quadctl montecarlo {spec_arg} --out {out}"
     md = tables_markdown(spec, flights, replay)
     if faults:
         md += "\n" + faults_markdown(spec, faults)
-    (out / "robustness.md").write_text(md)
+    atomic_write(out / "robustness.md", lambda fh: fh.write(md.encode()))
     rb = section_context(
         spec, flights, out / "figures", f"quadctl montecarlo {spec_arg}", replay, faults
     )
-    page = (
-        _environment()
-        .get_template("robustness.html.j2")
-        .render(
-            css=_CSS,
-            rb=rb,
-            command=f"quadctl montecarlo {spec_arg}",
-            host=platform.node() or "unknown host",
-            generated=_dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-        )
+    page = render(
+        "robustness.html.j2",
+        rb=rb,
+        command=f"quadctl montecarlo {spec_arg}",
+        host=platform.node() or "unknown host",
+        generated=_dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
     )
     p = out / "robustness.html"
-    p.write_text(page)
+    atomic_write(p, lambda fh: fh.write(page.encode()))
     return p

@@ -6,26 +6,25 @@ the figures as PNG files.
 
 from __future__ import annotations
 
-import base64
 import datetime as _dt
 import json
 import platform
 from pathlib import Path
 from typing import Any
 
-import jinja2
 from markupsafe import Markup
 
 from quadctl.campaigns import figures as figs
 from quadctl.campaigns.drawing import DrawingPool
 from quadctl.campaigns.linear_reasons import LinearReasons
-from quadctl.campaigns.robustness import robustness_html
+from quadctl.campaigns.render import cell_class as cell_class, image, render, table
+from quadctl.campaigns.robustness import robustness_context
 from quadctl.campaigns.runpages import write_run_page
 from quadctl.campaigns.spec import CampaignSpec
 from quadctl.campaigns.store import LAST_CALL, RUNS_DIR, load_run_metrics
-from quadctl.campaigns.tables import _fmt, claims_rows, scenario_table, to_csv, to_markdown
+from quadctl.campaigns.tables import claims_rows, scenario_table, to_csv, to_markdown
 from quadctl.campaigns.views import trajectory_view
-from quadctl.core.status import FAILED, LOOP_STATUSES, Status
+from quadctl.core.status import LOOP_STATUSES, Status
 from quadctl.runtime.outdir import atomic_write, locked
 from quadctl.sim.assess import DEFAULT_CRITERIA
 from quadctl.sim.result import SimResult
@@ -39,69 +38,10 @@ _CAPTIONS = {
     "tracking (4.5.1, Figs. 4.30-4.33), shown for every controller.",
 }
 
-_CSS = """
-body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;margin:2em auto;
-  max-width:1150px;color:#222;line-height:1.4}
-h1{font-size:1.6em} h2{border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:2em}
-table{border-collapse:collapse;margin:.6em 0;font-size:.85em;display:block;max-width:100%;
-  overflow-x:auto}
-th,td{border:1px solid #ccc;padding:.25em .5em;text-align:right}
-th{background:#f3f3f3} td:first-child,th:first-child{text-align:left}
-table.text td,table.text th{text-align:left;overflow-wrap:break-word}
-table.criteria td:first-child{white-space:nowrap}
-img{max-width:100%;border:1px solid #eee;margin:.4em 0}
-.ok{color:#1a7f37} .bad{color:#b42318} .note{color:#555;font-size:.9em}
-.agrees{color:#1a7f37;font-weight:600} .differs{color:#b42318;font-weight:600}
-.summary{font-size:1.05em} ul.failed{font-size:.85em}
-"""
-
-
-_BAD = FAILED | {"no", "differs"}
-
-
-def cell_class(value: Any, text: str) -> str:
-    """CSS class of a table cell.
-
-    ``ok`` / ``bad`` for statuses and yes/no, ``agrees`` / ``differs`` for verdicts, ``bad`` for a
-    verdict that a failed run cannot agree.
-    """
-    if text == "agrees":
-        return "agrees"
-    if text == "differs":
-        return "differs"
-    if text == "ok" or value is True:
-        return "ok"
-    if text in _BAD or value is False or text.startswith(("error", "run failed", "not comparable")):
-        return "bad"
-    return ""
-
-
-def _table(header: list[str], rows: list[list[Any]], cls: str = "") -> dict[str, Any]:
-    """Return a table for the template: header, rows of {text, cls}, the table's own class."""
-    return {
-        "header": header,
-        "cls": cls,
-        "rows": [[{"text": _fmt(c), "cls": cell_class(c, _fmt(c))} for c in r] for r in rows],
-    }
-
-
-def _image(p: Path) -> dict[str, str]:
-    return {"data": base64.b64encode(p.read_bytes()).decode(), "alt": p.stem, "title": p.name}
-
-
-def _environment() -> jinja2.Environment:
-    return jinja2.Environment(
-        loader=jinja2.PackageLoader("quadctl.campaigns", "templates"),
-        autoescape=True,
-        undefined=jinja2.StrictUndefined,
-        trim_blocks=True,
-        lstrip_blocks=True,
-    )
-
 
 def render_page(context: dict[str, Any]) -> str:
     """Return the report page from ``templates/report.html.j2`` (autoescaped)."""
-    return _environment().get_template("report.html.j2").render(css=_CSS, **context)
+    return render("report.html.j2", **context)
 
 
 def build_report(
@@ -275,8 +215,8 @@ def _build_report(spec: CampaignSpec, out: Path, mcap: bool, pool: DrawingPool |
                 "id": sid,
                 "scenario": scenario,
                 "caption": _CAPTIONS.get(scenario, ""),
-                "table": _table(header, rows),
-                "claims": _table(ch, claim_rows, "text") if claim_rows else None,
+                "table": table(header, rows),
+                "claims": table(ch, claim_rows, "text") if claim_rows else None,
                 "failed": failed,
             }
         )
@@ -284,7 +224,7 @@ def _build_report(spec: CampaignSpec, out: Path, mcap: bool, pool: DrawingPool |
         sid = section["id"]
         images, viewed = drawn[sid].result()
         view = trajectory_view([SimResult.load_npz(p) for p in viewed], sid, spec) if viewed else ""
-        section["images"] = [_image(p) for p in images]
+        section["images"] = [image(p) for p in images]
         section["view"] = Markup(view) if view else ""
         section["links"] = [
             {"href": pages[m["run_id"]].result().relative_to(out).as_posix(), "text": m["run_id"]}
@@ -321,14 +261,14 @@ def _build_report(spec: CampaignSpec, out: Path, mcap: bool, pool: DrawingPool |
         {
             "spec": spec,
             "counts": sorted(counts.items(), key=lambda kv: (kv[0] != "ok", kv[0])),
-            "criteria": _table(["status", "criterion"], crit, "text criteria"),
+            "criteria": table(["status", "criterion"], crit, "text criteria"),
             "overrides": criteria_overrides(),
-            "settings": _table(["setting", "value"], settings, "text"),
-            "controllers": _table(
+            "settings": table(["setting", "value"], settings, "text"),
+            "controllers": table(
                 ["controller", "law", "gains", "mixer priority", "feed-forward"], ctrl_rows, "text"
             ),
             "sections": sections,
-            "robustness": robustness_html(spec, out),
+            "rb": robustness_context(spec, out),
             "command": f"quadctl campaign "
             f"{spec.source if spec.source not in ('thesis', 'envelope') else spec.name}",
             "host": platform.node() or "unknown host",

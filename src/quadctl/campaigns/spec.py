@@ -9,8 +9,9 @@ an unknown controller or scenario, or settings a run would refuse fail with one 
 naming the file, the key and the rule. Every name that becomes a path (the campaign's
 ``name``, a scenario ``id``, a controller ``label``) is a safe slug. A scenario entry whose
 ``omega_rad_s`` or ``amplitude_deg`` is a list expands into one run per value (a sweep).
-A campaign with ``montecarlo = SPEC`` flies that Monte Carlo spec too and may take its
-controllers and nominal run from it (:mod:`quadctl.campaigns.robustness`).
+A campaign may carry ``[montecarlo]`` and ``[faults]`` sections (the same schema,
+:mod:`quadctl.campaigns.robustness_spec`): perturbed flights and the fault-survival table of
+one of its scenarios, stages of the same pipeline (:mod:`quadctl.campaigns.robustness`).
 """
 
 from __future__ import annotations
@@ -26,6 +27,14 @@ from typing import Annotated, Any, Literal
 from pydantic import Field, StringConstraints
 
 from quadctl.actuators.mixer import DEFAULT_PRIORITY, PRIORITIES
+from quadctl.campaigns.robustness_spec import (
+    FaultsSpec,
+    FaultsTable,
+    MonteCarloSpec,
+    MonteCarloTable,
+    faults_spec,
+    montecarlo_spec,
+)
 from quadctl.core.errors import QuadctlError
 from quadctl.core.schema import (
     SLUG_PATTERN,
@@ -111,8 +120,14 @@ class CampaignSpec:
     precision: str = "float64"
     """Floating-point precision of every run (``SimConfig.precision``); the CLI's
     ``--precision`` sets it."""
-    montecarlo: str | None = None
-    """Monte Carlo spec flown beside the runs (``quadctl.campaigns.robustness``), or None."""
+    montecarlo: MonteCarloSpec | None = None
+    """The ``[montecarlo]`` stage (``quadctl.campaigns.robustness``), or None."""
+    faults: FaultsSpec | None = None
+    """The ``[faults]`` stage (``quadctl.campaigns.robustness``), or None."""
+    stage_runs: dict[str, RunSpec] = field(default_factory=dict, compare=False)
+    """The run each robustness stage perturbs, per controller label: its scenario entry
+    flown by that entry (``[montecarlo]`` and ``[faults]`` fly one scenario each; the same
+    scenario for both unless they name others)."""
 
 
 REFERENCE_SCENARIO = "reference"
@@ -200,7 +215,8 @@ class CampaignFile(FileModel):
     controllers: Annotated[list[ControllerTable], Field(min_length=1)]
     scenarios: Annotated[list[ScenarioTable], Field(min_length=1)]
     metrics: list[_Name] | None = None
-    montecarlo: Annotated[str, StringConstraints(min_length=1, max_length=4096)] | None = None
+    montecarlo: MonteCarloTable | None = None
+    faults: FaultsTable | None = None
 
 
 def _campaign_folder(src: str) -> Path:
@@ -309,10 +325,6 @@ def campaign_from_dict(doc: Any, src: str = "campaign") -> CampaignSpec:
     from quadctl.sim.scenarios import SCENARIOS
     from quadctl.vehicle import load_vehicle
 
-    if isinstance(doc, dict) and "montecarlo" in doc:  # controllers and runs from the spec
-        from quadctl.campaigns.robustness import expand_montecarlo
-
-        doc = expand_montecarlo(doc, src)
     m = validate(CampaignFile, doc, src, CampaignError)
     try:
         vehicle = load_vehicle(m.vehicle)
@@ -361,6 +373,7 @@ def campaign_from_dict(doc: Any, src: str = "campaign") -> CampaignSpec:
     ids: list[str] = []
     checked: set[tuple] = set()
     entry_of = {c.label: c for c in ctrls}
+    scenario_of: dict[str, tuple[ScenarioTable, dict[str, Any]]] = {}
     for i, sd in enumerate(m.scenarios):
         where = f"{src}: key 'scenarios[{i}]"
         ref: dict[str, Any] = {}
@@ -388,6 +401,7 @@ def campaign_from_dict(doc: Any, src: str = "campaign") -> CampaignSpec:
         if sid in ids:
             raise CampaignError(f"{where}.id': duplicate scenario id '{sid}'")
         ids.append(sid)
+        scenario_of[sid] = (sd, ref)
         which = sd.controllers if sd.controllers is not None else names
         unknown = sorted(set(which) - set(names))
         if unknown:
@@ -462,6 +476,7 @@ def campaign_from_dict(doc: Any, src: str = "campaign") -> CampaignSpec:
         raise CampaignError(
             f"{src}: key 'metrics': unknown metric(s) {_short(bad)}; known: {sorted(KNOWN_METRICS)}"
         )
+    stages = _robustness_stages(m, src, vehicle, ids, names, runs, entry_of, scenario_of)
     return CampaignSpec(
         name=m.name,
         description=m.description,
@@ -475,8 +490,90 @@ def campaign_from_dict(doc: Any, src: str = "campaign") -> CampaignSpec:
         source=src,
         scenario_ids=tuple(ids),
         notes=m.notes,
-        montecarlo=m.montecarlo,
+        **stages,
     )
+
+
+def _robustness_stages(
+    m: CampaignFile,
+    src: str,
+    vehicle: Any,
+    ids: list[str],
+    labels: list[str],
+    runs: list[RunSpec],
+    entry_of: dict[str, ControllerEntry],
+    scenario_of: dict[str, tuple[ScenarioTable, dict[str, Any]]],
+) -> dict[str, Any]:
+    """Check ``[montecarlo]`` and ``[faults]`` and the runs they perturb (their settings too)."""
+    from quadctl.sim.config import SimConfig
+
+    st = m.settings
+    mc = fa = None
+    if m.montecarlo is not None:
+        mc = montecarlo_spec(
+            m.montecarlo, src, ids, labels, 1.0 / st.rate_hz, st.sensor_delay_s, CampaignError
+        )
+    if m.faults is not None:
+        fa = faults_spec(m.faults, src, ids, labels, mc, CampaignError)
+    stage_runs: dict[str, RunSpec] = {}
+    for stage, key in ((mc, "montecarlo"), (fa, "faults")):
+        if stage is None:
+            continue
+        sid = stage.scenario_id
+        flown = {(r.amplitude_deg, r.omega_rad_s) for r in runs if r.scenario_id == sid}
+        if len(flown) > 1:
+            raise CampaignError(
+                f"{src}: key '{key}.scenario': scenario {sid!r} is a sweep; [{key}] flies one "
+                "scenario (give it an entry of its own)"
+            )
+        sd, ref = scenario_of[sid]
+        for label in stage.controllers:
+            run = stage_runs.get(f"{sid}__{label}")
+            if run is None:
+                run = _stage_run(sd, sid, ref, entry_of[label], next(iter(flown)))
+                stage_runs[run.run_id] = run
+            try:
+                sc = scenario_for(run, vehicle)
+                SimConfig(
+                    duration=sc.duration,
+                    dt=1.0 / st.rate_hz,
+                    control_dt=getattr(stage, "control_dt", None),
+                    sensor_delay=st.sensor_delay_s,
+                    max_sensor_delay=stage.max_sensor_delay,
+                    log_dt=stage.log_dt,
+                    attitude_only=sc.attitude_only,
+                    feedforward=run.feedforward,
+                    mixer_priority=entry_of[label].mixer_priority,
+                )
+            except QuadctlError as exc:
+                raise CampaignError(f"{src}: key '{key}' with [settings]: {exc}") from None
+    return {"montecarlo": mc, "faults": fa, "stage_runs": stage_runs}
+
+
+def _stage_run(
+    sd: ScenarioTable,
+    sid: str,
+    ref: dict[str, Any],
+    entry: ControllerEntry,
+    params: tuple[float | None, float | None],
+) -> RunSpec:
+    """Return the run of scenario entry ``sd`` flown by ``entry`` (what a stage perturbs)."""
+    return RunSpec(
+        run_id=f"{sid}__{entry.label}",
+        scenario_id=sid,
+        scenario=REFERENCE_SCENARIO if ref else str(sd.scenario),
+        controller=entry.label,
+        amplitude_deg=params[0],
+        omega_rad_s=params[1],
+        duration_s=sd.duration_s,
+        feedforward=entry.feedforward or sd.feedforward,
+        **ref,
+    )
+
+
+def stage_run(spec: CampaignSpec, scenario_id: str, label: str) -> RunSpec:
+    """Return the run a robustness stage of ``spec`` perturbs for controller ``label``."""
+    return spec.stage_runs[f"{scenario_id}__{label}"]
 
 
 def scenario_for(run: RunSpec, vehicle: Any) -> Any:

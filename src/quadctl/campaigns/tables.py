@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import csv
 import io
-import math
 from typing import Any
 
 from quadctl.campaigns.claims import claim_view, claims_for, verdict
+from quadctl.campaigns.render import fmt
 from quadctl.campaigns.spec import CampaignSpec
 from quadctl.sim.scenarios import scenario_type
 
@@ -59,16 +59,6 @@ def _cell(m: dict, axis: str | None, name: str) -> Any:
     return v
 
 
-def _fmt(v: Any) -> str:
-    if v is None:
-        return "—"
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    if isinstance(v, float):
-        return "n/a" if math.isnan(v) else f"{v:.4g}"
-    return str(v)
-
-
 def scenario_table(
     scenario_id: str, metrics: list[dict], spec: CampaignSpec
 ) -> tuple[list[str], list[list[Any]]]:
@@ -85,7 +75,7 @@ def scenario_table(
 def to_markdown(header: list[str], rows: list[list[Any]]) -> str:
     """Return a GitHub-flavoured Markdown table."""
     out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    out += ["| " + " | ".join(_fmt(v) for v in r) + " |" for r in rows]
+    out += ["| " + " | ".join(fmt(v) for v in r) + " |" for r in rows]
     return "\n".join(out)
 
 

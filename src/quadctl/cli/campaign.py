@@ -36,8 +36,8 @@ def add_parsers(sub: Any) -> None:
         "--mc-flights",
         type=integer(1, 1_000_000),
         default=None,
-        help="at most this many Monte Carlo flights per controller (campaigns with a montecarlo "
-        "spec)",
+        help="at most this many Monte Carlo flights per controller (campaigns with a "
+        "[montecarlo] section)",
     )
     p.set_defaults(func=run)
 
@@ -55,7 +55,9 @@ def run(args: argparse.Namespace) -> int:
     load_plugins(args.plugin)
     if args.jobs > 1 and args.plugin:
         raise QuadctlError("--plugin controllers are registered in this process only: use --jobs 1")
-    spec = load_campaign(args.campaign)
+    from quadctl.campaigns.robustness import check_work, run_robustness, with_flights
+
+    spec = with_flights(load_campaign(args.campaign), args.mc_flights)
     if args.precision != spec.precision:
         import dataclasses
 
@@ -65,6 +67,7 @@ def run(args: argparse.Namespace) -> int:
         f"campaign {spec.name}: sensor delay {spec.sensor_delay_s:g} s (the campaign's "
         f"settings.sensor_delay_s)"
     )
+    check_work(spec, args.max_work)  # before any run flies
     t0 = time.perf_counter()
     with locked(out), DrawingPool(default_workers(len(spec.runs))) as pool:
 
@@ -82,12 +85,9 @@ def run(args: argparse.Namespace) -> int:
             max_work=args.max_work,
             on_stored=draw_files,
         )
-        if spec.montecarlo:
-            from quadctl.campaigns.robustness import run_robustness
-
-            run_robustness(
-                spec, out, flights=args.mc_flights, progress=None if args.no_progress else print
-            )
+        run_robustness(  # the [montecarlo] and [faults] stages, if the campaign has them
+            spec, out, progress=None if args.no_progress else print, max_work=args.max_work
+        )
         t1 = time.perf_counter()
         index = build_report(spec, out, mcap=args.mcap, pool=pool)
     t2 = time.perf_counter()
