@@ -207,6 +207,40 @@ CAMPAIGN = {
     ],
     "metrics": ["rise_time_s", "status"],
 }
+MONTECARLO = {
+    "name": "fuzz-mc",
+    "settings": {"rate_hz": 1000.0, "sensor_delay_s": 0.01},
+    "controllers": [{"name": "pid", "label": "p"}, {"name": "geometric", "gains": {"kx": 2.0}}],
+    "scenarios": [{"id": "f8", "scenario": "figure8", "omega_rad_s": 0.5, "duration_s": 2.0}],
+    "montecarlo": {
+        "scenario": "f8",
+        "controllers": ["p"],
+        "flights": 8,
+        "batch": 4,
+        "seed": 7,
+        "sensors": "optitrack-imu",
+        "log_rate_hz": 50.0,
+        "max_sensor_delay_s": 0.02,
+        "wind_bins": [0.0, 5.0, 10.0],
+        "wind": {"turbulence": True, "altitude": 2.0},
+        "success": {"max_rms_error": 0.3, "max_error": 1.0, "max_saturation_time": 0.5},
+        "stop": {"ci_width": 0.1, "min_flights": 4},
+        "uncertainty": {
+            "wind_speed": {"dist": "uniform", "low": 0.0, "high": 10.0},
+            "mass": {"dist": "normal", "mean": 0.0, "std": 0.05, "relative": True},
+            "sensor_delay": {
+                "dist": "truncnormal",
+                "mean": 0.01,
+                "std": 0.005,
+                "low": 0.005,
+                "high": 0.02,
+            },
+            "controller_rate": {"dist": "uniform", "low": 250.0, "high": 1000.0},
+        },
+    },
+    "faults": {"cases": ["none", "dead1", "delay-50ms"], "max_rms_error": 0.3, "max_error": 1.0},
+}
+"""A campaign with [montecarlo] and [faults] sections (the robustness stages' schema)."""
 WEIGHTS = {
     "S": {"wB": 3.0, "M": 2.0},
     "KS": {"num": [1.0, 18.09], "den": [45.0, 2713.5]},
@@ -229,6 +263,11 @@ def campaign_files() -> Any:
     return document_bytes(CAMPAIGN)
 
 
+def montecarlo_files() -> Any:
+    """Campaign files with robustness sections for :func:`quadctl.campaigns.load_campaign`."""
+    return document_bytes(MONTECARLO)
+
+
 def weights_files() -> Any:
     """File contents for :func:`quadctl.tuning.weights.load_weights_file` (attitude loop)."""
     return document_bytes(WEIGHTS)
@@ -244,7 +283,7 @@ def load_with(kind: str, path: Path) -> Any:
         from quadctl.controllers.gains import load_gains
 
         return load_gains("backstepping", path)
-    if kind == "campaign":
+    if kind in ("campaign", "montecarlo"):
         from quadctl.campaigns import load_campaign
 
         return load_campaign(path)
@@ -259,6 +298,7 @@ STRATEGIES = {
     "vehicle": vehicle_files,
     "gains": gains_files,
     "campaign": campaign_files,
+    "montecarlo": montecarlo_files,
     "weights": weights_files,
 }
 
@@ -280,7 +320,7 @@ def accepted_defect(kind: str, obj: Any) -> str | None:
         with np.errstate(all="ignore"):
             if not all(np.all(np.isfinite(np.asarray(d))) for d in derived):
                 return "non-finite derived quantity"
-    if kind == "campaign" and not obj.runs:
+    if kind in ("campaign", "montecarlo") and not obj.runs:
         return "zero runs"
     return None
 

@@ -1,6 +1,7 @@
 """Fuzzing as tests: generated hostile files and command lines (fixed seed, bounded).
 
-Loaders: 1,000 generated documents each for the vehicle, gains, campaign and weights
+Loaders: 1,000 generated documents each for the vehicle, gains, campaign (with and without
+robustness sections) and weights
 loaders (``tests/fuzz_inputs.py``). Every one is either accepted (and then sound: finite
 derived vehicle quantities, campaigns with runs) or refused with quadctl's own error type
 in one line. Command line: 210 malformed invocations of ``quadctl.cli.main`` in this
