@@ -35,17 +35,16 @@ TARGET_S = 60.0
 
 
 def _spec(setting: str, controller: str, scenario: str, batch: int, duration: float):
-    from quadctl.campaigns.montecarlo import mc_spec_from_dict
+    """Return a one-controller campaign with a ``[montecarlo]`` section for ``setting``."""
+    from quadctl.campaigns.robustness_spec import MAX_FLIGHTS
+    from quadctl.campaigns.spec import campaign_from_dict
 
-    d = {
-        "name": f"bench-{setting}",
-        "scenario": scenario,
-        "duration": duration,
-        "log_dt": 0.02,
-        "flights": 10**9,
+    mc = {
+        "flights": MAX_FLIGHTS,
         "batch": batch,
         "seed": 1,
-        "max_sensor_delay": 0.02,
+        "log_rate_hz": 50.0,
+        "max_sensor_delay_s": 0.02,
         "wind": {"turbulence": setting != "nominal"},
         "uncertainty": {
             "mass": {"dist": "uniform", "low": -0.2, "high": 0.2, "relative": True},
@@ -53,16 +52,22 @@ def _spec(setting: str, controller: str, scenario: str, batch: int, duration: fl
             "motor_time_constant": {"dist": "uniform", "low": -0.3, "high": 0.3, "relative": True},
             "sensor_delay": {"dist": "uniform", "low": 0.005, "high": 0.02},
         },
-        "controllers": [{"name": controller}],
     }
+    sc = {"id": "bench", "scenario": scenario, "duration_s": duration}
     if scenario == "figure8":
-        d["omega"] = 0.5
+        sc["omega_rad_s"] = 0.5
     if setting != "nominal":
-        d["uncertainty"]["wind_speed"] = {"dist": "uniform", "low": 0.0, "high": 10.0}
-        d["uncertainty"]["wind_direction"] = {"dist": "uniform", "low": 0.0, "high": 360.0}
+        mc["uncertainty"]["wind_speed"] = {"dist": "uniform", "low": 0.0, "high": 10.0}
+        mc["uncertainty"]["wind_direction"] = {"dist": "uniform", "low": 0.0, "high": 360.0}
     if setting == "wind+noise":
-        d["sensors"] = "optitrack-imu"
-    return mc_spec_from_dict(d, "bench")
+        mc["sensors"] = "optitrack-imu"
+    doc = {
+        "name": f"bench-{setting.replace('+', '-')}",
+        "controllers": [{"name": controller}],
+        "scenarios": [sc],
+        "montecarlo": mc,
+    }
+    return campaign_from_dict(doc, "bench")
 
 
 def measure(
@@ -83,13 +88,13 @@ def measure(
     from quadctl.campaigns.montecarlo import fly_batch
 
     spec = _spec(setting, controller, scenario, batch, duration)
-    entry = spec.controllers[0]
+    label = spec.controllers[0].label
     per_round = 1 if runner is None else workers
 
     def fly(batches):
         if runner is None:
-            return [fly_batch(spec, entry, b) for b in batches]
-        return runner(spec, entry, batches)
+            return [fly_batch(spec, label, b) for b in batches]
+        return runner(spec, label, batches)
 
     warm = [list(range(n + k * batch, n + (k + 1) * batch)) for k in range(per_round)]
     t0 = time.perf_counter()
