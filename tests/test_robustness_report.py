@@ -93,3 +93,30 @@ def test_shipped_robustness_campaign_loads():
     assert spec.montecarlo is not None and spec.faults is not None
     assert len(spec.runs) == len(spec.controllers) >= 6
     assert {r.scenario for r in spec.runs} == {"figure8"}
+
+
+def test_a_campaign_with_faults_only_gets_the_fault_table_alone(tmp_path):
+    """[faults] without [montecarlo]: the section holds the fault table, no Monte Carlo part."""
+    from quadctl.campaigns.montecarlo_report import section_context
+    from quadctl.campaigns.render import render
+    from quadctl.campaigns.spec import campaign_from_dict
+
+    doc = {
+        "name": "f",
+        "controllers": [{"name": "pid"}],
+        "scenarios": [{"id": "h", "scenario": "hover", "duration_s": 5.0}],
+        "faults": {"cases": ["none", "dead1"], "max_rms_error": 0.2},
+    }
+    spec = campaign_from_dict(doc, "f")
+    assert spec.montecarlo is None and spec.faults.max_error == 1.5  # the default bound
+    flights = [
+        {"label": "pid", "case": "none", "status": "ok", "rms_error": 0.01, "max_error": 0.02,
+         "saturation_time": 0.0, "survived": True},
+        {"label": "pid", "case": "dead1", "status": "hit_ground", "rms_error": 0.9,
+         "max_error": 2.1, "saturation_time": 0.4, "survived": False},
+    ]  # fmt: skip
+    rb = section_context(spec, {}, tmp_path, "quadctl campaign f.toml", "", flights, level=2)
+    page = render("robustness_section.html.j2", rb=rb)
+    for text in ("Fault survival", "yes (0.01 m)", "no (hit_ground)", "1 s (20% of the flight)"):
+        assert text in page, text
+    assert "Clopper" not in page and "Worst draws" not in page and not list(tmp_path.iterdir())

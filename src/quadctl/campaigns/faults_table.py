@@ -35,7 +35,7 @@ from quadctl.campaigns.run import resolve_gains
 from quadctl.campaigns.spec import CampaignError, CampaignSpec
 from quadctl.campaigns.store import entry_inputs, hash_key, read_record, write_record
 from quadctl.core.pytree import stack_trees
-from quadctl.runtime.outdir import inside
+from quadctl.runtime.outdir import inside, locked, prepare_out_dir
 
 FAULTS_DIR = "faults"
 """Folder of the fault records inside a campaign's output folder."""
@@ -148,23 +148,32 @@ def fault_survival(
 ) -> tuple[list[dict[str, Any]], int]:
     """Fly (or reuse) every fault case for every entry; returns (the flights, entries flown).
 
-    The caller holds the output folder's lock (:func:`quadctl.campaigns.robustness.
-    run_robustness`).
+    The output folder is locked while the records are written.
     """
-    out = Path(out)
+    out = prepare_out_dir(out)
     flights, flown = [], 0
-    for label in faults_of(spec).controllers:
-        recs = stored_faults(out, spec, label)
-        if recs is None:
-            recs = fly_faults(spec, label)
-            write_record(_folder(out, label), {"flights": recs}, faults_key(spec, label))
-            flown += 1
-            if progress:
-                hit = [f for f in recs if f["case"] != "none"]
-                n = sum(f["survived"] for f in hit)
-                progress(f"faults {label}: survives {n} of {len(hit)}")
-        flights += recs
+    with locked(out):
+        for label in faults_of(spec).controllers:
+            recs, new = _entry_faults(spec, out, label, progress)
+            flights += recs
+            flown += new
     return flights, flown
+
+
+def _entry_faults(
+    spec: CampaignSpec, out: Path, label: str, progress: Callable[[str], None] | None
+) -> tuple[list[dict[str, Any]], int]:
+    """Return an entry's fault flights (stored, or flown and stored) and 1 if flown."""
+    recs = stored_faults(out, spec, label)
+    if recs is not None:
+        return recs, 0
+    recs = fly_faults(spec, label)
+    write_record(_folder(out, label), {"flights": recs}, faults_key(spec, label))
+    if progress:
+        hit = [f for f in recs if f["case"] != "none"]
+        n = sum(f["survived"] for f in hit)
+        progress(f"faults {label}: survives {n} of {len(hit)}")
+    return recs, 1
 
 
 def read_fault_survival(spec: CampaignSpec, out: str | Path) -> list[dict[str, Any]] | None:

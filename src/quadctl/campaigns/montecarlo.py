@@ -57,7 +57,7 @@ from quadctl.campaigns.spec import (
 )
 from quadctl.campaigns.store import entry_inputs, file_digest, hash_key, read_record, write_record
 from quadctl.core.pytree import stack_trees
-from quadctl.runtime.outdir import inside
+from quadctl.runtime.outdir import inside, locked, prepare_out_dir
 from quadctl.sim.uncertainty import NON_VEHICLE, apply_to_vehicle, draw
 
 FLIGHTS_DIR = "montecarlo"
@@ -468,43 +468,62 @@ def run_montecarlo(
 
     ``runner`` flies a list of batches (:func:`local_runner`, or the Ray backend of
     :mod:`quadctl.campaigns.montecarlo_ray`), ``parallel_batches`` at a time; between
-    rounds the stopping rule is checked and the batches are stored. The caller holds the
-    output folder's lock (:func:`quadctl.campaigns.robustness.run_robustness`).
+    rounds the stopping rule is checked and the batches are stored, the output folder
+    locked.
+
+    Raises
+    ------
+    OutputError
+        If ``out`` cannot be written or another command holds its lock.
     """
     mc = montecarlo_of(spec)
-    out = Path(out)
+    out = prepare_out_dir(out)
     results: dict[str, list[dict[str, Any]]] = {}
-    for label in mc.controllers:
-        recs, stale = stored_flights(out, spec, label)
-        recs = [r for r in recs if r["index"] < mc.flights]
-        if stale and progress:
-            progress(
-                f"{label}: {stale} stored Monte Carlo batches were flown with other inputs "
-                "(or are damaged): not reused"
-            )
-        done = {r["index"] for r in recs}
-        nxt = 0
-        while not _stop(mc, recs):
-            batches = []
-            for _ in range(parallel_batches):
-                idx = []
-                while len(idx) < mc.batch and nxt < mc.flights:
-                    if nxt not in done:
-                        idx.append(nxt)
-                    nxt += 1
-                if idx:
-                    batches.append(idx)
-            if not batches:
-                break
-            for new in runner(spec, label, batches):
-                store_batch(out, spec, label, new)
-                recs.extend(new)
-                done.update(r["index"] for r in new)
-            if progress:
-                s = intervals(sum(r["success"] for r in recs), len(recs))
-                progress(f"{label}: {len(recs)} flights, success {s['rate']:.3f}")
-        results[label] = sorted(recs, key=lambda r: r["index"])
+    with locked(out):
+        for label in mc.controllers:
+            results[label] = _fly_entry(spec, out, label, runner, parallel_batches, progress)
     return results
+
+
+def _fly_entry(
+    spec: CampaignSpec,
+    out: Path,
+    label: str,
+    runner: BatchRunner,
+    parallel_batches: int,
+    progress: Callable[[str], None] | None,
+) -> list[dict[str, Any]]:
+    """Fly (or resume) one entry's draws until its stopping rule holds; its flights."""
+    mc = montecarlo_of(spec)
+    recs, stale = stored_flights(out, spec, label)
+    recs = [r for r in recs if r["index"] < mc.flights]
+    if stale and progress:
+        progress(
+            f"{label}: {stale} stored Monte Carlo batches were flown with other inputs "
+            "(or are damaged): not reused"
+        )
+    done = {r["index"] for r in recs}
+    nxt = 0
+    while not _stop(mc, recs):
+        batches = []
+        for _ in range(parallel_batches):
+            idx = []
+            while len(idx) < mc.batch and nxt < mc.flights:
+                if nxt not in done:
+                    idx.append(nxt)
+                nxt += 1
+            if idx:
+                batches.append(idx)
+        if not batches:
+            break
+        for new in runner(spec, label, batches):
+            store_batch(out, spec, label, new)
+            recs.extend(new)
+            done.update(r["index"] for r in new)
+        if progress:
+            s = intervals(sum(r["success"] for r in recs), len(recs))
+            progress(f"{label}: {len(recs)} flights, success {s['rate']:.3f}")
+    return sorted(recs, key=lambda r: r["index"])
 
 
 def read_flights(out: str | Path, spec: CampaignSpec) -> dict[str, list[dict[str, Any]]]:
