@@ -233,3 +233,9 @@ def test_flight_status_is_judged_with_the_scenarios_envelope():
         assert "beyond the 2 m envelope" in why, why
     for rec in flight_metrics(r, spec.montecarlo):
         assert rec["status"] == "lost_control" and not rec["success"]
+
+
+def test_a_former_stand_alone_spec_is_told_where_its_keys_go():
+    former = {"name": "old", "scenario": "hover", "flights": 4, "controllers": [{"name": "pid"}]}
+    with pytest.raises(CampaignError, match=r"\['flights'\] belong in a \[montecarlo\] section"):
+        campaign_from_dict(former, "old.toml")

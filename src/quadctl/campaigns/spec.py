@@ -325,6 +325,7 @@ def campaign_from_dict(doc: Any, src: str = "campaign") -> CampaignSpec:
     from quadctl.sim.scenarios import SCENARIOS
     from quadctl.vehicle import load_vehicle
 
+    _refuse_former_montecarlo_spec(doc, src)
     m = validate(CampaignFile, doc, src, CampaignError)
     try:
         vehicle = load_vehicle(m.vehicle)
@@ -492,6 +493,22 @@ def campaign_from_dict(doc: Any, src: str = "campaign") -> CampaignSpec:
         notes=m.notes,
         **stages,
     )
+
+
+_FORMER_MONTECARLO_KEYS = {"flights", "uncertainty", "success", "stop", "wind_bins", "batch"}
+"""Top-level keys of the former stand-alone Monte Carlo spec files."""
+
+
+def _refuse_former_montecarlo_spec(doc: Any, src: str) -> None:
+    """Say how to move a former stand-alone Monte Carlo spec into a campaign file."""
+    if isinstance(doc, dict) and "montecarlo" not in doc:
+        former = sorted(_FORMER_MONTECARLO_KEYS & set(doc))
+        if former:
+            raise CampaignError(
+                f"{src}: keys {former} belong in a [montecarlo] section: a Monte Carlo spec is a "
+                "campaign file with [[controllers]], [[scenarios]] and [montecarlo] "
+                "(see docs/robustness.md)"
+            )
 
 
 def _robustness_stages(
