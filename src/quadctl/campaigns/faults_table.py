@@ -28,11 +28,10 @@ from quadctl.campaigns.montecarlo import (
     entry,
     flight_metrics,
     nominal_vehicle,
-    stage_run,
     stage_scenario,
 )
 from quadctl.campaigns.run import resolve_gains
-from quadctl.campaigns.spec import CampaignError, CampaignSpec
+from quadctl.campaigns.spec import CampaignError, CampaignSpec, stage_run
 from quadctl.campaigns.store import entry_inputs, hash_key, read_record, write_record
 from quadctl.core.pytree import stack_trees
 from quadctl.runtime.outdir import inside, locked, prepare_out_dir

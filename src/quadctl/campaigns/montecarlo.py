@@ -54,6 +54,8 @@ from quadctl.campaigns.spec import (
     ControllerEntry,
     RunSpec,
     scenario_for,
+    scenario_run,
+    stage_run,
 )
 from quadctl.campaigns.store import entry_inputs, file_digest, hash_key, read_record, write_record
 from quadctl.core.pytree import stack_trees
@@ -88,11 +90,6 @@ def entry(spec: CampaignSpec, label: str) -> ControllerEntry:
     return next(c for c in spec.controllers if c.label == label)
 
 
-def stage_run(spec: CampaignSpec, scenario_id: str, label: str) -> RunSpec:
-    """Return the run a robustness stage perturbs: scenario ``scenario_id`` flown by ``label``."""
-    return spec.stage_runs[f"{scenario_id}__{label}"]
-
-
 # ----- inputs of one draw ---------------------------------------------------------------------
 @functools.lru_cache(maxsize=8)
 def _nominal_vehicle(name: str, stamp: tuple[int, int]) -> Any:
@@ -117,7 +114,7 @@ def _scenario(run: RunSpec, vehicle: str, stamp: tuple[int, int]) -> Any:
 
 def stage_scenario(spec: CampaignSpec, scenario_id: str) -> Any:
     """Return the scenario a stage flies (built once for the nominal vehicle, every flight's)."""
-    run = next(r for r in spec.stage_runs.values() if r.scenario_id == scenario_id)
+    run = scenario_run(spec, scenario_id)
     from quadctl.campaigns.store import stat_key
 
     run = dataclasses.replace(run, controller="", run_id="", feedforward="")

@@ -17,7 +17,7 @@ import numpy as np
 
 from quadctl.campaigns.montecarlo import summarise
 from quadctl.campaigns.render import image, render, table
-from quadctl.campaigns.spec import CampaignSpec
+from quadctl.campaigns.spec import CampaignSpec, scenario_run
 from quadctl.campaigns.tables import to_markdown
 
 
@@ -111,7 +111,7 @@ def write_figures(
 
 def _criteria(spec: CampaignSpec) -> str:
     mc = spec.montecarlo
-    run = next(r for r in spec.stage_runs.values() if r.scenario_id == mc.scenario_id)
+    run = scenario_run(spec, mc.scenario_id)
     duration = "" if run.duration_s is None else f"{run.duration_s:g} s flights, "
     return (
         f"Success: status ok, RMS position error <= {mc.max_rms_error} m, peak <= "
@@ -267,7 +267,7 @@ def section_context(
         }
     if faults:
         fa = spec.faults
-        run = next(r for r in spec.stage_runs.values() if r.scenario_id == fa.scenario_id)
+        run = scenario_run(spec, fa.scenario_id)
         header, rows, legend = survival_rows(spec, faults)
         rb["faults"] = table(header, rows, "text")
         rb["faults_legend"] = table(["fault", "what happens"], legend, "text")

@@ -593,6 +593,11 @@ def stage_run(spec: CampaignSpec, scenario_id: str, label: str) -> RunSpec:
     return spec.stage_runs[f"{scenario_id}__{label}"]
 
 
+def scenario_run(spec: CampaignSpec, scenario_id: str) -> RunSpec:
+    """Return a run of a robustness stage's scenario (its scenario, parameters, duration)."""
+    return next(r for r in spec.stage_runs.values() if r.scenario_id == scenario_id)
+
+
 def scenario_for(run: RunSpec, vehicle: Any) -> Any:
     """Return the :class:`~quadctl.sim.scenarios.Scenario` a run flies (named, or from its file)."""
     from quadctl.sim.scenarios import scenario_for_source
