@@ -57,7 +57,14 @@ from quadctl.campaigns.spec import (
     scenario_run,
     stage_run,
 )
-from quadctl.campaigns.store import entry_inputs, file_digest, hash_key, read_record, write_record
+from quadctl.campaigns.store import (
+    entry_inputs,
+    file_digest,
+    hash_key,
+    read_record,
+    stat_key,
+    write_record,
+)
 from quadctl.core.pytree import stack_trees
 from quadctl.runtime.outdir import inside, locked, prepare_out_dir
 from quadctl.sim.uncertainty import NON_VEHICLE, apply_to_vehicle, draw
@@ -102,8 +109,6 @@ def _nominal_vehicle(name: str, stamp: tuple[int, int]) -> Any:
 
 def nominal_vehicle(spec: CampaignSpec) -> Any:
     """Return the campaign's vehicle (loaded once per process and file version)."""
-    from quadctl.campaigns.store import stat_key
-
     return _nominal_vehicle(spec.vehicle, stat_key(spec.vehicle))
 
 
@@ -115,8 +120,6 @@ def _scenario(run: RunSpec, vehicle: str, stamp: tuple[int, int]) -> Any:
 def stage_scenario(spec: CampaignSpec, scenario_id: str) -> Any:
     """Return the scenario a stage flies (built once for the nominal vehicle, every flight's)."""
     run = scenario_run(spec, scenario_id)
-    from quadctl.campaigns.store import stat_key
-
     run = dataclasses.replace(run, controller="", run_id="", feedforward="")
     return _scenario(run, spec.vehicle, stat_key(spec.vehicle))
 
