@@ -5,13 +5,15 @@ The layers, bottom first (docs/architecture.md says the same in prose):
 ====  =================================  ==============================================
  0    ``core``                           conventions, errors, signals, status, pytrees, Lie
  0.5  ``runtime``                        XLA flags, compilation/export caches, output folder
- 1    ``vehicle``                        vehicle parameters and presets
+ 1    ``vehicle``, ``flightlogs``        vehicle parameters and presets; real flight
+                                         logs read into typed records (siblings)
  2    ``actuators``                      motors and the mixer
  3    ``dynamics``                       rigid-body plant and its state
  4    ``sensors``, ``references``,       the boxes the loop wires together; siblings, so
       ``controllers``                    none of them imports another
  5    ``sim``                            the closed loop, scenarios, metrics, plots
- 6    ``tuning``                         linear analysis and H-infinity tuning
+ 6    ``tuning``, ``sysid``              linear analysis and H-infinity tuning; replay
+                                         and identification on real flights (siblings)
  7    ``campaigns``                      comparisons, tables, figures, the report
  8    ``cli``                            the ``quadctl`` command
  9    ``quadctl/__init__.py``            the curated public API
@@ -33,12 +35,12 @@ PACKAGE = Path(__file__).resolve().parent.parent / "src" / "quadctl"
 LAYERS: list[tuple[str, ...]] = [
     ("core",),
     ("runtime",),
-    ("vehicle",),
+    ("vehicle", "flightlogs"),
     ("actuators",),
     ("dynamics",),
     ("sensors", "references", "controllers"),
     ("sim",),
-    ("tuning",),
+    ("tuning", "sysid"),
     ("campaigns",),
     ("cli",),
     ("__init__",),

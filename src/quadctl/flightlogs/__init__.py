@@ -1,0 +1,1 @@
+"""Real flight logs read into typed records (NED/FRD, SI units)."""

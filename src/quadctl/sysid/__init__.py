@@ -1,0 +1,1 @@
+"""Real flights against the plant: replay with prediction errors, identification."""
