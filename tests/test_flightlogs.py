@@ -149,7 +149,7 @@ def test_usdlog_decoder_on_a_file_written_from_the_format(tmp_path: Path) -> Non
     np.testing.assert_allclose(r.time_s, [0.0, 0.001, 0.002])
     np.testing.assert_allclose(r.specific_force_B[0], [0, 0, -GRAVITY])
     np.testing.assert_allclose(r.rate_B[0], [np.pi / 2, np.pi, 0.0])  # FLU -> FRD flips y
-    np.testing.assert_array_equal(r.rotor_pwm[:, 0], [0, 100, 200])
+    np.testing.assert_array_equal(r.rotor_pwm[:, 1], [0, 100, 200])  # M1 is rotor 2
 
 
 def test_usdlog_errors_name_the_byte(tmp_path: Path) -> None:
@@ -241,7 +241,7 @@ def test_defects_found() -> None:
     }
     assert kinds == {
         ("gyro_saturated", "gyro"),
-        ("motor_saturated", "motor 3"),
+        ("motor_saturated", "rotor 3"),
         ("held", "accelerometer"),
         ("battery_sag", "battery"),
     }
@@ -250,3 +250,15 @@ def test_defects_found() -> None:
 def test_real_log_defects_are_reported() -> None:
     kinds = {d.kind for d in read_flight_log(NB_FLYING).defects}
     assert "battery_sag" in kinds  # about 3.1 V in this part of the flight
+
+
+def test_crazyflie_motors_land_on_quadctl_rotors_of_the_same_place_and_spin() -> None:
+    """Crazyflie M1..M4: front right CCW, rear right CW, rear left CCW, front left CW."""
+    from quadctl.core.conventions import ROTOR_LAYOUT
+
+    # (sign of x forward, sign of y right, spin: +1 clockwise seen from above), FRD
+    crazyflie = {1: (1, 1, -1), 2: (-1, 1, 1), 3: (-1, -1, -1), 4: (1, -1, 1)}
+    order = frames.crazyflie_motors_to_quadctl(np.array([1, 2, 3, 4]))
+    for rotor, motor in enumerate(order):
+        sx, sy, spin = ROTOR_LAYOUT[rotor]
+        assert (np.sign(sx), np.sign(sy), np.sign(spin)) == crazyflie[int(motor)]

@@ -37,6 +37,9 @@ def build_parser() -> argparse.ArgumentParser:
     from quadctl.cli import montecarlo as montecarlo_cli
 
     montecarlo_cli.add_parsers(sub)
+    from quadctl.cli import replay as replay_cli
+
+    replay_cli.add_parsers(sub)
     try:
         from quadctl.cli import tune as tuning_cli
     except ImportError:  # tuning not installed in this build

@@ -2,6 +2,7 @@
 
 Thresholds (stated, not tuned to the data):
 
+- gap: an interval over 1.5 times the median (a row missing);
 - held: a channel whose whole vector repeats the previous sample's exactly, in more than
   :data:`HELD_REPORT_FRACTION` of the samples (a slower stream resampled onto the log's grid);
 - gyro saturated: a component within 1 % of the sensor's range, :data:`GYRO_RANGE_RAD_S`
@@ -84,6 +85,19 @@ def find_defects(record: FlightRecord) -> list[Defect]:
                     "repeat the previous one (a slower stream resampled)",
                 )
             )
+    steps = np.diff(t)
+    if t.size > 2:
+        gaps = np.flatnonzero(steps > 1.5 * np.median(steps))
+        if gaps.size:
+            out.append(
+                Defect(
+                    "gap",
+                    "time",
+                    float(gaps.size / t.size),
+                    f"{gaps.size} missing sample(s) (intervals over 1.5 times the median), first "
+                    f"at {t[gaps[0]]:.2f} s",
+                )
+            )
     sat = gyro_saturated_mask(record)
     if sat.any():
         out.append(
@@ -100,9 +114,9 @@ def find_defects(record: FlightRecord) -> list[Defect]:
             out.append(
                 Defect(
                     "motor_saturated",
-                    f"motor {i + 1}",
+                    f"rotor {i + 1}",
                     float(m.mean()),
-                    f"motor {i + 1} at full PWM in {100 * m.mean():.1f} % of the samples "
+                    f"rotor {i + 1} at full PWM in {100 * m.mean():.1f} % of the samples "
                     f"({_ranges(m, t)})",
                 )
             )

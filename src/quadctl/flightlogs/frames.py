@@ -8,7 +8,16 @@ One function per conversion, each tested (``tests/test_flightlogs.py``):
 - an attitude ``R_WB`` (body FLU to z-up world) to ``R_EB = P R_WB P`` (body FRD to NED); for
   the quaternion ``(w, x, y, z)`` this flips the signs of y and z;
 - an accelerometer reading in g (specific force, FLU) to m/s^2 in FRD;
-- a gyro reading in deg/s to rad/s.
+- a gyro reading in deg/s to rad/s;
+- the Crazyflie's motor numbering to quadctl's rotor order.
+
+Crazyflie 2.x motors (seen from above, front up): M1 front right, M2 rear right, M3 rear
+left, M4 front left; M1 and M3 spin counter-clockwise, M2 and M4 clockwise. quadctl's
+rotors (``ROTOR_LAYOUT``): 1 front left and 3 rear right clockwise, 2 front right and 4 rear
+left counter-clockwise. So quadctl's rotors 1-4 are the Crazyflie's M4, M1, M2, M3 (each
+in the same place with the same spin). The logs confirm it: regressed on the four
+commands, the measured roll acceleration rises with M3 and M4 (left), the pitch one with
+M1 and M4 (front) and the FRD yaw one with M1 and M3.
 """
 
 from __future__ import annotations
@@ -54,3 +63,8 @@ def accel_g_flu_to_specific_force_frd(a_g: np.ndarray) -> np.ndarray:
 def deg_to_rad_per_s(w_dps: np.ndarray) -> np.ndarray:
     """Angular rates [deg/s] to [rad/s]."""
     return np.deg2rad(np.asarray(w_dps, float))
+
+
+def crazyflie_motors_to_quadctl(m1_to_m4: np.ndarray) -> np.ndarray:
+    """Motor columns (..., 4) in Crazyflie order M1..M4 to quadctl's rotor order."""
+    return np.asarray(m1_to_m4)[..., [3, 0, 1, 2]]

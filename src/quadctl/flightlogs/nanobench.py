@@ -122,7 +122,7 @@ def read_nanobench_csv(path: str | os.PathLike) -> FlightRecord:
         format="nanobench-csv",
         time_s=t - t[0],
         start_time_s=float(t[0]),
-        rotor_pwm=pwm,
+        rotor_pwm=frames.crazyflie_motors_to_quadctl(pwm),
         rate_B=frames.flu_to_frd(vec("imu_gyro_x", "imu_gyro_y", "imu_gyro_z")),
         specific_force_B=frames.accel_g_flu_to_specific_force_frd(
             vec("imu_acc_x", "imu_acc_y", "imu_acc_z")

@@ -38,7 +38,9 @@ class FlightRecord:
     time_s: np.ndarray
     """Sample times [s], (N,), strictly increasing, starting at 0."""
     rotor_pwm: np.ndarray
-    """Motor commands m1..m4 [PWM counts 0-65535], (N, 4), quadctl's rotor order."""
+    """Motor commands [PWM counts 0-65535], (N, 4), in quadctl's rotor order (1 front left,
+    2 front right, 3 rear right, 4 rear left;
+    :func:`quadctl.flightlogs.frames.crazyflie_motors_to_quadctl`)."""
     rate_B: np.ndarray | None = None
     """Body rates (p, q, r) [rad/s], FRD, (N, 3)."""
     specific_force_B: np.ndarray | None = None

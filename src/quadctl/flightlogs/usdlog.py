@@ -177,7 +177,7 @@ def read_usdlog(path: str | os.PathLike) -> FlightRecord:
         format="crazyflie-usdlog",
         time_s=(t_us - t_us[0]) * 1e-6,
         start_time_s=float(t_us[0]) * 1e-6,
-        rotor_pwm=pwm,
+        rotor_pwm=frames.crazyflie_motors_to_quadctl(pwm),
         specific_force_B=frames.accel_g_flu_to_specific_force_frd(values[:, 0:3]),
         rate_B=frames.flu_to_frd(frames.deg_to_rad_per_s(values[:, 3:6])),
     )

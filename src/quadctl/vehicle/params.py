@@ -186,6 +186,33 @@ def _b(key: str) -> Any:
     return finite(*BOUNDS[key])
 
 
+class PwmMapFile(FileModel):
+    """Optional ``[pwm_map]`` table: a motor command (PWM) and battery voltage to thrust.
+
+    Per rotor, ``T = c0 + c1 w + c2 w^2`` [N] with ``w = (PWM / pwm_full_scale)
+    (V_bat / voltage_reference_V)^voltage_exponent``, the command reaching the rotor
+    ``delay_s`` late, rotor i's thrust scaled by ``rotor_scale[i]`` (unequal motors and
+    propellers, a centre of gravity off the rotors' centre); the plant tracks
+    ``Omega_cmd = sqrt(T / K_T)`` with its motor lag.
+    Used by the tools that fly logged commands (:mod:`quadctl.sysid`); the closed loop
+    ignores it.
+    """
+
+    thrust_constant_N: finite(-1.0, 1e3) = 0.0
+    thrust_linear_N: finite(-1e3, 1e3)
+    thrust_quadratic_N: finite(-1e3, 1e3)
+    pwm_full_scale: finite(1.0, 1e9) = 65535.0
+    voltage_reference_V: finite(0.1, 100.0) = 4.2
+    voltage_exponent: finite(-5.0, 5.0) = 0.0
+    delay_s: finite(0.0, 1.0) = 0.0
+    rotor_scale: Annotated[list[finite(0.1, 10.0)], Field(min_length=4, max_length=4)] = [
+        1.0,
+        1.0,
+        1.0,
+        1.0,
+    ]
+
+
 class VehicleFile(FileModel):
     """Schema of a vehicle TOML file; bounds in :data:`BOUNDS`."""
 
@@ -219,6 +246,7 @@ class VehicleFile(FileModel):
         0.0,
         0.0,
     ]
+    pwm_map: PwmMapFile | None = None
 
     @model_validator(mode="after")
     def _physics(self) -> VehicleFile:
@@ -346,6 +374,12 @@ def load_vehicle(name_or_path: str | Path = "flyart") -> VehicleParams:
     VehicleError
         If the preset is unknown, the file is missing or malformed, or a value is invalid.
     """
+    doc, source = _vehicle_document(name_or_path)
+    return vehicle_from_dict(doc, source)
+
+
+def _vehicle_document(name_or_path: str | Path) -> tuple[dict[str, Any], str]:
+    """Return the parsed TOML of a preset or file, and its name for messages."""
     s = str(name_or_path)
     if s in list_presets():
         text = resources.files("quadctl.vehicle").joinpath("presets", f"{s}.toml").read_text()
@@ -356,4 +390,16 @@ def load_vehicle(name_or_path: str | Path = "flyart") -> VehicleParams:
                 f"vehicle {quote(s)} is neither a preset ({', '.join(list_presets())}) nor a file"
             )
         text, source = read_text(s, VehicleError, "vehicle")
-    return vehicle_from_dict(parse_toml(text, source, VehicleError), source)
+    return parse_toml(text, source, VehicleError), source
+
+
+def load_pwm_map(name_or_path: str | Path) -> PwmMapFile | None:
+    """Return the ``[pwm_map]`` table of a vehicle preset or file (``None`` if it has none).
+
+    Raises
+    ------
+    VehicleError
+        As :func:`load_vehicle`.
+    """
+    doc, source = _vehicle_document(name_or_path)
+    return validate(VehicleFile, doc, source, VehicleError).pwm_map

@@ -1,0 +1,465 @@
+"""Least-squares identification of a vehicle from logged flights, through quadctl's plant.
+
+Equation error: at every usable sample (airborne, neither gyro nor motors saturated,
+:class:`quadctl.sysid.flight.Flight`) the plant's derivative
+(:func:`quadctl.dynamics.rigid_body.plant_derivative`, differentiable in JAX) at the
+measured state and logged command gives the linear acceleration ``dv/dt`` [m/s^2, NED] and
+the angular acceleration ``domega/dt`` [rad/s^2, FRD]; the residuals against the measured
+ones (central differences of the Vicon velocity and of the gyro) are weighted by the
+inverse RMS of each group and minimised by Levenberg-Marquardt with the exact Jacobian
+(``jax.jacfwd``). Logs without a pose (the SD-card logs) contribute the angular
+acceleration and the accelerometer's body z specific force ``-T / m`` instead.
+
+Parameters (mass and arm are the template's: thrust and inertia are identified relative
+to the template's mass, and only ``T / m`` and ``I / (m b)`` matter to the motion):
+
+- thrust map ``T_i = s_i (c1 w + c2 w^2)``, ``w = (PWM / 65535) (V / 4.2 V)^gamma``
+  (:mod:`quadctl.sysid.pwm`), with the per-rotor scales ``s_i`` summing to 4;
+- motor time constant tau [s] (the lag of ``Omega`` behind its command, (4.1));
+- diagonal inertia [kg m^2] (Ixx, Iyy; Izz kept at the template's ratio to Ixx + Iyy,
+  since the yaw channel shows only K_Q / Izz); yaw torque coefficient K_Q [N m s^2];
+  linear drag per body axis [N s/m];
+- a pure command delay, chosen on a grid of whole samples by the smallest loss.
+
+Confidence intervals: 95 %, ``1.96 sqrt(diag((J^T J)^-1) s^2)`` at the optimum, with the
+residuals' correlation over ``c`` samples counted by inflating by ``sqrt(c)`` (``c`` from
+the residuals' autocorrelation, the samples to its first zero crossing).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax import Array
+
+from quadctl.core.precision import float64
+from quadctl.dynamics.rigid_body import no_disturbance, plant_derivative
+from quadctl.dynamics.state import PlantState
+from quadctl.flightlogs.defects import gyro_saturated_mask, motor_saturated_mask
+from quadctl.flightlogs.record import FlightRecord
+from quadctl.sysid.flight import (
+    SysidError,
+    block_average,
+    delayed,
+    prepare_flight,
+    rotor_speed_estimate,
+)
+from quadctl.sysid.pwm import PwmMap, static_thrust
+from quadctl.vehicle.derived import prepare_vehicle
+from quadctl.vehicle.params import VehicleParams
+
+NAMES = (
+    "thrust_linear_N",
+    "thrust_quadratic_N",
+    "voltage_exponent",
+    "rotor_scale_delta_1",
+    "rotor_scale_delta_2",
+    "rotor_scale_delta_3",
+    "motor_time_constant",
+    "inertia_xx",
+    "inertia_yy",
+    "torque_coefficient_KQ",
+    "drag_linear_x",
+    "drag_linear_y",
+    "drag_linear_z",
+)
+LOG_PARAMS = {
+    "motor_time_constant",
+    "inertia_xx",
+    "inertia_yy",
+    "torque_coefficient_KQ",
+    "drag_linear_x",
+    "drag_linear_y",
+    "drag_linear_z",
+}
+DELAYS_SAMPLES = (0, 1, 2, 3)
+GROUND_SETTLE_S = 1.0
+"""Without a pose, samples this soon after the motors start count as on the ground [s]."""
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class FitData:
+    """One log's arrays for the residuals (full length, and the indices that count)."""
+
+    source: str
+    pwm: np.ndarray
+    battery_v: np.ndarray | None
+    state: PlantState
+    """Measured state, leaves (N, ...); rotor speeds are recomputed from the commands."""
+    accel_E: np.ndarray | None
+    """Measured linear acceleration [m/s^2], NED (N, 3); None without a pose."""
+    specific_force_z: np.ndarray
+    """Accelerometer body z [m/s^2] (N,)."""
+    alpha_B: np.ndarray
+    """Measured angular acceleration [rad/s^2], FRD (N, 3)."""
+    idx: np.ndarray
+    """Samples that count."""
+    dt: float
+    time_ranges: list[tuple[float, float]]
+    cut: dict[str, int]
+    """Samples cut out, by reason."""
+    t: np.ndarray
+
+
+def _ranges(mask: np.ndarray, t: np.ndarray) -> list[tuple[float, float]]:
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(int), [0]])))
+    return [(float(t[a]), float(t[b - 1])) for a, b in zip(edges[::2], edges[1::2])]
+
+
+def fit_data(record: FlightRecord) -> FitData:
+    """Prepare one log for the fit (NanoBench with a pose; an SD-card log without).
+
+    A log faster than 100 Hz is block-averaged to 100 Hz first (the gyro's derivative at
+    1 kHz is mostly noise); saturation is judged on the raw samples.
+    """
+    gyro_sat_raw = gyro_saturated_mask(record)
+    motor_sat_raw = motor_saturated_mask(record)
+    raw = record
+    record = block_average(record)
+    factor = raw.n // record.n
+    dt = record.dt
+    alpha = np.zeros_like(record.rate_B)
+    alpha[1:-1] = (record.rate_B[2:] - record.rate_B[:-2]) / (2 * dt)
+    n = record.n
+    gyro_sat = gyro_sat_raw[: n * factor].reshape(n, factor).any(axis=1)
+    motor_sat = motor_sat_raw[: n * factor].reshape(n, factor).any(axis=1)
+    # one sample either side of a saturated one: the central differences reach it
+    near = np.convolve(gyro_sat | motor_sat, np.ones(3), "same") > 0
+    if record.has_pose:
+        flight = prepare_flight(record)
+        state = PlantState(
+            pos_E=jnp.asarray(flight.pos_E),
+            vel_E=jnp.asarray(flight.vel_E),
+            quat_wxyz=jnp.asarray(flight.quat_wxyz),
+            omega_B=jnp.asarray(flight.rate_B),
+            rotor_speed=jnp.zeros((record.n, 4)),
+        )
+        airborne, accel = flight.airborne, flight.accel_E
+    else:
+        on = np.all(record.rotor_pwm > 0.0, axis=1)
+        started = np.zeros_like(on)
+        k = np.flatnonzero(on)
+        if k.size:
+            started[k[0] + int(GROUND_SETTLE_S / dt) :] = True
+        airborne = on & started
+        airborne[[0, -1]] = False
+        state = PlantState(
+            pos_E=jnp.zeros((record.n, 3)).at[:, 2].set(-1.0),
+            vel_E=jnp.zeros((record.n, 3)),
+            quat_wxyz=jnp.zeros((record.n, 4)).at[:, 0].set(1.0),
+            omega_B=jnp.asarray(record.rate_B),
+            rotor_speed=jnp.zeros((record.n, 4)),
+        )
+        accel = None
+    use = airborne & ~near
+    if use.sum() < 100:
+        raise SysidError(f"{record.source}: {int(use.sum())} usable samples, at least 100 needed")
+    return FitData(
+        source=record.source,
+        pwm=record.rotor_pwm,
+        battery_v=record.battery_v,
+        state=state,
+        accel_E=accel,
+        specific_force_z=record.specific_force_B[:, 2],
+        alpha_B=alpha,
+        idx=np.flatnonzero(use),
+        dt=dt,
+        time_ranges=_ranges(use, record.time_s),
+        cut={
+            "on the ground or motors off": int((~airborne).sum()),
+            "gyro saturated (and neighbours)": int(
+                (airborne & (np.convolve(gyro_sat, np.ones(3), "same") > 0)).sum()
+            ),
+            "motor saturated (and neighbours)": int(
+                (airborne & (np.convolve(motor_sat, np.ones(3), "same") > 0)).sum()
+            ),
+        },
+        t=record.time_s,
+    )
+
+
+def initial_guess(template: VehicleParams) -> np.ndarray:
+    """Return the starting point: Foerster's map, the template's inertia, tau, K_Q; little drag."""
+    g = np.array(
+        [
+            1.032633e-6 * 65535.0,
+            2.130295e-11 * 65535.0**2,
+            1.0,
+            0.0,
+            0.0,
+            0.0,
+            float(template.motor_time_constant),
+            *np.asarray(template.inertia, float)[:2],
+            float(template.K_Q),
+            1e-3,
+            1e-3,
+            1e-3,
+        ]
+    )
+    return to_free(g)
+
+
+FLOOR = {"motor_time_constant": 0.002}
+"""Lower bounds of positive parameters (a motor lag under 2 ms is not seen at 100 Hz) [s]."""
+
+
+def _floor() -> np.ndarray:
+    return np.array([FLOOR.get(n, 0.0) for n in NAMES])
+
+
+def to_free(p: np.ndarray) -> np.ndarray:
+    """Map physical parameters to the solver's (logarithms of the positive ones above a floor)."""
+    p = np.array(p, float)
+    for i, n in enumerate(NAMES):
+        if n in LOG_PARAMS:
+            p[i] = math.log(max(p[i] - FLOOR.get(n, 0.0), 1e-12))
+    return p
+
+
+def to_physical(z: Array) -> Array:
+    """Map the solver's parameters to the physical ones (floor + exp of the logarithms)."""
+    mask = jnp.array([n in LOG_PARAMS for n in NAMES])
+    return jnp.where(mask, jnp.asarray(_floor()) + jnp.exp(z), z)
+
+
+def vehicle_of(p: Array, template: VehicleParams) -> VehicleParams:
+    """Return the template with the identified inertia, tau, K_Q, drag (no other drag)."""
+    izz = _izz_ratio(template) * (p[7] + p[8])
+    return dataclasses.replace(
+        template,
+        inertia=jnp.stack([p[7], p[8], izz]),
+        motor_time_constant=p[6],
+        K_Q=p[9],
+        drag_linear=p[10:13],
+        drag_quadratic=jnp.zeros(3),
+        rotor_drag=jnp.zeros(3),
+        name="fit",
+    )
+
+
+def _izz_ratio(template: VehicleParams) -> float:
+    """Izz / (Ixx + Iyy) of the template: yaw shows only K_Q / Izz, so Izz follows the others."""
+    i = np.asarray(template.inertia, float)
+    return float(i[2] / (i[0] + i[1]))
+
+
+def rotor_scales(p: Array) -> Array:
+    """s_1..s_4 from the three free ones (they sum to 4)."""
+    d = p[3:6]
+    return 1.0 + jnp.concatenate([d, -jnp.sum(d, keepdims=True)])
+
+
+def pwm_map_of_params(p: np.ndarray, delay_s: float, source: str) -> PwmMap:
+    """Return the identified map as a :class:`PwmMap`."""
+    s = np.asarray(rotor_scales(jnp.asarray(p)))
+    return PwmMap(
+        c0=0.0,
+        c1=float(p[0]),
+        c2=float(p[1]),
+        voltage_exponent=float(p[2]),
+        delay_s=delay_s,
+        rotor_scale=tuple(float(x) for x in s),
+        source=source,
+    )
+
+
+def predictions(z: Array, data: FitData, pwm: Array, template: VehicleParams) -> dict[str, Array]:
+    """Model accelerations at the usable samples of one log."""
+    p = to_physical(z)
+    vehicle = prepare_vehicle(vehicle_of(p, template))
+    bat = None if data.battery_v is None else jnp.asarray(data.battery_v)
+    thrust = static_thrust(pwm, bat, jnp.stack([0.0 * p[0], p[0], p[1]]), p[2], rotor_scales(p))
+    throttle = (
+        jnp.sqrt(jnp.maximum(thrust, 1e-12) / vehicle.K_T) / vehicle.motor_gain
+    )  # finite gradient at 0
+    omega = rotor_speed_estimate(throttle, vehicle, data.dt)
+    idx = jnp.asarray(data.idx)
+    x = jax.tree_util.tree_map(lambda a: a[idx], dataclasses.replace(data.state, rotor_speed=omega))
+
+    def deriv(xi: PlantState, ui: Array) -> PlantState:
+        return plant_derivative(jnp.zeros(()), xi, ui, vehicle, no_disturbance(), jnp.zeros(3))
+
+    d = jax.vmap(deriv)(x, throttle[idx])
+    thrust_now = jnp.sum(vehicle.K_T * x.rotor_speed**2, axis=1)
+    return {"accel": d.vel_E, "alpha": d.omega_B, "fz": -thrust_now / vehicle.mass}
+
+
+def residual_groups(
+    z: Array, data: list[FitData], pwms: list[Array], template: VehicleParams
+) -> dict[str, Array]:
+    """Unweighted residuals by group (linear acceleration, angular, specific force z)."""
+    lin, ang, fz = [], [], []
+    for d, pwm in zip(data, pwms):
+        pred = predictions(z, d, pwm, template)
+        ang.append((pred["alpha"] - d.alpha_B[d.idx]).ravel())
+        if d.accel_E is not None:
+            lin.append((pred["accel"] - d.accel_E[d.idx]).ravel())
+        else:
+            fz.append(pred["fz"] - d.specific_force_z[d.idx])
+    out = {"angular": jnp.concatenate(ang)}
+    if lin:
+        out["linear"] = jnp.concatenate(lin)
+    if fz:
+        out["specific_force_z"] = jnp.concatenate(fz)
+    return out
+
+
+@dataclasses.dataclass(frozen=True)
+class FitResult:
+    """The identified parameters and what the fit says about them."""
+
+    params: np.ndarray
+    """Physical parameters, in :data:`NAMES` order."""
+    ci95: np.ndarray
+    """Half-width of the 95 % confidence interval of each [same units]."""
+    delay_s: float
+    rms: dict[str, float]
+    """Residual RMS by group (linear [m/s^2], angular [rad/s^2], specific force z [m/s^2])."""
+    loss_by_delay: dict[float, float]
+    data: list[FitData]
+    iterations: int
+
+
+def _levenberg_marquardt(
+    f: Any, jac: Any, z0: np.ndarray, args: tuple, iterations: int
+) -> tuple[np.ndarray, np.ndarray, float, int]:
+    """Minimise ``|f(z, *args)|^2``; returns (z, Jacobian, cost, iterations)."""
+    z = jnp.asarray(z0)
+    r = f(z, *args)
+    cost = float(r @ r)
+    lam = 1e-3
+    it = 0
+    for it in range(1, iterations + 1):
+        J = jac(z, *args)
+        g = J.T @ r
+        H = J.T @ J
+        improved = False
+        for _ in range(10):
+            step = jnp.linalg.solve(H + lam * jnp.diag(jnp.diag(H) + 1e-12), -g)
+            r_new = f(z + step, *args)
+            c_new = float(r_new @ r_new)
+            if np.isfinite(c_new) and c_new < cost:
+                improved = True
+                break
+            lam *= 10.0
+        if not improved:
+            break
+        rel = (cost - c_new) / max(cost, 1e-300)
+        z, r, cost = z + step, r_new, c_new
+        lam = max(lam / 10.0, 1e-9)
+        if rel < 1e-7:
+            break
+    return np.asarray(z), np.asarray(jac(z, *args)), cost, it
+
+
+@float64
+def identify(
+    records: list[FlightRecord], template: VehicleParams, iterations: int = 20
+) -> FitResult:
+    """Fit the parameters of :data:`NAMES` (and the delay) to the logs.
+
+    The groups are weighted by their RMS at a first fit without delay; every delay of
+    :data:`DELAYS_SAMPLES` is then fitted with those weights and the smallest loss wins.
+
+    Raises
+    ------
+    SysidError
+        If a log has too few usable samples.
+    """
+    data = [fit_data(r) for r in records]
+    z0 = initial_guess(template)
+    keys = sorted(
+        residual_groups(jnp.asarray(z0), data, [jnp.asarray(d.pwm) for d in data], template)
+    )
+
+    def weighted(z: Array, pwms: list[Array], scale: Array) -> Array:
+        groups = residual_groups(z, data, pwms, template)
+        return jnp.concatenate(
+            [groups[k] / (scale[i] * math.sqrt(groups[k].size)) for i, k in enumerate(keys)]
+        )
+
+    f = jax.jit(weighted)
+    jac = jax.jit(jax.jacfwd(weighted))
+
+    def rms_of(z: np.ndarray, pwms: list[Array]) -> Array:
+        g = residual_groups(jnp.asarray(z), data, pwms, template)
+        return jnp.array([float(jnp.sqrt(jnp.mean(g[k] ** 2))) for k in keys])
+
+    pwms0 = [jnp.asarray(d.pwm) for d in data]
+    z1, _, _, _ = _levenberg_marquardt(f, jac, z0, (pwms0, rms_of(z0, pwms0)), iterations)
+    scale = rms_of(z1, pwms0)
+    best = None
+    losses: dict[float, float] = {}
+    dt = data[0].dt
+    for delay in DELAYS_SAMPLES:
+        pwms = [delayed(d.pwm, delay) for d in data]
+        z, J, cost, it = _levenberg_marquardt(f, jac, z1, (pwms, scale), iterations)
+        losses[round(delay * dt, 6)] = cost
+        if best is None or cost < best[0]:
+            best = (cost, delay, z, J, pwms, it)
+    cost, delay, z, J, pwms, it = best
+    r = np.asarray(f(jnp.asarray(z), pwms, scale))
+    groups = residual_groups(jnp.asarray(z), data, pwms, template)
+    rms = {k: float(jnp.sqrt(jnp.mean(v**2))) for k, v in groups.items()}
+    # covariance of the free parameters; the weights divide by sqrt(size), undone for s^2
+    n, k = r.size, z.size
+    s2 = float(r @ r) / max(n - k, 1) * n
+    Jn = J * math.sqrt(n)
+    corr = _correlation_length(np.asarray(groups["angular"]).reshape(-1, 3)[:, 0])
+    cov = np.linalg.pinv(Jn.T @ Jn) * s2 * corr
+    sd_free = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    p = np.asarray(to_physical(jnp.asarray(z)))
+    is_log = np.array([nm in LOG_PARAMS for nm in NAMES])
+    with np.errstate(over="ignore"):
+        ci = np.where(
+            is_log,
+            (p - _floor()) * (np.exp(np.minimum(1.96 * sd_free, 50.0)) - 1.0),
+            1.96 * sd_free,
+        )
+    return FitResult(
+        params=p,
+        ci95=ci,
+        delay_s=delay * dt,
+        rms=rms,
+        loss_by_delay=losses,
+        data=data,
+        iterations=it,
+    )
+
+
+def _correlation_length(r: np.ndarray) -> float:
+    """Return the samples to the first zero crossing of the autocorrelation of ``r`` (>= 1)."""
+    r = r - r.mean()
+    if r.size < 4 or not np.any(r):
+        return 1.0
+    ac = np.correlate(r[:2000], r[:2000], "full")[min(r.size, 2000) - 1 :]
+    ac = ac / ac[0]
+    neg = np.flatnonzero(ac <= 0.0)
+    return float(max(1, neg[0] if neg.size else 1))
+
+
+@float64
+def fitted_predictions(result: FitResult, template: VehicleParams) -> list[dict[str, np.ndarray]]:
+    """Measured and predicted accelerations per log, for the figures."""
+    z = jnp.asarray(to_free(result.params))
+    out = []
+    n = int(round(result.delay_s / result.data[0].dt))
+    for d in result.data:
+        pred = predictions(z, d, delayed(d.pwm, n), template)
+        out.append(
+            {
+                "t": d.t[d.idx],
+                "alpha_pred": np.asarray(pred["alpha"]),
+                "alpha_meas": d.alpha_B[d.idx],
+                "accel_pred": None if d.accel_E is None else np.asarray(pred["accel"]),
+                "accel_meas": None if d.accel_E is None else d.accel_E[d.idx],
+                "fz_pred": np.asarray(pred["fz"]),
+                "fz_meas": d.specific_force_z[d.idx],
+            }
+        )
+    return out
