@@ -19,7 +19,8 @@ from quadctl.runtime.outdir import atomic_write, inside
 def _figure(rows: int, cols: int, size: tuple[float, float]) -> tuple[Any, Any]:
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=size, layout="constrained")
+    fig = Figure(figsize=size)
+    fig.subplots_adjust(left=0.08, right=0.98, top=0.93, bottom=0.07, hspace=0.25, wspace=0.2)
     return fig, fig.subplots(rows, cols, squeeze=False)
 
 
@@ -50,19 +51,17 @@ def replay_figure(
         ax[k, 1].plot(t, eul[:, k], "k", lw=1, label="measured (Vicon)")
         ax[k, 0].set_ylabel(labels_p[k])
         ax[k, 1].set_ylabel(labels_a[k])
-    pos = np.asarray(xs.pos_E)
-    quat = np.asarray(xs.quat_wxyz)
-    for j, i in enumerate(keep):
-        s = starts[i]
-        tt = t[s : s + steps + 1]
-        e = np.degrees(quats_to_euler_zyx(quat[i]))
-        for k in range(3):
-            ax[k, 0].plot(
-                tt, pos[i, :, k], "C3", lw=1.2, label="predicted (open loop)" if j == 0 else None
-            )
-            ax[k, 1].plot(
-                tt, e[:, k], "C3", lw=1.2, label="predicted (open loop)" if j == 0 else None
-            )
+    pos = np.asarray(xs.pos_E)[keep]
+    quat = np.asarray(xs.quat_wxyz)[keep]
+    # one line per axis: the windows joined with NaN breaks (fast to draw)
+    tt = np.concatenate([np.append(t[s : s + steps + 1], np.nan) for s in starts[keep]])
+    p_all = np.concatenate([np.vstack([p, np.full((1, 3), np.nan)]) for p in pos])
+    e_all = np.concatenate(
+        [np.vstack([np.degrees(quats_to_euler_zyx(q)), np.full((1, 3), np.nan)]) for q in quat]
+    )
+    for k in range(3):
+        ax[k, 0].plot(tt, p_all[:, k], "C3", lw=1.2, label="predicted (open loop)")
+        ax[k, 1].plot(tt, e_all[:, k], "C3", lw=1.2, label="predicted (open loop)")
     for a in ax[-1]:
         a.set_xlabel("time [s]")
     ax[0, 0].legend(loc="best", fontsize=8)

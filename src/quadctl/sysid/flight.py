@@ -80,9 +80,8 @@ def prepare_flight(record: FlightRecord, align: bool = True) -> Flight:
         )
     aligned, angle = align_mocap(record) if align else (record, None)
     off = motors_off_mask(record)
-    ground_z = (
-        float(np.median(record.pos_E[off, 2])) if off.any() else float(np.max(record.pos_E[:, 2]))
-    )
+    # the take-off point if the log shows the vehicle at rest, else the log's own z = 0
+    ground_z = float(np.median(record.pos_E[off, 2])) if off.any() else 0.0
     pos = record.pos_E - np.array([0.0, 0.0, ground_z])
     airborne = ~np.any(record.rotor_pwm <= 0.0, axis=1) & (pos[:, 2] < -MIN_HEIGHT_M)
     if airborne.sum() < 100:
@@ -113,8 +112,11 @@ def prepare_flight(record: FlightRecord, align: bool = True) -> Flight:
 def accelerometer_accel_E(flight: Flight) -> np.ndarray:
     """Acceleration from the accelerometer [m/s^2], NED: ``R f_B + (0, 0, g)``, (N, 3)."""
     f = flight.record.specific_force_B
-    rotated = jax.vmap(quat_wxyz_rotate)(jnp.asarray(flight.quat_wxyz), jnp.asarray(f))
+    rotated = _rotate_all(jnp.asarray(flight.quat_wxyz), jnp.asarray(f))
     return np.asarray(rotated) + np.array([0.0, 0.0, GRAVITY])
+
+
+_rotate_all = jax.jit(jax.vmap(quat_wxyz_rotate))
 
 
 def rotor_speed_estimate(throttle: Array, vehicle: object, dt: float) -> Array:

@@ -22,6 +22,7 @@ Baseline "constant velocity": position ``p + v h``, velocity, attitude and rates
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import Any
 
 import jax
@@ -83,34 +84,54 @@ class ModelScore:
 
 def commands(flight: Flight, pmap: PwmMap, vehicle: Any) -> Array:
     """Plant throttle (N, 4) of the logged PWM (battery, delay of the map included)."""
+    return _inputs(
+        pmap, int(round(pmap.delay_s / flight.dt)), flight.dt, *_logged(flight), vehicle
+    )[0]
+
+
+def _logged(flight: Flight) -> tuple[Array, Array | None]:
     rec = flight.record
-    thr = pmap.throttle(jnp.asarray(rec.rotor_pwm), _battery(rec), vehicle)
-    return delayed(thr, int(round(pmap.delay_s / flight.dt)))
+    bat = None if rec.battery_v is None else jnp.asarray(rec.battery_v)
+    return jnp.asarray(rec.rotor_pwm), bat
 
 
-def _battery(rec: Any) -> Array | None:
-    return None if rec.battery_v is None else jnp.asarray(rec.battery_v)
+@functools.partial(jax.jit, static_argnums=(0, 1, 2))
+def _inputs(
+    pmap: PwmMap, delay: int, dt: float, pwm: Array, bat: Array | None, vehicle: Any
+) -> tuple[Array, Array]:
+    """Throttle (N, 4) and the rotor speeds it drives (N, 4), in one compiled function."""
+    thr = delayed(pmap.throttle(pwm, bat, vehicle), delay)
+    return thr, rotor_speed_estimate(thr, vehicle, dt)
 
 
-def measured_states(flight: Flight, throttle: Array, vehicle: Any) -> PlantState:
-    """Return the measured state at every sample (a batched ``PlantState``, leaves (N, ...))."""
-    return PlantState(
+def measured_states(flight: Flight, pmap: PwmMap, vehicle: Any) -> tuple[PlantState, Array]:
+    """Return the measured state at every sample (leaves (N, ...)) and the throttle (N, 4)."""
+    thr, omega = _inputs(
+        pmap, int(round(pmap.delay_s / flight.dt)), flight.dt, *_logged(flight), vehicle
+    )
+    x = PlantState(
         pos_E=jnp.asarray(flight.pos_E),
         vel_E=jnp.asarray(flight.vel_E),
         quat_wxyz=jnp.asarray(flight.quat_wxyz),
         omega_B=jnp.asarray(flight.rate_B),
-        rotor_speed=rotor_speed_estimate(throttle, vehicle, flight.dt),
+        rotor_speed=omega,
     )
+    return x, thr
 
 
 def _derivative(x: PlantState, u: Array, vehicle: Any) -> PlantState:
     return plant_derivative(jnp.zeros(()), x, u, vehicle, no_disturbance(), jnp.zeros(3))
 
 
-def one_step_accel(flight: Flight, throttle: Array, vehicle: Any) -> Array:
-    """Plant acceleration dv/dt [m/s^2] (N, 3) at the measured states and commands."""
-    x = measured_states(flight, throttle, vehicle)
+@jax.jit
+def _accelerations(x: PlantState, throttle: Array, vehicle: Any) -> Array:
     return jax.vmap(lambda xi, ui: _derivative(xi, ui, vehicle).vel_E)(x, throttle)
+
+
+def one_step_accel(flight: Flight, pmap: PwmMap, vehicle: Any) -> Array:
+    """Plant acceleration dv/dt [m/s^2] (N, 3) at the measured states and commands."""
+    x, thr = measured_states(flight, pmap, vehicle)
+    return _accelerations(x, thr, vehicle)
 
 
 def _rollout(x0: PlantState, u: Array, vehicle: Any, dt: float) -> PlantState:
@@ -122,9 +143,11 @@ def _rollout(x0: PlantState, u: Array, vehicle: Any, dt: float) -> PlantState:
         return ravel_pytree(_derivative(unravel(xf), uu, vehicle))[0]
 
     def sample(x: PlantState, uu: Array) -> tuple[PlantState, PlantState]:
-        for _ in range(SUBSTEPS):
-            x = unravel(rk4_step(f, jnp.zeros(()), ravel_pytree(x)[0], h, uu))
-            x, _ = ground_projection(x)
+        def sub(_: Any, xi: PlantState) -> PlantState:
+            xi = unravel(rk4_step(f, jnp.zeros(()), ravel_pytree(xi)[0], h, uu))
+            return ground_projection(xi)[0]
+
+        x = jax.lax.fori_loop(0, SUBSTEPS, sub, x)
         return x, x
 
     _, xs = jax.lax.scan(sample, x0, u)
@@ -134,6 +157,14 @@ def _rollout(x0: PlantState, u: Array, vehicle: Any, dt: float) -> PlantState:
 @jax.jit
 def _windows(x0: PlantState, u: Array, vehicle: Any, dt: Array) -> PlantState:
     return jax.vmap(lambda xi, ui: _rollout(xi, ui, vehicle, dt))(x0, u)
+
+
+@functools.partial(jax.jit, static_argnums=(5,))
+def _windows_from(
+    x: PlantState, throttle: Array, starts: Array, idx: Array, vehicle: Any, dt: float
+) -> PlantState:
+    x0 = jax.tree_util.tree_map(lambda a: a[starts], x)
+    return jax.vmap(lambda xi, ui: _rollout(xi, ui, vehicle, dt))(x0, throttle[idx])
 
 
 def window_starts(flight: Flight, horizon_s: float, stride_s: float) -> np.ndarray:
@@ -157,11 +188,9 @@ def predict_windows(
     """Predicted states (W, S+1, ...) of the windows starting at ``starts``."""
     vehicle = prepare_vehicle(dataclasses.replace(vehicle, name="replay"))
     steps = int(round(horizon_s / flight.dt))
-    throttle = commands(flight, pmap, vehicle)
-    x = measured_states(flight, throttle, vehicle)
-    x0 = jax.tree_util.tree_map(lambda a: a[starts], x)
+    x, throttle = measured_states(flight, pmap, vehicle)
     idx = starts[:, None] + np.arange(steps)[None, :]
-    return _windows(x0, throttle[idx], vehicle, jnp.asarray(flight.dt))
+    return _windows_from(x, throttle, jnp.asarray(starts), jnp.asarray(idx), vehicle, flight.dt)
 
 
 def _angle_deg(q: np.ndarray, q_meas: np.ndarray) -> np.ndarray:
@@ -223,8 +252,7 @@ def score_model(
         }
         out.append(_summary(h, starts, flight, pred))
     prepared = prepare_vehicle(dataclasses.replace(vehicle, name="replay"))
-    throttle = commands(flight, pmap, prepared)
-    acc = np.asarray(one_step_accel(flight, throttle, prepared))
+    acc = np.asarray(one_step_accel(flight, pmap, prepared))
     m = flight.airborne
     err = acc[m] - flight.accel_E[m]
     err_imu = acc[m] - accelerometer_accel_E(flight)[m]

@@ -1,0 +1,163 @@
+"""Replay and identification against known truth, and the command line on real slices.
+
+Known truth: flights flown by quadctl's own plant. Real: ``tests/data/real-flights``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from quadctl.cli.main import main
+from quadctl.core.conventions import GRAVITY
+from quadctl.core.lie import quat_wxyz_rotate
+from quadctl.dynamics.state import PlantState
+from quadctl.flightlogs.record import FlightRecord
+from quadctl.sysid.flight import prepare_flight, rotor_speed_estimate
+from quadctl.sysid.pwm import FOERSTER_2015, PwmMap
+from quadctl.sysid.replay import _windows, constant_velocity, score_model
+from quadctl.vehicle.derived import prepare_vehicle
+from quadctl.vehicle.params import load_vehicle
+
+DATA = Path(__file__).parent / "data" / "real-flights"
+NB_FLYING = DATA / "nanobench" / "B3_figure8_medium_rep2_rows1501-1700_flying.csv.gz"
+CF_FLYING = DATA / "eschmann-crazyflie" / "log10_records10159-11158.bin"
+DT = 0.01
+
+
+def _hover_pwm(pmap: PwmMap, vehicle: object) -> float:
+    """PWM of one rotor at which the four lift the weight (Foerster's map, no battery term)."""
+    w = np.roots([pmap.c2, pmap.c1, pmap.c0 - float(vehicle.mass) * GRAVITY / 4])
+    return float(w[w > 0][0] * pmap.full_scale)
+
+
+def synthetic_flight(vehicle, pmap: PwmMap, seconds: float = 3.0, seed: int = 0) -> FlightRecord:
+    """Fly smooth random PWM around hover with the plant itself; log it as a record."""
+    n = int(round(seconds / DT))
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * DT
+    hover = _hover_pwm(pmap, vehicle) * 1.02
+    pwm = np.full((n, 4), hover)
+    for k in range(4):  # a few slow sines per rotor: small moments, no saturation
+        f, ph = rng.uniform(0.5, 3.0, 2), rng.uniform(0, 2 * np.pi, 2)
+        pwm[:, k] += 300.0 * (
+            np.sin(2 * np.pi * f[0] * t + ph[0]) + np.sin(2 * np.pi * f[1] * t + ph[1])
+        )
+    prepared = prepare_vehicle(dataclasses.replace(vehicle, name="replay"))
+    thr = pmap.throttle(jnp.asarray(pwm), None, prepared)
+    omega0 = prepared.motor_gain * thr[0]
+    x0 = PlantState(
+        pos_E=jnp.array([0.0, 0.0, -2.0]),
+        vel_E=jnp.zeros(3),
+        quat_wxyz=jnp.array([1.0, 0.0, 0.0, 0.0]),
+        omega_B=jnp.zeros(3),
+        rotor_speed=omega0,
+    )
+    xs = jax.tree_util.tree_map(
+        lambda a: a[0],
+        _windows(
+            jax.tree_util.tree_map(lambda a: a[None], x0),
+            thr[None, : n - 1],
+            prepared,
+            jnp.asarray(DT),
+        ),
+    )
+    # the accelerometer: specific force R^T (a - g) from the plant's own derivative
+    from quadctl.sysid.replay import _derivative
+
+    acc = jax.vmap(lambda x, u: _derivative(x, u, prepared).vel_E)(xs, thr)
+    conj = xs.quat_wxyz * jnp.array([1.0, -1.0, -1.0, -1.0])
+    f_B = jax.vmap(quat_wxyz_rotate)(conj, acc - jnp.array([0.0, 0.0, GRAVITY]))
+    return FlightRecord(
+        source="synthetic",
+        format="test",
+        time_s=t,
+        rotor_pwm=pwm,
+        rate_B=np.asarray(xs.omega_B),
+        specific_force_B=np.asarray(f_B),
+        pos_E=np.asarray(xs.pos_E),
+        vel_E=np.asarray(xs.vel_E),
+        quat_wxyz=np.asarray(xs.quat_wxyz),
+    )
+
+
+@pytest.mark.slow
+def test_replay_of_a_flight_flown_by_the_plant_has_no_error() -> None:
+    """The plant replaying its own flight: position error below 1 mm at 0.5 s.
+
+    What is left is the rotor-speed estimate (the exact discretisation of the lag against
+    RK4) and nothing else: windows, commands and states line up sample for sample.
+    """
+    with jax.enable_x64(True):
+        vehicle = load_vehicle("crazyflie")
+        rec = synthetic_flight(vehicle, FOERSTER_2015)
+        flight = prepare_flight(rec, align=False)
+        assert flight.airborne.sum() > 250
+        score, _, _ = score_model("self", flight, FOERSTER_2015, vehicle, 0.5, 0.1)
+        cv = constant_velocity(flight, 0.5, 0.1)
+    h = {x.horizon_s: x for x in score.horizons}
+    assert h[0.5].position_median_m < 1e-3, h[0.5]
+    assert h[0.1].attitude_median_deg < 0.05 and h[0.1].rate_median_dps < 0.5
+    # the one-step acceleration against central differences of the velocity: O(dt^2)
+    assert score.one_step_accel_rmse_mps2 < 0.02
+    # and the baseline is worse by far (the flight does accelerate)
+    assert cv.horizons[-1].position_median_m > 20 * h[0.5].position_median_m
+
+
+def test_rotor_speed_estimate_is_the_exact_first_order_lag() -> None:
+    """A step of throttle: Omega_k = k_m u (1 - exp(-k dt / tau)) from rest."""
+    with jax.enable_x64(True):
+        vehicle = load_vehicle("crazyflie")
+        u = jnp.concatenate([jnp.zeros((1, 4)), jnp.full((50, 4), 100.0)])
+        omega = np.asarray(rotor_speed_estimate(u, vehicle, DT))
+    k = np.arange(50)
+    expected = 5.2 * 100.0 * (1 - np.exp(-k * DT / float(vehicle.motor_time_constant)))
+    np.testing.assert_allclose(omega[1:, 0], expected, rtol=1e-12, atol=1e-9)
+
+
+def test_pwm_map_foerster_hover_and_battery_term() -> None:
+    """Foerster's fit: 4 rotors at about 36,000 PWM lift 27 g; w scales with V^gamma."""
+    with jax.enable_x64(True):
+        pwm = _hover_pwm(FOERSTER_2015, load_vehicle("crazyflie"))
+        assert 35000 < pwm < 38000
+        m = dataclasses.replace(FOERSTER_2015, voltage_exponent=1.0)
+        t_full = m.thrust(jnp.full((1, 4), 30000.0), jnp.array([4.2]))
+        t_half = m.thrust(jnp.full((1, 4), 60000.0), jnp.array([2.1]))
+        np.testing.assert_allclose(t_full, t_half, rtol=1e-12)  # PWM V is what counts
+        assert float(m.thrust(jnp.zeros((1, 4)), None)[0, 0]) == 0.0
+
+
+def test_cli_replay_on_the_real_slice(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    out = tmp_path / "replay"
+    rc = main(
+        ["replay", str(NB_FLYING), "--vehicle", "crazyflie", "--out", str(out), "--horizon", "0.5"]
+    )
+    assert rc == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["one_step_accel_rmse_mps2"] > 0
+    assert [h["horizon_s"] for h in m["horizons"]] == [0.1, 0.25, 0.5]
+    keys = {
+        "horizon_s",
+        "position_median_m",
+        "position_p90_m",
+        "velocity_median_mps",
+        "attitude_median_deg",
+        "rate_median_dps",
+    }
+    assert keys <= set(m["horizons"][0])
+    assert (out / "replay.png").stat().st_size > 10_000
+    assert "constant velocity" in capsys.readouterr().out
+
+
+def test_cli_replay_of_a_log_without_pose_is_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    rc = main(["replay", str(CF_FLYING), "--out", str(tmp_path / "r")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and "no motion-capture pose" in err and "\n" not in err
