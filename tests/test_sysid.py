@@ -161,3 +161,36 @@ def test_cli_replay_of_a_log_without_pose_is_one_line(
     rc = main(["replay", str(CF_FLYING), "--out", str(tmp_path / "r")])
     err = capsys.readouterr().err.strip()
     assert rc == 2 and "no motion-capture pose" in err and "\n" not in err
+
+
+@pytest.mark.slow
+def test_identify_recovers_the_parameters_of_a_flight_flown_by_the_plant() -> None:
+    """Noise-free data from known parameters: the fit finds them within a few per cent."""
+    from quadctl.sysid.identify import NAMES, identify, rotor_scales
+
+    with jax.enable_x64(True):
+        truth = dataclasses.replace(
+            load_vehicle("crazyflie"),
+            inertia=np.array([2.0e-5, 2.6e-5, 2.17e-5 / 2.8e-5 * 4.6e-5]),
+            motor_time_constant=np.float64(0.025),
+            K_Q=np.float64(1.0e-9),
+            drag_linear=np.array([0.01, 0.012, 0.005]),
+            drag_quadratic=np.zeros(3),
+            rotor_drag=np.zeros(3),
+        )
+        pmap = dataclasses.replace(FOERSTER_2015, c0=0.0, rotor_scale=(1.04, 0.97, 1.02, 0.97))
+        rec = synthetic_flight(truth, pmap, seconds=4.0, seed=3)
+        result = identify([rec], load_vehicle("crazyflie"), iterations=30)
+        p = dict(zip(NAMES, result.params))
+        scales = np.asarray(rotor_scales(jnp.asarray(result.params)))
+    assert result.delay_s == 0.0
+    np.testing.assert_allclose(scales, pmap.rotor_scale, rtol=0.01)
+    np.testing.assert_allclose([p["inertia_xx"], p["inertia_yy"]], [2.0e-5, 2.6e-5], rtol=0.05)
+    np.testing.assert_allclose(p["motor_time_constant"], 0.025, rtol=0.1)
+    # the thrust map where it was flown (about hover): within 1 %
+    w = np.linspace(0.52, 0.6, 5)
+    np.testing.assert_allclose(
+        p["thrust_linear_N"] * w + p["thrust_quadratic_N"] * w**2,
+        pmap.c1 * w + pmap.c2 * w**2,
+        rtol=0.01,
+    )

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from typing import Any
 
 from quadctl.cli.options import number, text
@@ -81,6 +80,7 @@ def _replay(args: argparse.Namespace) -> int:
 
 
 def _identify(args: argparse.Namespace) -> int:
+    import os
     import re
 
     from quadctl.cli.options import UsageError
@@ -88,14 +88,17 @@ def _identify(args: argparse.Namespace) -> int:
 
     if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._+-]{0,63}", args.name):
         raise UsageError(f"--name {args.name!r}: letters, digits and . _ + - only")
-    command = "quadctl identify " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else ""
+    command = (
+        "quadctl identify "
+        + " ".join(os.path.basename(p) for p in args.logs)
+        + f" --vehicle-template {args.vehicle_template} --name {args.name}"
+    )
     r = run_identify(
-        args.logs, args.vehicle_template, args.out, args.name, args.validation, command=""
+        args.logs, args.vehicle_template, args.out, args.name, args.validation, command=command
     )
     fit = r["fit"]
     for n, v in fit["parameters"].items():
         print(f"{n:<24} {v['value']:>12.5g} +- {v['ci95']:.3g} {v['unit']}")
     print(f"delay {1000 * fit['delay_s']:.0f} ms; residual RMS {fit['residual_rms']}")
     print(f"wrote {r['vehicle_file']}, fit.json, fit.html ({r['seconds']:.1f} s)")
-    del command
     return 0

@@ -326,16 +326,16 @@ class FitResult:
 
 
 def _levenberg_marquardt(
-    f: Any, jac: Any, z0: np.ndarray, args: tuple, iterations: int
+    f: Any, jac: Any, z0: np.ndarray, args: tuple, iterations: int, free: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, float, int]:
-    """Minimise ``|f(z, *args)|^2``; returns (z, Jacobian, cost, iterations)."""
+    """Minimise ``|f(z, *args)|^2`` over the ``free`` parameters; (z, Jacobian, cost, its)."""
     z = jnp.asarray(z0)
     r = f(z, *args)
     cost = float(r @ r)
     lam = 1e-3
     it = 0
     for it in range(1, iterations + 1):
-        J = jac(z, *args)
+        J = jac(z, *args) * jnp.asarray(free, float)
         g = J.T @ r
         H = J.T @ J
         improved = False
@@ -359,9 +359,14 @@ def _levenberg_marquardt(
 
 @float64
 def identify(
-    records: list[FlightRecord], template: VehicleParams, iterations: int = 20
+    records: list[FlightRecord],
+    template: VehicleParams,
+    iterations: int = 20,
+    fixed: tuple[str, ...] = (),
 ) -> FitResult:
     """Fit the parameters of :data:`NAMES` (and the delay) to the logs.
+
+    ``fixed`` names parameters kept at their starting value (the template's).
 
     The groups are weighted by their RMS at a first fit without delay; every delay of
     :data:`DELAYS_SAMPLES` is then fitted with those weights and the smallest loss wins.
@@ -390,15 +395,16 @@ def identify(
         g = residual_groups(jnp.asarray(z), data, pwms, template)
         return jnp.array([float(jnp.sqrt(jnp.mean(g[k] ** 2))) for k in keys])
 
+    free = np.array([n not in fixed for n in NAMES])
     pwms0 = [jnp.asarray(d.pwm) for d in data]
-    z1, _, _, _ = _levenberg_marquardt(f, jac, z0, (pwms0, rms_of(z0, pwms0)), iterations)
+    z1, _, _, _ = _levenberg_marquardt(f, jac, z0, (pwms0, rms_of(z0, pwms0)), iterations, free)
     scale = rms_of(z1, pwms0)
     best = None
     losses: dict[float, float] = {}
     dt = data[0].dt
     for delay in DELAYS_SAMPLES:
         pwms = [delayed(d.pwm, delay) for d in data]
-        z, J, cost, it = _levenberg_marquardt(f, jac, z1, (pwms, scale), iterations)
+        z, J, cost, it = _levenberg_marquardt(f, jac, z1, (pwms, scale), iterations, free)
         losses[round(delay * dt, 6)] = cost
         if best is None or cost < best[0]:
             best = (cost, delay, z, J, pwms, it)
@@ -411,8 +417,10 @@ def identify(
     s2 = float(r @ r) / max(n - k, 1) * n
     Jn = J * math.sqrt(n)
     corr = _correlation_length(np.asarray(groups["angular"]).reshape(-1, 3)[:, 0])
-    cov = np.linalg.pinv(Jn.T @ Jn) * s2 * corr
-    sd_free = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    Jf = Jn[:, free]
+    cov = np.linalg.pinv(Jf.T @ Jf) * s2 * corr
+    sd_free = np.zeros(k)
+    sd_free[free] = np.sqrt(np.maximum(np.diag(cov), 0.0))
     p = np.asarray(to_physical(jnp.asarray(z)))
     is_log = np.array([nm in LOG_PARAMS for nm in NAMES])
     with np.errstate(over="ignore"):

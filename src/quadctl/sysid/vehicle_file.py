@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 from typing import Any
 
 import numpy as np
@@ -63,11 +64,14 @@ def vehicle_toml(
         "# Logs used for the fit (usable time ranges [s]: airborne, gyro and motors unsaturated):",
     ]
     for d in result.data:
+        src = os.path.basename(d.source)
         spans = ", ".join(f"{a:.2f}-{b:.2f}" for a, b in d.time_ranges[:4])
         more = f" and {len(d.time_ranges) - 4} more" if len(d.time_ranges) > 4 else ""
         cut = "; ".join(f"{k}: {n}" for k, n in d.cut.items() if n)
+        lines.append(f"#   {src}: {d.idx.size} samples in {spans}{more} (cut: {cut or 'none'})")
+    if all(d.accel_E is None for d in result.data):
         lines.append(
-            f"#   {d.source}: {d.idx.size} samples in {spans}{more} (cut: {cut or 'none'})"
+            "# No log has a pose: linear drag is not identified (kept at its starting value)."
         )
     if validation:
         lines.append("# Held out for validation (not used in the fit): " + ", ".join(validation))
