@@ -204,8 +204,9 @@ def initial_guess(template: VehicleParams) -> np.ndarray:
     return to_free(g)
 
 
-FLOOR = {"motor_time_constant": 0.002}
-"""Lower bounds of positive parameters (a motor lag under 2 ms is not seen at 100 Hz) [s]."""
+FLOOR = {"motor_time_constant": 0.002, "torque_coefficient_KQ": 1e-13}
+"""Lower bounds of positive parameters: a motor lag under 2 ms is not seen at 100 Hz [s];
+K_Q at 1e-13 N m s^2 (a vehicle file needs a positive one) [N m s^2]."""
 
 
 def _floor() -> np.ndarray:
