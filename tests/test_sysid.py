@@ -194,3 +194,53 @@ def test_identify_recovers_the_parameters_of_a_flight_flown_by_the_plant() -> No
         pmap.c1 * w + pmap.c2 * w**2,
         rtol=0.01,
     )
+
+
+def test_allan_deviation_of_white_noise_gives_its_density() -> None:
+    """White noise of std s sampled every dt has density N = s sqrt(dt) (within 10 %)."""
+    from quadctl.sysid.allan import allan_deviation, fit_noise
+
+    dt, s = 1e-3, 0.02
+    x = np.random.default_rng(5).normal(0.0, s, size=(20_000, 3))
+    fit = fit_noise(x, dt)
+    np.testing.assert_allclose(fit.density, s * np.sqrt(dt), rtol=0.1)  # taus to 2 s: scatter
+    taus = np.array([0.01, 0.1])
+    np.testing.assert_allclose(
+        allan_deviation(x[:, 0], dt, taus), s * np.sqrt(dt / taus), rtol=0.1
+    )  # slope -1/2
+
+
+def test_crazyflie_imu_preset_loads_with_the_fitted_densities() -> None:
+    """The shipped sensors file: BMI088-like densities (datasheet 2.4e-4, 1.7e-3)."""
+    from quadctl.sensors.imu import load_sensors
+
+    m = load_sensors("crazyflie-imu")
+    assert 1e-4 < float(m.gyro_noise) < 4e-4  # rad/s/sqrt(Hz)
+    assert 5e-4 < float(m.accel_noise) < 3e-3  # m/s^2/sqrt(Hz)
+
+
+@pytest.mark.slow
+def test_cli_identify_on_the_real_slice_writes_a_vehicle_simulate_accepts(tmp_path: Path) -> None:
+    out = tmp_path / "id"
+    rc = main(["identify", str(NB_FLYING), "--out", str(out), "--name", "slice"])
+    assert rc == 0
+    vehicle = load_vehicle(out / "slice.toml")
+    assert float(vehicle.mass) == 0.027
+    fit = json.loads((out / "fit.json").read_text())
+    assert set(fit["parameters"]) >= {"thrust_linear_N", "inertia_xx", "motor_time_constant"}
+    assert (out / "fit.html").read_text().count("<img") >= 1
+    assert (
+        main(
+            [
+                "replay",
+                str(NB_FLYING),
+                "--vehicle",
+                str(out / "slice.toml"),
+                "--out",
+                str(tmp_path / "r"),
+                "--horizon",
+                "0.25",
+            ]
+        )
+        == 0
+    )

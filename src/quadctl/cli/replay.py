@@ -43,7 +43,9 @@ def add_parsers(sub: Any) -> None:
         "thrust map (quadratic, with a battery term), the motor time constant and delay, the "
         "inertia, the yaw torque coefficient and linear drag to LOG... (NanoBench CSV or "
         "Crazyflie SD-card logs). Ground, saturated-gyro and saturated-motor samples are cut "
-        "out. Writes NAME.toml (a vehicle every command accepts), fit.json, fit.html, fit_N.png.",
+        "out. Writes NAME.toml (a vehicle every command accepts), fit.json, fit.html, "
+        "fit_N.png, and from a rest before take-off NAME-imu.toml (IMU noise, a sensors file) "
+        "and allan.png.",
     )
     q.add_argument("logs", nargs="+", type=text(), metavar="LOG")
     q.add_argument("--vehicle-template", default="crazyflie", type=text())

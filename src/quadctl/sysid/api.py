@@ -15,6 +15,8 @@ from quadctl.sysid.pwm import pwm_map_of
 from quadctl.sysid.replay import constant_velocity, score_model, table
 from quadctl.vehicle.params import load_vehicle
 
+SENSORS_TEMPLATE = "optitrack-imu"
+"""The sensors preset whose other values an identified IMU file keeps."""
 BASELINE_VEHICLE = "crazyflie"
 """The shipped preset every replay is compared with (with Foerster's PWM map)."""
 
@@ -108,12 +110,16 @@ def run_identify(
 ) -> dict[str, Any]:
     """Identify a vehicle from ``logs``; write ``NAME.toml``, fit.json, fit.html and figures.
 
+    With a rest before take-off in a log, also ``NAME-imu.toml`` (a sensors file, the IMU
+    noise densities from the Allan deviation, :mod:`quadctl.sysid.allan`) and allan.png.
+
     Raises
     ------
     QuadctlError
         A bad log, template or folder, or logs too short to fit.
     """
-    from quadctl.sysid.figures import fit_figures, fit_page
+    from quadctl.sysid.allan import imu_noise, sensors_toml
+    from quadctl.sysid.figures import allan_figure, fit_figures, fit_page
     from quadctl.sysid.identify import NAMES, fitted_predictions, identify
     from quadctl.sysid.vehicle_file import UNITS, vehicle_toml
 
@@ -162,6 +168,28 @@ def run_identify(
                 "\n".join(f"{r.source}: {d.detail}" for r in records for d in r.defects) or "none",
             ),
         ]
+        noise = imu_noise(records)
+        if noise is not None:
+            from importlib import resources
+
+            template_text = (
+                resources.files("quadctl.sensors")
+                .joinpath("presets", f"{SENSORS_TEMPLATE}.toml")
+                .read_text()
+            )
+            imu_text = sensors_toml(noise, f"{name}-imu", template_text)
+            _write_text(inside(out_dir, f"{name}-imu.toml"), imu_text)
+            images.append(allan_figure(noise, out_dir))
+            sections.append(("IMU noise at rest (sensors file)", imu_text))
+            fit["imu_noise"] = {
+                "gyro_density_radps_rthz": noise.gyro.density.tolist(),
+                "accel_density_mps2_rthz": noise.accel.density.tolist(),
+                "gyro_bias_instability_radps": noise.gyro.bias_instability.tolist(),
+                "accel_bias_instability_mps2": noise.accel.bias_instability.tolist(),
+                "rest_s": noise.seconds,
+                "source": noise.sources[0],
+            }
+            _write_text(inside(out_dir, "fit.json"), json.dumps(fit, indent=2) + "\n")
         fit_page(out_dir, f"quadctl identify: {name}", sections, images)
     if not result.data:
         raise SysidError("no log to fit")

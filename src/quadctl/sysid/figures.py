@@ -104,6 +104,24 @@ def fit_figures(preds: list[dict[str, np.ndarray]], sources: list[str], out: Pat
     return paths
 
 
+def allan_figure(noise: Any, out: Path) -> Path:
+    """Allan deviation of gyro and accelerometer at rest, with the fitted white-noise lines."""
+    fig, ax = _figure(1, 2, (12, 4.5))
+    for a, fit, unit, title in (
+        (ax[0, 0], noise.gyro, "rad/s", "gyro"),
+        (ax[0, 1], noise.accel, "m/s^2", "accelerometer"),
+    ):
+        for k, axis in enumerate("xyz"):
+            a.loglog(fit.taus, fit.sigma[:, k], f"C{k}", label=f"{axis}")
+            a.loglog(fit.taus, fit.density[k] / np.sqrt(fit.taus), f"C{k}--", lw=0.8)
+        a.set_xlabel("tau [s]")
+        a.set_ylabel(f"Allan deviation [{unit}]")
+        a.set_title(f"{title}: dashed N / sqrt(tau)")
+        a.legend(fontsize=8)
+    fig.suptitle(f"IMU at rest, {noise.seconds:.1f} s at {noise.rate_hz:.0f} Hz")
+    return _save(fig, out, "allan.png")
+
+
 def fit_page(out: Path, title: str, sections: list[tuple[str, str]], images: list[Path]) -> Path:
     """Write a self-contained HTML page: preformatted sections and the images inline."""
     body = [f"<h1>{html.escape(title)}</h1>"]
