@@ -244,3 +244,20 @@ def test_cli_identify_on_the_real_slice_writes_a_vehicle_simulate_accepts(tmp_pa
         )
         == 0
     )
+
+
+def test_a_bad_pwm_map_table_is_one_line(tmp_path: Path) -> None:
+    from quadctl.vehicle.params import VehicleError, load_pwm_map
+
+    text = (
+        Path(__file__).parent.parent / "src/quadctl/vehicle/presets/crazyflie-nanobench.toml"
+    ).read_text()
+    assert load_pwm_map("crazyflie-nanobench").voltage_exponent > 0
+    assert load_pwm_map("crazyflie") is None  # the shipped preset has none: Foerster's map
+    bad = tmp_path / "v.toml"
+    bad.write_text(text.replace("voltage_exponent = ", "voltage_exponent = 1e9 #"))
+    with pytest.raises(VehicleError, match="voltage_exponent"):
+        load_pwm_map(bad)
+    bad.write_text(text.replace("rotor_scale = [", "rotor_scale = [1.0, "))
+    with pytest.raises(VehicleError, match="rotor_scale"):
+        load_vehicle(bad)

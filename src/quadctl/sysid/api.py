@@ -13,7 +13,7 @@ from quadctl.runtime.outdir import atomic_write, inside, locked, prepare_out_dir
 from quadctl.sysid.flight import SysidError, prepare_flight
 from quadctl.sysid.pwm import pwm_map_of
 from quadctl.sysid.replay import constant_velocity, score_model, table
-from quadctl.vehicle.params import load_vehicle
+from quadctl.vehicle.params import VehicleError, load_vehicle
 
 SENSORS_TEMPLATE = "optitrack-imu"
 """The sensors preset whose other values an identified IMU file keeps."""
@@ -147,9 +147,14 @@ def run_identify(
         "defects": {r.source: [d.detail for d in r.defects] for r in records},
     }
     with locked(out_dir):
-        _write_text(target, text)
-        load_vehicle(target)  # what simulate will do with it: refuse here, not later
         _write_text(inside(out_dir, "fit.json"), json.dumps(fit, indent=2) + "\n")
+        _write_text(target, text)
+        try:
+            load_vehicle(target)  # what simulate will do with it: refuse here, not later
+        except VehicleError as exc:
+            raise SysidError(
+                f"the logs do not determine a valid vehicle (parameters in fit.json): {exc}"
+            ) from None
         preds = fitted_predictions(result, params)
         images = fit_figures(preds, [r.source for r in records], out_dir)
         sections = [
