@@ -78,6 +78,8 @@ LOG_PARAMS = {
     "drag_linear_z",
 }
 DELAYS_SAMPLES = (0, 1, 2, 3)
+MIN_USABLE = 50
+"""Fewest usable samples of a log worth fitting (13 parameters)."""
 GROUND_SETTLE_S = 1.0
 """Without a pose, samples this soon after the motors start count as on the ground [s]."""
 
@@ -144,8 +146,9 @@ def fit_data(record: FlightRecord) -> FitData:
         on = np.all(record.rotor_pwm > 0.0, axis=1)
         started = np.zeros_like(on)
         k = np.flatnonzero(on)
-        if k.size:
-            started[k[0] + int(GROUND_SETTLE_S / dt) :] = True
+        if k.size:  # settling only after a start seen in the log (off, then on)
+            settle = int(GROUND_SETTLE_S / dt) if k[0] > 0 else 0
+            started[k[0] + settle :] = True
         airborne = on & started
         airborne[[0, -1]] = False
         state = PlantState(
@@ -157,8 +160,10 @@ def fit_data(record: FlightRecord) -> FitData:
         )
         accel = None
     use = airborne & ~near
-    if use.sum() < 100:
-        raise SysidError(f"{record.source}: {int(use.sum())} usable samples, at least 100 needed")
+    if use.sum() < MIN_USABLE:
+        raise SysidError(
+            f"{record.source}: {int(use.sum())} usable samples, at least {MIN_USABLE} needed"
+        )
     return FitData(
         source=record.source,
         pwm=record.rotor_pwm,
