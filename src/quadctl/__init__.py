@@ -29,6 +29,9 @@ _API: dict[str, str] = {
     "SimResult": "quadctl.sim.result",
     "build_scenario": "quadctl.sim.scenarios",
     "SCENARIOS": "quadctl.sim.scenarios",
+    "ScenarioType": "quadctl.sim.scenarios",
+    "register_scenario": "quadctl.sim.scenarios",
+    "scenario_names": "quadctl.sim.scenarios",
     "enable_fast_cpu_loops": "quadctl.runtime.xla_flags",
     # controllers: the registry and the record
     "Controller": "quadctl.controllers",

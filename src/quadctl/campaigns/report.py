@@ -31,14 +31,6 @@ from quadctl.sim.assess import DEFAULT_CRITERIA
 from quadctl.sim.result import SimResult
 from quadctl.sim.scenarios import criteria_overrides, scenario_type
 
-_CAPTIONS = {
-    "figure8": "With the position loop closed the inner loop tracks the attitude set-points the "
-    "position law computes: "
-    "the set-point figure and the roll/pitch/yaw rms_deg columns are the thesis's geometric "
-    "set-point "
-    "tracking (4.5.1, Figs. 4.30-4.33), shown for every controller.",
-}
-
 _CSS = """
 body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;margin:2em auto;
   max-width:1150px;color:#222;line-height:1.4}
@@ -274,7 +266,7 @@ def _build_report(spec: CampaignSpec, out: Path, mcap: bool, pool: DrawingPool |
             {
                 "id": sid,
                 "scenario": scenario,
-                "caption": _CAPTIONS.get(scenario, ""),
+                "caption": scenario_type(scenario).caption,
                 "table": _table(header, rows),
                 "claims": _table(ch, claim_rows, "text") if claim_rows else None,
                 "failed": failed,

@@ -306,7 +306,7 @@ def campaign_from_dict(doc: Any, src: str = "campaign") -> CampaignSpec:
     from quadctl.controllers import get_controller
     from quadctl.controllers.gains import gains_from_dict, load_gains
     from quadctl.sim.config import SimConfig
-    from quadctl.sim.scenarios import SCENARIOS
+    from quadctl.sim.scenarios import scenario_names
     from quadctl.vehicle import load_vehicle
 
     if isinstance(doc, dict) and "montecarlo" in doc:  # controllers and runs from the spec
@@ -379,10 +379,10 @@ def campaign_from_dict(doc: Any, src: str = "campaign") -> CampaignSpec:
                 f"{where}.scenario': required key is missing (or give 'reference = "
                 f"{{ file = ... }}')"
             )
-        elif scenario not in SCENARIOS:
+        elif scenario not in scenario_names():
             raise CampaignError(
                 f"{where}.scenario': unknown scenario {quote(scenario)}; "
-                f"known: {', '.join(SCENARIOS)}"
+                f"known: {', '.join(scenario_names())}"
             )
         sid = sd.id or scenario
         if sid in ids:

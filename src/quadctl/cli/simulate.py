@@ -19,7 +19,7 @@ def add_parsers(sub: Any) -> None:
     from quadctl.references.files import KINDS
     from quadctl.references.piecewise import FIT_TOLERANCE_M, FIT_TOLERANCE_RAD
     from quadctl.sim.config import MAX_DELAY, MAX_DURATION, MAX_RATE_HZ, MIN_RATE_HZ, SimConfig
-    from quadctl.sim.scenarios import MAX_AMPLITUDE_DEG, OMEGA_RANGE, SCENARIOS
+    from quadctl.sim.scenarios import MAX_AMPLITUDE_DEG, OMEGA_RANGE, scenario_names
 
     p = sub.add_parser(
         "simulate",
@@ -39,7 +39,7 @@ def add_parsers(sub: Any) -> None:
         "Python file defining a Controller to register (repeatable); see "
         "examples/custom_controller.py",
     )
-    p.add_argument("--scenario", default="figure8", choices=SCENARIOS)
+    p.add_argument("--scenario", default="figure8", choices=scenario_names())
     p.add_argument(
         "--reference",
         default=None,
