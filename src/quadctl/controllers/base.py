@@ -17,44 +17,16 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Callable, NamedTuple
+from typing import Any, Callable
 
+from quadctl.controllers.axes import AXES, AxisPID, TunableGain
+from quadctl.controllers.linearisation import jacobian_pid
 from quadctl.core.errors import QuadctlError
 from quadctl.core.signals import ControlOutput
 
 
 class ControllerError(QuadctlError):
     """Unknown controller name or an invalid controller configuration."""
-
-
-class AxisPID(NamedTuple):
-    """Linearised gains of one axis at hover, per unit inertia (attitude) or mass (position).
-
-    The law acts on the error proportionally and integrally and on the measured rate
-    derivatively (the 2-DOF PID of thesis 3.3): ``kp`` [1/s^2], ``kd`` [1/s], ``ki`` [1/s^3].
-    """
-
-    kp: float
-    kd: float
-    ki: float = 0.0
-
-
-AXES = ("roll", "pitch", "yaw", "x", "y", "z")
-"""The axes a law is linearised and tuned on: attitude (roll, pitch, yaw), position (x, y, z)."""
-
-
-@dataclass(frozen=True)
-class TunableGain:
-    """A gain the tuner may change: its name in the gains type, its unit and its bounds."""
-
-    name: str
-    """Field name in the controller's gains type."""
-    unit: str = "1/s"
-    """Unit of the gain, e.g. ``"1/s"`` or ``"1/s^2"``."""
-    lower: float = 0.01
-    """Smallest value the tuner may pick."""
-    upper: float = 100.0
-    """Largest value the tuner may pick."""
 
 
 Linearise = Callable[[str, Mapping[str, float], Any], AxisPID]
@@ -131,8 +103,6 @@ class Controller:
             raise ControllerError(f"unknown axis '{axis}'; use one of {list(AXES)}")
         if self.linearise is not None:
             return self.linearise(axis, gains, vehicle)
-        from quadctl.controllers.linearisation import jacobian_pid
-
         return jacobian_pid(self, axis, gains, vehicle)
 
     def tunable_names(self) -> tuple[str, ...]:

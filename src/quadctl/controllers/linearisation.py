@@ -21,21 +21,32 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable, Mapping
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 from jax.flatten_util import ravel_pytree
 
-from quadctl.controllers.base import AXES, AxisPID, TunableGain
+from quadctl.controllers.axes import AXES, AxisPID, TunableGain
 from quadctl.core.conventions import GRAVITY
 from quadctl.core.lie import euler_zyx_to_quat_wxyz
-from quadctl.core.signals import Measurement, Reference
+from quadctl.core.signals import ControlOutput, Measurement, Reference
 
 if TYPE_CHECKING:
-    from quadctl.controllers.base import Controller
     from quadctl.vehicle import VehicleParams
+
+
+class Law(Protocol):
+    """What :func:`jacobian_pid` needs of a controller record (``quadctl.Controller``)."""
+
+    gains_type: type
+    """Pytree dataclass of its gains."""
+    init: Callable[[Any, Any], Any]
+    """``init(gains, vehicle) -> state``."""
+    update: Callable[..., ControlOutput]
+    """``update(t, meas, ref, state, gains, vehicle, *, dt, attitude_only) -> ControlOutput``."""
+
 
 LYAPUNOV_PAIRS = {
     "roll": ("a1", "a2"),
@@ -175,7 +186,7 @@ def _inertia_or_mass(axis: str, vehicle: VehicleParams | None) -> float:
 
 
 def jacobian_pid(
-    controller: Controller,
+    controller: Law,
     axis: str,
     gains: Mapping[str, float],
     vehicle: VehicleParams,
@@ -201,7 +212,7 @@ def jacobian_pid(
     controller
         The controller record.
     axis
-        One of :data:`quadctl.controllers.base.AXES`.
+        One of :data:`quadctl.controllers.axes.AXES`.
     gains
         Gain name -> value over the gains type's fields.
     vehicle
@@ -240,7 +251,7 @@ def jacobian_pid(
 
 
 @functools.lru_cache(maxsize=32)
-def _trim_jacobians(controller: Controller, dt: float) -> Callable[..., tuple[jax.Array, ...]]:
+def _trim_jacobians(controller: Law, dt: float) -> Callable[..., tuple[jax.Array, ...]]:
     """Jitted ``(gains, vehicle) -> (dW/dx, d eta_d/dx, dW/dx via the state / dt, idem)``."""
 
     def jacobians(g: Any, vehicle: VehicleParams) -> tuple[jax.Array, ...]:  # noqa: ANN401
