@@ -70,6 +70,16 @@ def test_simulate_flies_four_waypoints_and_writes_mcap_and_view(tmp_path, capsys
         ),
         ("t,x,y\n0,0,0\n", "waypoints", r"bad\.csv:1: missing column\(s\) z"),
         ("t,x,y,z\n0,0,0,-1\n0.1,inf,0,-1\n", "samples", r"bad\.csv:3: column 'x': inf"),
+        (  # a 128 KiB field: over the csv module's limit, once an internal error (exit 1)
+            "t,x,y,z\n0,0,0,-1\n1," + "0" * 128 * 1024 + ",0,-1\n",
+            "waypoints",
+            r"bad\.csv:3: 131079 characters, more than the 1000",
+        ),
+        (  # finite numbers, but the trajectory through them is not, from its first time
+            "t,x,y,z\n0,0,0,-1\n1e-300,1,0,-1\n",
+            "waypoints",
+            r"bad\.csv:2: the trajectory is not finite at t = 0 s",
+        ),
     ],
 )
 def test_bad_reference_file_is_one_line_error(tmp_path, capsys, text, kind, match):
@@ -89,3 +99,12 @@ def test_bad_reference_file_is_one_line_error(tmp_path, capsys, text, kind, matc
     assert rc == 2 and len(err.strip().splitlines()) == 1
     assert re.search(match, err)
     assert not (tmp_path / "o").exists()
+
+
+def test_a_reference_csv_with_a_byte_order_mark_flies(tmp_path, capsys):
+    marked = tmp_path / "marked.csv"
+    marked.write_bytes(b"\xef\xbb\xbft,x,y,z\n0,0,0,-2\n0.3,0.1,0,-2\n")
+    out = tmp_path / "o"
+    rc = main(["simulate", "--reference", str(marked), "--duration", "0.3", "--out", str(out)])
+    assert rc == 0, capsys.readouterr().err
+    assert json.loads((out / "metrics.json").read_text())["reference"]["n_points"] == 2

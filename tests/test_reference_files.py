@@ -246,5 +246,76 @@ def test_bad_files_get_one_error_naming_file_and_line(tmp_path, name, text, kind
 
 
 def test_missing_file_is_a_clear_error(tmp_path):
-    with pytest.raises(ReferenceFileError, match="does not exist"):
+    with pytest.raises(ReferenceFileError, match=r"reference file .*nope\.csv not found"):
         load_reference(tmp_path / "nope.csv")
+
+
+def test_a_byte_order_mark_is_accepted_as_the_toml_loaders_accept_it(tmp_path):
+    body = "t,x,y,z,yaw_deg\n0,0,0,-1,0\n2,1,0,-1.5,30\n"
+    plain = load_reference(_write(tmp_path, "plain.csv", body))
+    marked = tmp_path / "marked.csv"
+    marked.write_bytes(b"\xef\xbb\xbf" + body.encode())
+    with_bom = load_reference(marked)
+    np.testing.assert_array_equal(
+        np.asarray(with_bom.reference.coeffs), np.asarray(plain.reference.coeffs)
+    )
+    toml = tmp_path / "marked.toml"
+    toml.write_bytes(b"\xef\xbb\xbf" + b"[[waypoint]]\nt = 0\nposition = [0, 0, -1]\n" * 2)
+    with pytest.raises(ReferenceFileError, match=r"marked\.toml:4: time 0 s is not after"):
+        load_reference(toml)  # read past the mark: the defect is the second waypoint's time
+
+
+@pytest.mark.parametrize(
+    "text, kind, match",
+    [
+        # the csv module's own limit (131072 characters) would give a foreign csv.Error
+        (
+            "t,x,y,z\n0,0,0,-1\n1," + "1" * 131_072 + ",0,-1\n",
+            "waypoints",
+            r"big\.csv:3: 131079 characters, more than the 1000",
+        ),
+        # one point 1e-300 s after the other: the septic's coefficients overflow at t = 0
+        (
+            "t,x,y,z\n0,0,0,-1\n1e-300,1,0,-1\n",
+            "waypoints",
+            r"big\.csv:2: the trajectory is not finite at t = 0 s",
+        ),
+        # a denormal segment makes the minimum-snap system singular
+        (
+            "t,x,y,z\n0,0,0,-1\n1e-310,1,0,-1\n2,1,0,-1\n",
+            "waypoints",
+            r"big\.csv: no trajectory fits these waypoints",
+        ),
+        # samples 1e-3 s apart swinging by 1e300 m: beyond the spline and the distance bound
+        (
+            "t,x,y,z\n" + "".join(f"{i * 1e-3},{(-1) ** i * 1e300},0,-1\n" for i in range(10)),
+            "samples",
+            r"big\.csv:2: point \[1e\+300, 0.0, -1.0\] m is farther than 100000 m",
+        ),
+        (
+            "t,x,y,z\n" + "".join(f"{i},0,0,-1\n" for i in range(10_001)),
+            "waypoints",
+            r"big\.csv: 10001 waypoints, more than the 10000 allowed",
+        ),
+    ],
+)
+def test_hostile_csvs_are_one_error_not_a_foreign_exception(tmp_path, text, kind, match):
+    with pytest.raises(ReferenceFileError, match=match):
+        load_reference(_write(tmp_path, "big.csv", text), kind)
+
+
+def test_a_million_waypoints_are_refused_at_once(tmp_path):
+    import time
+
+    rows = "".join(f"{i},0,0,-1\n" for i in range(1_000_000))
+    for name, text in (
+        ("m.csv", "t,x,y,z\n" + rows),  # 11 MB: over the size bound
+        ("m.txt", "t,x,y,z\n" + rows[:7_000_000]),  # under it: over the point bound
+    ):
+        start = time.perf_counter()
+        with pytest.raises(ReferenceFileError, match="more than the"):
+            load_reference(_write(tmp_path, name, text))
+        assert time.perf_counter() - start < 5.0  # refused before any solve
+    toml = "".join(f"[[waypoint]]\nt = {i}\nposition = [0, 0, -1]\n" for i in range(10_001))
+    with pytest.raises(ReferenceFileError, match="10001 waypoints, more than the 10000"):
+        load_reference(_write(tmp_path, "m.toml", toml))

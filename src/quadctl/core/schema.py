@@ -80,14 +80,22 @@ def path_exists(path: str | os.PathLike) -> bool:
     return True
 
 
-def read_text(path: str | os.PathLike, error: type[QuadctlError], what: str) -> tuple[str, str]:
+def read_text(
+    path: str | os.PathLike,
+    error: type[QuadctlError],
+    what: str,
+    limit: int = MAX_FILE_BYTES,
+) -> tuple[str, str]:
     """Read a user file as UTF-8 text; returns ``(text, name for messages)``.
+
+    A byte-order mark is dropped. ``limit`` is the largest size read [bytes] (default
+    :data:`MAX_FILE_BYTES`).
 
     Raises
     ------
     error
         If the path holds a NUL byte, is too long, does not exist, is not a regular file,
-        is larger than :data:`MAX_FILE_BYTES`, cannot be read, or is not UTF-8.
+        is larger than ``limit``, cannot be read, or is not UTF-8.
     """
     src = display_path(path)
     try:
@@ -101,12 +109,12 @@ def read_text(path: str | os.PathLike, error: type[QuadctlError], what: str) -> 
     if not stat.S_ISREG(info.st_mode):
         kind = "a folder" if stat.S_ISDIR(info.st_mode) else "not a regular file"
         raise error(f"{what} file {src}: is {kind}")
-    if info.st_size > MAX_FILE_BYTES:
-        raise error(
-            f"{what} file {src}: {info.st_size} bytes, more than the {MAX_FILE_BYTES} allowed"
-        )
+    if info.st_size > limit:
+        raise error(f"{what} file {src}: {info.st_size} bytes, more than the {limit} allowed")
     try:
         data = Path(path).read_bytes()
+        if len(data) > limit:  # it grew since the stat
+            raise error(f"{what} file {src}: more than the {limit} bytes allowed")
     except OSError as exc:
         raise error(f"{what} file {src}: cannot read it ({exc.strerror or exc})") from None
     try:

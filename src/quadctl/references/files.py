@@ -21,9 +21,12 @@ leaves the velocity free inside and at rest at both ends. TOML waypoints::
     yaw_deg = 0.0              # or yaw [rad]; optional
     velocity = [0.0, 0.0, 0.0] # optional
 
-Every defect (missing or unknown column, a value that is not a finite number, time not
-strictly increasing, a point below the ground, too few points) raises one
-:class:`ReferenceFileError` naming the file and the line.
+The file is read as :mod:`quadctl.core.schema` reads every user file (a regular file of at
+most :data:`MAX_FILE_BYTES`, UTF-8 with or without a byte-order mark). Every defect (missing
+or unknown column, a line over :data:`MAX_LINE_CHARS`, a value that is not a finite number,
+time not strictly increasing, a point below the ground or over :data:`MAX_DISTANCE_M` out,
+too few points or more than :data:`MAX_POINTS`, a trajectory that float64 cannot hold)
+raises one :class:`ReferenceFileError` naming the file and the line.
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ import io
 import math
 import re
 import tomllib
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -40,20 +44,29 @@ from typing import Any
 import numpy as np
 
 from quadctl.core.errors import QuadctlError
+from quadctl.core.schema import read_text
 from quadctl.references.piecewise import (
     FIT_TOLERANCE_M,
     FIT_TOLERANCE_RAD,
     SMOOTHING_DEGREE,
     FitReport,
     PiecewisePolynomial,
+    evaluate,
     minimum_snap,
     smoothing_spline,
 )
 
 KINDS = ("waypoints", "samples")
 """What a reference file holds: waypoints (minimum snap) or samples (smoothing spline)."""
-MAX_FILE_BYTES = 64 * 1024 * 1024
+MAX_FILE_BYTES = 8 * 1024 * 1024
 """Largest reference file read [bytes]."""
+MAX_POINTS = 10_000
+"""Most waypoints or samples of one file: the minimum-snap solve takes about 0.5 ms per
+waypoint and the smoothing spline about as much per sample (thin a longer log first)."""
+MAX_DISTANCE_M = 1.0e5
+"""Largest |x|, |y|, |z| of a point [m] (100 km: any quadrotor flight fits)."""
+MAX_LINE_CHARS = 1000
+"""Longest line of a reference CSV [characters] (a row of eight numbers needs far fewer)."""
 MIN_POINTS = {"waypoints": 2, "samples": SMOOTHING_DEGREE + 3}
 """Fewest points of each kind (two waypoints make one segment; a quintic spline needs more
 samples than its order to smooth anything)."""
@@ -129,6 +142,14 @@ def _number(path: Path, line: int, col: str, text: str, allow_empty: bool = Fals
     return v
 
 
+def _cells(path: Path, line: int, raw: str) -> list[str]:
+    """Return the comma-separated cells of one CSV line (quotes allowed); refuse a bad one."""
+    try:
+        return next(csv.reader(io.StringIO(raw)), [])
+    except csv.Error as exc:
+        raise _err(path, line, f"not a CSV row ({exc})") from None
+
+
 def _read_csv(path: Path, text: str, kind: str) -> tuple[list[int], dict[str, list[float]]]:
     """Rows of a reference CSV as columns; returns (line number of each row, columns)."""
     lines = [
@@ -138,8 +159,17 @@ def _read_csv(path: Path, text: str, kind: str) -> tuple[list[int], dict[str, li
     ]
     if not lines:
         raise _err(path, None, "is empty (expected a header line t,x,y,z[,yaw|yaw_deg]...)")
+    if len(lines) - 1 > MAX_POINTS:
+        raise _err(
+            path, None, f"{len(lines) - 1} {kind}, more than the {MAX_POINTS} allowed (thin them)"
+        )
+    for line, raw in lines:
+        if len(raw) > MAX_LINE_CHARS:
+            raise _err(
+                path, line, f"{len(raw)} characters, more than the {MAX_LINE_CHARS} a row may have"
+            )
     header_line, header = lines[0]
-    names = [_column_name(c) for c in next(csv.reader(io.StringIO(header)))]
+    names = [_column_name(c) for c in _cells(path, header_line, header)]
     allowed = _REQUIRED + _OPTIONAL[kind]
     for n in names:
         if n not in allowed:
@@ -163,7 +193,7 @@ def _read_csv(path: Path, text: str, kind: str) -> tuple[list[int], dict[str, li
     cols: dict[str, list[float]] = {n: [] for n in names}
     line_numbers = []
     for line, raw in lines[1:]:
-        cells = next(csv.reader(io.StringIO(raw)))
+        cells = _cells(path, line, raw)
         if len(cells) != len(names):
             raise _err(path, line, f"{len(cells)} values for {len(names)} columns")
         row = {
@@ -194,6 +224,8 @@ def _read_toml(path: Path, text: str) -> tuple[list[int], dict[str, list[float]]
         raise _err(
             path, None, "expected [[waypoint]] tables with t, position[, yaw | yaw_deg][, velocity]"
         )
+    if len(wps) > MAX_POINTS:
+        raise _err(path, None, f"{len(wps)} waypoints, more than the {MAX_POINTS} allowed")
     headers = [
         i + 1
         for i, ln in enumerate(text.splitlines())
@@ -278,14 +310,7 @@ def load_reference(
     for name, v in (("tolerance_m", tolerance_m), ("tolerance_rad", tolerance_rad)):
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
             raise ReferenceFileError(f"reference {name} must be a finite number >= 0, got {v!r}")
-    try:
-        if not path.is_file():
-            raise _err(path, None, "does not exist or is not a regular file")
-        if path.stat().st_size > MAX_FILE_BYTES:
-            raise _err(path, None, f"is larger than {MAX_FILE_BYTES // 2**20} MiB")
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise _err(path, None, f"cannot be read: {exc}") from None
+    text, _ = read_text(path, ReferenceFileError, "reference", limit=MAX_FILE_BYTES)
     suffix = path.suffix.lower()
     if suffix == ".toml":
         if kind != "waypoints":
@@ -309,6 +334,12 @@ def load_reference(
                 path, lines[i], f"time {t[i]:g} s is not after the previous point's {t[i - 1]:g} s"
             )
     pos = np.stack([np.asarray(cols[c]) for c in "xyz"], axis=1)
+    far = np.nonzero(np.any(np.abs(pos) > MAX_DISTANCE_M, axis=1))[0]
+    if far.size:
+        i = int(far[0])
+        raise _err(
+            path, lines[i], f"point {pos[i].tolist()} m is farther than {MAX_DISTANCE_M:g} m out"
+        )
     below = np.nonzero(pos[:, 2] > 0.0)[0]
     if below.size:
         i = int(below[0])
@@ -321,14 +352,75 @@ def load_reference(
         yaw = np.radians(np.asarray(cols["yaw_deg"]))
     else:
         yaw = np.asarray(cols.get("yaw", np.zeros(n)), dtype=float)
+    vel = (
+        np.stack([np.asarray(cols[c]) for c in ("vx", "vy", "vz")], axis=1)
+        if "vx" in cols
+        else None
+    )
+    ref, fit = _fit(path, kind, t, pos, yaw, vel, tolerance_m, tolerance_rad)
+    _check_finite(path, ref, t, lines)
     if kind == "waypoints":
-        vel = (
-            np.stack([np.asarray(cols[c]) for c in ("vx", "vy", "vz")], axis=1)
-            if "vx" in cols
-            else None
-        )
-        ref = minimum_snap(t, pos, yaw=yaw, velocities=vel)
         return LoadedReference(ref, kind, path, t, pos, yaw)
-    ref, fit = smoothing_spline(t, pos, yaw, tolerance_m=tolerance_m, tolerance_rad=tolerance_rad)
     settings = {"tolerance_m": tolerance_m, "tolerance_rad": tolerance_rad}
     return LoadedReference(ref, kind, path, t, pos, np.unwrap(yaw), fit=fit, settings=settings)
+
+
+def _fit(
+    path: Path,
+    kind: str,
+    t: np.ndarray,
+    pos: np.ndarray,
+    yaw: np.ndarray,
+    vel: np.ndarray | None,
+    tolerance_m: float,
+    tolerance_rad: float,
+) -> tuple[PiecewisePolynomial, FitReport | None]:
+    """Fit the minimum-snap trajectory through waypoints, or the smoothing spline of samples.
+
+    Times [s] (N,), positions NED [m] (N, 3), yaw [rad] (N,), waypoint velocities [m/s]
+    (N, 3) or None; a solver that fails on the points (times too close together for
+    float64, values too large) raises one :class:`ReferenceFileError`.
+    """
+    try:
+        with warnings.catch_warnings():  # overflow is reported below, as one error
+            warnings.simplefilter("ignore", RuntimeWarning)
+            if kind == "waypoints":
+                return minimum_snap(t, pos, yaw=yaw, velocities=vel), None
+            return smoothing_spline(
+                t, pos, yaw, tolerance_m=tolerance_m, tolerance_rad=tolerance_rad
+            )
+    except (RuntimeError, ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+        raise _err(
+            path,
+            None,
+            f"no trajectory fits these {kind} ({_one_line(exc)}): times too close together or "
+            f"values too large for float64?",
+        ) from None
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text if len(text) <= 120 else text[:120] + "..."
+
+
+def _check_finite(path: Path, ref: PiecewisePolynomial, t: np.ndarray, lines: list[int]) -> None:
+    """Refuse a trajectory whose position, yaw or derivatives are not finite at a break.
+
+    ``t`` are the points' times [s], ``lines`` their line numbers (the message names the
+    line of the point at or before the first bad break).
+    """
+    breaks = np.asarray(ref.breaks)
+    with np.errstate(all="ignore"):
+        ok = np.isfinite(np.asarray(ref.coeffs)).all(axis=(0, 2, 3))  # per segment
+        values = evaluate(ref, breaks)  # (B, derivatives, 4) at every break
+    ok = np.append(ok, True) & np.isfinite(values).all(axis=(1, 2))
+    if ok.all():
+        return
+    k = int(np.argmin(ok))
+    i = max(0, int(np.searchsorted(t, breaks[k], side="right")) - 1)
+    raise _err(
+        path,
+        lines[i] if i < len(lines) else None,
+        f"the trajectory is not finite at t = {breaks[k]:g} s (times too close together or "
+        f"values too large for float64)",
+    )
