@@ -189,7 +189,7 @@ def run_simulate(args: argparse.Namespace) -> int:
     from quadctl.controllers import get_controller
     from quadctl.controllers.gains import load_gains
     from quadctl.controllers.plugins import load_plugins
-    from quadctl.runtime.outdir import prepare_out_dir
+    from quadctl.runtime.outdir import atomic_write_text, prepare_out_dir
     from quadctl.sim.api import simulate
     from quadctl.sim.config import SimConfig, check_work
     from quadctl.sim.metrics import format_metrics, json_safe, scenario_metrics
@@ -245,8 +245,9 @@ def run_simulate(args: argparse.Namespace) -> int:
     metrics = scenario_metrics(res, sc)
     if args.reference is not None:
         metrics["reference"] = {k: v for k, v in sc.params.items() if k != "waypoints"}
-    (out / "metrics.json").write_text(
-        json.dumps(json_safe(metrics), indent=2, allow_nan=False, default=str)
+    atomic_write_text(
+        out / "metrics.json",
+        json.dumps(json_safe(metrics), indent=2, allow_nan=False, default=str),
     )
     plots = plot_run(res, out, float(vehicle.max_rotor_speed))
     from quadctl.sim.view3d import write_view

@@ -207,7 +207,7 @@ def tune_command(args: argparse.Namespace) -> int:
         if args.weights is not None
         else {ax: default_w for ax in axes}
     )
-    from quadctl.runtime.outdir import prepare_out_dir
+    from quadctl.runtime.outdir import atomic_write_text, prepare_out_dir
 
     out = prepare_out_dir(args.out)  # before the tuning: a bad folder fails at once
     vehicle = _vehicle(args.vehicle)
@@ -248,7 +248,7 @@ def tune_command(args: argparse.Namespace) -> int:
         f"quadctl tune: structured H-inf ({args.loop} loop, axes {', '.join(axes)}; "
         f"{lt.axes[axes[0]].weights.source}; delay {delay:g} s); other gains from {base_src}",
     )
-    (out / "report.txt").write_text(text + "\n")
+    atomic_write_text(out / "report.txt", text + "\n")
     print(text)
     print(f"\nwrote {out / 'gains.toml'}, {out / 'report.txt'} and "
           f"{', '.join(str(out / f'{ax}_sigma.png') for ax in axes)}")  # fmt: skip
@@ -430,7 +430,7 @@ def _tune_sim(args: argparse.Namespace) -> int:
             weights.update({a: per_axis[a] for a in lp_axes})
         else:
             weights.update({a: w for a in lp_axes})
-    from quadctl.runtime.outdir import prepare_out_dir
+    from quadctl.runtime.outdir import atomic_write_text, prepare_out_dir
 
     out = prepare_out_dir(args.out)  # before the tuning: a bad folder fails at once
     results = tune_sampled_controller(
@@ -452,7 +452,7 @@ def _tune_sim(args: argparse.Namespace) -> int:
         f"{', '.join(r.axis for r in results)}; other gains from {base_src}"
     )
     write_gains(out / "gains.toml", ctrl.name, tuned, source, header=header)
-    (out / "report.txt").write_text(summary + "\n")
+    atomic_write_text(out / "report.txt", summary + "\n")
     print(summary)
     print(f"\nwrote {out / 'gains.toml'} and {out / 'report.txt'}")
     return 0

@@ -69,7 +69,7 @@ def trajectory_command(args: argparse.Namespace) -> int:
     from quadctl.controllers import get_controller
     from quadctl.controllers.gains import gains_to_dict, load_gains, write_gains
     from quadctl.controllers.plugins import load_plugins
-    from quadctl.runtime.outdir import prepare_out_dir
+    from quadctl.runtime.outdir import atomic_write_text, prepare_out_dir
     from quadctl.sim.config import SimConfig
     from quadctl.tuning.trajectory import MarginLimits, scenario_cases, tune_trajectory
     from quadctl.vehicle import load_vehicle
@@ -150,7 +150,7 @@ def trajectory_command(args: argparse.Namespace) -> int:
     text = "\n".join(lines)
     source = f"{cmd}; {summary}".replace('"', "'")
     write_gains(out / "gains.toml", ctrl.name, gains_to_dict(r.gains), source)
-    (out / "report.txt").write_text(text + "\n")
+    atomic_write_text(out / "report.txt", text + "\n")
     print(text)
     print(f"\nwrote {out / 'gains.toml'} and {out / 'report.txt'}")
     return 0

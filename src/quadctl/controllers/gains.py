@@ -25,6 +25,7 @@ from pydantic import BaseModel, Field, StringConstraints, create_model
 from quadctl.core.errors import QuadctlError
 from quadctl.core.pytree import pytree_dataclass
 from quadctl.core.schema import FileModel, ShortText, quote, read_toml, validate
+from quadctl.runtime.outdir import atomic_write_text
 
 
 class GainsError(QuadctlError):
@@ -382,4 +383,4 @@ def write_gains(
     lines = [f"# {h}".rstrip() for h in header or []]
     lines += [f'controller = "{controller}"', f'source = "{source}"', "", "[gains]"]
     lines += [f"{k} = {float(v)!r}" for k, v in gains.items()]
-    Path(path).write_text("\n".join(lines) + "\n")
+    atomic_write_text(Path(path), "\n".join(lines) + "\n")  # never through a planted link

@@ -83,6 +83,9 @@ def current_umask() -> int:
 def atomic_write(path: Path, writer: Any) -> None:
     """Write through a temporary file in the same folder, then rename (no torn files).
 
+    The rename replaces whatever is at ``path``, a symbolic link included: a link planted
+    there is never written through (its target is left as it was).
+
     The file gets the permissions an ordinary ``open()`` would give (0666 less the umask),
     not the 0600 of the temporary file.
     """
@@ -97,6 +100,23 @@ def atomic_write(path: Path, writer: Any) -> None:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def atomic_write_text(path: Path, text: str) -> Path:
+    """Write ``text`` as UTF-8 to ``path`` through :func:`atomic_write`; returns ``path``."""
+    atomic_write(path, lambda fh: fh.write(text.encode("utf-8")))
+    return path
+
+
+def save_figure(fig: Any, path: Path, dpi: float) -> Path:
+    """Render a matplotlib figure into ``path`` through :func:`atomic_write`; returns ``path``.
+
+    The format is the file's suffix (``.png``, ``.pdf``, ``.svg``), the resolution ``dpi``
+    [dots per inch]. A link planted at ``path`` is replaced, never written through.
+    """
+    fmt = path.suffix.lstrip(".").lower() or "png"
+    atomic_write(path, lambda fh: fig.savefig(fh, format=fmt, dpi=dpi))
+    return path
 
 
 _HELD: dict[str, int] = {}

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from quadctl.core.status import Status
+from quadctl.runtime.outdir import save_figure
 
 _AXIS_COLOURS = ("tab:blue", "tab:orange", "tab:green")
 
@@ -117,7 +118,7 @@ def plot_attitude(result: Any, path: Path) -> Path:
     axes[-1].set_xlabel("time [s]")
     axes[0].set_title(_title(result, "attitude"), fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -158,7 +159,7 @@ def plot_errors(result: Any, path: Path) -> Path:
             _mark_event(ax, result)
         a1.set_title(_title(result, "tracking errors"), fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -185,7 +186,7 @@ def plot_trajectory(result: Any, path: Path) -> Path:
     _mark_event(a2, result)
     a2.set_title(_title(result, "altitude"), fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -204,7 +205,7 @@ def plot_position(result: Any, path: Path) -> Path:
     axes[-1].set_xlabel("time [s]")
     axes[0].set_title(_title(result, "position"), fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -225,7 +226,7 @@ def plot_rotors(result: Any, path: Path, max_rotor_speed: float | None = None) -
     ax.legend(fontsize=8, ncol=5, loc="lower right")
     ax.set_title(_title(result, "rotor speeds (red shade: mixer saturated)"), fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -304,7 +305,7 @@ class _RunPageFigure:
             ax.relim(visible_only=True)
             ax.autoscale_view()
         self.title.set_text(_title(result, "tracking errors"))
-        self.fig.savefig(path, dpi=dpi)
+        save_figure(self.fig, path, dpi=dpi)
         return path
 
 

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from quadctl.runtime.outdir import save_figure
 from quadctl.tuning.loops import Loop
 from quadctl.tuning.norms import log_grid
 from quadctl.tuning.weights import WeightSet
@@ -123,6 +124,6 @@ def plot_sigma(
     fig.suptitle(title, fontsize=11)
     fig.tight_layout()
     p = Path(path)
-    fig.savefig(p, dpi=110)
+    save_figure(fig, p, dpi=110)
     plt.close(fig)
     return p

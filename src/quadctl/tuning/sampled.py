@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from quadctl.runtime.outdir import save_figure
 from quadctl.sim.config import SimConfig
 from quadctl.tuning.linearise import LinearLoop, linearise
 from quadctl.tuning.metrics import Margins, margins
@@ -495,7 +496,7 @@ def plot_axes(lin: LinearLoop, loop: str, out_dir: Any, title: str) -> list[Any]
     ax_m.set_title(f"{title}: loop gains, {loop} loop")
     fig.tight_layout()
     paths.append(out / f"{loop}_bode.png")
-    fig.savefig(paths[-1], dpi=110)
+    save_figure(fig, paths[-1], dpi=110)
     circle = np.exp(1j * np.linspace(0, 2 * np.pi, 200))
     ax_n.plot(circle.real, circle.imag, color="0.7", lw=0.6)
     ax_n.plot([-1], [0], "k+", ms=12)
@@ -508,7 +509,7 @@ def plot_axes(lin: LinearLoop, loop: str, out_dir: Any, title: str) -> list[Any]
     ax_n.set_title(f"{title}: Nyquist, {loop} loop")
     figq.tight_layout()
     paths.append(out / f"{loop}_nyquist.png")
-    figq.savefig(paths[-1], dpi=110)
+    save_figure(figq, paths[-1], dpi=110)
     figs, ax_s = plt.subplots(figsize=(8, 5))
     sv_s = np.linalg.svd(s_mimo, compute_uv=False)
     sv_t = np.linalg.svd(np.eye(len(chans))[None] - s_mimo, compute_uv=False)
@@ -521,7 +522,7 @@ def plot_axes(lin: LinearLoop, loop: str, out_dir: Any, title: str) -> list[Any]
     ax_s.set_title(f"{title}: MIMO input sensitivities ({', '.join(chans)}), {loop} loop")
     figs.tight_layout()
     paths.append(out / f"{loop}_sigma.png")
-    figs.savefig(paths[-1], dpi=110)
+    save_figure(figs, paths[-1], dpi=110)
     for f in (fig, figq, figs):
         plt.close(f)
     return paths
