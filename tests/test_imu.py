@@ -76,7 +76,9 @@ def test_sensors_file_validation():
     )
     with pytest.raises(SensorError, match="unknown key"):
         sensors_from_dict({"gyro_nose": 1.0}, 1e-3)
-    with pytest.raises(SensorError, match=">= 0"):
+    with pytest.raises(
+        SensorError, match="gyro_noise.: Input should be greater than or equal to 0"
+    ):
         sensors_from_dict({"gyro_noise": -1.0}, 1e-3)
     with pytest.raises(SensorError, match="multiple"):
         sensors_from_dict({"mocap_rate_hz": 300.0}, 1e-3)
@@ -127,3 +129,25 @@ def test_scale_factors_and_biases_drawn_once_and_applied():
             one["gyro_bias"]
         )
         np.testing.assert_allclose(np.asarray(meas.omega_B), expected, rtol=0, atol=1e-15)
+
+
+def test_sensors_files_are_read_as_every_user_file(tmp_path):
+    from quadctl.core.schema import MAX_FILE_BYTES
+
+    text = 'gyro_noise = 0.002\nattitude = "complementary"\n'
+    marked = tmp_path / "bom.toml"
+    marked.write_bytes(b"\xef\xbb\xbf" + text.encode())
+    m = load_sensors(marked)
+    assert float(m.gyro_noise) == 0.002 and m.attitude == "complementary"
+    for name, data, match in (
+        ("latin1.toml", (text + "# caf\xe9\n").encode("latin-1"), "not UTF-8"),
+        ("huge.toml", b"#" * (MAX_FILE_BYTES + 1), "more than the 1000000 allowed"),
+        ("bad.toml", b"gyro_noise = \n", "not valid TOML"),
+    ):
+        (tmp_path / name).write_bytes(data)
+        with pytest.raises(SensorError, match=match):
+            load_sensors(tmp_path / name)
+    with pytest.raises(SensorError, match="is a folder"):
+        load_sensors(tmp_path)
+    with pytest.raises(SensorError, match="neither a preset"):
+        load_sensors(tmp_path / "nope.toml")

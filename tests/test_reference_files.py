@@ -227,8 +227,27 @@ def test_csv_and_toml_waypoints_give_the_same_trajectory(tmp_path):
             "[[waypoint]]\nt = 0\nposition = [0, 0, -1]\n\n"
             "[[waypoint]]\nt = 1\nposition = [0, 0]\n",
             "waypoints",
-            r"j\.toml:5: 'position' must be a list of 3",
+            r"j\.toml:5: key 'position': List should have at least 3 items",
         ),
+        (
+            "j2.toml",
+            "[[waypoint]]\nt = nan\nposition = [0, 0, -1]\n",
+            "waypoints",
+            r"j2\.toml:1: key 't': Input should be a finite number",
+        ),
+        (
+            "j3.toml",
+            "[[waypoint]]\nt = 0\nposition = [0, 0, -1]\nyaw = 0\nyaw_deg = 0\nspeed = 1\n",
+            "waypoints",
+            r"j3\.toml:1: key 'speed': unknown key",
+        ),
+        (
+            "j4.toml",
+            "[[waypoint]]\nt = 0\nposition = [0, 0, -1]\nyaw = 0\nyaw_deg = 0\n",
+            "waypoints",
+            r"j4\.toml:1: key '\(document\)': give yaw \[rad\] or yaw_deg \[deg\], not both",
+        ),
+        ("j5.toml", "waypoint = [1, 2]\n", "waypoints", r"j5\.toml: key 'waypoint\[0\]'"),
         (
             "k.toml",
             "[[waypoint]]\nt = 0\nposition = [0, 0, -1]\n"

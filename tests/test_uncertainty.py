@@ -69,3 +69,45 @@ def test_apply_scales_all_elements(flyart):
 def test_bad_distributions(name, d, match):
     with pytest.raises(UncertaintyError, match=match):
         distribution_from_dict(name, d)
+
+
+@pytest.mark.parametrize(
+    "table, match",
+    [
+        (  # a key the kind does not take (a uniform has no mean)
+            {"mass": {"dist": "uniform", "low": 0, "high": 1, "mean": 3}},
+            r"spec: key 'mass\.mean': unknown key",
+        ),
+        ({"mass": {"dist": "normal", "mean": 0}}, r"spec: key 'mass\.std': required key"),
+        ({"mass": {"dist": "uniform", "low": 0, "high": True}}, r"key 'mass\.high'"),
+        ({"inertia": {"dist": "normal", "mean": 0, "std": 0.2, "relative": True}}, "-100 %"),
+        ({"K_T": 0.5}, r"key 'K_T': Input should be a valid dictionary"),
+        ({"mass_x": {}}, r"spec: cannot draw 'mass_x'"),
+    ],
+)
+def test_uncertainty_tables_go_through_the_schema(table, match):
+    from quadctl.sim.uncertainty import uncertainty_from_dict
+
+    with pytest.raises(UncertaintyError, match=match):
+        uncertainty_from_dict(table, "spec")
+
+
+def test_uncertainty_table_gives_the_distributions():
+    from quadctl.sim.uncertainty import Distribution, uncertainty_from_dict
+
+    got = uncertainty_from_dict(
+        {
+            "mass": {"dist": "uniform", "low": -0.2, "high": 0.2, "relative": True},
+            "sensor_delay": {
+                "dist": "truncnormal",
+                "mean": 0.01,
+                "std": 0.005,
+                "low": 0.0,
+                "high": 0.03,
+            },
+        }
+    )
+    assert got == {
+        "mass": Distribution("uniform", low=-0.2, high=0.2, relative=True),
+        "sensor_delay": Distribution("truncnormal", low=0.0, high=0.03, mean=0.01, std=0.005),
+    }

@@ -1,22 +1,30 @@
 """``quadctl tune`` and ``quadctl analyze``: registered on the main CLI's sub-parsers.
 
-Option values are validated here (not by argparse ``choices``) so that every bad input
-raises :class:`~quadctl.tuning.errors.TuningError` with a one-line message, which the main
-CLI prints and turns into exit status 2.
+Option values are parsed by argparse (``choices`` and the typed options of
+:mod:`quadctl.cli.options`); what depends on several options or on the registry (an axis of
+the chosen loop, a tunable controller) is checked here. Every bad input gives one line and
+exit status 2 (a :class:`~quadctl.cli.options.UsageError` or a
+:class:`~quadctl.tuning.errors.TuningError`).
 """
 
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 
-from quadctl.cli.options import add_plugin, integer
+from quadctl.cli.options import add_plugin, integer, number, text
+from quadctl.controllers.axes import AXES
 from quadctl.core.errors import QuadctlError
 from quadctl.tuning.errors import TuningError
 from quadctl.tuning.loops import THESIS_DELAY
 
 _LOOPS = {"attitude": ("roll", "pitch", "yaw"), "position": ("x", "y", "z")}
+MODELS = ("thesis", "sim")
+"""Values of ``--model``: the thesis's continuous-time model or the linearised simulated loop."""
+INNER = ("unit", "cascade")
+"""Values of ``tune --inner``: the x/y tuning model's inner loop."""
+MAX_DELAY_S = 1.0
+"""Largest ``--delay`` [s] (:func:`quadctl.tuning.design.check_delay` holds the same bound)."""
 
 
 def add_parsers(subparsers: argparse._SubParsersAction) -> None:
@@ -34,13 +42,14 @@ def add_parsers(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--controller",
         required=True,
+        type=text(64),
         help="a controller with tunable gains (see `quadctl controllers`)",
     )
     p.add_argument(
-        "--loop", default=None,
+        "--loop", default=None, choices=(*_LOOPS, "all"),
         help="attitude (the default of --model thesis) | position | all (--model sim; its default)",
     )  # fmt: skip
-    p.add_argument("--axis", default=None, help="roll|pitch|yaw or x|y|z (default: all)")
+    p.add_argument("--axis", default=None, choices=AXES, help="one axis (default: all)")
     p.add_argument(
         "--weights", default=None, metavar="FILE", help="TOML weights file (docs/tuning.md)"
     )
@@ -48,13 +57,14 @@ def add_parsers(subparsers: argparse._SubParsersAction) -> None:
         "--delay",
         default=None,
         metavar="S",
+        type=number(0.0, MAX_DELAY_S, unit="s"),
         help="sensor delay [s] (default: 0.02 s for --model thesis, the value the thesis tuned "
         "for, a margin over the 0.01 s that `simulate` and the campaigns fly with; the "
         "simulator's own 0.01 s for --model sim and --method trajectory)",
     )
     p.add_argument("--out", default="quadctl-tune", metavar="DIR", help="output directory")
     p.add_argument(
-        "--inner", default="unit",
+        "--inner", default="unit", choices=INNER,
         help="x/y tuning model: unit (thesis: inner loop = 1) | cascade (real attitude loop)",
     )  # fmt: skip
     p.add_argument(
@@ -66,7 +76,7 @@ def add_parsers(subparsers: argparse._SubParsersAction) -> None:
         "--seed", default=0, type=integer(0, 2**32 - 1), help="seed of the multi-start sample"
     )
     p.add_argument(
-        "--model", default="thesis",
+        "--model", default="thesis", choices=MODELS,
         help="thesis (default: continuous-time exact-delay model) | sim (the linearised "
         "simulated loop: any controller with tunable gains, every axis or --loop/--axis; "
         "--params names the gains of one --axis)",
@@ -101,38 +111,36 @@ def add_parsers(subparsers: argparse._SubParsersAction) -> None:
         ),
     )
     a.add_argument(
-        "--controller", required=True, help="registered controller (quadctl controllers)"
+        "--controller",
+        required=True,
+        type=text(64),
+        help="registered controller (quadctl controllers)",
     )
     a.add_argument(
         "--gains", default=None, metavar="FILE",
         help="gains file or shipped preset name, e.g. backstepping-tuned (default: the preset)",
     )  # fmt: skip
-    a.add_argument("--model", default="sim", help="sim (default: the simulated loop) | thesis")
     a.add_argument(
-        "--delay", default=None, metavar="S",
+        "--model",
+        default="sim",
+        choices=MODELS[::-1],
+        help="sim (default: the simulated loop) | thesis",
+    )
+    a.add_argument(
+        "--delay", default=None, metavar="S", type=number(0.0, MAX_DELAY_S, unit="s"),
         help="sensor delay [s] (default: 0.01 s as simulate flies for --model sim; 0.02 s, the "
         "value the thesis tuned for, for --model thesis)",
     )  # fmt: skip
-    a.add_argument("--axis", default=None, help="one axis (default: all)")
-    a.add_argument("--vehicle", default="flyart", help="vehicle preset or file")
-    a.add_argument("--loop", default=None, help="attitude | position (default: both)")
+    a.add_argument("--axis", default=None, choices=AXES, help="one axis (default: all)")
+    a.add_argument("--vehicle", default="flyart", type=text(), help="vehicle preset or file")
+    a.add_argument(
+        "--loop", default=None, choices=tuple(_LOOPS), help="attitude | position (default: both)"
+    )
     a.add_argument(
         "--plots", default=None, metavar="DIR", help="write Bode/Nyquist/sigma PNGs (--model sim)"
     )
     add_plugin(a, "Python file defining a Controller to register")
     a.set_defaults(func=analyze_command)
-
-
-def _delay(text: str) -> float:
-    from quadctl.tuning.design import check_delay
-
-    try:
-        v = float(text)
-    except (TypeError, ValueError):
-        raise TuningError(f"--delay must be a number of seconds, got '{text}'") from None
-    if not math.isfinite(v):
-        raise TuningError(f"--delay must be finite, got '{text}'")
-    return check_delay(v)
 
 
 def _gains(controller: str, path: str | None) -> tuple[dict[str, float], str]:
@@ -155,22 +163,18 @@ def _gains(controller: str, path: str | None) -> tuple[dict[str, float], str]:
 
 def tune_command(args: argparse.Namespace) -> int:
     """Run ``quadctl tune``; return the exit status (0)."""
-    from quadctl.cli.tune_trajectory import METHODS, trajectory_command
+    from quadctl.cli.tune_trajectory import trajectory_command
     from quadctl.controllers import tunable_controller_names
     from quadctl.controllers.gains import write_gains
-    from quadctl.tuning.design import tune_loop
+    from quadctl.tuning.design import check_delay, tune_loop
     from quadctl.tuning.plots import plot_sigma
     from quadctl.tuning.report import format_tuning
     from quadctl.tuning.weights import load_weights_file, thesis_weights
 
-    if args.method not in METHODS:
-        raise TuningError(f"--method must be one of {list(METHODS)}, got '{args.method}'")
     if args.method == "trajectory":
         return trajectory_command(args)
     if args.model == "sim":
         return _tune_sim(args)
-    if args.model != "thesis":
-        raise TuningError(f"--model must be 'thesis' or 'sim', got '{args.model}'")
     from quadctl.controllers.plugins import load_plugins
 
     load_plugins(args.plugin)
@@ -180,8 +184,8 @@ def tune_command(args: argparse.Namespace) -> int:
             f"--controller '{args.controller}' cannot be tuned; "
             f"use one of {tunable_controller_names()}"
         )
-    if args.loop not in _LOOPS:
-        raise TuningError(f"--loop must be 'attitude' or 'position', got '{args.loop}'")
+    if args.loop == "all":
+        raise TuningError("--loop all tunes with --model sim; --model thesis tunes one loop")
     axes = _LOOPS[args.loop]
     if args.axis is not None:
         if args.axis not in axes:
@@ -189,13 +193,8 @@ def tune_command(args: argparse.Namespace) -> int:
                 f"--axis '{args.axis}' is not in the {args.loop} loop; use one of {list(axes)}"
             )
         axes = (args.axis,)
-    if args.inner not in ("unit", "cascade"):
-        raise TuningError(f"--inner must be 'unit' or 'cascade', got '{args.inner}'")
-    try:
-        seed = int(args.seed)
-    except ValueError:
-        raise TuningError(f"--seed must be an integer, got '{args.seed}'") from None
-    delay = _delay(str(THESIS_DELAY) if args.delay is None else args.delay)
+    seed = args.seed
+    delay = check_delay(THESIS_DELAY if args.delay is None else args.delay)
     print(
         f"sensor delay {delay:g} s (tuning default 0.02 s; simulate and campaigns fly 0.01 s by "
         f"default)"
@@ -274,11 +273,9 @@ def analyze_command(args: argparse.Namespace) -> int:
     """Run ``quadctl analyze``; return the exit status (0)."""
     if args.model == "sim":
         return _analyze_sim(args)
-    if args.model != "thesis":
-        raise TuningError(f"--model must be 'sim' or 'thesis', got '{args.model}'")
     from quadctl.controllers import controller_names
     from quadctl.controllers.plugins import load_plugins
-    from quadctl.tuning.design import analyze
+    from quadctl.tuning.design import analyze, check_delay
     from quadctl.tuning.report import format_analysis
 
     load_plugins(args.plugin)
@@ -286,13 +283,8 @@ def analyze_command(args: argparse.Namespace) -> int:
         raise TuningError(
             f"unknown --controller '{args.controller}'; use one of {controller_names()}"
         )
-    delay = _delay(str(THESIS_DELAY) if args.delay is None else args.delay)
-    axes = None
-    if args.axis is not None:
-        allowed = _LOOPS["attitude"] + _LOOPS["position"]
-        if args.axis not in allowed:
-            raise TuningError(f"unknown --axis '{args.axis}'; use one of {list(allowed)}")
-        axes = (args.axis,)
+    delay = check_delay(THESIS_DELAY if args.delay is None else args.delay)
+    axes = None if args.axis is None else (args.axis,)
     gains, src = _gains(args.controller, args.gains)
     vehicle = _vehicle(args.vehicle)
     src += f"; vehicle {vehicle.name}"
@@ -317,14 +309,10 @@ def _analyze_sim(args: argparse.Namespace) -> int:
     load_plugins(args.plugin)
     ctrl = get_controller(args.controller)
     loops = tuple(LOOPS) if args.loop is None else (args.loop,)
-    if any(lp not in LOOPS for lp in loops):
-        raise TuningError(f"--loop must be one of {list(LOOPS)}, got '{args.loop}'")
     cfg = SimConfig()
     if args.delay is not None:
         try:
-            cfg = dataclasses.replace(cfg, sensor_delay=float(args.delay))
-        except (TypeError, ValueError):
-            raise TuningError(f"--delay must be a number of seconds, got '{args.delay}'") from None
+            cfg = dataclasses.replace(cfg, sensor_delay=args.delay)
         except QuadctlError as exc:
             raise TuningError(f"--delay: {exc}") from None
     try:
@@ -387,8 +375,6 @@ def _tune_sim(args: argparse.Namespace) -> int:
         raise TuningError(str(exc)) from None
     loop = "all" if args.loop is None else args.loop
     loop_axes = {"attitude": TUNING_ORDER[:3], "position": TUNING_ORDER[3:], "all": TUNING_ORDER}
-    if loop not in loop_axes:
-        raise TuningError(f"--loop must be attitude, position or all, got '{loop}'")
     axes = loop_axes[loop]
     if args.axis is not None:
         if args.axis not in axes:
@@ -401,10 +387,7 @@ def _tune_sim(args: argparse.Namespace) -> int:
         if len(axes) != 1:
             raise TuningError("--params names the gains of one axis: give --axis too")
         params = {axes[0]: tuple(n.strip() for n in args.params.split(",") if n.strip())}
-    try:
-        seed = int(args.seed)
-    except ValueError:
-        raise TuningError(f"--seed must be an integer, got '{args.seed}'") from None
+    seed = args.seed
     try:
         vehicle = load_vehicle(args.vehicle)
         base = (
@@ -414,9 +397,7 @@ def _tune_sim(args: argparse.Namespace) -> int:
         )
         cfg = SimConfig()
         if args.delay is not None:  # else the simulator's own
-            cfg = dataclasses.replace(cfg, sensor_delay=float(args.delay))
-    except ValueError:
-        raise TuningError(f"--delay must be a number of seconds, got '{args.delay}'") from None
+            cfg = dataclasses.replace(cfg, sensor_delay=args.delay)
     except QuadctlError as exc:
         raise TuningError(str(exc)) from None
     weights = {}

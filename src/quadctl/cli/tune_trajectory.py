@@ -10,10 +10,9 @@ command) and ``report.txt`` (every step) into ``--out``.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 
-from quadctl.cli.options import integer
+from quadctl.cli.options import integer, number
 from quadctl.core.errors import QuadctlError
 from quadctl.tuning.errors import TuningError
 
@@ -26,7 +25,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     from quadctl.tuning.trajectory import DEFAULT_SCENARIOS
 
     p.add_argument(
-        "--method", default="hinf",
+        "--method", default="hinf", choices=METHODS,
         help="hinf (default: structured H-infinity, see --model) | trajectory (gradient "
         "steps on the tracking loss of whole simulated flights, with margin constraints)",
     )  # fmt: skip
@@ -39,27 +38,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "see `quadctl scenarios`)",
     )  # fmt: skip
     g.add_argument(
-        "--duration", default=None, metavar="S",
+        "--duration", default=None, metavar="S", type=number(0.0, 3600.0, low_open=True, unit="s"),
         help="flight time of every scenario [s] (default: each scenario's own)",
     )  # fmt: skip
-    g.add_argument("--lr", default="0.2", metavar="X",
+    g.add_argument("--lr", default=0.2, metavar="X", type=number(0.0, 10.0, low_open=True),
                    help="Adam step on the log-gains (default 0.2)")  # fmt: skip
-    g.add_argument("--pm", default="30", metavar="DEG",
+    g.add_argument("--pm", default=30.0, metavar="DEG",
+                   type=number(-180.0, 90.0, low_open=True, unit="deg"),
                    help="smallest phase margin kept [deg] (default 30)")  # fmt: skip
-    g.add_argument("--gm", default="6", metavar="DB",
+    g.add_argument("--gm", default=6.0, metavar="DB",
+                   type=number(-1e3, 1e3, low_open=True, unit="dB"),
                    help="smallest gain margin kept [dB] (default 6)")  # fmt: skip
-
-
-def _number(name: str, text: str | None, lo: float, hi: float = math.inf) -> float | None:
-    if text is None:
-        return None
-    try:
-        v = float(text)
-    except (TypeError, ValueError):
-        raise TuningError(f"{name} must be a number, got '{text}'") from None
-    if not (math.isfinite(v) and lo < v <= hi):
-        raise TuningError(f"{name} must be in ({lo:g}, {hi:g}], got '{text}'")
-    return v
 
 
 def trajectory_command(args: argparse.Namespace) -> int:
@@ -92,15 +81,11 @@ def trajectory_command(args: argparse.Namespace) -> int:
     scenarios = tuple(s.strip() for s in args.scenarios.split(",") if s.strip())
     if not scenarios:
         raise TuningError("--scenarios names no scenario")
-    duration = _number("--duration", args.duration, 0.0, 3600.0)
-    lr = _number("--lr", args.lr, 0.0, 10.0)
-    pm = _number("--pm", args.pm, -180.0, 90.0)
-    gm = _number("--gm", args.gm, -1e3, 1e3)
+    duration, lr, pm, gm = args.duration, args.lr, args.pm, args.gm
     cfg = SimConfig()
     if args.delay is not None:  # else the simulator's own
-        delay = _number("--delay", args.delay, -1e-300, 1.0)
         try:
-            cfg = dataclasses.replace(cfg, sensor_delay=delay)
+            cfg = dataclasses.replace(cfg, sensor_delay=args.delay)
         except QuadctlError as exc:
             raise TuningError(f"--delay: {exc}") from None
     try:

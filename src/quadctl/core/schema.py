@@ -18,6 +18,7 @@ import math
 import os
 import stat
 import tomllib
+from collections.abc import Collection
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -164,14 +165,20 @@ _RULES = {
 }
 
 
-def validation_error(exc: ValidationError, src: str, error: type[QuadctlError]) -> QuadctlError:
-    """Return the first violation of a pydantic ``ValidationError`` as one ``error`` line."""
+def validation_error(
+    exc: ValidationError, src: str, error: type[QuadctlError], hide: Collection[str] = ()
+) -> QuadctlError:
+    """Return the first violation of a pydantic ``ValidationError`` as one ``error`` line.
+
+    ``hide`` are location parts left out of the key: the tags of a discriminated union,
+    which pydantic puts in the location (``mass.uniform.low`` reads ``mass.low``).
+    """
     errs = exc.errors(include_url=False)
     e = errs[0]
     loc = tuple(
         p
         for p in e["loc"]
-        if not (isinstance(p, str) and p.startswith(("function-", "tagged-union")))
+        if not (isinstance(p, str) and (p.startswith(("function-", "tagged-union")) or p in hide))
     )
     # a union reports each branch; name the key, not the branch
     loc = tuple(
@@ -192,9 +199,15 @@ def validation_error(exc: ValidationError, src: str, error: type[QuadctlError]) 
     return error(msg)
 
 
-def validate(model: type[BaseModel], doc: Any, src: str, error: type[QuadctlError]) -> Any:
+def validate(
+    model: type[BaseModel],
+    doc: Any,
+    src: str,
+    error: type[QuadctlError],
+    hide: Collection[str] = (),
+) -> Any:
     """Validate ``doc`` with ``model``; a violation raises ``error`` (:func:`validation_error`)."""
     try:
         return model.model_validate(doc)
     except ValidationError as exc:
-        raise validation_error(exc, src, error) from None
+        raise validation_error(exc, src, error, hide) from None

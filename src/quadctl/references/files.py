@@ -39,12 +39,13 @@ import tomllib
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
+from pydantic import Field, model_validator
 
 from quadctl.core.errors import QuadctlError
-from quadctl.core.schema import read_text
+from quadctl.core.schema import FileModel, finite, read_text, validate
 from quadctl.references.piecewise import (
     FIT_TOLERANCE_M,
     FIT_TOLERANCE_RAD,
@@ -76,6 +77,48 @@ _OPTIONAL = {"waypoints": ("yaw", "yaw_deg", "vx", "vy", "vz"), "samples": ("yaw
 
 class ReferenceFileError(QuadctlError):
     """A reference file that cannot be read or describes an impossible reference."""
+
+
+Vector3 = Annotated[list[finite()], Field(min_length=3, max_length=3)]
+"""Three finite numbers (NED [m] or [m/s])."""
+
+
+class Waypoint(FileModel):
+    """One ``[[waypoint]]`` table of a TOML reference file."""
+
+    t: finite()
+    """Time [s]."""
+    position: Vector3
+    """Position, NED [m] (2 m up is z = -2)."""
+    yaw: finite() | None = None
+    """Yaw [rad] (or ``yaw_deg``; default 0)."""
+    yaw_deg: finite() | None = None
+    """Yaw [deg]."""
+    velocity: Vector3 | None = None
+    """Velocity at the waypoint, NED [m/s]; default free inside, at rest at the ends."""
+
+    @model_validator(mode="after")
+    def _one_yaw(self) -> Waypoint:
+        if self.yaw is not None and self.yaw_deg is not None:
+            raise ValueError("give yaw [rad] or yaw_deg [deg], not both")
+        return self
+
+    @property
+    def yaw_rad(self) -> float:
+        """Yaw [rad] (0 if neither ``yaw`` nor ``yaw_deg`` is given)."""
+        if self.yaw is not None:
+            return self.yaw
+        return math.radians(self.yaw_deg) if self.yaw_deg is not None else 0.0
+
+
+class WaypointFile(FileModel):
+    """A TOML reference file: its ``[[waypoint]]`` tables.
+
+    Each table is then checked as a :class:`Waypoint`, with its line in the message.
+    """
+
+    waypoint: list[dict[str, Any]]
+    """The ``[[waypoint]]`` tables."""
 
 
 @dataclass(frozen=True)
@@ -216,14 +259,11 @@ def _read_toml(path: Path, text: str) -> tuple[list[int], dict[str, list[float]]
         m = re.search(r"\(at line (\d+), column \d+\)", str(exc))
         msg = re.sub(r"\s*\(at line \d+, column \d+\)", "", str(exc))
         raise _err(path, int(m.group(1)) if m else None, f"not valid TOML: {msg}") from None
-    extra = sorted(set(doc) - {"waypoint"})
-    if extra:
-        raise _err(path, None, f"unknown key(s) {', '.join(extra)} (expected [[waypoint]] tables)")
-    wps = doc.get("waypoint")
-    if not isinstance(wps, list) or not all(isinstance(w, dict) for w in wps):
+    if not isinstance(doc.get("waypoint"), list):
         raise _err(
             path, None, "expected [[waypoint]] tables with t, position[, yaw | yaw_deg][, velocity]"
         )
+    wps = validate(WaypointFile, doc, f"reference file {path}", ReferenceFileError).waypoint
     if len(wps) > MAX_POINTS:
         raise _err(path, None, f"{len(wps)} waypoints, more than the {MAX_POINTS} allowed")
     headers = [
@@ -231,53 +271,20 @@ def _read_toml(path: Path, text: str) -> tuple[list[int], dict[str, list[float]]
         for i, ln in enumerate(text.splitlines())
         if re.match(r"\s*\[\[\s*waypoint\s*\]\]", ln)
     ]
-    headers += [None] * (len(wps) - len(headers))
-    cols: dict[str, list[float]] = {c: [] for c in ("t", "x", "y", "z", "yaw", "vx", "vy", "vz")}
-    has_vel = has_yaw = False
-    for w, line in zip(wps, headers):
-        unknown = sorted(set(w) - {"t", "position", "yaw", "yaw_deg", "velocity"})
-        if unknown:
-            raise _err(path, line, f"unknown key(s) {', '.join(unknown)} in [[waypoint]]")
-        for key in ("t", "position"):
-            if key not in w:
-                raise _err(path, line, f"[[waypoint]] without '{key}'")
-        if "yaw" in w and "yaw_deg" in w:
-            raise _err(path, line, "give yaw [rad] or yaw_deg [deg], not both")
-
-        def num(name: str, v: Any) -> float:
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise _err(path, line, f"'{name}' must be a finite number, got {v!r}")
-            return float(v)
-
-        def vec(name: str, v: Any) -> list[float]:
-            if not isinstance(v, list) or len(v) != 3:
-                raise _err(
-                    path, line, f"'{name}' must be a list of 3 numbers [m or m/s, NED], got {v!r}"
-                )
-            return [num(name, x) for x in v]
-
-        cols["t"].append(num("t", w["t"]))
-        for c, v in zip("xyz", vec("position", w["position"])):
-            cols[c].append(v)
-        yaw = (
-            num("yaw", w["yaw"])
-            if "yaw" in w
-            else math.radians(num("yaw_deg", w["yaw_deg"]))
-            if "yaw_deg" in w
-            else 0.0
-        )
-        has_yaw |= "yaw" in w or "yaw_deg" in w
-        cols["yaw"].append(yaw)
-        v = vec("velocity", w["velocity"]) if "velocity" in w else [math.nan] * 3
-        has_vel |= "velocity" in w
-        for c, x in zip(("vx", "vy", "vz"), v):
-            cols[c].append(x)
-    if not has_vel:
-        for c in ("vx", "vy", "vz"):
-            del cols[c]
-    if not has_yaw:
-        del cols["yaw"]
-    return [h if h is not None else 0 for h in headers], cols
+    headers += [0] * (len(wps) - len(headers))
+    points = [
+        validate(Waypoint, w, f"reference file {path}:{line}", ReferenceFileError)
+        for w, line in zip(wps, headers)
+    ]
+    cols: dict[str, list[float]] = {"t": [w.t for w in points]}
+    for i, c in enumerate("xyz"):
+        cols[c] = [w.position[i] for w in points]
+    if any(w.yaw is not None or w.yaw_deg is not None for w in points):
+        cols["yaw"] = [w.yaw_rad for w in points]
+    if any(w.velocity is not None for w in points):
+        for i, c in enumerate(("vx", "vy", "vz")):
+            cols[c] = [math.nan if w.velocity is None else w.velocity[i] for w in points]
+    return headers, cols
 
 
 def load_reference(

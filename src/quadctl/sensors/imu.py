@@ -30,21 +30,30 @@ special orthogonal group. IEEE TAC 53(5), 1203-1218.
 
 from __future__ import annotations
 
-import math
-import tomllib
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import Array
+from pydantic import create_model
 
 from quadctl.core.conventions import GRAVITY
 from quadctl.core.errors import QuadctlError
 from quadctl.core.lie import quat_wxyz_to_R
 from quadctl.core.pytree import pytree_dataclass, static_field
+from quadctl.core.schema import (
+    FileModel,
+    ShortText,
+    display_path,
+    finite,
+    parse_toml,
+    path_exists,
+    read_toml,
+    validate,
+)
 from quadctl.core.signals import Measurement
 
 
@@ -96,9 +105,24 @@ _FLOAT_KEYS = tuple(
     if f not in ("attitude", "mocap_period_steps", "mocap_latency_steps")
 )
 
+MAX_MOCAP_LATENCY_S = 1.0
+"""Longest motion-capture latency a sensors file may give [s]."""
+
+SensorsFile = create_model(
+    "SensorsFile",
+    __base__=FileModel,
+    __doc__="A sensors file: the :class:`SensorModel` fields, times in seconds (schema).",
+    description=(ShortText, ""),
+    attitude=(Literal["mocap", "complementary"], "mocap"),
+    mocap_rate_hz=(finite(gt=0.0) | None, None),
+    mocap_latency_s=(finite(0.0, MAX_MOCAP_LATENCY_S), 0.0),
+    **{k: (finite(0.0), float(SensorModel.__dataclass_fields__[k].default)) for k in _FLOAT_KEYS},
+)
+"""The schema of a sensors file (finite numbers >= 0, unknown keys refused)."""
+
 
 def sensors_from_dict(d: dict[str, Any], dt: float, source: str = "sensors") -> SensorModel:
-    """Validate a sensors table (TOML keys; times in seconds) and build a ``SensorModel``.
+    """Validate a sensors table (:data:`SensorsFile`; times in seconds) into a ``SensorModel``.
 
     ``mocap_rate_hz`` and ``mocap_latency_s`` are converted to physics steps of ``dt`` [s].
 
@@ -108,37 +132,21 @@ def sensors_from_dict(d: dict[str, Any], dt: float, source: str = "sensors") -> 
         On unknown keys, non-numeric, negative or non-finite values, an unknown attitude
         mode, or a motion-capture period that is not a whole number of physics steps.
     """
-    allowed = set(_FLOAT_KEYS) | {"attitude", "mocap_rate_hz", "mocap_latency_s", "description"}
-    unknown = sorted(set(d) - allowed)
-    if unknown:
-        raise SensorError(f"{source}: unknown key(s) {unknown}; allowed: {sorted(allowed)}")
-    vals: dict[str, Any] = {}
-    for k in _FLOAT_KEYS + ("mocap_rate_hz", "mocap_latency_s"):
-        if k not in d:
-            continue
-        v = d[k]
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-            raise SensorError(f"{source}: '{k}' must be a finite number >= 0, got {v!r}")
-        vals[k] = float(v)
-    mode = d.get("attitude", "mocap")
-    if mode not in ("mocap", "complementary"):
-        raise SensorError(f"{source}: 'attitude' must be 'mocap' or 'complementary', got {mode!r}")
+    m = validate(SensorsFile, d, source, SensorError)
     period = 1
-    if "mocap_rate_hz" in vals:
-        if vals["mocap_rate_hz"] <= 0:
-            raise SensorError(f"{source}: 'mocap_rate_hz' must be positive")
-        r = 1.0 / (vals.pop("mocap_rate_hz") * dt)
+    if m.mocap_rate_hz is not None:
+        r = 1.0 / (m.mocap_rate_hz * dt)
         period = round(r)
         if period < 1 or abs(r - period) > 1e-6 * r:
             raise SensorError(
-                f"{source}: the motion-capture period must be a multiple of the physics step {dt} s"
+                f"{source}: key 'mocap_rate_hz': the motion-capture period "
+                f"{1.0 / m.mocap_rate_hz:g} s is not a multiple of the physics step {dt:g} s"
             )
-    latency = round(vals.pop("mocap_latency_s", 0.0) / dt)
     return SensorModel(
-        **{k: np.float64(v) for k, v in vals.items()},
+        **{k: np.float64(v) for k, v in m.model_dump(include=set(_FLOAT_KEYS)).items()},
         mocap_period_steps=np.int32(period),
-        mocap_latency_steps=np.int32(latency),
-        attitude=mode,
+        mocap_latency_steps=np.int32(round(m.mocap_latency_s / dt)),
+        attitude=m.attitude,
     )
 
 
@@ -151,6 +159,8 @@ def list_sensor_presets() -> list[str]:
 def load_sensors(name_or_path: str | Path, dt: float = 1e-3) -> SensorModel:
     """Load a sensors preset by name (e.g. ``optitrack-imu``) or a TOML file by path.
 
+    A file is read as every user file is (:func:`quadctl.core.schema.read_toml`).
+
     Raises
     ------
     SensorError
@@ -160,17 +170,14 @@ def load_sensors(name_or_path: str | Path, dt: float = 1e-3) -> SensorModel:
     if s in list_sensor_presets():
         text = resources.files("quadctl.sensors").joinpath("presets", f"{s}.toml").read_text()
         source = f"sensors preset '{s}'"
+        d = parse_toml(text, source, SensorError)
+    elif not path_exists(s):
+        raise SensorError(
+            f"sensors {display_path(s)} is neither a preset "
+            f"({', '.join(list_sensor_presets())}) nor a file"
+        )
     else:
-        p = Path(s)
-        if not p.is_file():
-            raise SensorError(
-                f"sensors '{s}' is neither a preset ({', '.join(list_sensor_presets())}) nor a file"
-            )
-        text, source = p.read_text(), str(p)
-    try:
-        d = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SensorError(f"{source}: not valid TOML ({exc})") from None
+        d, source = read_toml(s, SensorError, "sensors")
     return sensors_from_dict(d, dt, source)
 
 

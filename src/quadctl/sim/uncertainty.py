@@ -22,12 +22,14 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Annotated, Any, Literal
 
 import numpy as np
+from pydantic import Field, RootModel, model_validator
 from scipy import stats
 
 from quadctl.core.errors import QuadctlError
+from quadctl.core.schema import FileModel, finite, quote, validate
 from quadctl.vehicle.params import VehicleParams
 
 
@@ -36,6 +38,7 @@ class UncertaintyError(QuadctlError):
 
 
 KINDS = ("uniform", "normal", "truncnormal")
+"""The distributions an ``[uncertainty]`` entry may name (``dist``)."""
 NON_VEHICLE = ("sensor_delay", "controller_rate", "wind_speed", "wind_direction")
 DRAWABLE = (
     tuple(f.name for f in dataclasses.fields(VehicleParams) if f.name != "name") + NON_VEHICLE
@@ -71,58 +74,116 @@ class Distribution:
         return (self.low, self.high) if self.kind != "normal" else (-math.inf, math.inf)
 
 
-def distribution_from_dict(name: str, d: Any) -> Distribution:
-    """Validate one ``name = {dist = ..., ...}`` entry of a spec.
+class _Entry(FileModel):
+    """Keys common to every distribution of an ``[uncertainty]`` table."""
+
+    relative: bool = False
+    """Whether the value is a relative change of the nominal value."""
+
+    def _support_low(self) -> float:
+        raise NotImplementedError
+
+    @model_validator(mode="after")
+    def _relative_above_minus_one(self) -> _Entry:
+        if self.relative and self._support_low() <= -1.0:
+            raise ValueError(
+                "a relative change must stay above -1 (-100 %) "
+                "(for a normal distribution: mean - 6 std)"
+            )
+        return self
+
+
+class _Bounded(_Entry):
+    low: finite()
+    """Lower bound of the support [the parameter's unit, or relative]."""
+    high: finite()
+    """Upper bound of the support."""
+
+    @model_validator(mode="after")
+    def _low_below_high(self) -> _Bounded:
+        if not self.low < self.high:
+            raise ValueError("'low' must be below 'high'")
+        return self
+
+    def _support_low(self) -> float:
+        return self.low
+
+
+class UniformEntry(_Bounded):
+    """``{dist = "uniform", low = ..., high = ...}``."""
+
+    dist: Literal["uniform"]
+
+
+class NormalEntry(_Entry):
+    """``{dist = "normal", mean = ..., std = ...}``."""
+
+    dist: Literal["normal"]
+    mean: finite()
+    """Mean."""
+    std: finite(gt=0.0)
+    """Standard deviation (positive)."""
+
+    def _support_low(self) -> float:
+        return self.mean - 6.0 * self.std  # a relative normal stays above -1 to 6 std
+
+
+class TruncNormalEntry(_Bounded):
+    """``{dist = "truncnormal", mean = ..., std = ..., low = ..., high = ...}``."""
+
+    dist: Literal["truncnormal"]
+    mean: finite()
+    """Mean of the untruncated normal."""
+    std: finite(gt=0.0)
+    """Its standard deviation (positive)."""
+
+
+DistributionEntry = Annotated[
+    UniformEntry | NormalEntry | TruncNormalEntry, Field(discriminator="dist")
+]
+"""One entry of an ``[uncertainty]`` table (the schema: unknown keys refused, numbers finite)."""
+
+
+class UncertaintyTable(RootModel[dict[str, DistributionEntry]]):
+    """An ``[uncertainty]`` table: drawable name (:data:`DRAWABLE`) -> its distribution."""
+
+
+def uncertainty_from_dict(table: Any, src: str = "uncertainty") -> dict[str, Distribution]:
+    """Validate an ``[uncertainty]`` table (:class:`UncertaintyTable`) into distributions.
 
     Raises
     ------
     UncertaintyError
-        Unknown parameter or kind, missing or non-finite numbers, low >= high, std <= 0.
+        A name that cannot be drawn, or an entry that breaks the schema (unknown ``dist``, a
+        key its kind does not take, missing or non-finite numbers, low >= high, std <= 0, a
+        relative change reaching -100 %), naming ``src`` and the key.
     """
-    if name not in DRAWABLE:
-        raise UncertaintyError(f"cannot draw '{name}'; drawable: {', '.join(DRAWABLE)}")
-    if not isinstance(d, dict):
-        raise UncertaintyError(
-            f"uncertainty '{name}' must be a table like "
-            f'{{dist = "uniform", low = ..., high = ...}}'
-        )
-    allowed = {"dist", "low", "high", "mean", "std", "relative"}
-    unknown = sorted(set(d) - allowed)
-    if unknown:
-        raise UncertaintyError(
-            f"uncertainty '{name}': unknown key(s) {unknown}; allowed: {sorted(allowed)}"
-        )
-    kind = d.get("dist")
-    if kind not in KINDS:
-        raise UncertaintyError(f"uncertainty '{name}': 'dist' must be one of {KINDS}, got {kind!r}")
-    need = {
-        "uniform": ("low", "high"),
-        "normal": ("mean", "std"),
-        "truncnormal": ("mean", "std", "low", "high"),
-    }[kind]
-    vals: dict[str, float] = {}
-    for k in need:
-        v = d.get(k)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+    if isinstance(table, dict):
+        unknown = [n for n in table if n not in DRAWABLE]
+        if unknown:
             raise UncertaintyError(
-                f"uncertainty '{name}': '{k}' must be a finite number, got {v!r}"
+                f"{src}: cannot draw {quote(unknown[0])}; drawable: {', '.join(DRAWABLE)}"
             )
-        vals[k] = float(v)
-    if "low" in vals and not vals["low"] < vals["high"]:
-        raise UncertaintyError(f"uncertainty '{name}': 'low' must be below 'high'")
-    if "std" in vals and not vals["std"] > 0:
-        raise UncertaintyError(f"uncertainty '{name}': 'std' must be positive")
-    relative = d.get("relative", False)
-    if not isinstance(relative, bool):
-        raise UncertaintyError(f"uncertainty '{name}': 'relative' must be true or false")
-    dist = Distribution(kind=kind, relative=relative, **vals)
-    lo = dist.bounds[0] if kind != "normal" else dist.mean - 6.0 * dist.std
-    if relative and lo <= -1.0:
-        raise UncertaintyError(
-            f"uncertainty '{name}': a relative change must stay above -1 (-100 %) "
-            "(for a normal distribution: mean - 6 std)"
+    model = validate(UncertaintyTable, table, src, UncertaintyError, hide=KINDS)
+    return {
+        name: Distribution(
+            kind=entry.dist,
+            relative=entry.relative,
+            **entry.model_dump(exclude={"dist", "relative"}),
         )
-    return dist
+        for name, entry in model.root.items()
+    }
+
+
+def distribution_from_dict(name: str, d: Any) -> Distribution:
+    """Validate one ``name = {dist = ..., ...}`` entry of an ``[uncertainty]`` table.
+
+    Raises
+    ------
+    UncertaintyError
+        As :func:`uncertainty_from_dict`.
+    """
+    return uncertainty_from_dict({name: d})[name]
 
 
 @dataclass(frozen=True)
