@@ -16,20 +16,16 @@ import pytest
 
 import quadctl.controllers as registry
 from quadctl.cli import main as cli_main
-from quadctl.controllers import AXES, controller_names, get_controller
+from quadctl.controllers import AXES, controller_names, get_controller, shipped_controller_names
 from quadctl.controllers.gains import gains_to_dict
 from quadctl.controllers.linearisation import jacobian_pid
 from quadctl.controllers.plugins import load_plugin
 from quadctl.core.errors import QuadctlError
 
 PLUGIN = Path(__file__).resolve().parent.parent / "examples" / "custom_controller.py"
-SHIPPED = (
-    "backstepping",
-    "integral-backstepping",
-    "coupled-integral-backstepping",
-    "geometric",
-    "pid",
-)
+SHIPPED = tuple(shipped_controller_names())
+ANALYTIC = tuple(n for n in SHIPPED if get_controller(n).linearise is not None)
+"""The shipped laws with a printed (analytic) linearisation besides the jax.jacfwd default."""
 
 
 @pytest.fixture(scope="module")
@@ -53,8 +49,21 @@ def test_records_are_complete_and_consistent():
         assert set(rec.tables) <= {"attitude", "position"}
 
 
+DIFFERS = {
+    "geometric": "its printed linearisation is the thesis's K_P = kR / I (3.79); jax.jacfwd of the "
+    "implemented law at the preset gives K_P 103 vs 83.3 1/s^2 on roll"
+}
+"""Shipped laws whose printed linearisation is known to differ from their jacfwd one."""
+
+
 @pytest.mark.parametrize(
-    "name", ["backstepping", "integral-backstepping", "coupled-integral-backstepping", "pid"]
+    "name",
+    [
+        pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=DIFFERS[n]))
+        if n in DIFFERS
+        else n
+        for n in ANALYTIC
+    ],
 )
 def test_jacfwd_linearisation_equals_the_analytic_one(name, flyart):
     """The default (jax.jacfwd at trim) and each law's printed linearisation agree at the preset."""

@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from quadctl.controllers import CONTROLLERS, get_controller
+from quadctl.controllers import CONTROLLERS, get_controller, shipped_controller_names
 from quadctl.controllers.gains import validate_gains
 from quadctl.core.lie import euler_zyx_to_quat_wxyz
 from quadctl.core.signals import Measurement
@@ -20,13 +20,8 @@ from quadctl.references import Hover
 
 jax.config.update("jax_enable_x64", True)
 
-NAMES = (
-    "backstepping",
-    "integral-backstepping",
-    "coupled-integral-backstepping",
-    "geometric",
-    "pid",
-)
+NAMES = tuple(shipped_controller_names())
+"""Every law quadctl ships (the registry's own list, plugins excluded)."""
 
 
 def test_registry_names_and_presets():

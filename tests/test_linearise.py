@@ -20,7 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from quadctl.controllers import Controller
+from quadctl.controllers import Controller, shipped_controller_names
 from quadctl.core.conventions import GRAVITY
 from quadctl.core.lie import quat_wxyz_to_euler_zyx
 from quadctl.core.pytree import pytree_dataclass
@@ -34,13 +34,7 @@ from quadctl.tuning.design import preset_gains
 from quadctl.tuning.linearise import LinearisationError, linearise
 from quadctl.tuning.sampled import _DiscreteResponse, analyse_axes
 
-CONTROLLERS = (
-    "backstepping",
-    "integral-backstepping",
-    "coupled-integral-backstepping",
-    "geometric",
-    "pid",
-)
+CONTROLLERS = tuple(shipped_controller_names())
 TRIM = np.array([0.0, 0.0, -10.0])
 
 
@@ -50,7 +44,7 @@ class _PDGains:
     kd: float = 8.0
 
 
-def _pd_update(t, meas, ref, state, gains, vehicle, *, dt, attitude_only):  # noqa: ANN001, ANN202
+def _pd_update(t, meas, ref, state, gains, vehicle, *, dt, attitude_only):
     euler = quat_wxyz_to_euler_zyx(meas.quat_wxyz)
     moments = -vehicle.inertia * (gains.kp * (euler - ref.euler) + gains.kd * meas.omega_B)
     wrench = jnp.concatenate([jnp.reshape(vehicle.mass * GRAVITY, (1,)), moments])

@@ -121,15 +121,18 @@ def test_margin_sensitivities_predict_the_margins(loss):
     sens = {m.label: m for m in margin_sensitivities(loss, theta, c0, cfg, lim)}
     step = np.array([0.02, -0.03, 0.02, 0.03])
     c1 = margin_check(loss.controller, loss.vehicle, loss.gains(theta + step), cfg, lim)
+    checked = []
     for a0, a1 in zip(c0.axes, c1.axes):
         m = sens.get(f"PM {a0.loop} {a0.axis}")
-        if m is None:
+        if m is None:  # a margin without a sensitivity (not driven by these gains)
             continue
         predicted = a0.margins.phase_margin + m.grad @ step
         change = a1.margins.phase_margin - a0.margins.phase_margin
         # first order: the error is O(|step|^2), well below 0.1 deg here, and the change
         # itself is not negligible on the axes these gains drive
         assert abs(a1.margins.phase_margin - predicted) < 0.1 + 0.1 * abs(change), a0.axis
+        checked.append(a0.axis)
+    assert checked, f"no phase margin of {[a.axis for a in c0.axes]} had a sensitivity"
 
 
 def test_tuning_lowers_the_loss_and_keeps_the_margins(loss, lee, gains0):
@@ -180,8 +183,8 @@ def test_cli_writes_a_gains_file_with_the_figures_in_its_header(tmp_path, gains0
     # bad requests: one line and exit status 2, nothing written
     for bad, msg in (
         (["--params", "kx,nope"], "not gains of 'geometric'"),
-        (["--method", "bogus"], "--method must be one of"),
-        (["--lr", "nan"], "--lr must be in"),
+        (["--method", "bogus"], "argument --method: invalid choice: 'bogus'"),
+        (["--lr", "nan"], "argument --lr: must be a number in (0, 10]"),
         (["--scenarios", "nowhere"], "unknown scenario"),
     ):
         assert main(argv[:-2] + ["--out", str(tmp_path / "bad")] + bad) == 2

@@ -12,13 +12,14 @@ from pathlib import Path
 import pytest
 
 from quadctl.cli import main
+from quadctl.controllers import shipped_controller_names
 from quadctl.controllers.gains import gains_to_dict, load_gains
 from quadctl.tuning import TuningError, load_weights_file, thesis_weights, tune_loop
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
-def test_tune_writes_report_plot_and_a_loadable_gains_file(tmp_path: Path, capsys) -> None:  # noqa: ANN001
+def test_tune_writes_report_plot_and_a_loadable_gains_file(tmp_path: Path, capsys) -> None:
     """Tune writes report plot and a loadable gains file.
 
     Tuning the pitch axis writes pitch_sigma.png, report.txt and gains.toml; the gains
@@ -40,7 +41,7 @@ def test_tune_writes_report_plot_and_a_loadable_gains_file(tmp_path: Path, capsy
     assert g["a3"] != 6.271
 
 
-def test_tune_position_cascade_with_user_weights(tmp_path: Path, capsys) -> None:  # noqa: ANN001
+def test_tune_position_cascade_with_user_weights(tmp_path: Path, capsys) -> None:
     """Tune position cascade with user weights.
 
     A weights file with a transfer-function KS weight and a per-axis override is used
@@ -63,11 +64,8 @@ def test_tune_position_cascade_with_user_weights(tmp_path: Path, capsys) -> None
     assert 0.01 <= g["a9"] <= 100 and 0.01 <= g["a10"] <= 100
 
 
-@pytest.mark.parametrize(
-    "controller",
-    ["backstepping", "integral-backstepping", "coupled-integral-backstepping", "geometric"],
-)
-def test_analyze_every_controller(controller: str, capsys) -> None:  # noqa: ANN001
+@pytest.mark.parametrize("controller", shipped_controller_names())
+def test_analyze_every_controller(controller: str, capsys) -> None:
     """Analyze prints one row per axis (plus the unit-gain rows of x and y)."""
     assert main(["analyze", "--controller", controller, "--model", "thesis"]) == 0
     text = capsys.readouterr().out
@@ -75,7 +73,7 @@ def test_analyze_every_controller(controller: str, capsys) -> None:  # noqa: ANN
         assert any(line.startswith(ax + " ") for line in text.splitlines()), ax
 
 
-def test_analyze_reads_a_gains_file(tmp_path: Path, capsys) -> None:  # noqa: ANN001
+def test_analyze_reads_a_gains_file(tmp_path: Path, capsys) -> None:
     """A gains file's values reach the linearisation: a1 = a2 = 2 gives K_P = 5, K_D = 4."""
     f = tmp_path / "g.toml"
     f.write_text('controller = "backstepping"\n[gains]\na1 = 2.0\na2 = 2.0\n')
@@ -119,7 +117,7 @@ def test_analyze_reads_a_gains_file(tmp_path: Path, capsys) -> None:  # noqa: AN
         ["analyze", "--controller", "pid", "--loop", "altitude"],
     ],
 )
-def test_bad_inputs_exit_2_with_one_line(argv: list[str], capsys) -> None:  # noqa: ANN001
+def test_bad_inputs_exit_2_with_one_line(argv: list[str], capsys) -> None:
     """Each bad option value gives exit status 2 and a single error line on stderr."""
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -169,7 +167,7 @@ def test_weights_file_overrides_only_what_it_names(tmp_path: Path) -> None:
     assert ws.T is None and [n for n, _ in ws.items()] == ["S", "KS"]
 
 
-def test_api_rejects_bad_values(monkeypatch) -> None:  # noqa: ANN001
+def test_api_rejects_bad_values(monkeypatch) -> None:
     """The Python API raises TuningError too (negative delay, unknown loop or axis)."""
     with pytest.raises(TuningError, match="delay"):
         tune_loop("backstepping", "attitude", delay=-1.0)
@@ -187,7 +185,7 @@ def test_api_rejects_bad_values(monkeypatch) -> None:  # noqa: ANN001
 
 def test_analyze_answers_from_the_simulated_loop_for_pid_and_a_plugin(
     tmp_path: Path, capsys
-) -> None:  # noqa: ANN001
+) -> None:
     """The default model is the linearised simulated loop.
 
     Pid and a plugin law get rows, a gains file's values reach it, and the plots are written.
