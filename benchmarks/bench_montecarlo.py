@@ -176,7 +176,7 @@ def main() -> None:
             from quadctl.campaigns.montecarlo_ray import ray_runner
 
             runner = ray_runner(workers=2)
-        except Exception as exc:  # noqa: BLE001 - the optional extra is absent: say so
+        except Exception as exc:  # the optional extra is absent: say so
             print(f"(Ray-local rows skipped: {exc})")
         else:
             for setting in ("nominal", "wind+noise"):

@@ -26,8 +26,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
-import fuzz_inputs as fz  # noqa: E402
-from hypothesis import HealthCheck, given, seed, settings  # noqa: E402
+import fuzz_inputs as fz
+from hypothesis import HealthCheck, given, seed, settings
 
 
 def fuzz_loaders(n: int, seed_value: int) -> dict[str, collections.Counter]:
@@ -77,7 +77,7 @@ def run_forked(argv: list[str], timeout: float) -> tuple[str, int | None, str, f
             rc = main(argv)
         except SystemExit as exc:
             rc = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
-        except BaseException:  # noqa: BLE001 - an escaping exception is a traceback
+        except BaseException:  # an escaping exception is a traceback
             import traceback
 
             err.write(traceback.format_exc())

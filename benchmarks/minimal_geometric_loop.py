@@ -29,12 +29,12 @@ import time
 
 os.environ.setdefault("QUADCTL_HOST_DEVICES", "1")
 
-import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
-import numpy as np  # noqa: E402
+import jax
+import jax.numpy as jnp
+import numpy as np
 
-import quadctl  # noqa: E402,F401  (applies the XLA:CPU setting before JAX starts)
-from quadctl.core.conventions import GRAVITY as G  # noqa: E402
+import quadctl  # noqa: F401 - applies the XLA:CPU setting before JAX starts
+from quadctl.core.conventions import GRAVITY as G
 
 DT = 1e-3
 DURATION = 20.0
@@ -42,7 +42,7 @@ LOG_EVERY = 10  # 100 Hz
 DELAY = 10  # physics steps (10 ms)
 
 
-def minimal_params(veh, gains, ref) -> dict[str, np.ndarray]:  # noqa: ANN001
+def minimal_params(veh, gains, ref) -> dict[str, np.ndarray]:
     """Return the numbers the minimal loop needs: prepared vehicle, gains, figure-8."""
     f = lambda a: np.asarray(a, dtype=np.float64)  # noqa: E731
     return {
@@ -67,7 +67,7 @@ def minimal_params(veh, gains, ref) -> dict[str, np.ndarray]:  # noqa: ANN001
     }
 
 
-def build_minimal():  # noqa: ANN201
+def build_minimal():
     """Return ``rollout(x0_flat, p)`` (positions, (n_log, 3)), ``step(k, c, p)``, ``law(m, t, p)``.
 
     ``p`` is :func:`minimal_params`: pass it as an argument of the jitted function (traced,
@@ -76,7 +76,7 @@ def build_minimal():  # noqa: ANN201
     """
     e3 = np.array([0.0, 0.0, 1.0])
 
-    def quat_R(q):  # noqa: ANN001, ANN202
+    def quat_R(q):
         w, x, y, z = q[0], q[1], q[2], q[3]
         return jnp.array(
             [
@@ -86,7 +86,7 @@ def build_minimal():  # noqa: ANN201
             ]
         )
 
-    def figure8(t, p):  # noqa: ANN001, ANN202
+    def figure8(t, p):
         amp, om, alt = p["amp"], p["om"], p["alt"]
         s1, c1 = jnp.sin(om * t), jnp.cos(om * t)
         s2, c2 = jnp.sin(2 * om * t), jnp.cos(2 * om * t)
@@ -99,7 +99,7 @@ def build_minimal():  # noqa: ANN201
         snap = jnp.stack([amp * om**4 * s1, 0.5 * amp * w2**4 * s2, z])
         return pos, vel, acc, jerk, snap
 
-    def unit(v, v_d, v_dd=None):  # noqa: ANN001, ANN202
+    def unit(v, v_d, v_dd=None):
         n = jnp.sqrt(v @ v)
         u = v / n
         n_d = u @ v_d
@@ -109,7 +109,7 @@ def build_minimal():  # noqa: ANN201
         n_dd = u_d @ v_d + u @ v_dd
         return (v_dd - 2.0 * u_d * n_d - u * n_dd) / n
 
-    def law(meas, t, p):  # noqa: ANN001, ANN202
+    def law(meas, t, p):
         m, k_x, k_v, k_R, k_w = p["m"], p["k_x"], p["k_v"], p["k_R"], p["k_w"]
         psi_max, inertia, b1d = p["psi_max"], p["inertia"], p["b1d"]
         pos, v, q, w = meas[0:3], meas[3:6], meas[6:10], meas[10:13]
@@ -170,7 +170,7 @@ def build_minimal():  # noqa: ANN201
         )  # (3.79)
         return jnp.concatenate([thrust[None], M])
 
-    def deriv(x, th, p):  # noqa: ANN001, ANN202
+    def deriv(x, th, p):
         m, mixer, damping, inertia = p["m"], p["mixer"], p["damping"], p["inertia"]
         k_m, tau = p["k_m"], p["tau"]
         v, q, w, rot = x[3:6], x[6:10], x[10:13], x[13:17]
@@ -192,7 +192,7 @@ def build_minimal():  # noqa: ANN201
         rot_dot = (k_m * th - rot) / tau
         return jnp.concatenate([v, acc, q_dot, w_dot, rot_dot])
 
-    def step(k, carry, p):  # noqa: ANN001, ANN202
+    def step(k, carry, p):
         x, ring = carry
         slot = k % DELAY
         meas = ring[slot]
@@ -209,10 +209,10 @@ def build_minimal():  # noqa: ANN201
         ring = ring.at[slot].set(x[:13])
         return x_new, ring
 
-    def rollout(x0, p):  # noqa: ANN001, ANN202
+    def rollout(x0, p):
         ring0 = jnp.broadcast_to(x0[:13], (DELAY, 13))
 
-        def block(c, i):  # noqa: ANN001, ANN202
+        def block(c, i):
             x, ring, k = c
             pos = x[:3]
             x, ring = jax.lax.fori_loop(k, k + LOG_EVERY, lambda i, cc: step(i, cc, p), (x, ring))
@@ -283,7 +283,7 @@ def main() -> None:
             f"{int(carry.status)})"
         )
 
-    def timed(fn, *args):  # noqa: ANN001, ANN202
+    def timed(fn, *args):
         c0, t0 = time.process_time(), time.perf_counter()
         jax.block_until_ready(fn(*args))
         return time.perf_counter() - t0, time.process_time() - c0

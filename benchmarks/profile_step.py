@@ -25,11 +25,11 @@ from typing import NamedTuple
 
 os.environ.setdefault("QUADCTL_HOST_DEVICES", "1")
 
-import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
-import numpy as np  # noqa: E402
+import jax
+import jax.numpy as jnp
+import numpy as np
 
-import quadctl  # noqa: E402,F401  (applies the XLA:CPU setting before JAX starts)
+import quadctl  # noqa: F401 - applies the XLA:CPU setting before JAX starts
 
 N_ITER = 20_000
 
@@ -41,14 +41,14 @@ class Timing(NamedTuple):
     min: float
     cpu: float
 
-    def __truediv__(self, n: float) -> Timing:  # noqa: D105
+    def __truediv__(self, n: float) -> Timing:
         return Timing(self.median / n, self.min / n, self.cpu / n)
 
-    def __sub__(self, other: Timing) -> Timing:  # noqa: D105
+    def __sub__(self, other: Timing) -> Timing:
         return Timing(self.median - other.median, self.min - other.min, self.cpu - other.cpu)
 
 
-def _median_time(fn, *args, repeats: int) -> Timing:  # noqa: ANN001
+def _median_time(fn, *args, repeats: int) -> Timing:
     jax.block_until_ready(fn(*args))
     ts, cs = [], []
     for _ in range(repeats):
@@ -96,13 +96,13 @@ def main() -> None:
     dt = 1e-3
     rows: list[tuple[str, float]] = []
 
-    def loop(body, init):  # noqa: ANN001, ANN202
+    def loop(body, init):
         return jax.jit(lambda c: jax.lax.fori_loop(0, N_ITER, body, c))
 
     # --- stages alone ------------------------------------------------------------------
     meas0 = measure(delay_init(x0, 10), x0, 10, None, None, None, step=0)
 
-    def ref_body(i, acc):  # noqa: ANN001, ANN202
+    def ref_body(i, acc):
         r = ref.at(i * dt + acc * 1e-30)
         return acc + r.snap_E[0]
 
@@ -115,7 +115,7 @@ def main() -> None:
 
     c_state0 = ctrl.init(gains, vd)
 
-    def ctrl_body(i, c):  # noqa: ANN001, ANN202
+    def ctrl_body(i, c):
         m, s = c
         out = ctrl.update(i * dt, m, ref.at(i * dt), s, gains, vd, dt=dt, attitude_only=False)
         m = m.__class__(
@@ -131,7 +131,7 @@ def main() -> None:
 
     w0 = jnp.array([veh.weight, 1e-3, -1e-3, 1e-4])
 
-    def mix_body(i, w):  # noqa: ANN001, ANN202
+    def mix_body(i, w):
         cmd, sat = mix(w, vd)
         th = throttle_command(cmd, vd)
         return w + 1e-15 * th[0]
@@ -144,10 +144,10 @@ def main() -> None:
     )
     th0 = throttle_command(mix(w0, vd)[0], vd)
 
-    def plant_body(i, x):  # noqa: ANN001, ANN202
+    def plant_body(i, x):
         xf, unravel = ravel_pytree(x)
 
-        def f(tt, xx, th):  # noqa: ANN001, ANN202
+        def f(tt, xx, th):
             return ravel_pytree(plant_derivative(tt, unravel(xx), th, vd, dist))[0]
 
         return unravel(rk4_step(f, i * dt, xf, dt, th0))
@@ -159,7 +159,7 @@ def main() -> None:
         )
     )
 
-    def sensor_body(i, c):  # noqa: ANN001, ANN202
+    def sensor_body(i, c):
         line, x = c
         m = measure(line, x, 10, None, None, None, step=i)
         line = delay_push(line, x, 10, i)
@@ -188,7 +188,7 @@ def main() -> None:
 
     hover_w = jnp.array([veh.weight, 0.0, 0.0, 0.0])
 
-    def const_update(t, meas, r, state, g, v, *, dt, attitude_only):  # noqa: ANN001, ANN202
+    def const_update(t, meas, r, state, g, v, *, dt, attitude_only):
         return ControlOutput(
             state=state,
             wrench=hover_w + 0.0 * meas.pos_E[0],

@@ -300,7 +300,7 @@ def classify(kind: str, data: bytes, folder: Path) -> str:
         if len(msg) > 1000:
             return "message over 1000 characters"
         return "quadctl"
-    except Exception as exc:  # noqa: BLE001 - what the fuzzer counts
+    except Exception as exc:  # what the fuzzer counts
         return f"exception {type(exc).__name__}"
     return accepted_defect(kind, obj) or "ok"
 

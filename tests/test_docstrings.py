@@ -71,4 +71,4 @@ def test_public_names_resolve() -> None:
     for name in quadctl.__all__:
         assert getattr(quadctl, name) is not None, name
     with pytest.raises(AttributeError):
-        quadctl.no_such_name  # noqa: B018
+        quadctl.no_such_name

@@ -81,7 +81,7 @@ def _invoke(argv: list[str], seconds: int = 20) -> tuple[int | str, str]:
         rc = "hang"
     except SystemExit as exc:
         rc = f"SystemExit({exc.code})"
-    except BaseException as exc:  # noqa: BLE001 - what the fuzzer counts
+    except BaseException as exc:  # what the fuzzer counts
         rc = f"traceback: {type(exc).__name__}: {exc}"
     finally:
         signal.alarm(0)

@@ -131,7 +131,7 @@ def _errors(ref: list[dict], q: PlantState) -> dict[str, float]:
         "omega": np.max(np.abs(np.asarray(q.omega_B) - np.array([P @ s["w"] for s in ref]))),
         "rotor": np.max(
             np.abs(np.asarray(q.rotor_speed) - np.array([s["rotor_speeds"] for s in ref]))
-        ),  # noqa: E501
+        ),
     }
 
 

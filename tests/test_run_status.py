@@ -134,7 +134,7 @@ def test_metrics_stop_at_the_event_and_saturation_counts_the_own_duration():
     from quadctl.sim.metrics import scenario_metrics
     from quadctl.sim.scenarios import build_scenario
 
-    sc = build_scenario("hover", None if False else _FLYART())
+    sc = build_scenario("hover", _FLYART())
     t = np.arange(0, 3, DT)
     pos = np.zeros((t.size, 3))
     ref = np.zeros_like(pos)

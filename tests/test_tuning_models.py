@@ -145,7 +145,7 @@ def test_backstepping_pd_gains_eq_3_44() -> None:
     )
 
 
-def test_geometric_linearisation_divides_by_inertia_and_mass(flyart) -> None:  # noqa: ANN001
+def test_geometric_linearisation_divides_by_inertia_and_mass(flyart) -> None:
     """K_P = kR/Ixx, K_D = kw/Ixx; position kx/m, kv/m (rtol 1e-15: one division)."""
     g = {"kR1": 1.0, "kw1": 0.1, "kR2": 1.0, "kw2": 0.1, "kR3": 1.0, "kw3": 0.1,
          "kx": 3.0, "kvx": 2.0, "ky": 3.0, "kvy": 2.0, "kz": 3.0, "kvz": 2.0}  # fmt: skip

@@ -40,7 +40,7 @@ def _pade_tf(tf: DelayTF) -> control.TransferFunction:
     return control.tf(num, den)
 
 
-def _weighted(name: str, lp, ws):  # noqa: ANN001, ANN202
+def _weighted(name: str, lp, ws):
     f = lp.closed_loop(name)
     wt = getattr(ws, name)
     return f, wt, _pade_tf(f) * control.tf(wt.num, wt.den)

@@ -256,12 +256,12 @@ def run() -> dict:
         )
         return cmd.astype(dtype)
 
-    def fly(data):  # noqa: ANN001, ANN202
-        def phys(i, d):  # noqa: ANN001, ANN202
+    def fly(data):
+        def phys(i, d):
             cmd = jnp.broadcast_to(ref(d.core.steps[0, 0] * dt), (n, 1, 16))
             return step(F.state_control(d, cmd), n_steps=1)
 
-        def block(d, _):  # noqa: ANN001, ANN202
+        def block(d, _):
             pos = d.states.pos[0, 0]  # log at the block start, as quadctl
             return jax.lax.fori_loop(0, k_log, phys, d), pos
 

@@ -40,10 +40,10 @@ t_import = time.perf_counter() - t_start
 class RK4(OdeSolver):
     """Classical RK4, one fixed step over ``[t0, t_bound]`` (RotorPy integrates one dt per call)."""
 
-    def __init__(self, fun, t0, y0, t_bound, vectorized=False, **extraneous) -> None:  # noqa: ANN001, ANN003, D107
+    def __init__(self, fun, t0, y0, t_bound, vectorized=False, **extraneous) -> None:
         super().__init__(fun, t0, y0, t_bound, vectorized, support_complex=False)
 
-    def _step_impl(self):  # noqa: ANN202
+    def _step_impl(self):
         t, y, h = self.t, self.y, self.t_bound - self.t
         k1 = self.fun(t, y)
         k2 = self.fun(t + h / 2, y + h / 2 * k1)
@@ -53,7 +53,7 @@ class RK4(OdeSolver):
         self.t = self.t_bound
         return True, None
 
-    def _dense_output_impl(self):  # noqa: ANN202
+    def _dense_output_impl(self):
         raise NotImplementedError
 
 

@@ -186,7 +186,7 @@ def machine() -> dict:
             from importlib.metadata import version
 
             versions[mod] = version(mod)
-        except Exception:  # noqa: BLE001
+        except Exception:
             versions[mod] = "?"
     return {
         "cpu": cpu,
@@ -207,7 +207,7 @@ def med(xs: list[float]) -> float:
 class Results:
     """Per-job lists of results over rounds, and paired ratios."""
 
-    def __init__(self, rounds: list[dict[str, dict]]) -> None:  # noqa: D107
+    def __init__(self, rounds: list[dict[str, dict]]) -> None:
         self.rounds = rounds
 
     def vals(self, jid: str, key: str) -> list[float]:

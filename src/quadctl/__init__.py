@@ -79,7 +79,7 @@ _API: dict[str, str] = {
 __all__ = sorted(_API)
 
 
-def __getattr__(name: str) -> Any:  # noqa: ANN401 (any public object)
+def __getattr__(name: str) -> Any:  # any public object
     """Load a public name from its module on first use (PEP 562)."""
     module = _API.get(name)
     if module is None:

@@ -225,7 +225,7 @@ def claim_view(metrics: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
     Where a campaign flies a controller's tuned set (label ``<controller>-tuned``), the
     thesis's claims are read from it: the comparison is then between laws rather than
-    between gain tables (issue 12, item 7). Laws without one keep their preset runs.
+    between gain tables. Laws without one keep their preset runs.
     """
 
     def name(m: dict[str, Any]) -> str:

@@ -129,6 +129,6 @@ class DrawingPool:
         done: Future = Future()
         try:
             done.set_result(fn(*args))
-        except Exception as exc:  # noqa: BLE001 - handed to the caller through the future
+        except Exception as exc:  # handed to the caller through the future
             done.set_exception(exc)
         return done

@@ -295,7 +295,7 @@ def sweep_figure(metrics: list[dict], order: list[str], out: Path, stem: str) ->
         if bad:
             ax.plot(
                 bad,
-                [ax.get_ylim()[1] if False else 0.0] * len(bad),
+                [0.0] * len(bad),
                 "x",
                 color=colour(label, order),
                 ms=9,

@@ -1,4 +1,4 @@
-"""Why a run failed, read from the linearisation of the loop it flew (issue 12, item 7).
+"""Why a run failed, read from the linearisation of the loop it flew.
 
 For a run whose status is not ``ok``, the campaign's loop (controller, its gains, the
 vehicle, the physics rate and the sensor delay) is linearised at hover in the scenario's
@@ -21,13 +21,13 @@ from typing import Any
 from quadctl.core.errors import QuadctlError
 
 
-def _fmt_axis(a: Any) -> str:  # noqa: ANN401
+def _fmt_axis(a: Any) -> str:
     m = a.margins
     return (f"{a.axis} PM {m.phase_margin:.1f} deg, GM {m.gain_margin:.1f} dB, "
             f"delay margin {1e3 * m.delay_margin:.0f} ms")  # fmt: skip
 
 
-def describe_axes(rows: list[Any], loop: str) -> str:  # noqa: ANN401
+def describe_axes(rows: list[Any], loop: str) -> str:
     """One sentence on a loop's per-axis analysis: its unstable poles, else its weakest axis."""
     unstable = [a for a in rows if not a.stable]
     if unstable:
@@ -48,7 +48,7 @@ def describe_axes(rows: list[Any], loop: str) -> str:  # noqa: ANN401
 class LinearReasons:
     """Memoised failure reasons of one campaign's controller entries."""
 
-    def __init__(self, spec: Any) -> None:  # noqa: ANN401
+    def __init__(self, spec: Any) -> None:
         self.spec = spec
         self._cache: dict[tuple[str, bool], str] = {}
 

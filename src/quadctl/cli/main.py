@@ -91,7 +91,7 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
-    except Exception as exc:  # noqa: BLE001 - a bug: one line, the traceback on request
+    except Exception as exc:  # a bug: one line, the traceback on request
         if os.environ.get("QUADCTL_DEBUG"):
             raise
         print(

@@ -82,11 +82,6 @@ class Controller:
         """Return the shipped preset gains."""
         return self.gains_type()
 
-    @property
-    def display_label(self) -> str:
-        """``label`` or, if empty, ``name``."""
-        return self.label or self.name
-
     def axis_pid(self, axis: str, gains: Mapping[str, float], vehicle: Any) -> AxisPID:
         """Hover linearisation of ``axis`` for the gain set ``gains`` (name -> value).
 

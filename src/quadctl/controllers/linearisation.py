@@ -254,7 +254,7 @@ def jacobian_pid(
 def _trim_jacobians(controller: Law, dt: float) -> Callable[..., tuple[jax.Array, ...]]:
     """Jitted ``(gains, vehicle) -> (dW/dx, d eta_d/dx, dW/dx via the state / dt, idem)``."""
 
-    def jacobians(g: Any, vehicle: VehicleParams) -> tuple[jax.Array, ...]:  # noqa: ANN401
+    def jacobians(g: Any, vehicle: VehicleParams) -> tuple[jax.Array, ...]:
         pos0 = jnp.array([0.0, 0.0, -2.0])
         z3 = jnp.zeros(3)
         zero = jnp.zeros(())

@@ -49,11 +49,3 @@ def aero_force_B(v_rel_B: Array, rotor_speed: Array, vehicle: Any) -> Array:
     body = -vehicle.drag_linear * v_rel_B - vehicle.drag_quadratic * jnp.abs(v_rel_B) * v_rel_B
     rotor = -vehicle.rotor_drag * jnp.sum(jnp.abs(rotor_speed)) * v_rel_B
     return body + rotor
-
-
-def linear_drag_coefficient(vehicle: Any, rotor_speed_sum: Any) -> Array:
-    """Return the small-speed drag coefficient per body axis [N s/m], (3,).
-
-    ``d_lin + k_rd sum Omega``: the quadratic term has zero slope at zero airspeed.
-    """
-    return vehicle.drag_linear + vehicle.rotor_drag * rotor_speed_sum

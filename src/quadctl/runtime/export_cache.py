@@ -219,7 +219,7 @@ class ExportedFunction:
         try:
             exported = jax.export.export(jitted)(*packed)
             payload = bytes(exported.serialize())
-        except Exception:  # noqa: BLE001 - what jax.export cannot serialise is traced per process
+        except Exception:  # what jax.export cannot serialise is traced per process
             self.last = "traced"
             return jitted
         _store(folder, self._entry_key(treedef, leaves, groups), payload)
@@ -276,6 +276,6 @@ def _load(text: str) -> Callable[..., Any] | None:
         return None  # another key under the same name, or a damaged file: trace again
     try:
         exported = jax.export.deserialize(bytearray(payload))
-    except Exception:  # noqa: BLE001 - unreadable entry: trace again
+    except Exception:  # unreadable entry: trace again
         return None
     return jax.jit(exported.call)

@@ -115,7 +115,7 @@ def apply_on_import() -> str:
         import jax
 
         on_cpu = jax.default_backend() == "cpu"
-    except Exception:  # noqa: BLE001  (no usable backend: nothing to warn about)
+    except Exception:  # no usable backend: nothing to warn about
         on_cpu = False
     if on_cpu and not _WARNED:
         _WARNED = True

@@ -40,7 +40,6 @@ import numpy as np
 from jax import Array
 from pydantic import create_model
 
-from quadctl.core.conventions import GRAVITY
 from quadctl.core.errors import QuadctlError
 from quadctl.core.lie import quat_wxyz_to_R
 from quadctl.core.pytree import pytree_dataclass, static_field
@@ -288,8 +287,3 @@ def sensors_measure(
         "q_est": q_new,
     }
     return meas, state
-
-
-def specific_force(R_EB: Array, acc_E: Array) -> Array:
-    """Specific force in body axes [m/s^2]: ``R^T (a_E - g e3)`` (what an accelerometer reads)."""
-    return R_EB.T @ (acc_E - jnp.array([0.0, 0.0, GRAVITY]))

@@ -534,7 +534,7 @@ def _check_contract_traced(
         state, out = jax.eval_shape(one, gains, vehicle, x0, reference)
     except (KeyboardInterrupt, MemoryError):
         raise
-    except BaseException as exc:  # noqa: BLE001 - a user's law: one line, never a JAX traceback
+    except BaseException as exc:  # a user's law: one line, never a JAX traceback
         what = "called sys.exit" if isinstance(exc, SystemExit) else f"raised {type(exc).__name__}"
         text = str(exc).strip().splitlines()
         detail = f": {text[0][:200]}" if text else ""

@@ -168,7 +168,7 @@ class _ConstantReference:
     def __init__(self, ref: Reference) -> None:
         self.ref = ref
 
-    def at(self, t: Any) -> Reference:  # noqa: ANN401 - traced time
+    def at(self, t: Any) -> Reference:  # traced time
         del t
         return self.ref
 
@@ -187,7 +187,7 @@ def _perturbed_reference(base: Reference, r: jax.Array, attitude_only: bool) -> 
 def _perturbed_controller(controller: Controller, u: jax.Array) -> Controller:
     """Wrap ``controller`` so that its wrench reaches the mixer with ``u`` added [N, N m]."""
 
-    def update(*args: Any, **kwargs: Any) -> ControlOutput:  # noqa: ANN401
+    def update(*args: Any, **kwargs: Any) -> ControlOutput:
         out = controller.update(*args, **kwargs)
         return dataclasses.replace(out, wrench=out.wrench + u)
 
@@ -212,11 +212,11 @@ docs/benchmarks.md "Campaign and compile time"); the matrices agree to round-off
 
 
 @functools.lru_cache(maxsize=32)
-def _jacobian_fn(controller: Controller, cfg: SimConfig) -> Any:  # noqa: ANN401
+def _jacobian_fn(controller: Controller, cfg: SimConfig) -> Any:
     """Jitted ``(vehicle, gains, pos_E, yaw) -> (A, B, C, D, wrench*, residual)``."""
     n_r = len(ATTITUDE_REFS if cfg.attitude_only else POSITION_REFS)
 
-    def jacobians(vehicle: Any, gains: Any, pos_E: jax.Array, yaw: jax.Array) -> tuple[Any, ...]:  # noqa: ANN401
+    def jacobians(vehicle: Any, gains: Any, pos_E: jax.Array, yaw: jax.Array) -> tuple[Any, ...]:
         x0 = hover_state(vehicle, pos_E=pos_E, euler=jnp.array([0.0, 0.0, 1.0]) * yaw)
         ref0 = Hover(pos_E=pos_E, yaw=yaw).at(jnp.zeros(()))
         c0 = initial_carry(controller, cfg, x0, vehicle, gains, jax.random.PRNGKey(0))
@@ -250,7 +250,7 @@ def _jacobian_fn(controller: Controller, cfg: SimConfig) -> Any:  # noqa: ANN401
 def linearise(
     controller: str | Controller,
     vehicle: str | VehicleParams = "flyart",
-    gains: Any = None,  # noqa: ANN401
+    gains: Any = None,
     config: SimConfig | None = None,
     trim: Trim | None = None,
 ) -> LinearLoop:

@@ -152,26 +152,26 @@ class Loop:
         return self.plant.den * cd + self.plant.num * cyn * QuasiPoly.poly([1.0], self.delay)
 
     @property
-    def T(self) -> DelayTF:  # noqa: N802 - the control-theory name
+    def T(self) -> DelayTF:  # the control-theory name
         """Complementary sensitivity: reference -> output."""
         crn, _, _ = self._c
         return DelayTF(self.plant.num * crn, self.phi)
 
     @property
-    def S(self) -> DelayTF:  # noqa: N802
+    def S(self) -> DelayTF:
         """Sensitivity: reference -> error ``r - y`` (``1 - T``)."""
         crn, _, _ = self._c
         phi = self.phi
         return DelayTF(phi - self.plant.num * crn, phi)
 
     @property
-    def KS(self) -> DelayTF:  # noqa: N802
+    def KS(self) -> DelayTF:
         """Control sensitivity: reference -> control ``u``."""
         crn, _, _ = self._c
         return DelayTF(self.plant.den * crn, self.phi)
 
     @property
-    def L(self) -> DelayTF:  # noqa: N802
+    def L(self) -> DelayTF:
         """Loop gain ``P C_y exp(-s tau)`` (broken at the plant input)."""
         _, cyn, cd = self._c
         return DelayTF(
@@ -179,7 +179,7 @@ class Loop:
         )
 
     @property
-    def So(self) -> DelayTF:  # noqa: N802
+    def So(self) -> DelayTF:
         """Output sensitivity ``1/(1 + L)``; its peak is M_s."""
         _, _, cd = self._c
         return DelayTF(self.plant.den * cd, self.phi)

@@ -156,11 +156,6 @@ class QuasiPoly:
             return False
         return all(len(c) - 1 < n0 for c, _ in self.delayed)
 
-    @property
-    def max_delay(self) -> float:
-        """Largest delay of any term [s]."""
-        return max((h for _, h in self.terms), default=0.0)
-
     def pade(self, order: int) -> tuple[np.ndarray, np.ndarray]:
         """Rational approximation ``N(s) / M(s)`` with each delay replaced by its Pade form.
 

@@ -414,9 +414,9 @@ def loop_config(base: SimConfig, loop: str) -> SimConfig:
 
 
 def analyse(
-    controller: Any,  # noqa: ANN401
-    vehicle: Any = "flyart",  # noqa: ANN401
-    gains: Any = None,  # noqa: ANN401
+    controller: Any,
+    vehicle: Any = "flyart",
+    gains: Any = None,
     config: SimConfig | None = None,
     loops: tuple[str, ...] = ("attitude", "position"),
 ) -> dict[str, list[AxisAnalysis]]:
@@ -461,7 +461,7 @@ def format_axes(results: dict[str, list[AxisAnalysis]], header: str) -> str:
     return "\n".join(lines)
 
 
-def plot_axes(lin: LinearLoop, loop: str, out_dir: Any, title: str) -> list[Any]:  # noqa: ANN401
+def plot_axes(lin: LinearLoop, loop: str, out_dir: Any, title: str) -> list[Any]:
     """Write Bode, Nyquist and singular-value PNGs of a loop into ``out_dir``.
 
     Bode and Nyquist of each axis's loop gain; the singular values of the MIMO input

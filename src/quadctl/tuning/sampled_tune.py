@@ -166,8 +166,15 @@ and 29 deg of phase margin at the actuator (Skogestad and Postlethwaite, 2.4.3),
 every tuned axis beside the weighted requirements."""
 
 
-def axis_norms(controller: Any, vehicle: Any, gains: Any, cfg: SimConfig, axis: str,  # noqa: ANN401
-               weights: WeightSet, w: np.ndarray) -> tuple[dict[str, float], float] | None:  # noqa: E501  # fmt: skip
+def axis_norms(
+    controller: Any,
+    vehicle: Any,
+    gains: Any,
+    cfg: SimConfig,
+    axis: str,
+    weights: WeightSet,
+    w: np.ndarray,
+) -> tuple[dict[str, float], float] | None:
     """Weighted peaks ``||W_X X||`` on ``w`` and ``||S_i||`` of one axis; None if unstable."""
     loop, ch, _, _ = _axis_row(axis)
     lin = linearise(controller, vehicle, gains, loop_config(cfg, loop))
@@ -178,7 +185,7 @@ def axis_norms(controller: Any, vehicle: Any, gains: Any, cfg: SimConfig, axis: 
     return peaks, float(np.max(np.abs(s_in)))
 
 
-def axis_responses(lin: Any, axis: str, vehicle: Any,  # noqa: ANN401
+def axis_responses(lin: Any, axis: str, vehicle: Any,
                    w: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:  # fmt: skip
     """Frequency responses of one axis's requirements on ``w`` [rad/s], in the module's units.
 
@@ -213,7 +220,7 @@ def axis_responses(lin: Any, axis: str, vehicle: Any,  # noqa: ANN401
     return resp, 1.0 + g[:, 2, 1]  # S_i: u -> cmd + u
 
 
-def static_rejection(lin: Any, axis: str, vehicle: Any) -> float:  # noqa: ANN401
+def static_rejection(lin: Any, axis: str, vehicle: Any) -> float:
     """``|SG(0)|`` of one axis [s^2]: the steady output per unit of a constant disturbance.
 
     Zero (to round-off, :data:`INTEGRAL_TOLERANCE`) where the loop ``lin`` integrates the
@@ -229,7 +236,7 @@ INTEGRAL_TOLERANCE = 1e-9
 integrator; a proportional loop's ``SG(0)`` is of the order of ``SG(j 0.01)``)."""
 
 
-def integral_gains(controller: Any, vehicle: Any, gains: Any, cfg: SimConfig, axis: str,  # noqa: ANN401
+def integral_gains(controller: Any, vehicle: Any, gains: Any, cfg: SimConfig, axis: str,
                    names: tuple[str, ...]) -> tuple[str, ...]:  # fmt: skip
     """Return the gains among ``names`` that give ``axis`` its integral action.
 
@@ -238,7 +245,7 @@ def integral_gains(controller: Any, vehicle: Any, gains: Any, cfg: SimConfig, ax
     """
     lcfg = loop_config(cfg, axis_loop(axis))
 
-    def sg0(g: Any) -> float:  # noqa: ANN401
+    def sg0(g: Any) -> float:
         return static_rejection(linearise(controller, vehicle, g, lcfg), axis, vehicle)
 
     if sg0(gains) != 0.0:
@@ -246,14 +253,14 @@ def integral_gains(controller: Any, vehicle: Any, gains: Any, cfg: SimConfig, ax
     return tuple(n for n in names if sg0(dataclasses.replace(gains, **{n: np.float64(0.0)})) != 0.0)
 
 
-def weighted_norms(controller: Any, vehicle: Any, gains: Any, cfg: SimConfig, axis: str,  # noqa: ANN401
+def weighted_norms(controller: Any, vehicle: Any, gains: Any, cfg: SimConfig, axis: str,
                    weights: WeightSet, w: np.ndarray) -> dict[str, float] | None:  # fmt: skip
     """Weighted peaks ``||W_X X||`` on ``w`` of one axis (module table); None if unstable."""
     r = axis_norms(controller, vehicle, gains, cfg, axis, weights, w)
     return None if r is None else r[0]
 
 
-def _bounds(controller: Any, axis: str, names: tuple[str, ...],  # noqa: ANN401
+def _bounds(controller: Any, axis: str, names: tuple[str, ...],
             bounds: tuple[float, float] | None) -> list[tuple[float, float]]:  # fmt: skip
     """Per-gain ``(lo, hi)``: ``bounds`` if given, else the record's, else (0.01, 100)."""
     if bounds is not None:
@@ -276,9 +283,9 @@ def _distinct(points: list[np.ndarray], order: np.ndarray, n: int, sep: float) -
 
 
 def tune_sampled_axis(
-    controller: Any,  # noqa: ANN401
-    vehicle: Any,  # noqa: ANN401
-    base_gains: Any,  # noqa: ANN401
+    controller: Any,
+    vehicle: Any,
+    base_gains: Any,
     axis: str,
     names: tuple[str, ...],
     weights: WeightSet,
@@ -343,7 +350,7 @@ def tune_sampled_axis(
     n_evals = 0
     notes: list[str] = []
 
-    def gains_at(x: np.ndarray) -> Any:  # noqa: ANN401
+    def gains_at(x: np.ndarray) -> Any:
         return dataclasses.replace(
             base_gains, **{n: np.float64(math.exp(v)) for n, v in zip(names, x)}
         )
@@ -427,11 +434,11 @@ def tune_sampled_axis(
     )
 
 
-def _pick(rows: list[Any], axis: str) -> Any:  # noqa: ANN401
+def _pick(rows: list[Any], axis: str) -> Any:
     return next(r for r in rows if r.axis == axis)
 
 
-def tunable_gains(controller: Any, axis: str) -> tuple[str, ...]:  # noqa: ANN401
+def tunable_gains(controller: Any, axis: str) -> tuple[str, ...]:
     """Return the gain names ``controller``'s record declares tunable on ``axis``.
 
     Raises
@@ -449,15 +456,15 @@ def tunable_gains(controller: Any, axis: str) -> tuple[str, ...]:  # noqa: ANN40
 
 
 def tune_sampled_controller(
-    controller: Any,  # noqa: ANN401
-    vehicle: Any,  # noqa: ANN401
-    base_gains: Any,  # noqa: ANN401
+    controller: Any,
+    vehicle: Any,
+    base_gains: Any,
     weights: Mapping[str, WeightSet],
     config: SimConfig | None = None,
     axes: tuple[str, ...] = TUNING_ORDER,
     params: Mapping[str, tuple[str, ...]] | None = None,
     seed: int = 0,
-    **options: Any,  # noqa: ANN401
+    **options: Any,
 ) -> list[SampledTuning]:
     """Tune every axis of ``axes`` in :data:`TUNING_ORDER`, each from the gains tuned before.
 

@@ -183,7 +183,7 @@ def _axis_gain_margin(a: AxisAnalysis) -> float:
 
 
 def margin_check(
-    controller: Controller, vehicle: VehicleParams, gains: Any,  # noqa: ANN401
+    controller: Controller, vehicle: VehicleParams, gains: Any,
     config: SimConfig, limits: MarginLimits,
 ) -> MarginCheck:  # fmt: skip
     """Linearise the loops of ``limits.loops`` at hover and compare with ``limits``.
@@ -224,7 +224,7 @@ class LinearisedMargin:
     """``d value / d theta`` [deg] or [dB] per unit of ``log p``."""
 
 
-def _loop_value(lin: Any, channel: str, w: float) -> complex:  # noqa: ANN401
+def _loop_value(lin: Any, channel: str, w: float) -> complex:
     """``L(exp(j w dt))`` of the loop broken at ``channel`` (python-control convention)."""
     ss = lin.loop_gain((channel,))
     z = np.exp(1j * w * lin.dt)
@@ -314,7 +314,7 @@ def project_step(step: np.ndarray, constraints: list[LinearisedMargin], buffer: 
     return np.asarray(res.x) if np.all(np.isfinite(res.x)) else 0.0 * step
 
 
-def _tracking_mse(log: Any, attitude_only: bool) -> jax.Array:  # noqa: ANN401
+def _tracking_mse(log: Any, attitude_only: bool) -> jax.Array:
     """Mean squared tracking error of a rollout's log [m^2] or [rad^2]."""
     if attitude_only:
         d = jax.vmap(quat_wxyz_to_euler_zyx)(log.x.quat_wxyz) - log.ref_euler
@@ -329,7 +329,7 @@ GRADIENT_MODES = ("forward", "reverse")
 
 
 @functools.lru_cache(maxsize=32)
-def _case_fn(controller: Controller, cfg: SimConfig, mode: str) -> Any:  # noqa: ANN401
+def _case_fn(controller: Controller, cfg: SimConfig, mode: str) -> Any:
     """Jitted ``(value_grad, value)`` of one case's MSE in the log-scale of every gain.
 
     ``value(s, x0, vehicle, base, ref, dist) -> (mse, status)`` flies the gains
@@ -340,8 +340,8 @@ def _case_fn(controller: Controller, cfg: SimConfig, mode: str) -> Any:  # noqa:
     if mode not in GRADIENT_MODES:
         raise TuningError(f"gradient mode must be one of {GRADIENT_MODES}, got '{mode}'")
 
-    def make_mse(rollout: Any) -> Any:  # noqa: ANN401
-        def mse(s: jax.Array, x0: Any, vehicle: Any, base: Any, ref: Any, dist: Any) -> Any:  # noqa: ANN401
+    def make_mse(rollout: Any) -> Any:
+        def mse(s: jax.Array, x0: Any, vehicle: Any, base: Any, ref: Any, dist: Any) -> Any:
             leaves, tree = jax.tree_util.tree_flatten(base)
             gains = jax.tree_util.tree_unflatten(
                 tree, [leaf * jnp.exp(s[i]) for i, leaf in enumerate(leaves)]
@@ -356,13 +356,13 @@ def _case_fn(controller: Controller, cfg: SimConfig, mode: str) -> Any:  # noqa:
     if mode == "forward":
         # one jvp per tuned gain, one after the other: a jvp of the scan keeps the
         # simulator's loop as fast as the rollout's, a vmap of a dozen (jacfwd) does not
-        def value_jvp(s: jax.Array, tangent: jax.Array, *args: Any) -> Any:  # noqa: ANN401
+        def value_jvp(s: jax.Array, tangent: jax.Array, *args: Any) -> Any:
             (v, status), (dv, _) = jax.jvp(lambda x: mse(x, *args), (s,), (tangent,))
             return v, dv, status
 
         jvp = jax.jit(value_jvp)
 
-        def value_grad(s: jax.Array, idx: np.ndarray, *args: Any) -> Any:  # noqa: ANN401
+        def value_grad(s: jax.Array, idx: np.ndarray, *args: Any) -> Any:
             eye = np.eye(s.size)
             out = [jvp(s, jnp.asarray(eye[i]), *args) for i in idx]
             return out[0][0], jnp.stack([o[1] for o in out]), out[0][2]
@@ -372,7 +372,7 @@ def _case_fn(controller: Controller, cfg: SimConfig, mode: str) -> Any:  # noqa:
         vg = jax.jit(jax.value_and_grad(make_mse(build_rollout(controller, cfg, False, True)),
                                         has_aux=True))  # fmt: skip
 
-        def value_grad(s: jax.Array, idx: np.ndarray, *args: Any) -> Any:  # noqa: ANN401
+        def value_grad(s: jax.Array, idx: np.ndarray, *args: Any) -> Any:
             (v, status), g = vg(s, *args)
             return v, g[jnp.asarray(idx)], status
 
@@ -397,7 +397,7 @@ class TrajectoryLoss:
     """
 
     def __init__(
-        self, controller: str | Controller, vehicle: str | VehicleParams, base_gains: Any,  # noqa: ANN401
+        self, controller: str | Controller, vehicle: str | VehicleParams, base_gains: Any,
         names: tuple[str, ...], cases: list[TrajectoryCase], mode: str = "forward",
     ) -> None:  # fmt: skip
         from quadctl.runtime.compilation_cache import enable_compilation_cache
@@ -444,7 +444,7 @@ class TrajectoryLoss:
             raise TuningError(f"the tuned gains must start finite and > 0, got {bad}")
         return np.log(vals)
 
-    def gains(self, theta: np.ndarray) -> Any:  # noqa: ANN401
+    def gains(self, theta: np.ndarray) -> Any:
         """Return the full gain set at ``theta``."""
         return dataclasses.replace(
             self.base, **{n: np.float64(math.exp(v)) for n, v in zip(self.names, theta)}
@@ -541,7 +541,7 @@ class TrajectoryTuning:
 def tune_trajectory(
     controller: str | Controller,
     vehicle: str | VehicleParams,
-    base_gains: Any,  # noqa: ANN401
+    base_gains: Any,
     names: tuple[str, ...],
     cases: list[TrajectoryCase],
     steps: int = 10,
@@ -616,7 +616,7 @@ def tune_trajectory(
         )
     timer = {"margins": 0.0, "flights": t_compile}
 
-    def timed(what: str, fn: Any, *args: Any) -> Any:  # noqa: ANN401
+    def timed(what: str, fn: Any, *args: Any) -> Any:
         t = time.perf_counter()
         out = fn(*args)
         timer[what] += time.perf_counter() - t

@@ -390,7 +390,7 @@ _Pos = finite(gt=0.0)
 class RequirementTable(FileModel):
     """One requirement of a weights file: first order (wB, M, A) or num/den, or disabled."""
 
-    wB: _Pos | None = None  # noqa: N815 - the thesis's name
+    wB: _Pos | None = None  # the thesis's name
     M: _Pos | None = None
     A: _Pos | None = None
     num: _Coeffs | None = None

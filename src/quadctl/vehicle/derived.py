@@ -39,7 +39,7 @@ class PreparedVehicle:
     mixer_inv: Array
     """chi^-1 (4, 4)."""
 
-    def __getattr__(self, name: str) -> Any:  # noqa: ANN401  (delegates any attribute)
+    def __getattr__(self, name: str) -> Any:  # delegates any attribute
         """Every other attribute is the parameters' (mass, inertia, K_T, name, ...)."""
         if name == "params":  # not yet set (during construction or unpickling)
             raise AttributeError(name)
