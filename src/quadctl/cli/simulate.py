@@ -185,49 +185,22 @@ def default_gains_name(controller: str, vehicle: str, given: str | None) -> str 
 
 
 def run_simulate(args: argparse.Namespace) -> int:
-    """Handle ``quadctl simulate``."""
+    """Handle ``quadctl simulate``: check everything, fly, write the files, report."""
     from quadctl.controllers import get_controller
+    from quadctl.controllers.gain_presets import resolve_gains_path
     from quadctl.controllers.gains import load_gains
     from quadctl.controllers.plugins import load_plugins
-    from quadctl.runtime.outdir import atomic_write_text, prepare_out_dir
+    from quadctl.runtime.outdir import prepare_out_dir
     from quadctl.sim.api import simulate
-    from quadctl.sim.config import SimConfig, check_work
-    from quadctl.sim.metrics import format_metrics, json_safe, scenario_metrics
-    from quadctl.sim.plots import plot_run
-    from quadctl.sim.scenarios import scenario_for_source
+    from quadctl.sim.config import check_work
     from quadctl.vehicle import load_vehicle
 
     load_plugins(args.plugin)
     ctrl = get_controller(args.controller)
     vehicle = load_vehicle(args.vehicle)
-    from quadctl.controllers.gain_presets import resolve_gains_path
-
     gains_name = default_gains_name(ctrl.name, vehicle.name, args.gains)
     gains = load_gains(ctrl.name, resolve_gains_path(gains_name)) if gains_name else None
-    sc = scenario_for_source(
-        vehicle,
-        name=args.scenario,
-        reference_file=args.reference,
-        kind=args.reference_kind,
-        duration=args.duration,
-        amplitude_deg=args.amplitude,
-        omega=args.omega,
-        tolerance_m=args.reference_tolerance,
-        tolerance_rad=args.reference_yaw_tolerance,
-    )
-    dt = 1.0 / args.rate
-    cfg = SimConfig(
-        duration=sc.duration,
-        dt=dt,
-        control_dt=None if args.control_rate is None else 1.0 / args.control_rate,
-        sensor_delay=args.delay,
-        log_dt=None if args.log_rate is None else 1.0 / args.log_rate,
-        attitude_only=sc.attitude_only,
-        mixer_priority=args.mixer_priority,
-        feedforward=args.feedforward,
-        max_work=args.max_work,
-        precision=args.precision,
-    )
+    sc, cfg = _scenario_and_config(args, vehicle)
     check_work(cfg, 1)
     out = prepare_out_dir(args.out)  # before the flight: a bad folder fails at once
     res = simulate(
@@ -240,6 +213,60 @@ def run_simulate(args: argparse.Namespace) -> int:
         disturbance=sc.disturbance,
         meta={"scenario": sc.name, "scenario_params": sc.params},
     )
+    metrics, written = _write_outputs(args, out, res, sc, ctrl.name, vehicle)
+    _print_summary(ctrl, vehicle, sc, cfg, res, gains_name, metrics, written)
+    if int(res.status) != 0:
+        print(
+            f"note: the run ended {res.status_name} at t = {float(res.t_event):.3f} s; the log "
+            f"and plots show it"
+        )
+        return 3 if args.fail_on_status else 0
+    return 0
+
+
+def _scenario_and_config(args: argparse.Namespace, vehicle: Any) -> tuple[Any, Any]:
+    """Return the scenario the options name and the ``SimConfig`` it flies with."""
+    from quadctl.sim.config import SimConfig
+    from quadctl.sim.scenarios import scenario_for_source
+
+    sc = scenario_for_source(
+        vehicle,
+        name=args.scenario,
+        reference_file=args.reference,
+        kind=args.reference_kind,
+        duration=args.duration,
+        amplitude_deg=args.amplitude,
+        omega=args.omega,
+        tolerance_m=args.reference_tolerance,
+        tolerance_rad=args.reference_yaw_tolerance,
+    )
+    cfg = SimConfig(
+        duration=sc.duration,
+        dt=1.0 / args.rate,
+        control_dt=None if args.control_rate is None else 1.0 / args.control_rate,
+        sensor_delay=args.delay,
+        log_dt=None if args.log_rate is None else 1.0 / args.log_rate,
+        attitude_only=sc.attitude_only,
+        mixer_priority=args.mixer_priority,
+        feedforward=args.feedforward,
+        max_work=args.max_work,
+        precision=args.precision,
+    )
+    return sc, cfg
+
+
+def _write_outputs(
+    args: argparse.Namespace, out: Any, res: Any, sc: Any, name: str, vehicle: Any
+) -> tuple[dict[str, Any], list[Any]]:
+    """Write the log, metrics, plots, 3D view (and MCAP log) atomically into ``out``.
+
+    Returns the run's metrics and the paths written, in the order they are reported.
+    """
+    from quadctl.runtime.outdir import atomic_write_text
+    from quadctl.sim.metrics import json_safe, scenario_metrics
+    from quadctl.sim.plots import plot_run
+    from quadctl.sim.view3d import write_view
+
     res.save_npz(out / "log.npz")
     res.save_csv(out / "log.csv")
     metrics = scenario_metrics(res, sc)
@@ -250,14 +277,12 @@ def run_simulate(args: argparse.Namespace) -> int:
         json.dumps(json_safe(metrics), indent=2, allow_nan=False, default=str),
     )
     plots = plot_run(res, out, float(vehicle.max_rotor_speed))
-    from quadctl.sim.view3d import write_view
-
     written = [out / "log.npz", out / "log.csv", out / "metrics.json", *plots]
     written.append(
         write_view(
-            [(ctrl.name, res)],
+            [(name, res)],
             out / "view3d.html",
-            title=f"{ctrl.name} on {sc.name}",
+            title=f"{name} on {sc.name}",
             arm_length=float(vehicle.arm_length),
             waypoints=sc.params.get("waypoints"),
         )
@@ -266,6 +291,22 @@ def run_simulate(args: argparse.Namespace) -> int:
         from quadctl.sim.mcap_log import write_mcap
 
         written.append(write_mcap(res, out / "log.mcap"))
+    return metrics, written
+
+
+def _print_summary(
+    ctrl: Any,
+    vehicle: Any,
+    sc: Any,
+    cfg: Any,
+    res: Any,
+    gains_name: str | None,
+    metrics: dict[str, Any],
+    written: list[Any],
+) -> None:
+    """Print what was flown, with which settings, its status, fit, metrics and files."""
+    from quadctl.sim.metrics import format_metrics
+
     print(f"{ctrl.name} on {sc.name} ({vehicle.name}, {sc.duration:g} s): status {res.status_name}")
     print(
         f"gains {gains_name or 'preset (' + ctrl.gains_source + ')'}, sensor delay "
@@ -284,13 +325,6 @@ def run_simulate(args: argparse.Namespace) -> int:
         )
     print(format_metrics(metrics))
     print("wrote " + ", ".join(str(p) if i == 0 else p.name for i, p in enumerate(written)))
-    if int(res.status) != 0:
-        print(
-            f"note: the run ended {res.status_name} at t = {float(res.t_event):.3f} s; the log "
-            f"and plots show it"
-        )
-        return 3 if args.fail_on_status else 0
-    return 0
 
 
 def run_controllers(args: argparse.Namespace) -> int:

@@ -342,87 +342,15 @@ def assess(
     if attitude_error is None:
         attitude_error = set_point_error_deg(result, attitude_only)
     err, unit = tracking_error(result, attitude_only, attitude_error)
-    n = t.size
-    found: list[tuple[int, Status, str]] = []
-
     limit = criteria.attitude_envelope_deg if attitude_only else criteria.position_envelope_m
-    inside = _first(err <= limit)
-    if inside is None:  # started outside and never came in
-        found.append(
-            (
-                n - 1,
-                Status.LOST_CONTROL,
-                f"tracking error never within the {limit:g} {unit} envelope",
-            )
-        )
-    else:
-        i = _first(err[inside:] > limit)
-        if i is not None:
-            i += inside
-            found.append(
-                (
-                    i,
-                    Status.LOST_CONTROL,
-                    f"tracking error {err[i]:.3g} {unit} beyond the {limit:g} {unit} envelope",
-                )
-            )
+    found = _envelope_events(err, unit, limit)
     if not attitude_only:
-        dz = np.abs(np.asarray(result.pos_E)[:, 2] - np.asarray(result.ref_pos_E)[:, 2])
-        i = _first(dz > criteria.altitude_envelope_m)
-        if i is not None:
-            found.append(
-                (
-                    i,
-                    Status.LOST_CONTROL,
-                    f"vertical error {dz[i]:.3g} m beyond the {criteria.altitude_envelope_m:g} m "
-                    "altitude envelope",
-                )
-            )
-        tilt = np.degrees(tilt_angle(result.quat_wxyz))
-        i = _held(tilt > criteria.tilt_limit_deg, t, criteria.tilt_hold_s)
-        if i is not None:
-            found.append(
-                (
-                    i,
-                    Status.LOST_CONTROL,
-                    f"tilt beyond {criteria.tilt_limit_deg:g}° for more than "
-                    f"{criteria.tilt_hold_s:g} s",
-                )
-            )
+        found += _position_events(result, t, criteria)
     # the inner set-point's yaw is wrapped to (-pi, pi]; a reference turning past 180 deg is
     # a turn asked for, not a jump
     des = np.unwrap(np.asarray(result.ref_euler if attitude_only else result.euler_des), axis=0)
-    yaw_ref = des[:, 2]
-    excess = np.degrees(
-        np.abs(vertical_turn(t, result.quat_wxyz, result.omega_B) - (yaw_ref - yaw_ref[0]))
-    )
-    i = _first(excess > criteria.yaw_rotation_deg)
-    if i is not None:
-        found.append(
-            (
-                i,
-                Status.LOST_CONTROL,
-                f"turned {excess[i]:.0f}° about the vertical beyond the reference (continuous yaw "
-                f"rotation)",
-            )
-        )
-    axes = axis_errors(result, attitude_only, des)  # the components an oscillation lives in
-    parts = axes if attitude_only else np.asarray(result.pos_E) - np.asarray(result.ref_pos_E)
-    signals = [(err, unit, "tracking error", ref_constant(result, attitude_only, n), False, parts)]
-    if not attitude_only:
-        # the inner loop too: an attitude oscillation under a held position, judged on its
-        # swings (a slow drift of the attitude error while the position holds, such as an
-        # integrator taking up a steady wind, is no instability)
-        att = attitude_error
-        constant = ref_constant(result, False, n)
-        signals.append((att, "deg", "attitude error", constant, True, axes))
-    for e, u, what, constant, swing, components in signals:
-        found += _growth(e, u, what, constant, t, criteria, swing, components)
-    whole = growth_factor(t, err, criteria)
-    if whole is not None and whole[0] >= 1.0 / criteria.growth_ratio:
-        # one axis growing while the run's error as a whole does not decay (not the
-        # coupling of a decaying transient into another axis)
-        found += _axis_growth(result, attitude_only, t, criteria, axes)
+    found += _yaw_events(result, t, des, criteria)
+    found += _oscillation_events(result, attitude_only, t, err, unit, attitude_error, des, criteria)
     if not found:  # last: a run at its limits that none of the above explains
         sat = _saturated(err, unit, np.asarray(result.saturation), criteria)
         found += [sat] if sat is not None else []
@@ -430,6 +358,101 @@ def assess(
         return Assessment(Status.OK, math.inf, "")
     i, st, why = min(found, key=lambda f: f[0])
     return Assessment(st, float(t[i]), f"{why}, at t = {t[i]:.3g} s")
+
+
+Event = tuple[int, Status, str]
+"""(sample index, status, reason) of something a run did wrong."""
+
+
+def _envelope_events(err: np.ndarray, unit: str, limit: float) -> list[Event]:
+    """Find the tracking error ``err`` (T,) leaving the envelope ``limit`` [``unit``]."""
+    inside = _first(err <= limit)
+    if inside is None:  # started outside and never came in
+        return [
+            (err.size - 1, Status.LOST_CONTROL, f"tracking error never within the {limit:g} "
+             f"{unit} envelope")
+        ]  # fmt: skip
+    i = _first(err[inside:] > limit)
+    if i is None:
+        return []
+    i += inside
+    why = f"tracking error {err[i]:.3g} {unit} beyond the {limit:g} {unit} envelope"
+    return [(i, Status.LOST_CONTROL, why)]
+
+
+def _position_events(result: Any, t: np.ndarray, criteria: ControlCriteria) -> list[Event]:
+    """Find a position run leaving its altitude envelope, or tilted past the limit too long."""
+    found: list[Event] = []
+    dz = np.abs(np.asarray(result.pos_E)[:, 2] - np.asarray(result.ref_pos_E)[:, 2])
+    i = _first(dz > criteria.altitude_envelope_m)
+    if i is not None:
+        why = (
+            f"vertical error {dz[i]:.3g} m beyond the {criteria.altitude_envelope_m:g} m "
+            "altitude envelope"
+        )
+        found.append((i, Status.LOST_CONTROL, why))
+    tilt = np.degrees(tilt_angle(result.quat_wxyz))
+    i = _held(tilt > criteria.tilt_limit_deg, t, criteria.tilt_hold_s)
+    if i is not None:
+        why = f"tilt beyond {criteria.tilt_limit_deg:g}° for more than {criteria.tilt_hold_s:g} s"
+        found.append((i, Status.LOST_CONTROL, why))
+    return found
+
+
+def _yaw_events(
+    result: Any, t: np.ndarray, des: np.ndarray, criteria: ControlCriteria
+) -> list[Event]:
+    """Find a turn about the vertical beyond the reference's (a continuous yaw rotation).
+
+    ``des`` is the unwrapped attitude set-point [rad], (T, 3).
+    """
+    yaw_ref = des[:, 2]
+    excess = np.degrees(
+        np.abs(vertical_turn(t, result.quat_wxyz, result.omega_B) - (yaw_ref - yaw_ref[0]))
+    )
+    i = _first(excess > criteria.yaw_rotation_deg)
+    if i is None:
+        return []
+    why = (
+        f"turned {excess[i]:.0f}° about the vertical beyond the reference (continuous yaw rotation)"
+    )
+    return [(i, Status.LOST_CONTROL, why)]
+
+
+def _oscillation_events(
+    result: Any,
+    attitude_only: bool,
+    t: np.ndarray,
+    err: np.ndarray,
+    unit: str,
+    attitude_error: np.ndarray,
+    des: np.ndarray,
+    criteria: ControlCriteria,
+) -> list[Event]:
+    """Find growing oscillations of the tracking error, then of single axes.
+
+    In a position run the attitude error to the inner set-point is judged too; single axes
+    only while the whole error does not decay.
+    """
+    n = t.size
+    axes = axis_errors(result, attitude_only, des)  # the components an oscillation lives in
+    parts = axes if attitude_only else np.asarray(result.pos_E) - np.asarray(result.ref_pos_E)
+    signals = [(err, unit, "tracking error", ref_constant(result, attitude_only, n), False, parts)]
+    if not attitude_only:
+        # the inner loop too: an attitude oscillation under a held position, judged on its
+        # swings (a slow drift of the attitude error while the position holds, such as an
+        # integrator taking up a steady wind, is no instability)
+        constant = ref_constant(result, False, n)
+        signals.append((attitude_error, "deg", "attitude error", constant, True, axes))
+    found: list[Event] = []
+    for e, u, what, constant, swing, components in signals:
+        found += _growth(e, u, what, constant, t, criteria, swing, components)
+    whole = growth_factor(t, err, criteria)
+    if whole is not None and whole[0] >= 1.0 / criteria.growth_ratio:
+        # one axis growing while the run's error as a whole does not decay (not the
+        # coupling of a decaying transient into another axis)
+        found += _axis_growth(result, attitude_only, t, criteria, axes)
+    return found
 
 
 def ref_constant(result: Any, attitude_only: bool, n: int) -> bool:

@@ -347,89 +347,110 @@ def write_mcap(result: SimResult, path: str | Path, viz_rate: float = 100.0) -> 
         w = Writer(fh, compression=CompressionType.ZSTD, chunk_size=4 * 1024 * 1024)
         w.start(profile=PROFILE, library="quadctl")
         w.add_metadata("quadctl", {"meta": json.dumps(result.meta, default=str, sort_keys=True)})
-
-        def channel(
-            topic: str, name: str, schema: dict[str, Any], metadata: dict[str, str] | None = None
-        ) -> int:
-            sid = w.register_schema(name, "jsonschema", json.dumps(schema).encode())
-            return w.register_channel(topic, "json", sid, metadata or {})
-
-        units = {g: {f.key: f.unit for f in fields} for g, (_, fields) in GROUPS.items()}
-        ch_log = channel(LOG_TOPIC, "quadctl.Log", log_schema(), {"units": json.dumps(units)})
-        ch_status = channel(STATUS_TOPIC, "quadctl.Status", STATUS_SCHEMA)
-        fox = FOXGLOVE_SCHEMAS
-        ch_tf_static = channel(
-            "/tf_static", "foxglove.FrameTransform", fox["foxglove.FrameTransform"]
-        )
-        ch_tf = channel("/tf", "foxglove.FrameTransforms", fox["foxglove.FrameTransforms"])
-        ch_pose = channel("/pose", "foxglove.PoseInFrame", fox["foxglove.PoseInFrame"])
-        ch_path = channel("/reference/path", "foxglove.PosesInFrame", fox["foxglove.PosesInFrame"])
+        ch = _register_channels(w)
         add = w.add_message
-
-        t0 = int(ns[0])
-        qx, qy, qz, qw = NED_IN_WORLD
-        add(
-            ch_tf_static,
-            t0,
-            (
-                f'{{"timestamp":{_stamp(t0)},"parent_frame_id":"world","child_frame_id":"ned",'
-                f'"translation":{{"x":0.0,"y":0.0,"z":0.0}},'
-                f'"rotation":{{"x":{qx!r},"y":{qy!r},"z":{qz!r},"w":{qw!r}}}}}'
-            ).encode(),
-            t0,
-        )
         ref = np.asarray(result.ref_pos_E, dtype=float)
-        poses = ",".join(
-            f'{{"position":{{"x":{p[0]!r},"y":{p[1]!r},"z":{p[2]!r}}},'
-            '"orientation":{"x":0.0,"y":0.0,"z":0.0,"w":1.0}}'
-            for p in ref[:: max(1, ref.shape[0] // 2000)].tolist()
-        )
-        add(
-            ch_path,
-            t0,
-            f'{{"timestamp":{_stamp(t0)},"frame_id":"ned","poses":[{poses}]}}'.encode(),
-            t0,
-        )
-
+        _add_frame_and_path(add, ch, int(ns[0]), ref)
         tmpl = _template()
         for n, row in zip(ns.tolist(), table.tolist()):
-            add(ch_log, n, (tmpl % tuple(row)).encode(), n)
-
-        q = np.asarray(result.quat_wxyz, dtype=float)
-        p = np.asarray(result.pos_E, dtype=float)
-        viz = np.concatenate([p, q[:, 1:], q[:, :1], ref], axis=1)[::every].tolist()
-        tf_tmpl = (
-            '{"transforms":[{"timestamp":%s,"parent_frame_id":"ned","child_frame_id":"base_link",'
-            '"translation":{"x":%r,"y":%r,"z":%r},"rotation":{"x":%r,"y":%r,"z":%r,"w":%r}},'
-            '{"timestamp":%s,"parent_frame_id":"ned","child_frame_id":"reference",'
-            '"translation":{"x":%r,"y":%r,"z":%r},"rotation":{"x":0.0,"y":0.0,"z":0.0,"w":1.0}}]}'
-        )
-        pose_tmpl = (
-            '{"timestamp":%s,"frame_id":"ned","pose":{"position":{"x":%r,"y":%r,"z":%r},'
-            '"orientation":{"x":%r,"y":%r,"z":%r,"w":%r}}}'
-        )
-        for n, v in zip(ns[::every].tolist(), viz):
-            s = _stamp(n)
-            add(ch_tf, n, (tf_tmpl % (s, *v[:7], s, *v[7:])).encode(), n)
-            add(ch_pose, n, (pose_tmpl % (s, *v[:7])).encode(), n)
-
-        t_end = int(ns[-1])
-        code = int(result.status)
-        t_event = float(result.t_event)
-        status = {
-            "t": float(t[-1]),
-            "status": Status(code).name.lower(),
-            "status_code": code,
-            "status_dtype": str(np.asarray(result.status).dtype),
-            "message": Status(code).message,
-            "t_event": t_event if math.isfinite(t_event) else None,
-            "saturation_time": float(result.saturation_time),
-        }
-        add(ch_status, t_end, json.dumps(status).encode(), t_end)
+            add(ch["log"], n, (tmpl % tuple(row)).encode(), n)
+        _add_poses(add, ch, ns[::every], result, ref, every)
+        _add_status(add, ch["status"], result, float(t[-1]), int(ns[-1]))
         w.finish()
 
     atomic_write(path, write)
     return path
+
+
+def _register_channels(w: Any) -> dict[str, int]:
+    """Register the schemas and channels of an MCAP log on writer ``w``; their ids by role."""
+
+    def channel(
+        topic: str, name: str, schema: dict[str, Any], metadata: dict[str, str] | None = None
+    ) -> int:
+        sid = w.register_schema(name, "jsonschema", json.dumps(schema).encode())
+        return w.register_channel(topic, "json", sid, metadata or {})
+
+    units = {g: {f.key: f.unit for f in fields} for g, (_, fields) in GROUPS.items()}
+    fox = FOXGLOVE_SCHEMAS
+    return {
+        "log": channel(LOG_TOPIC, "quadctl.Log", log_schema(), {"units": json.dumps(units)}),
+        "status": channel(STATUS_TOPIC, "quadctl.Status", STATUS_SCHEMA),
+        "tf_static": channel(
+            "/tf_static", "foxglove.FrameTransform", fox["foxglove.FrameTransform"]
+        ),
+        "tf": channel("/tf", "foxglove.FrameTransforms", fox["foxglove.FrameTransforms"]),
+        "pose": channel("/pose", "foxglove.PoseInFrame", fox["foxglove.PoseInFrame"]),
+        "path": channel("/reference/path", "foxglove.PosesInFrame", fox["foxglove.PosesInFrame"]),
+    }
+
+
+def _add_frame_and_path(add: Any, ch: dict[str, int], t0: int, ref: np.ndarray) -> None:
+    """Add the static NED-in-world frame and the reference path (``ref`` NED [m], (T, 3))."""
+    qx, qy, qz, qw = NED_IN_WORLD
+    add(
+        ch["tf_static"],
+        t0,
+        (
+            f'{{"timestamp":{_stamp(t0)},"parent_frame_id":"world","child_frame_id":"ned",'
+            f'"translation":{{"x":0.0,"y":0.0,"z":0.0}},'
+            f'"rotation":{{"x":{qx!r},"y":{qy!r},"z":{qz!r},"w":{qw!r}}}}}'
+        ).encode(),
+        t0,
+    )
+    poses = ",".join(
+        f'{{"position":{{"x":{p[0]!r},"y":{p[1]!r},"z":{p[2]!r}}},'
+        '"orientation":{"x":0.0,"y":0.0,"z":0.0,"w":1.0}}'
+        for p in ref[:: max(1, ref.shape[0] // 2000)].tolist()
+    )
+    add(
+        ch["path"],
+        t0,
+        f'{{"timestamp":{_stamp(t0)},"frame_id":"ned","poses":[{poses}]}}'.encode(),
+        t0,
+    )
+
+
+def _add_poses(
+    add: Any, ch: dict[str, int], ns: np.ndarray, result: SimResult, ref: np.ndarray, every: int
+) -> None:
+    """Add the vehicle's and the reference's transforms and poses at times ``ns`` [ns].
+
+    ``ns`` are every ``every``-th log time; ``ref`` the reference position NED [m], (T, 3).
+    """
+    q = np.asarray(result.quat_wxyz, dtype=float)
+    p = np.asarray(result.pos_E, dtype=float)
+    viz = np.concatenate([p, q[:, 1:], q[:, :1], ref], axis=1)[::every].tolist()
+    tf_tmpl = (
+        '{"transforms":[{"timestamp":%s,"parent_frame_id":"ned","child_frame_id":"base_link",'
+        '"translation":{"x":%r,"y":%r,"z":%r},"rotation":{"x":%r,"y":%r,"z":%r,"w":%r}},'
+        '{"timestamp":%s,"parent_frame_id":"ned","child_frame_id":"reference",'
+        '"translation":{"x":%r,"y":%r,"z":%r},"rotation":{"x":0.0,"y":0.0,"z":0.0,"w":1.0}}]}'
+    )
+    pose_tmpl = (
+        '{"timestamp":%s,"frame_id":"ned","pose":{"position":{"x":%r,"y":%r,"z":%r},'
+        '"orientation":{"x":%r,"y":%r,"z":%r,"w":%r}}}'
+    )
+    for n, v in zip(ns.tolist(), viz):
+        s = _stamp(n)
+        add(ch["tf"], n, (tf_tmpl % (s, *v[:7], s, *v[7:])).encode(), n)
+        add(ch["pose"], n, (pose_tmpl % (s, *v[:7])).encode(), n)
+
+
+def _add_status(add: Any, channel: int, result: SimResult, t_last: float, t_end: int) -> None:
+    """Add the run's status message at its last log time ``t_end`` [ns] (``t_last`` [s])."""
+    code = int(result.status)
+    t_event = float(result.t_event)
+    status = {
+        "t": t_last,
+        "status": Status(code).name.lower(),
+        "status_code": code,
+        "status_dtype": str(np.asarray(result.status).dtype),
+        "message": Status(code).message,
+        "t_event": t_event if math.isfinite(t_event) else None,
+        "saturation_time": float(result.saturation_time),
+    }
+    add(channel, t_end, json.dumps(status).encode(), t_end)
 
 
 def read_mcap(path: str | Path, validate: bool = True) -> SimResult:

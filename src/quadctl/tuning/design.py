@@ -32,6 +32,7 @@ from quadctl.tuning.loops import (
     position_plant,
 )
 from quadctl.tuning.metrics import LoopMetrics, loop_metrics
+from quadctl.tuning.quasipoly import DelayTF
 from quadctl.tuning.tuner import TuningProblem, TuningResult, default_grid, tune
 from quadctl.tuning.weights import WeightSet, thesis_weights
 
@@ -218,17 +219,7 @@ def tune_axis(
     base = dict(preset_gains(controller) if base_gains is None else base_gains)
     loop_kind = "attitude" if axis in ATTITUDE_AXES else "position"
     ws = weights if weights is not None else thesis_weights(controller, loop_kind)
-    if loop_kind == "attitude":
-        plant = attitude_loop(pid_from_params(controller, axis, base, vehicle), delay).plant
-    else:
-        if inner not in ("cascade", "unit"):
-            raise TuningError(f"inner loop must be 'cascade' or 'unit', got '{inner}'")
-        inner_loop = (
-            build_loop(controller, INNER_AXIS[axis], base, delay=delay, vehicle=vehicle)
-            if inner == "cascade" and axis in INNER_AXIS
-            else None
-        )
-        plant = position_plant(axis, inner_loop)
+    plant = _tuning_plant(controller, axis, base, delay, inner, vehicle)
 
     def to_gains(p: np.ndarray) -> PIDGains:
         return pid_from_params(controller, axis, {**base, **dict(zip(names, p))}, vehicle)
@@ -244,15 +235,7 @@ def tune_axis(
         w=default_grid(ws),
         seeds=(ref,),
     )
-    res = tune(problem, n_starts=n_starts, seed=seed)
-    if len(names) == 2:
-        # The PD depends on (a1 a2, a1 + a2) only: order the pair like the reference set.
-        (n1, n2), (v1, v2) = names, (res.params[names[0]], res.params[names[1]])
-        if (v1 >= v2) != (ref[0] >= ref[1]):
-            swap = {n1: n2, n2: n1}
-            res = dataclasses.replace(
-                res, params={n1: v2, n2: v1}, at_bound=tuple(swap[n] for n in res.at_bound)
-            )
+    res = _ordered_like(tune(problem, n_starts=n_starts, seed=seed), names, ref)
     tuned = {**base, **res.params}
     loop = problem.loop(np.array([res.params[n] for n in names]), f"{controller} {axis}")
     ref_loop = problem.loop(np.array(ref), f"{controller} {axis} (reference)")
@@ -265,16 +248,55 @@ def tune_axis(
     m_ref = loop_metrics(ref_loop, with_step=with_step)
     casc = casc_ref = None
     if loop_kind == "position" and axis in INNER_AXIS and inner == "unit":
-        casc = loop_metrics(
-            build_loop(controller, axis, tuned, delay=delay, inner="cascade", vehicle=vehicle),
-            with_step=with_step,
-        )
-        casc_ref = loop_metrics(
-            build_loop(controller, axis, base, delay=delay, inner="cascade", vehicle=vehicle),
-            with_step=with_step,
+        casc, casc_ref = (
+            loop_metrics(
+                build_loop(controller, axis, g, delay=delay, inner="cascade", vehicle=vehicle),
+                with_step=with_step,
+            )
+            for g in (tuned, base)
         )
     return AxisTuning(
         axis, res, ws, loop, m, casc, dict(zip(names, ref)), ref_gammas, m_ref, casc_ref
+    )
+
+
+def _tuning_plant(
+    controller: str,
+    axis: str,
+    base: dict[str, float],
+    delay: float,
+    inner: str,
+    vehicle: VehicleParams | None,
+) -> DelayTF:
+    """Return the plant an axis is tuned on, its sensor delay ``delay`` [s].
+
+    The attitude plant, or the position plant with its inner loop (unit, or the cascade of
+    ``base``'s attitude gains).
+    """
+    if axis in ATTITUDE_AXES:
+        return attitude_loop(pid_from_params(controller, axis, base, vehicle), delay).plant
+    if inner not in ("cascade", "unit"):
+        raise TuningError(f"inner loop must be 'cascade' or 'unit', got '{inner}'")
+    inner_loop = (
+        build_loop(controller, INNER_AXIS[axis], base, delay=delay, vehicle=vehicle)
+        if inner == "cascade" and axis in INNER_AXIS
+        else None
+    )
+    return position_plant(axis, inner_loop)
+
+
+def _ordered_like(
+    res: TuningResult, names: tuple[str, ...], ref: tuple[float, ...]
+) -> TuningResult:
+    """Order a tuned pair like the reference set (the PD depends on a1 a2, a1 + a2 only)."""
+    if len(names) != 2:
+        return res
+    (n1, n2), (v1, v2) = names, (res.params[names[0]], res.params[names[1]])
+    if (v1 >= v2) == (ref[0] >= ref[1]):
+        return res
+    swap = {n1: n2, n2: n1}
+    return dataclasses.replace(
+        res, params={n1: v2, n2: v1}, at_bound=tuple(swap[n] for n in res.at_bound)
     )
 
 
