@@ -335,41 +335,22 @@ def tune_sampled_axis(
     """
     t0 = time.perf_counter()
     cfg = config or SimConfig()
-    _axis_row(axis)
-    fields = {f.name for f in dataclasses.fields(base_gains)}
-    unknown = [n for n in names if n not in fields]
-    if unknown or not names:
-        raise TuningError(
-            f"gains {unknown or list(names)} are not tunable fields of {type(base_gains).__name__}"
-        )
-    box = _bounds(controller, axis, names, bounds)
-    if any(not (0.0 < lo < hi and math.isfinite(hi)) for lo, hi in box):
-        raise TuningError(f"tuning bounds must satisfy 0 < lo < hi < inf, got {box}")
+    box = _checked_box(controller, axis, names, bounds, base_gains)
     lo, hi = np.log([b[0] for b in box]), np.log([b[1] for b in box])
     w = frequency_grid(cfg.control_period, per_decade=per_decade)
     n_evals = 0
-    notes: list[str] = []
 
     def gains_at(x: np.ndarray) -> Any:
         return dataclasses.replace(
             base_gains, **{n: np.float64(math.exp(v)) for n, v in zip(names, x)}
         )
 
+    notes: list[str] = []
     if weights.D is not None:
         x_in = np.clip(np.log([max(float(getattr(base_gains, n)), 1e-300) for n in names]), lo, hi)
-        integral = integral_gains(controller, vehicle, gains_at(x_in), cfg, axis, names)
-        if integral:
-            notes.append(f"D imposed: integral action through {', '.join(integral)}")
-        else:
-            weights = dataclasses.replace(weights, D=None)
-            lin0 = linearise(controller, vehicle, gains_at(x_in), loop_config(cfg, axis_loop(axis)))
-            sg0 = static_rejection(lin0, axis, vehicle)
-            why = (
-                f"SG(0) = {sg0:.3g} s^2 at the start"
-                if sg0
-                else "SG(0) = 0 through gains not tuned here"
-            )
-            notes.append(f"D not imposed: no tuned gain integrates the {axis} error ({why})")
+        weights, note = _disturbance_weight(controller, vehicle, gains_at(x_in), cfg, axis,
+                                            names, weights)  # fmt: skip
+        notes.append(note)
 
     def objective(x: np.ndarray) -> float:
         nonlocal n_evals
@@ -386,52 +367,143 @@ def tune_sampled_axis(
 
     with threadpool_limits(limits=1, user_api="blas"):
         x0 = np.log([float(getattr(base_gains, n)) for n in names])
-        d = len(names)
-        n = n_samples or 2 ** math.ceil(math.log2(16 * d))
-        sample = qmc.Sobol(d, scramble=True, seed=seed).random(n)
-        pts = [np.clip(x0, lo, hi)] + [lo + (hi - lo) * s for s in sample]
-        vals = [objective(p) for p in pts]
-        gamma_before = vals[0] if np.allclose(pts[0], x0) else float("inf")
-        order = np.argsort(vals)
-        best_x, best = pts[int(order[0])], float(vals[int(order[0])])
-        finite = np.array([i for i in order if math.isfinite(vals[int(i)])], dtype=int)
-        starts = _distinct(pts, finite, n_starts, sep=0.1 * float(np.max(hi - lo)))
-        opts = {"maxfev": maxfev, "xatol": 1e-3, "fatol": 1e-5}
-        for i in starts:
-            r = minimize(objective, pts[i], method="Nelder-Mead", options=opts)
-            if r.fun < best:
-                best_x, best = np.clip(r.x, lo, hi), float(r.fun)
-        if math.isfinite(best):  # restart: Nelder-Mead stalls on the kinks of a max
-            r = minimize(objective, best_x, method="Nelder-Mead", options=opts)
-            if r.fun < best:
-                best_x, best = np.clip(r.x, lo, hi), float(r.fun)
+        best_x, best, gamma_before = _search(
+            objective, x0, lo, hi, n_samples, n_starts, seed, maxfev
+        )
         if not math.isfinite(best):
             raise TuningError(f"no stabilising {list(names)} found for the {axis} axis in {box}")
         tuned = gains_at(best_x)
-        fine = frequency_grid(cfg.control_period)
-        gammas = weighted_norms(controller, vehicle, tuned, cfg, axis, weights, fine)
-        assert gammas is not None  # best is finite: the tuned loop is stable
-        if math.isfinite(gamma_before):
-            pk = weighted_norms(controller, vehicle, base_gains, cfg, axis, weights, fine)
-            gamma_before = max(pk.values()) if pk else float("inf")
-        loop = axis_loop(axis)
-        lcfg = loop_config(cfg, loop)
-        before = _pick(analyse_axes(linearise(controller, vehicle, base_gains, lcfg), loop), axis)
-        after = _pick(analyse_axes(linearise(controller, vehicle, tuned, lcfg), loop), axis)
+        result = _assessed(controller, vehicle, base_gains, tuned, cfg, axis, weights,
+                           gamma_before)  # fmt: skip
+    return dataclasses.replace(
+        result,
+        params={n: float(getattr(tuned, n)) for n in names},
+        n_evals=n_evals,
+        seconds=time.perf_counter() - t0,
+        notes=tuple(notes),
+    )
+
+
+def _assessed(
+    controller: Any,
+    vehicle: Any,
+    base_gains: Any,
+    tuned: Any,
+    cfg: SimConfig,
+    axis: str,
+    weights: WeightSet,
+    gamma_before: float,
+) -> SampledTuning:
+    """Judge the tuned gains against the starting ones on the analysis grid.
+
+    The weighted norms of both (``gamma_before`` stays inf if the start was outside the
+    box) and the axis's analysis (margins, bandwidth) before and after; the search's
+    figures (parameters, evaluations, time, notes) are left for the caller.
+    """
+    fine = frequency_grid(cfg.control_period)
+    gammas = weighted_norms(controller, vehicle, tuned, cfg, axis, weights, fine)
+    assert gammas is not None  # best is finite: the tuned loop is stable
+    if math.isfinite(gamma_before):
+        pk = weighted_norms(controller, vehicle, base_gains, cfg, axis, weights, fine)
+        gamma_before = max(pk.values()) if pk else float("inf")
+    loop = axis_loop(axis)
+    lcfg = loop_config(cfg, loop)
+    before = _pick(analyse_axes(linearise(controller, vehicle, base_gains, lcfg), loop), axis)
+    after = _pick(analyse_axes(linearise(controller, vehicle, tuned, lcfg), loop), axis)
     return SampledTuning(
         axis=axis,
         gains=tuned,
-        params={n: float(getattr(tuned, n)) for n in names},
+        params={},
         gamma=max(gammas.values()),
         gammas=gammas,
         gamma_before=float(gamma_before),
         before=before,
         after=after,
         weights=weights,
-        n_evals=n_evals,
-        seconds=time.perf_counter() - t0,
-        notes=tuple(notes),
+        n_evals=0,
+        seconds=0.0,
+        notes=(),
     )
+
+
+def _checked_box(
+    controller: Any, axis: str, names: tuple[str, ...], bounds: Any, base_gains: Any
+) -> list[tuple[float, float]]:
+    """Return the ``(lo, hi)`` of each tuned gain, refusing unknown axes, names or bounds."""
+    _axis_row(axis)
+    fields = {f.name for f in dataclasses.fields(base_gains)}
+    unknown = [n for n in names if n not in fields]
+    if unknown or not names:
+        raise TuningError(
+            f"gains {unknown or list(names)} are not tunable fields of {type(base_gains).__name__}"
+        )
+    box = _bounds(controller, axis, names, bounds)
+    if any(not (0.0 < lo < hi and math.isfinite(hi)) for lo, hi in box):
+        raise TuningError(f"tuning bounds must satisfy 0 < lo < hi < inf, got {box}")
+    return box
+
+
+def _disturbance_weight(
+    controller: Any,
+    vehicle: Any,
+    start: Any,
+    cfg: SimConfig,
+    axis: str,
+    names: tuple[str, ...],
+    weights: WeightSet,
+) -> tuple[WeightSet, str]:
+    """Keep the disturbance weight D only where a tuned gain integrates the axis's error.
+
+    ``start`` are the starting gains; returns the weights and a note saying why.
+    """
+    integral = integral_gains(controller, vehicle, start, cfg, axis, names)
+    if integral:
+        return weights, f"D imposed: integral action through {', '.join(integral)}"
+    lin0 = linearise(controller, vehicle, start, loop_config(cfg, axis_loop(axis)))
+    sg0 = static_rejection(lin0, axis, vehicle)
+    why = f"SG(0) = {sg0:.3g} s^2 at the start" if sg0 else "SG(0) = 0 through gains not tuned here"
+    return (
+        dataclasses.replace(weights, D=None),
+        f"D not imposed: no tuned gain integrates the {axis} error ({why})",
+    )
+
+
+def _search(
+    objective: Any,
+    x0: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    n_samples: int | None,
+    n_starts: int,
+    seed: int,
+    maxfev: int,
+) -> tuple[np.ndarray, float, float]:
+    """Minimise ``objective`` over the log-gain box [lo, hi] from ``x0``.
+
+    A scrambled Sobol sample, Nelder-Mead from the best distinct points, one restart from
+    the best. Returns the best point, its value and the starting point's value (inf if
+    ``x0`` lies outside the box).
+    """
+    d = len(x0)
+    n = n_samples or 2 ** math.ceil(math.log2(16 * d))
+    sample = qmc.Sobol(d, scramble=True, seed=seed).random(n)
+    pts = [np.clip(x0, lo, hi)] + [lo + (hi - lo) * s for s in sample]
+    vals = [objective(p) for p in pts]
+    gamma_before = vals[0] if np.allclose(pts[0], x0) else float("inf")
+    order = np.argsort(vals)
+    best_x, best = pts[int(order[0])], float(vals[int(order[0])])
+    finite = np.array([i for i in order if math.isfinite(vals[int(i)])], dtype=int)
+    starts = _distinct(pts, finite, n_starts, sep=0.1 * float(np.max(hi - lo)))
+    opts = {"maxfev": maxfev, "xatol": 1e-3, "fatol": 1e-5}
+    for i in starts:
+        r = minimize(objective, pts[i], method="Nelder-Mead", options=opts)
+        if r.fun < best:
+            best_x, best = np.clip(r.x, lo, hi), float(r.fun)
+    if math.isfinite(best):  # restart: Nelder-Mead stalls on the kinks of a max
+        r = minimize(objective, best_x, method="Nelder-Mead", options=opts)
+        if r.fun < best:
+            best_x, best = np.clip(r.x, lo, hi), float(r.fun)
+    return best_x, best, gamma_before
 
 
 def _pick(rows: list[Any], axis: str) -> Any:

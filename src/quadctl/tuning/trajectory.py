@@ -596,83 +596,30 @@ def tune_trajectory(
     import optax
 
     t0 = time.perf_counter()
-    if not (isinstance(steps, int) and steps >= 1):
-        raise TuningError(f"steps must be a positive integer, got {steps!r}")
-    if not (math.isfinite(learning_rate) and learning_rate > 0):
-        raise TuningError(f"learning_rate must be positive and finite, got {learning_rate!r}")
-    lim = limits or MarginLimits()
-    if lim.loops is None:
-        flown = {"attitude" if c.config.attitude_only else "position" for c in cases}
-        lim = dataclasses.replace(lim, loops=tuple(sorted(flown)))
+    lim = _checked_settings(steps, learning_rate, limits, cases)
     prob = TrajectoryLoss(controller, vehicle, base_gains, names, cases, mode)
     mcfg = margin_config or dataclasses.replace(cases[0].config, duration=10.0)
     theta = prob.theta0()
     loss, grad, mses, ok = prob.evaluate(theta)
-    t_compile = time.perf_counter() - t0
+    timed = _Timer(flights=time.perf_counter() - t0)
     if not ok:
         raise TuningError(
             "the starting gains do not fly every case with status OK (or the loss is not "
             "finite): start from gains that fly"
         )
-    timer = {"margins": 0.0, "flights": t_compile}
-
-    def timed(what: str, fn: Any, *args: Any) -> Any:
-        t = time.perf_counter()
-        out = fn(*args)
-        timer[what] += time.perf_counter() - t
-        return out
-
     check0 = timed(
         "margins", margin_check, prob.controller, prob.vehicle, prob.gains(theta), mcfg, lim
     )
-    if not check0.ok:
-        raise TuningError(
-            f"the starting gains do not meet the margin limits (PM >= {lim.phase_margin_deg:g} "
-            f"deg, GM >= {lim.gain_margin_db:g} dB on the {'/'.join(lim.loops)} loop): "
-            f"{check0.summary()}; start from gains that do, or lower the limits"
-        )
-    loss0, mses0, check = loss, mses, check0
-    opt = optax.adam(learning_rate)
-    with jax.enable_x64(True):
-        state = opt.init(jnp.asarray(theta, jnp.float64))
-    history = []
-    n_grad = 1
-    for k in range(steps):
-        with jax.enable_x64(True):
-            updates, state = opt.update(jnp.asarray(grad, jnp.float64), state)
-        step, cand, c = np.asarray(updates, np.float64), None, None
-        note = "accepted"
-        if project:
-            projected = project_step(
-                step,
-                timed("margins", margin_sensitivities, prob, theta, check, mcfg, lim),
-                margin_buffer,
-            )
-            if not np.allclose(projected, step, rtol=1e-9, atol=1e-12):
-                step, note = projected, "projected (margins)"
-        for _ in range(max_backtracks + 1):
-            c = timed("margins", margin_check, prob.controller, prob.vehicle,
-                      prob.gains(theta + step), mcfg, lim)  # fmt: skip
-            if c.ok:
-                cand = theta + step
-                break
-            step, note = 0.5 * step, note + ", halved"
-        row = TrajectoryStep(loss, tuple(np.sqrt(mses).tolist()), check.summary(), note)
-        if cand is None:
-            history.append(dataclasses.replace(row, note="rejected (margins)"))
-            continue
-        if k == steps - 1:  # the result's loss: no gradient needed
-            c_loss, c_mses, c_ok = timed("flights", prob.value, cand)
-            c_grad = grad
-        else:
-            c_loss, c_grad, c_mses, c_ok = timed("flights", prob.evaluate, cand)
-            n_grad += 1
-        if not c_ok:
-            history.append(dataclasses.replace(row, note="rejected (flight not OK)"))
-            continue
-        history.append(row)
-        theta, check, loss, grad, mses = cand, c, c_loss, c_grad, c_mses
+    _check_start_margins(check0, lim)
+    start = _Point(theta, loss, grad, mses, check0)
+    end, history, n_grad = _descend(
+        prob, start, optax.adam(learning_rate), steps, mcfg, lim, timed,
+        margin_buffer if project else None, max_backtracks,
+    )  # fmt: skip
+    theta, loss, mses, check = end.theta, end.loss, end.mses, end.check
+    loss0, mses0 = start.loss, start.mses
     names_ = [c.name for c in prob.cases]
+    t_compile = timed.compile_s
     return TrajectoryTuning(
         gains=prob.gains(theta),
         params={n: float(math.exp(v)) for n, v in zip(prob.names, theta)},
@@ -686,6 +633,139 @@ def tune_trajectory(
         n_gradients=n_grad,
         seconds=time.perf_counter() - t0,
         seconds_compile=t_compile,
-        seconds_flights=timer["flights"],
-        seconds_margins=timer["margins"],
+        seconds_flights=timed.seconds["flights"],
+        seconds_margins=timed.seconds["margins"],
     )
+
+
+@dataclass(frozen=True)
+class _Point:
+    """Where the descent stands: log-gains, loss, gradient, per-case MSEs, margin check."""
+
+    theta: np.ndarray
+    loss: float
+    grad: np.ndarray
+    mses: np.ndarray
+    check: MarginCheck
+
+
+def _descend(
+    prob: TrajectoryLoss,
+    start: _Point,
+    opt: Any,
+    steps: int,
+    mcfg: SimConfig,
+    lim: MarginLimits,
+    timed: _Timer,
+    margin_buffer: float | None,
+    max_backtracks: int,
+) -> tuple[_Point, list[TrajectoryStep], int]:
+    """Take ``steps`` Adam updates (``opt``), each kept only if it meets the margins and flies.
+
+    Returns the last accepted point, every step's row and the number of gradients taken.
+    """
+    with jax.enable_x64(True):
+        state = opt.init(jnp.asarray(start.theta, jnp.float64))
+    at, history, n_grad = start, [], 1
+    for k in range(steps):
+        with jax.enable_x64(True):
+            updates, state = opt.update(jnp.asarray(at.grad, jnp.float64), state)
+        cand, c, note = _propose(
+            prob, at.theta, np.asarray(updates, np.float64), at.check, mcfg, lim, timed,
+            margin_buffer, max_backtracks,
+        )  # fmt: skip
+        row = TrajectoryStep(at.loss, tuple(np.sqrt(at.mses).tolist()), at.check.summary(), note)
+        if cand is None:
+            history.append(dataclasses.replace(row, note="rejected (margins)"))
+            continue
+        if k == steps - 1:  # the result's loss: no gradient needed
+            c_loss, c_mses, c_ok = timed("flights", prob.value, cand)
+            c_grad = at.grad
+        else:
+            c_loss, c_grad, c_mses, c_ok = timed("flights", prob.evaluate, cand)
+            n_grad += 1
+        if not c_ok:
+            history.append(dataclasses.replace(row, note="rejected (flight not OK)"))
+            continue
+        history.append(row)
+        at = _Point(cand, c_loss, c_grad, c_mses, c)
+    return at, history, n_grad
+
+
+class _Timer:
+    """Run a step and add its wall time [s] to ``seconds["margins"]`` or ``["flights"]``."""
+
+    def __init__(self, flights: float) -> None:
+        self.compile_s = flights
+        """The first evaluation (compilation included) [s]."""
+        self.seconds = {"margins": 0.0, "flights": flights}
+        """Time spent in each kind of step [s]."""
+
+    def __call__(self, what: str, fn: Any, *args: Any) -> Any:
+        t = time.perf_counter()
+        out = fn(*args)
+        self.seconds[what] += time.perf_counter() - t
+        return out
+
+
+def _checked_settings(
+    steps: int, learning_rate: float, limits: MarginLimits | None, cases: list[TrajectoryCase]
+) -> MarginLimits:
+    """Check the step count and rate; return the limits, on the loops the cases fly if unset."""
+    if not (isinstance(steps, int) and steps >= 1):
+        raise TuningError(f"steps must be a positive integer, got {steps!r}")
+    if not (math.isfinite(learning_rate) and learning_rate > 0):
+        raise TuningError(f"learning_rate must be positive and finite, got {learning_rate!r}")
+    lim = limits or MarginLimits()
+    if lim.loops is None:
+        flown = {"attitude" if c.config.attitude_only else "position" for c in cases}
+        lim = dataclasses.replace(lim, loops=tuple(sorted(flown)))
+    return lim
+
+
+def _check_start_margins(check0: MarginCheck, lim: MarginLimits) -> None:
+    """Refuse starting gains that do not meet the margin limits."""
+    if not check0.ok:
+        raise TuningError(
+            f"the starting gains do not meet the margin limits (PM >= {lim.phase_margin_deg:g} "
+            f"deg, GM >= {lim.gain_margin_db:g} dB on the {'/'.join(lim.loops)} loop): "
+            f"{check0.summary()}; start from gains that do, or lower the limits"
+        )
+
+
+def _propose(
+    prob: TrajectoryLoss,
+    theta: np.ndarray,
+    step: np.ndarray,
+    check: MarginCheck,
+    mcfg: SimConfig,
+    lim: MarginLimits,
+    timed: _Timer,
+    margin_buffer: float | None,
+    max_backtracks: int,
+) -> tuple[np.ndarray | None, MarginCheck | None, str]:
+    """Return the candidate ``theta + step`` that meets the margins, its check and a note.
+
+    The Adam ``step`` on the log-gains is first projected onto the linearised margins
+    (``margin_buffer`` [deg] or [dB] above them; None: no projection), then halved up to
+    ``max_backtracks`` times until the exact check passes; no candidate if it never does.
+    """
+    note = "accepted"
+    if margin_buffer is not None:
+        projected = project_step(
+            step,
+            timed("margins", margin_sensitivities, prob, theta, check, mcfg, lim),
+            margin_buffer,
+        )
+        if not np.allclose(projected, step, rtol=1e-9, atol=1e-12):
+            step, note = projected, "projected (margins)"
+    c = None
+    for _ in range(max_backtracks + 1):
+        c = timed(
+            "margins", margin_check, prob.controller, prob.vehicle, prob.gains(theta + step),
+            mcfg, lim,
+        )  # fmt: skip
+        if c.ok:
+            return theta + step, c, note
+        step, note = 0.5 * step, note + ", halved"
+    return None, c, note
