@@ -13,6 +13,7 @@ import argparse
 from pathlib import Path
 
 from quadctl.cli.options import add_plugin, integer, number, text
+from quadctl.cli.tune_trajectory import delay_config
 from quadctl.controllers.axes import AXES
 from quadctl.core.errors import QuadctlError
 from quadctl.tuning.errors import TuningError
@@ -295,13 +296,10 @@ def analyze_command(args: argparse.Namespace) -> int:
 
 def _analyze_sim(args: argparse.Namespace) -> int:
     """``quadctl analyze --model sim``: the linearised simulated loop."""
-    import dataclasses
-
     from quadctl.controllers import get_controller
     from quadctl.controllers.gain_presets import resolve_gains_path
     from quadctl.controllers.gains import load_gains
     from quadctl.controllers.plugins import load_plugins
-    from quadctl.sim.config import SimConfig
     from quadctl.tuning.linearise import linearise
     from quadctl.tuning.sampled import LOOPS, analyse_axes, format_axes, loop_config, plot_axes
     from quadctl.vehicle import load_vehicle
@@ -309,12 +307,7 @@ def _analyze_sim(args: argparse.Namespace) -> int:
     load_plugins(args.plugin)
     ctrl = get_controller(args.controller)
     loops = tuple(LOOPS) if args.loop is None else (args.loop,)
-    cfg = SimConfig()
-    if args.delay is not None:
-        try:
-            cfg = dataclasses.replace(cfg, sensor_delay=args.delay)
-        except QuadctlError as exc:
-            raise TuningError(f"--delay: {exc}") from None
+    cfg = delay_config(args.delay)
     try:
         vehicle = load_vehicle(args.vehicle)
         gains = (
@@ -355,7 +348,6 @@ def _analyze_sim(args: argparse.Namespace) -> int:
 
 def _tune_sim(args: argparse.Namespace) -> int:
     """``quadctl tune --model sim``: structured H-inf on the linearised simulated loop."""
-    import dataclasses
     import shlex
     import sys
 
@@ -363,7 +355,6 @@ def _tune_sim(args: argparse.Namespace) -> int:
     from quadctl.controllers.gain_presets import resolve_gains_path
     from quadctl.controllers.gains import gains_to_dict, load_gains, write_gains
     from quadctl.controllers.plugins import load_plugins
-    from quadctl.sim.config import SimConfig
     from quadctl.tuning.sampled_tune import TUNING_ORDER, axis_loop, tune_sampled_controller
     from quadctl.tuning.weights import load_weights_file, thesis_weights
     from quadctl.vehicle import load_vehicle
@@ -395,11 +386,9 @@ def _tune_sim(args: argparse.Namespace) -> int:
             if args.gains is None
             else load_gains(ctrl.name, resolve_gains_path(args.gains))
         )
-        cfg = SimConfig()
-        if args.delay is not None:  # else the simulator's own
-            cfg = dataclasses.replace(cfg, sensor_delay=args.delay)
     except QuadctlError as exc:
         raise TuningError(str(exc)) from None
+    cfg = delay_config(args.delay)  # else the simulator's own
     weights = {}
     for lp in ("attitude", "position"):
         lp_axes = tuple(a for a in axes if axis_loop(a) == lp)

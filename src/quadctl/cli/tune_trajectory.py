@@ -11,10 +11,14 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import TYPE_CHECKING
 
 from quadctl.cli.options import integer, number
 from quadctl.core.errors import QuadctlError
 from quadctl.tuning.errors import TuningError
+
+if TYPE_CHECKING:
+    from quadctl.sim.config import SimConfig
 
 METHODS = ("hinf", "trajectory")
 """Values of ``quadctl tune --method``."""
@@ -51,6 +55,24 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="smallest gain margin kept [dB] (default 6)")  # fmt: skip
 
 
+def delay_config(delay: float | None) -> SimConfig:
+    """Return the simulator's settings with sensor delay ``delay`` [s] (None: its own).
+
+    Raises
+    ------
+    TuningError
+        A delay the simulator refuses (not a whole number of physics steps), naming --delay.
+    """
+    from quadctl.sim.config import SimConfig
+
+    if delay is None:
+        return SimConfig()
+    try:
+        return SimConfig(sensor_delay=delay)
+    except QuadctlError as exc:
+        raise TuningError(f"--delay: {exc}") from None
+
+
 def trajectory_command(args: argparse.Namespace) -> int:
     """Run ``quadctl tune --method trajectory``; return the exit status (0)."""
     import dataclasses
@@ -59,7 +81,6 @@ def trajectory_command(args: argparse.Namespace) -> int:
     from quadctl.controllers.gains import gains_to_dict, load_gains, write_gains
     from quadctl.controllers.plugins import load_plugins
     from quadctl.runtime.outdir import atomic_write_text, prepare_out_dir
-    from quadctl.sim.config import SimConfig
     from quadctl.tuning.trajectory import MarginLimits, scenario_cases, tune_trajectory
     from quadctl.vehicle import load_vehicle
 
@@ -82,12 +103,7 @@ def trajectory_command(args: argparse.Namespace) -> int:
     if not scenarios:
         raise TuningError("--scenarios names no scenario")
     duration, lr, pm, gm = args.duration, args.lr, args.pm, args.gm
-    cfg = SimConfig()
-    if args.delay is not None:  # else the simulator's own
-        try:
-            cfg = dataclasses.replace(cfg, sensor_delay=args.delay)
-        except QuadctlError as exc:
-            raise TuningError(f"--delay: {exc}") from None
+    cfg = delay_config(args.delay)
     try:
         vehicle = load_vehicle(args.vehicle)
         base = ctrl.default_gains() if args.gains is None else load_gains(ctrl.name, args.gains)
