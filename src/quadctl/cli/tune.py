@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
 from quadctl.cli.options import add_plugin, integer, number, text
 from quadctl.cli.tune_trajectory import delay_config
@@ -264,6 +265,24 @@ def _vehicle(name: str) -> object:
         raise TuningError(str(exc)) from None
 
 
+def _vehicle_and_gains(ctrl: Any, vehicle: str, gains: str | None) -> tuple[Any, Any]:
+    """Load ``--vehicle`` and ``--gains`` (a file or shipped preset; None: the preset)."""
+    from quadctl.controllers.gain_presets import resolve_gains_path
+    from quadctl.controllers.gains import load_gains
+    from quadctl.vehicle import load_vehicle
+
+    try:
+        veh = load_vehicle(vehicle)
+        g = (
+            ctrl.default_gains()
+            if gains is None
+            else load_gains(ctrl.name, resolve_gains_path(gains))
+        )
+    except QuadctlError as exc:
+        raise TuningError(str(exc)) from None
+    return veh, g
+
+
 def _gain_order(name: str) -> tuple[int, str]:
     if name.startswith("a") and name[1:].isdigit():
         return int(name[1:]), ""
@@ -297,26 +316,15 @@ def analyze_command(args: argparse.Namespace) -> int:
 def _analyze_sim(args: argparse.Namespace) -> int:
     """``quadctl analyze --model sim``: the linearised simulated loop."""
     from quadctl.controllers import get_controller
-    from quadctl.controllers.gain_presets import resolve_gains_path
-    from quadctl.controllers.gains import load_gains
     from quadctl.controllers.plugins import load_plugins
     from quadctl.tuning.linearise import linearise
     from quadctl.tuning.sampled import LOOPS, analyse_axes, format_axes, loop_config, plot_axes
-    from quadctl.vehicle import load_vehicle
 
     load_plugins(args.plugin)
     ctrl = get_controller(args.controller)
     loops = tuple(LOOPS) if args.loop is None else (args.loop,)
     cfg = delay_config(args.delay)
-    try:
-        vehicle = load_vehicle(args.vehicle)
-        gains = (
-            ctrl.default_gains()
-            if args.gains is None
-            else load_gains(ctrl.name, resolve_gains_path(args.gains))
-        )
-    except QuadctlError as exc:
-        raise TuningError(str(exc)) from None
+    vehicle, gains = _vehicle_and_gains(ctrl, args.vehicle, args.gains)
     src = "preset" if args.gains is None else str(args.gains)
     results, lins = {}, {}
     for lp in loops:
@@ -352,12 +360,10 @@ def _tune_sim(args: argparse.Namespace) -> int:
     import sys
 
     from quadctl.controllers import get_controller
-    from quadctl.controllers.gain_presets import resolve_gains_path
-    from quadctl.controllers.gains import gains_to_dict, load_gains, write_gains
+    from quadctl.controllers.gains import gains_to_dict, write_gains
     from quadctl.controllers.plugins import load_plugins
     from quadctl.tuning.sampled_tune import TUNING_ORDER, axis_loop, tune_sampled_controller
     from quadctl.tuning.weights import load_weights_file, thesis_weights
-    from quadctl.vehicle import load_vehicle
 
     load_plugins(args.plugin)
     try:
@@ -379,15 +385,7 @@ def _tune_sim(args: argparse.Namespace) -> int:
             raise TuningError("--params names the gains of one axis: give --axis too")
         params = {axes[0]: tuple(n.strip() for n in args.params.split(",") if n.strip())}
     seed = args.seed
-    try:
-        vehicle = load_vehicle(args.vehicle)
-        base = (
-            ctrl.default_gains()
-            if args.gains is None
-            else load_gains(ctrl.name, resolve_gains_path(args.gains))
-        )
-    except QuadctlError as exc:
-        raise TuningError(str(exc)) from None
+    vehicle, base = _vehicle_and_gains(ctrl, args.vehicle, args.gains)
     cfg = delay_config(args.delay)  # else the simulator's own
     weights = {}
     for lp in ("attitude", "position"):

@@ -89,6 +89,14 @@ def _shade_saturation(ax: Any, result: Any) -> None:
         )
 
 
+def _finish(plt: Any, fig: Any, path: Path) -> Path:
+    """Lay out ``fig``, write it to ``path`` (atomically, 110 dpi), close it; return ``path``."""
+    fig.tight_layout()
+    save_figure(fig, path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def plot_attitude(result: Any, path: Path) -> Path:
     """Roll, pitch, yaw [deg] against their references (attitude set-point or inner set-point)."""
     plt = file_figures()
@@ -117,10 +125,7 @@ def plot_attitude(result: Any, path: Path) -> Path:
     axes[0].legend(loc="best", fontsize=8)
     axes[-1].set_xlabel("time [s]")
     axes[0].set_title(_title(result, "attitude"), fontsize=10)
-    fig.tight_layout()
-    save_figure(fig, path, dpi=110)
-    plt.close(fig)
-    return path
+    return _finish(plt, fig, path)
 
 
 def plot_errors(result: Any, path: Path) -> Path:
@@ -158,10 +163,7 @@ def plot_errors(result: Any, path: Path) -> Path:
         for ax in (a1, a2):
             _mark_event(ax, result)
         a1.set_title(_title(result, "tracking errors"), fontsize=10)
-    fig.tight_layout()
-    save_figure(fig, path, dpi=110)
-    plt.close(fig)
-    return path
+    return _finish(plt, fig, path)
 
 
 def plot_trajectory(result: Any, path: Path) -> Path:
@@ -185,10 +187,7 @@ def plot_trajectory(result: Any, path: Path) -> Path:
     a2.legend(fontsize=8)
     _mark_event(a2, result)
     a2.set_title(_title(result, "altitude"), fontsize=10)
-    fig.tight_layout()
-    save_figure(fig, path, dpi=110)
-    plt.close(fig)
-    return path
+    return _finish(plt, fig, path)
 
 
 def plot_position(result: Any, path: Path) -> Path:
@@ -204,10 +203,7 @@ def plot_position(result: Any, path: Path) -> Path:
     axes[0].legend(fontsize=8)
     axes[-1].set_xlabel("time [s]")
     axes[0].set_title(_title(result, "position"), fontsize=10)
-    fig.tight_layout()
-    save_figure(fig, path, dpi=110)
-    plt.close(fig)
-    return path
+    return _finish(plt, fig, path)
 
 
 def plot_rotors(result: Any, path: Path, max_rotor_speed: float | None = None) -> Path:
@@ -225,10 +221,7 @@ def plot_rotors(result: Any, path: Path, max_rotor_speed: float | None = None) -
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, ncol=5, loc="lower right")
     ax.set_title(_title(result, "rotor speeds (red shade: mixer saturated)"), fontsize=10)
-    fig.tight_layout()
-    save_figure(fig, path, dpi=110)
-    plt.close(fig)
-    return path
+    return _finish(plt, fig, path)
 
 
 class _RunPageFigure:
