@@ -29,6 +29,9 @@ _API: dict[str, str] = {
     "SimResult": "quadctl.sim.result",
     "build_scenario": "quadctl.sim.scenarios",
     "SCENARIOS": "quadctl.sim.scenarios",
+    "ScenarioType": "quadctl.sim.scenarios",
+    "register_scenario": "quadctl.sim.scenarios",
+    "scenario_names": "quadctl.sim.scenarios",
     "enable_fast_cpu_loops": "quadctl.runtime.xla_flags",
     # controllers: the registry and the record
     "Controller": "quadctl.controllers",
@@ -76,7 +79,7 @@ _API: dict[str, str] = {
 __all__ = sorted(_API)
 
 
-def __getattr__(name: str) -> Any:  # noqa: ANN401 (any public object)
+def __getattr__(name: str) -> Any:  # any public object
     """Load a public name from its module on first use (PEP 562)."""
     module = _API.get(name)
     if module is None:

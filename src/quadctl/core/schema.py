@@ -18,6 +18,7 @@ import math
 import os
 import stat
 import tomllib
+from collections.abc import Collection
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -80,14 +81,22 @@ def path_exists(path: str | os.PathLike) -> bool:
     return True
 
 
-def read_text(path: str | os.PathLike, error: type[QuadctlError], what: str) -> tuple[str, str]:
+def read_text(
+    path: str | os.PathLike,
+    error: type[QuadctlError],
+    what: str,
+    limit: int = MAX_FILE_BYTES,
+) -> tuple[str, str]:
     """Read a user file as UTF-8 text; returns ``(text, name for messages)``.
+
+    A byte-order mark is dropped. ``limit`` is the largest size read [bytes] (default
+    :data:`MAX_FILE_BYTES`).
 
     Raises
     ------
     error
         If the path holds a NUL byte, is too long, does not exist, is not a regular file,
-        is larger than :data:`MAX_FILE_BYTES`, cannot be read, or is not UTF-8.
+        is larger than ``limit``, cannot be read, or is not UTF-8.
     """
     src = display_path(path)
     try:
@@ -101,12 +110,12 @@ def read_text(path: str | os.PathLike, error: type[QuadctlError], what: str) -> 
     if not stat.S_ISREG(info.st_mode):
         kind = "a folder" if stat.S_ISDIR(info.st_mode) else "not a regular file"
         raise error(f"{what} file {src}: is {kind}")
-    if info.st_size > MAX_FILE_BYTES:
-        raise error(
-            f"{what} file {src}: {info.st_size} bytes, more than the {MAX_FILE_BYTES} allowed"
-        )
+    if info.st_size > limit:
+        raise error(f"{what} file {src}: {info.st_size} bytes, more than the {limit} allowed")
     try:
         data = Path(path).read_bytes()
+        if len(data) > limit:  # it grew since the stat
+            raise error(f"{what} file {src}: more than the {limit} bytes allowed")
     except OSError as exc:
         raise error(f"{what} file {src}: cannot read it ({exc.strerror or exc})") from None
     try:
@@ -156,14 +165,20 @@ _RULES = {
 }
 
 
-def validation_error(exc: ValidationError, src: str, error: type[QuadctlError]) -> QuadctlError:
-    """Return the first violation of a pydantic ``ValidationError`` as one ``error`` line."""
+def validation_error(
+    exc: ValidationError, src: str, error: type[QuadctlError], hide: Collection[str] = ()
+) -> QuadctlError:
+    """Return the first violation of a pydantic ``ValidationError`` as one ``error`` line.
+
+    ``hide`` are location parts left out of the key: the tags of a discriminated union,
+    which pydantic puts in the location (``mass.uniform.low`` reads ``mass.low``).
+    """
     errs = exc.errors(include_url=False)
     e = errs[0]
     loc = tuple(
         p
         for p in e["loc"]
-        if not (isinstance(p, str) and p.startswith(("function-", "tagged-union")))
+        if not (isinstance(p, str) and (p.startswith(("function-", "tagged-union")) or p in hide))
     )
     # a union reports each branch; name the key, not the branch
     loc = tuple(
@@ -184,9 +199,15 @@ def validation_error(exc: ValidationError, src: str, error: type[QuadctlError]) 
     return error(msg)
 
 
-def validate(model: type[BaseModel], doc: Any, src: str, error: type[QuadctlError]) -> Any:
+def validate(
+    model: type[BaseModel],
+    doc: Any,
+    src: str,
+    error: type[QuadctlError],
+    hide: Collection[str] = (),
+) -> Any:
     """Validate ``doc`` with ``model``; a violation raises ``error`` (:func:`validation_error`)."""
     try:
         return model.model_validate(doc)
     except ValidationError as exc:
-        raise validation_error(exc, src, error) from None
+        raise validation_error(exc, src, error, hide) from None

@@ -166,8 +166,15 @@ and 29 deg of phase margin at the actuator (Skogestad and Postlethwaite, 2.4.3),
 every tuned axis beside the weighted requirements."""
 
 
-def axis_norms(controller: Any, vehicle: Any, gains: Any, cfg: SimConfig, axis: str,  # noqa: ANN401
-               weights: WeightSet, w: np.ndarray) -> tuple[dict[str, float], float] | None:  # noqa: E501  # fmt: skip
+def axis_norms(
+    controller: Any,
+    vehicle: Any,
+    gains: Any,
+    cfg: SimConfig,
+    axis: str,
+    weights: WeightSet,
+    w: np.ndarray,
+) -> tuple[dict[str, float], float] | None:
     """Weighted peaks ``||W_X X||`` on ``w`` and ``||S_i||`` of one axis; None if unstable."""
     loop, ch, _, _ = _axis_row(axis)
     lin = linearise(controller, vehicle, gains, loop_config(cfg, loop))
@@ -178,7 +185,7 @@ def axis_norms(controller: Any, vehicle: Any, gains: Any, cfg: SimConfig, axis: 
     return peaks, float(np.max(np.abs(s_in)))
 
 
-def axis_responses(lin: Any, axis: str, vehicle: Any,  # noqa: ANN401
+def axis_responses(lin: Any, axis: str, vehicle: Any,
                    w: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:  # fmt: skip
     """Frequency responses of one axis's requirements on ``w`` [rad/s], in the module's units.
 
@@ -213,7 +220,7 @@ def axis_responses(lin: Any, axis: str, vehicle: Any,  # noqa: ANN401
     return resp, 1.0 + g[:, 2, 1]  # S_i: u -> cmd + u
 
 
-def static_rejection(lin: Any, axis: str, vehicle: Any) -> float:  # noqa: ANN401
+def static_rejection(lin: Any, axis: str, vehicle: Any) -> float:
     """``|SG(0)|`` of one axis [s^2]: the steady output per unit of a constant disturbance.
 
     Zero (to round-off, :data:`INTEGRAL_TOLERANCE`) where the loop ``lin`` integrates the
@@ -229,7 +236,7 @@ INTEGRAL_TOLERANCE = 1e-9
 integrator; a proportional loop's ``SG(0)`` is of the order of ``SG(j 0.01)``)."""
 
 
-def integral_gains(controller: Any, vehicle: Any, gains: Any, cfg: SimConfig, axis: str,  # noqa: ANN401
+def integral_gains(controller: Any, vehicle: Any, gains: Any, cfg: SimConfig, axis: str,
                    names: tuple[str, ...]) -> tuple[str, ...]:  # fmt: skip
     """Return the gains among ``names`` that give ``axis`` its integral action.
 
@@ -238,7 +245,7 @@ def integral_gains(controller: Any, vehicle: Any, gains: Any, cfg: SimConfig, ax
     """
     lcfg = loop_config(cfg, axis_loop(axis))
 
-    def sg0(g: Any) -> float:  # noqa: ANN401
+    def sg0(g: Any) -> float:
         return static_rejection(linearise(controller, vehicle, g, lcfg), axis, vehicle)
 
     if sg0(gains) != 0.0:
@@ -246,14 +253,14 @@ def integral_gains(controller: Any, vehicle: Any, gains: Any, cfg: SimConfig, ax
     return tuple(n for n in names if sg0(dataclasses.replace(gains, **{n: np.float64(0.0)})) != 0.0)
 
 
-def weighted_norms(controller: Any, vehicle: Any, gains: Any, cfg: SimConfig, axis: str,  # noqa: ANN401
+def weighted_norms(controller: Any, vehicle: Any, gains: Any, cfg: SimConfig, axis: str,
                    weights: WeightSet, w: np.ndarray) -> dict[str, float] | None:  # fmt: skip
     """Weighted peaks ``||W_X X||`` on ``w`` of one axis (module table); None if unstable."""
     r = axis_norms(controller, vehicle, gains, cfg, axis, weights, w)
     return None if r is None else r[0]
 
 
-def _bounds(controller: Any, axis: str, names: tuple[str, ...],  # noqa: ANN401
+def _bounds(controller: Any, axis: str, names: tuple[str, ...],
             bounds: tuple[float, float] | None) -> list[tuple[float, float]]:  # fmt: skip
     """Per-gain ``(lo, hi)``: ``bounds`` if given, else the record's, else (0.01, 100)."""
     if bounds is not None:
@@ -276,9 +283,9 @@ def _distinct(points: list[np.ndarray], order: np.ndarray, n: int, sep: float) -
 
 
 def tune_sampled_axis(
-    controller: Any,  # noqa: ANN401
-    vehicle: Any,  # noqa: ANN401
-    base_gains: Any,  # noqa: ANN401
+    controller: Any,
+    vehicle: Any,
+    base_gains: Any,
     axis: str,
     names: tuple[str, ...],
     weights: WeightSet,
@@ -328,41 +335,22 @@ def tune_sampled_axis(
     """
     t0 = time.perf_counter()
     cfg = config or SimConfig()
-    _axis_row(axis)
-    fields = {f.name for f in dataclasses.fields(base_gains)}
-    unknown = [n for n in names if n not in fields]
-    if unknown or not names:
-        raise TuningError(
-            f"gains {unknown or list(names)} are not tunable fields of {type(base_gains).__name__}"
-        )
-    box = _bounds(controller, axis, names, bounds)
-    if any(not (0.0 < lo < hi and math.isfinite(hi)) for lo, hi in box):
-        raise TuningError(f"tuning bounds must satisfy 0 < lo < hi < inf, got {box}")
+    box = _checked_box(controller, axis, names, bounds, base_gains)
     lo, hi = np.log([b[0] for b in box]), np.log([b[1] for b in box])
     w = frequency_grid(cfg.control_period, per_decade=per_decade)
     n_evals = 0
-    notes: list[str] = []
 
-    def gains_at(x: np.ndarray) -> Any:  # noqa: ANN401
+    def gains_at(x: np.ndarray) -> Any:
         return dataclasses.replace(
             base_gains, **{n: np.float64(math.exp(v)) for n, v in zip(names, x)}
         )
 
+    notes: list[str] = []
     if weights.D is not None:
         x_in = np.clip(np.log([max(float(getattr(base_gains, n)), 1e-300) for n in names]), lo, hi)
-        integral = integral_gains(controller, vehicle, gains_at(x_in), cfg, axis, names)
-        if integral:
-            notes.append(f"D imposed: integral action through {', '.join(integral)}")
-        else:
-            weights = dataclasses.replace(weights, D=None)
-            lin0 = linearise(controller, vehicle, gains_at(x_in), loop_config(cfg, axis_loop(axis)))
-            sg0 = static_rejection(lin0, axis, vehicle)
-            why = (
-                f"SG(0) = {sg0:.3g} s^2 at the start"
-                if sg0
-                else "SG(0) = 0 through gains not tuned here"
-            )
-            notes.append(f"D not imposed: no tuned gain integrates the {axis} error ({why})")
+        weights, note = _disturbance_weight(controller, vehicle, gains_at(x_in), cfg, axis,
+                                            names, weights)  # fmt: skip
+        notes.append(note)
 
     def objective(x: np.ndarray) -> float:
         nonlocal n_evals
@@ -379,59 +367,150 @@ def tune_sampled_axis(
 
     with threadpool_limits(limits=1, user_api="blas"):
         x0 = np.log([float(getattr(base_gains, n)) for n in names])
-        d = len(names)
-        n = n_samples or 2 ** math.ceil(math.log2(16 * d))
-        sample = qmc.Sobol(d, scramble=True, seed=seed).random(n)
-        pts = [np.clip(x0, lo, hi)] + [lo + (hi - lo) * s for s in sample]
-        vals = [objective(p) for p in pts]
-        gamma_before = vals[0] if np.allclose(pts[0], x0) else float("inf")
-        order = np.argsort(vals)
-        best_x, best = pts[int(order[0])], float(vals[int(order[0])])
-        finite = np.array([i for i in order if math.isfinite(vals[int(i)])], dtype=int)
-        starts = _distinct(pts, finite, n_starts, sep=0.1 * float(np.max(hi - lo)))
-        opts = {"maxfev": maxfev, "xatol": 1e-3, "fatol": 1e-5}
-        for i in starts:
-            r = minimize(objective, pts[i], method="Nelder-Mead", options=opts)
-            if r.fun < best:
-                best_x, best = np.clip(r.x, lo, hi), float(r.fun)
-        if math.isfinite(best):  # restart: Nelder-Mead stalls on the kinks of a max
-            r = minimize(objective, best_x, method="Nelder-Mead", options=opts)
-            if r.fun < best:
-                best_x, best = np.clip(r.x, lo, hi), float(r.fun)
+        best_x, best, gamma_before = _search(
+            objective, x0, lo, hi, n_samples, n_starts, seed, maxfev
+        )
         if not math.isfinite(best):
             raise TuningError(f"no stabilising {list(names)} found for the {axis} axis in {box}")
         tuned = gains_at(best_x)
-        fine = frequency_grid(cfg.control_period)
-        gammas = weighted_norms(controller, vehicle, tuned, cfg, axis, weights, fine)
-        assert gammas is not None  # best is finite: the tuned loop is stable
-        if math.isfinite(gamma_before):
-            pk = weighted_norms(controller, vehicle, base_gains, cfg, axis, weights, fine)
-            gamma_before = max(pk.values()) if pk else float("inf")
-        loop = axis_loop(axis)
-        lcfg = loop_config(cfg, loop)
-        before = _pick(analyse_axes(linearise(controller, vehicle, base_gains, lcfg), loop), axis)
-        after = _pick(analyse_axes(linearise(controller, vehicle, tuned, lcfg), loop), axis)
-    return SampledTuning(
-        axis=axis,
-        gains=tuned,
+        result = _assessed(controller, vehicle, base_gains, tuned, cfg, axis, weights,
+                           gamma_before)  # fmt: skip
+    return dataclasses.replace(
+        result,
         params={n: float(getattr(tuned, n)) for n in names},
-        gamma=max(gammas.values()),
-        gammas=gammas,
-        gamma_before=float(gamma_before),
-        before=before,
-        after=after,
-        weights=weights,
         n_evals=n_evals,
         seconds=time.perf_counter() - t0,
         notes=tuple(notes),
     )
 
 
-def _pick(rows: list[Any], axis: str) -> Any:  # noqa: ANN401
+def _assessed(
+    controller: Any,
+    vehicle: Any,
+    base_gains: Any,
+    tuned: Any,
+    cfg: SimConfig,
+    axis: str,
+    weights: WeightSet,
+    gamma_before: float,
+) -> SampledTuning:
+    """Judge the tuned gains against the starting ones on the analysis grid.
+
+    The weighted norms of both (``gamma_before`` stays inf if the start was outside the
+    box) and the axis's analysis (margins, bandwidth) before and after; the search's
+    figures (parameters, evaluations, time, notes) are left for the caller.
+    """
+    fine = frequency_grid(cfg.control_period)
+    gammas = weighted_norms(controller, vehicle, tuned, cfg, axis, weights, fine)
+    assert gammas is not None  # best is finite: the tuned loop is stable
+    if math.isfinite(gamma_before):
+        pk = weighted_norms(controller, vehicle, base_gains, cfg, axis, weights, fine)
+        gamma_before = max(pk.values()) if pk else float("inf")
+    loop = axis_loop(axis)
+    lcfg = loop_config(cfg, loop)
+    before = _pick(analyse_axes(linearise(controller, vehicle, base_gains, lcfg), loop), axis)
+    after = _pick(analyse_axes(linearise(controller, vehicle, tuned, lcfg), loop), axis)
+    return SampledTuning(
+        axis=axis,
+        gains=tuned,
+        params={},
+        gamma=max(gammas.values()),
+        gammas=gammas,
+        gamma_before=float(gamma_before),
+        before=before,
+        after=after,
+        weights=weights,
+        n_evals=0,
+        seconds=0.0,
+        notes=(),
+    )
+
+
+def _checked_box(
+    controller: Any, axis: str, names: tuple[str, ...], bounds: Any, base_gains: Any
+) -> list[tuple[float, float]]:
+    """Return the ``(lo, hi)`` of each tuned gain, refusing unknown axes, names or bounds."""
+    _axis_row(axis)
+    fields = {f.name for f in dataclasses.fields(base_gains)}
+    unknown = [n for n in names if n not in fields]
+    if unknown or not names:
+        raise TuningError(
+            f"gains {unknown or list(names)} are not tunable fields of {type(base_gains).__name__}"
+        )
+    box = _bounds(controller, axis, names, bounds)
+    if any(not (0.0 < lo < hi and math.isfinite(hi)) for lo, hi in box):
+        raise TuningError(f"tuning bounds must satisfy 0 < lo < hi < inf, got {box}")
+    return box
+
+
+def _disturbance_weight(
+    controller: Any,
+    vehicle: Any,
+    start: Any,
+    cfg: SimConfig,
+    axis: str,
+    names: tuple[str, ...],
+    weights: WeightSet,
+) -> tuple[WeightSet, str]:
+    """Keep the disturbance weight D only where a tuned gain integrates the axis's error.
+
+    ``start`` are the starting gains; returns the weights and a note saying why.
+    """
+    integral = integral_gains(controller, vehicle, start, cfg, axis, names)
+    if integral:
+        return weights, f"D imposed: integral action through {', '.join(integral)}"
+    lin0 = linearise(controller, vehicle, start, loop_config(cfg, axis_loop(axis)))
+    sg0 = static_rejection(lin0, axis, vehicle)
+    why = f"SG(0) = {sg0:.3g} s^2 at the start" if sg0 else "SG(0) = 0 through gains not tuned here"
+    return (
+        dataclasses.replace(weights, D=None),
+        f"D not imposed: no tuned gain integrates the {axis} error ({why})",
+    )
+
+
+def _search(
+    objective: Any,
+    x0: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    n_samples: int | None,
+    n_starts: int,
+    seed: int,
+    maxfev: int,
+) -> tuple[np.ndarray, float, float]:
+    """Minimise ``objective`` over the log-gain box [lo, hi] from ``x0``.
+
+    A scrambled Sobol sample, Nelder-Mead from the best distinct points, one restart from
+    the best. Returns the best point, its value and the starting point's value (inf if
+    ``x0`` lies outside the box).
+    """
+    d = len(x0)
+    n = n_samples or 2 ** math.ceil(math.log2(16 * d))
+    sample = qmc.Sobol(d, scramble=True, seed=seed).random(n)
+    pts = [np.clip(x0, lo, hi)] + [lo + (hi - lo) * s for s in sample]
+    vals = [objective(p) for p in pts]
+    gamma_before = vals[0] if np.allclose(pts[0], x0) else float("inf")
+    order = np.argsort(vals)
+    best_x, best = pts[int(order[0])], float(vals[int(order[0])])
+    finite = np.array([i for i in order if math.isfinite(vals[int(i)])], dtype=int)
+    starts = _distinct(pts, finite, n_starts, sep=0.1 * float(np.max(hi - lo)))
+    opts = {"maxfev": maxfev, "xatol": 1e-3, "fatol": 1e-5}
+    for i in starts:
+        r = minimize(objective, pts[i], method="Nelder-Mead", options=opts)
+        if r.fun < best:
+            best_x, best = np.clip(r.x, lo, hi), float(r.fun)
+    if math.isfinite(best):  # restart: Nelder-Mead stalls on the kinks of a max
+        r = minimize(objective, best_x, method="Nelder-Mead", options=opts)
+        if r.fun < best:
+            best_x, best = np.clip(r.x, lo, hi), float(r.fun)
+    return best_x, best, gamma_before
+
+
+def _pick(rows: list[Any], axis: str) -> Any:
     return next(r for r in rows if r.axis == axis)
 
 
-def tunable_gains(controller: Any, axis: str) -> tuple[str, ...]:  # noqa: ANN401
+def tunable_gains(controller: Any, axis: str) -> tuple[str, ...]:
     """Return the gain names ``controller``'s record declares tunable on ``axis``.
 
     Raises
@@ -449,15 +528,15 @@ def tunable_gains(controller: Any, axis: str) -> tuple[str, ...]:  # noqa: ANN40
 
 
 def tune_sampled_controller(
-    controller: Any,  # noqa: ANN401
-    vehicle: Any,  # noqa: ANN401
-    base_gains: Any,  # noqa: ANN401
+    controller: Any,
+    vehicle: Any,
+    base_gains: Any,
     weights: Mapping[str, WeightSet],
     config: SimConfig | None = None,
     axes: tuple[str, ...] = TUNING_ORDER,
     params: Mapping[str, tuple[str, ...]] | None = None,
     seed: int = 0,
-    **options: Any,  # noqa: ANN401
+    **options: Any,
 ) -> list[SampledTuning]:
     """Tune every axis of ``axes`` in :data:`TUNING_ORDER`, each from the gains tuned before.
 

@@ -183,7 +183,7 @@ def _axis_gain_margin(a: AxisAnalysis) -> float:
 
 
 def margin_check(
-    controller: Controller, vehicle: VehicleParams, gains: Any,  # noqa: ANN401
+    controller: Controller, vehicle: VehicleParams, gains: Any,
     config: SimConfig, limits: MarginLimits,
 ) -> MarginCheck:  # fmt: skip
     """Linearise the loops of ``limits.loops`` at hover and compare with ``limits``.
@@ -224,7 +224,7 @@ class LinearisedMargin:
     """``d value / d theta`` [deg] or [dB] per unit of ``log p``."""
 
 
-def _loop_value(lin: Any, channel: str, w: float) -> complex:  # noqa: ANN401
+def _loop_value(lin: Any, channel: str, w: float) -> complex:
     """``L(exp(j w dt))`` of the loop broken at ``channel`` (python-control convention)."""
     ss = lin.loop_gain((channel,))
     z = np.exp(1j * w * lin.dt)
@@ -314,7 +314,7 @@ def project_step(step: np.ndarray, constraints: list[LinearisedMargin], buffer: 
     return np.asarray(res.x) if np.all(np.isfinite(res.x)) else 0.0 * step
 
 
-def _tracking_mse(log: Any, attitude_only: bool) -> jax.Array:  # noqa: ANN401
+def _tracking_mse(log: Any, attitude_only: bool) -> jax.Array:
     """Mean squared tracking error of a rollout's log [m^2] or [rad^2]."""
     if attitude_only:
         d = jax.vmap(quat_wxyz_to_euler_zyx)(log.x.quat_wxyz) - log.ref_euler
@@ -329,7 +329,7 @@ GRADIENT_MODES = ("forward", "reverse")
 
 
 @functools.lru_cache(maxsize=32)
-def _case_fn(controller: Controller, cfg: SimConfig, mode: str) -> Any:  # noqa: ANN401
+def _case_fn(controller: Controller, cfg: SimConfig, mode: str) -> Any:
     """Jitted ``(value_grad, value)`` of one case's MSE in the log-scale of every gain.
 
     ``value(s, x0, vehicle, base, ref, dist) -> (mse, status)`` flies the gains
@@ -340,8 +340,8 @@ def _case_fn(controller: Controller, cfg: SimConfig, mode: str) -> Any:  # noqa:
     if mode not in GRADIENT_MODES:
         raise TuningError(f"gradient mode must be one of {GRADIENT_MODES}, got '{mode}'")
 
-    def make_mse(rollout: Any) -> Any:  # noqa: ANN401
-        def mse(s: jax.Array, x0: Any, vehicle: Any, base: Any, ref: Any, dist: Any) -> Any:  # noqa: ANN401
+    def make_mse(rollout: Any) -> Any:
+        def mse(s: jax.Array, x0: Any, vehicle: Any, base: Any, ref: Any, dist: Any) -> Any:
             leaves, tree = jax.tree_util.tree_flatten(base)
             gains = jax.tree_util.tree_unflatten(
                 tree, [leaf * jnp.exp(s[i]) for i, leaf in enumerate(leaves)]
@@ -356,13 +356,13 @@ def _case_fn(controller: Controller, cfg: SimConfig, mode: str) -> Any:  # noqa:
     if mode == "forward":
         # one jvp per tuned gain, one after the other: a jvp of the scan keeps the
         # simulator's loop as fast as the rollout's, a vmap of a dozen (jacfwd) does not
-        def value_jvp(s: jax.Array, tangent: jax.Array, *args: Any) -> Any:  # noqa: ANN401
+        def value_jvp(s: jax.Array, tangent: jax.Array, *args: Any) -> Any:
             (v, status), (dv, _) = jax.jvp(lambda x: mse(x, *args), (s,), (tangent,))
             return v, dv, status
 
         jvp = jax.jit(value_jvp)
 
-        def value_grad(s: jax.Array, idx: np.ndarray, *args: Any) -> Any:  # noqa: ANN401
+        def value_grad(s: jax.Array, idx: np.ndarray, *args: Any) -> Any:
             eye = np.eye(s.size)
             out = [jvp(s, jnp.asarray(eye[i]), *args) for i in idx]
             return out[0][0], jnp.stack([o[1] for o in out]), out[0][2]
@@ -372,7 +372,7 @@ def _case_fn(controller: Controller, cfg: SimConfig, mode: str) -> Any:  # noqa:
         vg = jax.jit(jax.value_and_grad(make_mse(build_rollout(controller, cfg, False, True)),
                                         has_aux=True))  # fmt: skip
 
-        def value_grad(s: jax.Array, idx: np.ndarray, *args: Any) -> Any:  # noqa: ANN401
+        def value_grad(s: jax.Array, idx: np.ndarray, *args: Any) -> Any:
             (v, status), g = vg(s, *args)
             return v, g[jnp.asarray(idx)], status
 
@@ -397,7 +397,7 @@ class TrajectoryLoss:
     """
 
     def __init__(
-        self, controller: str | Controller, vehicle: str | VehicleParams, base_gains: Any,  # noqa: ANN401
+        self, controller: str | Controller, vehicle: str | VehicleParams, base_gains: Any,
         names: tuple[str, ...], cases: list[TrajectoryCase], mode: str = "forward",
     ) -> None:  # fmt: skip
         from quadctl.runtime.compilation_cache import enable_compilation_cache
@@ -444,7 +444,7 @@ class TrajectoryLoss:
             raise TuningError(f"the tuned gains must start finite and > 0, got {bad}")
         return np.log(vals)
 
-    def gains(self, theta: np.ndarray) -> Any:  # noqa: ANN401
+    def gains(self, theta: np.ndarray) -> Any:
         """Return the full gain set at ``theta``."""
         return dataclasses.replace(
             self.base, **{n: np.float64(math.exp(v)) for n, v in zip(self.names, theta)}
@@ -541,7 +541,7 @@ class TrajectoryTuning:
 def tune_trajectory(
     controller: str | Controller,
     vehicle: str | VehicleParams,
-    base_gains: Any,  # noqa: ANN401
+    base_gains: Any,
     names: tuple[str, ...],
     cases: list[TrajectoryCase],
     steps: int = 10,
@@ -596,83 +596,30 @@ def tune_trajectory(
     import optax
 
     t0 = time.perf_counter()
-    if not (isinstance(steps, int) and steps >= 1):
-        raise TuningError(f"steps must be a positive integer, got {steps!r}")
-    if not (math.isfinite(learning_rate) and learning_rate > 0):
-        raise TuningError(f"learning_rate must be positive and finite, got {learning_rate!r}")
-    lim = limits or MarginLimits()
-    if lim.loops is None:
-        flown = {"attitude" if c.config.attitude_only else "position" for c in cases}
-        lim = dataclasses.replace(lim, loops=tuple(sorted(flown)))
+    lim = _checked_settings(steps, learning_rate, limits, cases)
     prob = TrajectoryLoss(controller, vehicle, base_gains, names, cases, mode)
     mcfg = margin_config or dataclasses.replace(cases[0].config, duration=10.0)
     theta = prob.theta0()
     loss, grad, mses, ok = prob.evaluate(theta)
-    t_compile = time.perf_counter() - t0
+    timed = _Timer(flights=time.perf_counter() - t0)
     if not ok:
         raise TuningError(
             "the starting gains do not fly every case with status OK (or the loss is not "
             "finite): start from gains that fly"
         )
-    timer = {"margins": 0.0, "flights": t_compile}
-
-    def timed(what: str, fn: Any, *args: Any) -> Any:  # noqa: ANN401
-        t = time.perf_counter()
-        out = fn(*args)
-        timer[what] += time.perf_counter() - t
-        return out
-
     check0 = timed(
         "margins", margin_check, prob.controller, prob.vehicle, prob.gains(theta), mcfg, lim
     )
-    if not check0.ok:
-        raise TuningError(
-            f"the starting gains do not meet the margin limits (PM >= {lim.phase_margin_deg:g} "
-            f"deg, GM >= {lim.gain_margin_db:g} dB on the {'/'.join(lim.loops)} loop): "
-            f"{check0.summary()}; start from gains that do, or lower the limits"
-        )
-    loss0, mses0, check = loss, mses, check0
-    opt = optax.adam(learning_rate)
-    with jax.enable_x64(True):
-        state = opt.init(jnp.asarray(theta, jnp.float64))
-    history = []
-    n_grad = 1
-    for k in range(steps):
-        with jax.enable_x64(True):
-            updates, state = opt.update(jnp.asarray(grad, jnp.float64), state)
-        step, cand, c = np.asarray(updates, np.float64), None, None
-        note = "accepted"
-        if project:
-            projected = project_step(
-                step,
-                timed("margins", margin_sensitivities, prob, theta, check, mcfg, lim),
-                margin_buffer,
-            )
-            if not np.allclose(projected, step, rtol=1e-9, atol=1e-12):
-                step, note = projected, "projected (margins)"
-        for _ in range(max_backtracks + 1):
-            c = timed("margins", margin_check, prob.controller, prob.vehicle,
-                      prob.gains(theta + step), mcfg, lim)  # fmt: skip
-            if c.ok:
-                cand = theta + step
-                break
-            step, note = 0.5 * step, note + ", halved"
-        row = TrajectoryStep(loss, tuple(np.sqrt(mses).tolist()), check.summary(), note)
-        if cand is None:
-            history.append(dataclasses.replace(row, note="rejected (margins)"))
-            continue
-        if k == steps - 1:  # the result's loss: no gradient needed
-            c_loss, c_mses, c_ok = timed("flights", prob.value, cand)
-            c_grad = grad
-        else:
-            c_loss, c_grad, c_mses, c_ok = timed("flights", prob.evaluate, cand)
-            n_grad += 1
-        if not c_ok:
-            history.append(dataclasses.replace(row, note="rejected (flight not OK)"))
-            continue
-        history.append(row)
-        theta, check, loss, grad, mses = cand, c, c_loss, c_grad, c_mses
+    _check_start_margins(check0, lim)
+    start = _Point(theta, loss, grad, mses, check0)
+    end, history, n_grad = _descend(
+        prob, start, optax.adam(learning_rate), steps, mcfg, lim, timed,
+        margin_buffer if project else None, max_backtracks,
+    )  # fmt: skip
+    theta, loss, mses, check = end.theta, end.loss, end.mses, end.check
+    loss0, mses0 = start.loss, start.mses
     names_ = [c.name for c in prob.cases]
+    t_compile = timed.compile_s
     return TrajectoryTuning(
         gains=prob.gains(theta),
         params={n: float(math.exp(v)) for n, v in zip(prob.names, theta)},
@@ -686,6 +633,139 @@ def tune_trajectory(
         n_gradients=n_grad,
         seconds=time.perf_counter() - t0,
         seconds_compile=t_compile,
-        seconds_flights=timer["flights"],
-        seconds_margins=timer["margins"],
+        seconds_flights=timed.seconds["flights"],
+        seconds_margins=timed.seconds["margins"],
     )
+
+
+@dataclass(frozen=True)
+class _Point:
+    """Where the descent stands: log-gains, loss, gradient, per-case MSEs, margin check."""
+
+    theta: np.ndarray
+    loss: float
+    grad: np.ndarray
+    mses: np.ndarray
+    check: MarginCheck
+
+
+def _descend(
+    prob: TrajectoryLoss,
+    start: _Point,
+    opt: Any,
+    steps: int,
+    mcfg: SimConfig,
+    lim: MarginLimits,
+    timed: _Timer,
+    margin_buffer: float | None,
+    max_backtracks: int,
+) -> tuple[_Point, list[TrajectoryStep], int]:
+    """Take ``steps`` Adam updates (``opt``), each kept only if it meets the margins and flies.
+
+    Returns the last accepted point, every step's row and the number of gradients taken.
+    """
+    with jax.enable_x64(True):
+        state = opt.init(jnp.asarray(start.theta, jnp.float64))
+    at, history, n_grad = start, [], 1
+    for k in range(steps):
+        with jax.enable_x64(True):
+            updates, state = opt.update(jnp.asarray(at.grad, jnp.float64), state)
+        cand, c, note = _propose(
+            prob, at.theta, np.asarray(updates, np.float64), at.check, mcfg, lim, timed,
+            margin_buffer, max_backtracks,
+        )  # fmt: skip
+        row = TrajectoryStep(at.loss, tuple(np.sqrt(at.mses).tolist()), at.check.summary(), note)
+        if cand is None:
+            history.append(dataclasses.replace(row, note="rejected (margins)"))
+            continue
+        if k == steps - 1:  # the result's loss: no gradient needed
+            c_loss, c_mses, c_ok = timed("flights", prob.value, cand)
+            c_grad = at.grad
+        else:
+            c_loss, c_grad, c_mses, c_ok = timed("flights", prob.evaluate, cand)
+            n_grad += 1
+        if not c_ok:
+            history.append(dataclasses.replace(row, note="rejected (flight not OK)"))
+            continue
+        history.append(row)
+        at = _Point(cand, c_loss, c_grad, c_mses, c)
+    return at, history, n_grad
+
+
+class _Timer:
+    """Run a step and add its wall time [s] to ``seconds["margins"]`` or ``["flights"]``."""
+
+    def __init__(self, flights: float) -> None:
+        self.compile_s = flights
+        """The first evaluation (compilation included) [s]."""
+        self.seconds = {"margins": 0.0, "flights": flights}
+        """Time spent in each kind of step [s]."""
+
+    def __call__(self, what: str, fn: Any, *args: Any) -> Any:
+        t = time.perf_counter()
+        out = fn(*args)
+        self.seconds[what] += time.perf_counter() - t
+        return out
+
+
+def _checked_settings(
+    steps: int, learning_rate: float, limits: MarginLimits | None, cases: list[TrajectoryCase]
+) -> MarginLimits:
+    """Check the step count and rate; return the limits, on the loops the cases fly if unset."""
+    if not (isinstance(steps, int) and steps >= 1):
+        raise TuningError(f"steps must be a positive integer, got {steps!r}")
+    if not (math.isfinite(learning_rate) and learning_rate > 0):
+        raise TuningError(f"learning_rate must be positive and finite, got {learning_rate!r}")
+    lim = limits or MarginLimits()
+    if lim.loops is None:
+        flown = {"attitude" if c.config.attitude_only else "position" for c in cases}
+        lim = dataclasses.replace(lim, loops=tuple(sorted(flown)))
+    return lim
+
+
+def _check_start_margins(check0: MarginCheck, lim: MarginLimits) -> None:
+    """Refuse starting gains that do not meet the margin limits."""
+    if not check0.ok:
+        raise TuningError(
+            f"the starting gains do not meet the margin limits (PM >= {lim.phase_margin_deg:g} "
+            f"deg, GM >= {lim.gain_margin_db:g} dB on the {'/'.join(lim.loops)} loop): "
+            f"{check0.summary()}; start from gains that do, or lower the limits"
+        )
+
+
+def _propose(
+    prob: TrajectoryLoss,
+    theta: np.ndarray,
+    step: np.ndarray,
+    check: MarginCheck,
+    mcfg: SimConfig,
+    lim: MarginLimits,
+    timed: _Timer,
+    margin_buffer: float | None,
+    max_backtracks: int,
+) -> tuple[np.ndarray | None, MarginCheck | None, str]:
+    """Return the candidate ``theta + step`` that meets the margins, its check and a note.
+
+    The Adam ``step`` on the log-gains is first projected onto the linearised margins
+    (``margin_buffer`` [deg] or [dB] above them; None: no projection), then halved up to
+    ``max_backtracks`` times until the exact check passes; no candidate if it never does.
+    """
+    note = "accepted"
+    if margin_buffer is not None:
+        projected = project_step(
+            step,
+            timed("margins", margin_sensitivities, prob, theta, check, mcfg, lim),
+            margin_buffer,
+        )
+        if not np.allclose(projected, step, rtol=1e-9, atol=1e-12):
+            step, note = projected, "projected (margins)"
+    c = None
+    for _ in range(max_backtracks + 1):
+        c = timed(
+            "margins", margin_check, prob.controller, prob.vehicle, prob.gains(theta + step),
+            mcfg, lim,
+        )  # fmt: skip
+        if c.ok:
+            return theta + step, c, note
+        step, note = 0.5 * step, note + ", halved"
+    return None, c, note
