@@ -14,13 +14,7 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-import pytest
-
 PACKAGE = Path(__file__).resolve().parent.parent / "src" / "quadctl"
-
-KNOWN = {frozenset({"quadctl.controllers.base", "quadctl.controllers.linearisation"})}
-"""Circles being removed elsewhere (reported as an expected failure while they last)."""
-
 
 def _modules(root: Path) -> dict[str, tuple[Path, bool]]:
     """Return module name -> (file, whether it is a package's ``__init__``)."""
@@ -99,10 +93,7 @@ def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
 
 def test_no_import_cycle() -> None:
     found = cycles(import_graph(PACKAGE))
-    unknown = [c for c in found if frozenset(c) not in KNOWN]
-    assert not unknown, f"import circles: {unknown}"
-    if found:
-        pytest.xfail(f"known circle, being removed: {found}")
+    assert not found, f"import circles: {found}"
 
 
 def test_the_checker_sees_a_lazy_circle(tmp_path: Path) -> None:

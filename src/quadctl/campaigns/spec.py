@@ -51,6 +51,7 @@ from quadctl.core.schema import (
 from quadctl.references.feedforward import DEFAULT_MODE as DEFAULT_FEEDFORWARD, MODES as FEEDFORWARD
 from quadctl.references.piecewise import FIT_TOLERANCE_M, FIT_TOLERANCE_RAD
 from quadctl.sim.config import MAX_DELAY, MAX_RATE_HZ, MIN_RATE_HZ
+from quadctl.vehicle.params import VehicleParams
 
 
 class CampaignError(QuadctlError):
@@ -319,10 +320,6 @@ def campaign_from_dict(doc: Any, src: str = "campaign") -> CampaignSpec:
     CampaignError
         Naming the file, the key and the rule.
     """
-    from quadctl.controllers import get_controller
-    from quadctl.controllers.gains import gains_from_dict, load_gains
-    from quadctl.sim.config import SimConfig
-    from quadctl.sim.scenarios import scenario_names
     from quadctl.vehicle import load_vehicle
 
     _refuse_former_montecarlo_spec(doc, src)
@@ -332,6 +329,39 @@ def campaign_from_dict(doc: Any, src: str = "campaign") -> CampaignSpec:
     except QuadctlError as exc:
         raise CampaignError(f"{src}: key 'vehicle': {exc}") from None
     st = m.settings
+    ctrls = _controller_entries(m, src)
+    names = [c.label for c in ctrls]
+    entry_of = {c.label: c for c in ctrls}
+    runs, ids, scenario_of = _scenario_runs(m, src, vehicle, entry_of)
+    _check_run_list(runs, src)
+    metrics = tuple(m.metrics if m.metrics is not None else sorted(KNOWN_METRICS))
+    bad = sorted(set(metrics) - KNOWN_METRICS)
+    if bad:
+        raise CampaignError(
+            f"{src}: key 'metrics': unknown metric(s) {_short(bad)}; known: {sorted(KNOWN_METRICS)}"
+        )
+    stages = _robustness_stages(m, src, vehicle, ids, names, runs, entry_of, scenario_of)
+    return CampaignSpec(
+        name=m.name,
+        description=m.description,
+        vehicle=m.vehicle,
+        rate_hz=st.rate_hz,
+        sensor_delay_s=st.sensor_delay_s,
+        log_rate_hz=st.log_rate_hz,
+        controllers=tuple(ctrls),
+        runs=tuple(runs),
+        metrics=metrics,
+        source=src,
+        scenario_ids=tuple(ids),
+        notes=m.notes,
+        **stages,
+    )
+
+
+def _controller_entries(m: CampaignFile, src: str) -> list[ControllerEntry]:
+    """Check the campaign's ``[[controllers]]``: each law known, its gains and gains file."""
+    from quadctl.controllers import get_controller
+    from quadctl.controllers.gains import gains_from_dict, load_gains
 
     ctrls = []
     for i, c in enumerate(m.controllers):
@@ -369,35 +399,46 @@ def campaign_from_dict(doc: Any, src: str = "campaign") -> CampaignSpec:
     names = [c.label for c in ctrls]
     if len(set(names)) != len(names):
         raise CampaignError(f"{src}: key 'controllers': labels must be unique, got {_short(names)}")
+    return ctrls
 
+
+def _scenario_of_entry(sd: ScenarioTable, src: str, where: str) -> tuple[str, dict[str, Any]]:
+    """Return the scenario an entry flies and its reference-file fields (empty if named)."""
+    from quadctl.sim.scenarios import scenario_names
+
+    scenario = sd.scenario
+    if sd.reference is not None:
+        if scenario not in (None, REFERENCE_SCENARIO):
+            raise CampaignError(f"{where}': give 'scenario' or 'reference', not both")
+        if isinstance(sd.amplitude_deg, list) or isinstance(sd.omega_rad_s, list):
+            raise CampaignError(
+                f"{where}': a reference file cannot be swept (amplitude_deg, omega_rad_s)"
+            )
+        return REFERENCE_SCENARIO, _reference_entry(sd.reference, src, f"{where}.reference")
+    if scenario is None:
+        raise CampaignError(
+            f"{where}.scenario': required key is missing (or give 'reference = {{ file = ... }}')"
+        )
+    if scenario not in scenario_names():
+        raise CampaignError(
+            f"{where}.scenario': unknown scenario {quote(scenario)}; "
+            f"known: {', '.join(scenario_names())}"
+        )
+    return scenario, {}
+
+
+def _scenario_runs(
+    m: CampaignFile, src: str, vehicle: VehicleParams, entry_of: dict[str, ControllerEntry]
+) -> tuple[list[RunSpec], list[str], dict[str, tuple[ScenarioTable, dict[str, Any]]]]:
+    """Expand every ``[[scenarios]]`` entry (sweeps times controllers) into runs, each checked."""
+    names = list(entry_of)
     runs: list[RunSpec] = []
     ids: list[str] = []
     checked: set[tuple] = set()
-    entry_of = {c.label: c for c in ctrls}
     scenario_of: dict[str, tuple[ScenarioTable, dict[str, Any]]] = {}
     for i, sd in enumerate(m.scenarios):
         where = f"{src}: key 'scenarios[{i}]"
-        ref: dict[str, Any] = {}
-        scenario = sd.scenario
-        if sd.reference is not None:
-            if scenario not in (None, REFERENCE_SCENARIO):
-                raise CampaignError(f"{where}': give 'scenario' or 'reference', not both")
-            if isinstance(sd.amplitude_deg, list) or isinstance(sd.omega_rad_s, list):
-                raise CampaignError(
-                    f"{where}': a reference file cannot be swept (amplitude_deg, omega_rad_s)"
-                )
-            ref = _reference_entry(sd.reference, src, f"{where}.reference")
-            scenario = REFERENCE_SCENARIO
-        elif scenario is None:
-            raise CampaignError(
-                f"{where}.scenario': required key is missing (or give 'reference = "
-                f"{{ file = ... }}')"
-            )
-        elif scenario not in scenario_names():
-            raise CampaignError(
-                f"{where}.scenario': unknown scenario {quote(scenario)}; "
-                f"known: {', '.join(scenario_names())}"
-            )
+        scenario, ref = _scenario_of_entry(sd, src, where)
         sid = sd.id or scenario
         if sid in ids:
             raise CampaignError(f"{where}.id': duplicate scenario id '{sid}'")
@@ -436,30 +477,38 @@ def campaign_from_dict(doc: Any, src: str = "campaign") -> CampaignSpec:
                         feedforward=entry_of[label].feedforward or sd.feedforward,
                         **ref,
                     )
-                    key = (
-                        scenario,
-                        a,
-                        w,
-                        sd.duration_s,
-                        run.feedforward,
-                        entry_of[label].mixer_priority,
-                    )
+                    key = (scenario, a, w, sd.duration_s, run.feedforward)
+                    key += (entry_of[label].mixer_priority,)
                     if key not in checked:  # the rules the run would meet, now
                         checked.add(key)
-                        try:
-                            sc = scenario_for(run, vehicle)
-                            SimConfig(
-                                duration=sc.duration,
-                                dt=1.0 / st.rate_hz,
-                                sensor_delay=st.sensor_delay_s,
-                                log_dt=1.0 / st.log_rate_hz,
-                                attitude_only=sc.attitude_only,
-                                feedforward=run.feedforward,
-                                mixer_priority=entry_of[label].mixer_priority,
-                            )
-                        except QuadctlError as exc:
-                            raise CampaignError(f"{where}' with [settings]: {exc}") from None
+                        _check_run_settings(run, m.settings, vehicle, entry_of[label], where)
                     runs.append(run)
+    return runs, ids, scenario_of
+
+
+def _check_run_settings(
+    run: RunSpec, st: SettingsTable, vehicle: VehicleParams, entry: ControllerEntry, where: str
+) -> None:
+    """Check now the simulation settings a run would meet (``SimConfig``'s rules)."""
+    from quadctl.sim.config import SimConfig
+
+    try:
+        sc = scenario_for(run, vehicle)
+        SimConfig(
+            duration=sc.duration,
+            dt=1.0 / st.rate_hz,
+            sensor_delay=st.sensor_delay_s,
+            log_dt=1.0 / st.log_rate_hz,
+            attitude_only=sc.attitude_only,
+            feedforward=run.feedforward,
+            mixer_priority=entry.mixer_priority,
+        )
+    except QuadctlError as exc:
+        raise CampaignError(f"{where}' with [settings]: {exc}") from None
+
+
+def _check_run_list(runs: list[RunSpec], src: str) -> None:
+    """Check the run list: at least one run, at most ``MAX_RUNS``, each id once."""
     if not runs:
         raise CampaignError(f"{src}: the campaign has no runs")
     if len(runs) > MAX_RUNS:
@@ -471,28 +520,6 @@ def campaign_from_dict(doc: Any, src: str = "campaign") -> CampaignSpec:
                 f"{src}: key 'scenarios': run '{r.run_id}' appears twice (a sweep repeats a value)"
             )
         seen.add(r.run_id)
-    metrics = tuple(m.metrics if m.metrics is not None else sorted(KNOWN_METRICS))
-    bad = sorted(set(metrics) - KNOWN_METRICS)
-    if bad:
-        raise CampaignError(
-            f"{src}: key 'metrics': unknown metric(s) {_short(bad)}; known: {sorted(KNOWN_METRICS)}"
-        )
-    stages = _robustness_stages(m, src, vehicle, ids, names, runs, entry_of, scenario_of)
-    return CampaignSpec(
-        name=m.name,
-        description=m.description,
-        vehicle=m.vehicle,
-        rate_hz=st.rate_hz,
-        sensor_delay_s=st.sensor_delay_s,
-        log_rate_hz=st.log_rate_hz,
-        controllers=tuple(ctrls),
-        runs=tuple(runs),
-        metrics=metrics,
-        source=src,
-        scenario_ids=tuple(ids),
-        notes=m.notes,
-        **stages,
-    )
 
 
 _FORMER_MONTECARLO_KEYS = {"flights", "uncertainty", "success", "stop", "wind_bins", "batch"}
