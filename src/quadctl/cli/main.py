@@ -11,14 +11,74 @@ did not end OK with ``--fail-on-status``, errored campaign runs).
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
+from dataclasses import dataclass
 
 from quadctl.cli.options import Parser
 from quadctl.core.errors import QuadctlError
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """Return the argument parser with every sub-command registered."""
+@dataclass(frozen=True)
+class Command:
+    """One sub-command: where it is registered, its line in ``quadctl --help``."""
+
+    module: str
+    """The cli module whose ``add_parsers(sub)`` registers it (with ``set_defaults(func=...)``)."""
+    summary: str
+    """Its one line in ``quadctl --help``: the ``help=`` its module gives ``add_parser``."""
+    compiles: bool = True
+    """Whether it runs JAX code (the persistent compilation cache is switched on first)."""
+
+
+COMMANDS: dict[str, Command] = {
+    "simulate": Command(
+        "quadctl.cli.simulate", "fly one scenario and write its log, plots and metrics"
+    ),
+    "controllers": Command(
+        "quadctl.cli.controllers",
+        "list the controllers, their gains and sources",
+        compiles=False,
+    ),
+    "campaign": Command(
+        "quadctl.cli.campaign",
+        "run a campaign (thesis, envelope or a TOML file) and write its report",
+    ),
+    "montecarlo": Command(
+        "quadctl.cli.montecarlo",
+        "fly N perturbed flights per controller (wind, turbulence, noise, parameter draws) "
+        "and report success rates",
+    ),
+    "tune": Command(
+        "quadctl.cli.tune", "structured H-infinity tuning of the backstepping laws (thesis 3.3)"
+    ),
+    "analyze": Command(
+        "quadctl.cli.tune",
+        "margins, crossover, bandwidth and unstable poles of a controller's loop",
+    ),
+}
+"""Every sub-command, in the order ``quadctl --help`` lists them. A command's module is
+imported only when the command line names it (or by :func:`build_parser` with no
+``command``), so ``quadctl --help`` and the commands that fly nothing start without JAX
+(cli/README.md: how a command joins)."""
+
+
+def command_of(argv: list[str]) -> str | None:
+    """Return the sub-command ``argv`` names (its first word that is not an option), if any."""
+    return next((a for a in argv if not a.startswith("-")), None)
+
+
+def build_parser(command: str | None = None, *, lazy: bool = False) -> argparse.ArgumentParser:
+    """Return the argument parser.
+
+    Parameters
+    ----------
+    command, lazy
+        ``lazy=False`` (the default): every sub-command fully registered, importing each
+        command's module. ``lazy=True``: only the module of ``command`` is imported (none if
+        ``command`` is None or unknown); the other commands are registered by their summary
+        alone, enough for ``quadctl --help`` and for usage errors.
+    """
     __version__ = getattr(sys.modules.get("quadctl"), "__version__", "unknown")  # the package's own
 
     parser = Parser(
@@ -28,21 +88,17 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(
         dest="command", required=True, parser_class=Parser, metavar="COMMAND"
     )
-    from quadctl.cli import simulate as simulate_cli
-
-    simulate_cli.add_parsers(sub)
-    from quadctl.cli import campaign as campaign_cli
-
-    campaign_cli.add_parsers(sub)
-    from quadctl.cli import montecarlo as montecarlo_cli
-
-    montecarlo_cli.add_parsers(sub)
-    try:
-        from quadctl.cli import tune as tuning_cli
-    except ImportError:  # tuning not installed in this build
-        tuning_cli = None
-    if tuning_cli is not None and hasattr(tuning_cli, "add_parsers"):
-        tuning_cli.add_parsers(sub)
+    wanted = COMMANDS.get(command) if command is not None else None
+    loaded: set[str] = set()
+    for name, spec in COMMANDS.items():
+        if not lazy or (wanted is not None and wanted.module == spec.module):
+            if spec.module not in loaded:
+                loaded.add(spec.module)
+                importlib.import_module(spec.module).add_parsers(sub)
+            if name not in sub.choices:
+                raise RuntimeError(f"{spec.module}.add_parsers did not register '{name}'")
+        else:
+            sub.add_parser(name, help=spec.summary, add_help=False)
     return parser
 
 
@@ -72,9 +128,11 @@ def main(argv: list[str] | None = None) -> int:
     args = None
     command = "quadctl"
     try:
-        args = build_parser().parse_args(argv)
+        argv = sys.argv[1:] if argv is None else list(argv)
+        args = build_parser(command_of(argv), lazy=True).parse_args(argv)
         command = f"quadctl {args.command}"
-        _enable_compilation_cache()
+        if COMMANDS[args.command].compiles or "jax" in sys.modules:
+            _enable_compilation_cache()  # also where JAX is loaded already (a plugin's host)
         return int(args.func(args) or 0)
     except QuadctlError as exc:
         print(f"{command}: error: {_one_line(str(exc))}", file=sys.stderr)

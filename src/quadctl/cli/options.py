@@ -14,7 +14,17 @@ import sys
 from typing import Any, Callable, NoReturn
 
 from quadctl.core.errors import QuadctlError
-from quadctl.core.schema import quote
+
+
+def quote(value: str) -> str:
+    """Quote a bad value as error messages do (:func:`quadctl.core.schema.quote`).
+
+    Imported on use: the schema module loads pydantic, which ``quadctl --help`` does not need.
+    """
+    from quadctl.core.schema import quote as schema_quote
+
+    return schema_quote(value)
+
 
 MESSAGE_LIMIT = 400
 """Longest usage-error message [characters]; argparse quotes the bad value in full."""

@@ -1,4 +1,4 @@
-"""``quadctl simulate`` and ``quadctl controllers``."""
+"""``quadctl simulate``."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from quadctl.cli.options import add_max_work, add_plugin, add_precision, number,
 
 
 def add_parsers(sub: Any) -> None:
-    """Register ``simulate`` and ``controllers`` on an argparse sub-parser set."""
+    """Register ``simulate`` on an argparse sub-parser set."""
     from quadctl.actuators.mixer import DEFAULT_PRIORITY, PRIORITIES
     from quadctl.references.feedforward import (
         DEFAULT_MODE as DEFAULT_FEEDFORWARD,
@@ -162,10 +162,6 @@ def add_parsers(sub: Any) -> None:
     )
     p.set_defaults(func=run_simulate)
 
-    c = sub.add_parser("controllers", help="list the controllers, their gains and sources")
-    add_plugin(c, "also list the controllers of FILE")
-    c.set_defaults(func=run_controllers)
-
 
 def default_gains_name(controller: str, vehicle: str, given: str | None) -> str | None:
     """Return the gains ``simulate`` flies: ``given``, else the tuned set on its vehicle.
@@ -289,25 +285,4 @@ def run_simulate(args: argparse.Namespace) -> int:
             f"and plots show it"
         )
         return 3 if args.fail_on_status else 0
-    return 0
-
-
-def run_controllers(args: argparse.Namespace) -> int:
-    """Handle ``quadctl controllers``."""
-    from quadctl.controllers import get_controller
-    from quadctl.controllers.gains import gains_to_dict
-    from quadctl.controllers.plugins import load_plugins
-
-    load_plugins(args.plugin)
-    from quadctl.controllers import controller_names
-
-    for name in controller_names():
-        c = get_controller(name)
-        print(f"{c.name}: {c.description}")
-        print(f"  preset gains ({c.gains_source}):")
-        g = gains_to_dict(c.default_gains())
-        print("    " + ", ".join(f"{k}={v:.6g}" for k, v in g.items()))
-    from quadctl.controllers.gain_presets import list_gain_presets
-
-    print("shipped gain files (--gains NAME): " + ", ".join(list_gain_presets()))
     return 0

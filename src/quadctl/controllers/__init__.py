@@ -7,13 +7,30 @@ The registry is the one place that knows the controllers: the CLI, gains files, 
 
 from __future__ import annotations
 
-from quadctl.controllers.base import (
-    AXES as AXES,
-    AxisPID as AxisPID,
-    Controller as Controller,
-    ControllerError as ControllerError,
-    TunableGain as TunableGain,
-)
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from quadctl.controllers.base import (
+        AXES as AXES,
+        AxisPID as AxisPID,
+        Controller as Controller,
+        ControllerError as ControllerError,
+        TunableGain as TunableGain,
+    )
+
+_BASE_NAMES = ("AXES", "AxisPID", "Controller", "ControllerError", "TunableGain")
+"""The record's names, loaded from :mod:`quadctl.controllers.base` on first use (PEP 562), so
+that the registry's static listing (:mod:`quadctl.controllers.catalogue`) needs no JAX."""
+
+
+def __getattr__(name: str) -> Any:  # noqa: ANN401 (any of the record's names)
+    """Load one of :data:`_BASE_NAMES` from :mod:`quadctl.controllers.base` on first use."""
+    if name not in _BASE_NAMES:
+        raise AttributeError(f"module 'quadctl.controllers' has no attribute '{name}'")
+    value = getattr(importlib.import_module("quadctl.controllers.base"), name)
+    globals()[name] = value
+    return value
 
 
 def _registry() -> dict[str, Controller]:
@@ -63,6 +80,8 @@ def get_controller(name: str) -> Controller:
     if not CONTROLLERS:
         CONTROLLERS.update(_registry())
     if name not in CONTROLLERS:
+        from quadctl.controllers.base import ControllerError
+
         raise ControllerError(
             f"unknown controller '{name}'; known: {', '.join(sorted(CONTROLLERS))}"
         )
@@ -82,6 +101,8 @@ def register_controller(controller: Controller) -> Controller:
     Controller
         ``controller``.
     """
+    from quadctl.controllers.base import Controller, ControllerError
+
     if not isinstance(controller, Controller):
         raise ControllerError(
             f"register_controller expects a Controller, got {type(controller).__name__}"
