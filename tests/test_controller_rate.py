@@ -12,6 +12,7 @@ from quadctl.sim.config import SimConfig, SimError
 from quadctl.sim.perturbation import Perturbation
 
 
+@pytest.mark.slow
 def test_held_controller_equals_the_static_rate(flyart):
     # The same 250 Hz controller, once as the compiled loop's rate (control_dt = 4 ms, the
     # throttle held over 4 RK4 steps) and once as a run-time period of 4 physics steps

@@ -100,6 +100,7 @@ def test_moments_feedback_linearise_exactly(flyart):
 
 
 @pytest.mark.parametrize("theta_deg", [84.0, 89.9, 90.0, -90.0])
+@pytest.mark.slow
 def test_singularity_reported_not_nan(flyart, theta_deg):
     """Fed theta = 89.9 deg (or exactly 90) the law says SINGULAR.
 

@@ -166,6 +166,7 @@ def test_feedforward_mode_validated(mode):
         SimConfig(feedforward="acc")
 
 
+@pytest.mark.slow
 def test_each_command_says_its_sensor_delay(tmp_path, capsys):
     """Simulate (0.01 s) and tune/analyze (0.02 s) differ on purpose.
 

@@ -132,6 +132,7 @@ def _fresh(tmp_path, duration: float, **env: str) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.slow
 def test_a_fresh_process_with_a_filled_cache_runs_without_tracing(tmp_path):
     cold = _fresh(tmp_path, 0.2)
     warm = _fresh(tmp_path, 0.2)

@@ -70,6 +70,7 @@ def test_warns_once_when_jax_started_first():
     assert out.stdout.strip() == "too-late"
 
 
+@pytest.mark.slow
 def test_api_uses_the_persistent_cache(tmp_path):
     code = (
         "import quadctl, jax\n"
@@ -95,6 +96,7 @@ def test_cli_uses_the_persistent_cache(tmp_path):
     assert out.stdout.strip().splitlines()[-1] == str(cache) and cache.is_dir()
 
 
+@pytest.mark.slow
 def test_default_log_rate_is_200_hz_and_full_rate_on_request():
     ref = AttitudeStep(amplitude=np.array([0.0, 0.3, 0.0]))
     cfg = SimConfig(duration=0.5, attitude_only=True)

@@ -7,6 +7,7 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 from test_wind import _open_loop
 
 from quadctl.actuators.faults import faulty_throttle, no_faults, rotor_effectiveness
@@ -64,6 +65,7 @@ def test_stuck_rotor_and_speed_cap(flyart):
         )
 
 
+@pytest.mark.slow
 def test_delay_spike_and_run_time_delay(flyart):
     # Open-loop drift in wind (a moving position to read). Base delay 3 ms (a per-run
     # delay), 12 ms between t = 0.2 s and 0.3 s; the delay line holds 20 ms.

@@ -30,6 +30,7 @@ COMMANDS = 210
 
 
 @pytest.mark.parametrize("kind", sorted(fz.STRATEGIES))
+@pytest.mark.slow
 def test_loader_fuzz_only_quadctl_errors(kind: str, tmp_path: Path) -> None:
     """1,000 documents per loader: no exception but quadctl's own, no unsound acceptance."""
     outcomes: collections.Counter = collections.Counter()
@@ -145,6 +146,7 @@ def test_cli_fuzz_one_line_errors_nothing_outside_out(
         ),
     ],
 )
+@pytest.mark.slow
 def test_cli_subprocess_no_traceback(argv: list[str], match: str, tmp_path: Path) -> None:
     """The real command in a fresh process: one line on stderr, status 2, no traceback."""
     env = {

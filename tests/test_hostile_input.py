@@ -621,6 +621,7 @@ def test_simulate_batch_refuses_zero_gains() -> None:
 # ----------------------------------------------------------- issue 10: stale results, permissions
 
 
+@pytest.mark.slow
 def test_changed_inputs_rerun_and_the_report_says_what_was_reused(tmp_path: Path) -> None:
     vehicle = tmp_path / "v.toml"
     vehicle.write_text(fz.to_toml(fz.VEHICLE))

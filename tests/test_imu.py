@@ -25,6 +25,7 @@ def _fly(vehicle, model, duration=2.0, wind=None, seed=3, **cfg):
     )
 
 
+@pytest.mark.slow
 def test_gyro_noise_density_and_bias_walk(flyart):
     # Level open-loop hover: the true rates are 0, so the gyro reads its errors alone.
     # 1 kHz: per-sample std = density / sqrt(1 ms); 3 x 2000 samples: 2 % scatter, 5 % bound.
@@ -37,6 +38,7 @@ def test_gyro_noise_density_and_bias_walk(flyart):
     )
 
 
+@pytest.mark.slow
 def test_mocap_rate_and_latency(flyart):
     # Open-loop drift in wind; motion capture every 8 steps, 5 steps late, no noise: the
     # position held from sample k (k % 8 == 0) is the true position at k - 5, exactly.
@@ -48,6 +50,7 @@ def test_mocap_rate_and_latency(flyart):
     assert np.ptp(r.pos_E[:, 1]) > 1e-3
 
 
+@pytest.mark.slow
 def test_complementary_filter_steady_error_is_bias_over_gain(flyart):
     # Passive complementary filter without bias estimation (Mahony 2008): a constant gyro
     # bias b leaves an attitude error +b/k per axis (the estimate leans with the bias),
@@ -85,6 +88,7 @@ def test_sensors_file_validation():
     assert dataclasses.replace(m, attitude="complementary").attitude == "complementary"
 
 
+@pytest.mark.slow
 def test_scale_factors_and_biases_drawn_once_and_applied():
     """Gyro/accelerometer scale factors and biases are drawn once per run with their stds.
 

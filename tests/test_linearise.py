@@ -76,6 +76,7 @@ def _rk4_transition(a: np.ndarray, h: float) -> np.ndarray:
     return out
 
 
+@pytest.mark.slow
 def test_pd_with_one_sample_delay_has_the_closed_form_poles(flyart):
     gains = _PDGains()
     cfg = SimConfig(dt=1e-3, sensor_delay=1e-3, attitude_only=True)
@@ -103,6 +104,7 @@ def test_pd_with_one_sample_delay_has_the_closed_form_poles(flyart):
         assert np.min(np.abs(got - p)) < 1e-9, p
 
 
+@pytest.mark.slow
 def test_trim_must_be_an_equilibrium(flyart):
     def offset_update(*a, **k):
         out = _pd_update(*a, **k)
@@ -136,6 +138,7 @@ def no_damping(flyart):
 
 
 @pytest.mark.parametrize("axis", ["roll", "yaw"])
+@pytest.mark.slow
 def test_thesis_structure_agrees_with_the_continuous_exact_delay_model(no_damping, axis):
     cfg = SimConfig(dt=1e-3, sensor_delay=0.02, attitude_only=True)
     lin = linearise("backstepping", no_damping, config=cfg)
@@ -148,6 +151,7 @@ def test_thesis_structure_agrees_with_the_continuous_exact_delay_model(no_dampin
     assert abs(got.phase_margin - ref.phase_margin) < 1.0
 
 
+@pytest.mark.slow
 def test_added_delay_moves_the_margins_as_predicted(flyart):
     res = {}
     for delay in (0.01, 0.015):
@@ -174,6 +178,7 @@ def _linear_step(lin, ref_name: str, out_name: str, amplitude: float, n: int) ->
 
 
 @pytest.mark.parametrize("name", CONTROLLERS)
+@pytest.mark.slow
 def test_attitude_step_matches_the_simulation(flyart, name):
     step = math.radians(1.0)
     cfg = SimConfig(duration=3.0, attitude_only=True, log_dt=1e-3)
@@ -186,6 +191,7 @@ def test_attitude_step_matches_the_simulation(flyart, name):
 
 
 @pytest.mark.parametrize("name", CONTROLLERS)
+@pytest.mark.slow
 def test_position_step_matches_the_simulation(flyart, name):
     step = 0.01  # m
     cfg = SimConfig(duration=3.0, log_dt=1e-3)
@@ -197,6 +203,7 @@ def test_position_step_matches_the_simulation(flyart, name):
     assert np.max(np.abs(res.pos_E[:, 0] - TRIM[0] - y)) <= 0.01 * step
 
 
+@pytest.mark.slow
 def test_sampled_tune_stabilises_the_geometric_yaw(flyart):
     """Table 3.8's yaw gains are unstable on the simulated loop (10 ms delay).
 

@@ -48,6 +48,7 @@ def test_round_trip_is_bit_exact_against_the_npz(flight):
             np.testing.assert_array_equal(x, y, err_msg=f.name)  # bit-exact, not approximately
 
 
+@pytest.mark.slow
 def test_file_passes_the_readers_validation_and_messages_match_their_schemas(flight):
     from jsonschema import Draft202012Validator
     from mcap.reader import StreamReader, make_reader

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import pytest
 
 from quadctl.campaigns.montecarlo import _flight_inputs, mc_spec_from_dict
 from quadctl.controllers.gain_presets import resolve_gains_path
@@ -17,6 +18,7 @@ from quadctl.sim.perturbation import Perturbation
 from quadctl.vehicle import load_vehicle
 
 
+@pytest.mark.slow
 def test_unknown_mass_holds_the_hover_low_by_the_weight_gap():
     """Geometric law, no integral action, flying a vehicle 20 % heavier than it knows.
 

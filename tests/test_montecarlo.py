@@ -77,6 +77,7 @@ def test_early_stopping_on_interval_width():
     assert not _stop(spec, mixed)  # 30/60: ~0.26 wide
 
 
+@pytest.mark.slow
 def test_tiny_campaign_resumes_and_replays(tmp_path):
     spec = _tiny()
     res = run_montecarlo(spec, tmp_path)
@@ -107,6 +108,7 @@ def test_tiny_campaign_resumes_and_replays(tmp_path):
     assert json.loads((tmp_path / "spec.json").read_text())["name"] == "tiny"
 
 
+@pytest.mark.slow
 def test_chunked_batches_fly_the_flights_of_small_ones(tmp_path, monkeypatch):
     """A batch past the chunk size flies each draw as the small batches do, to round-off.
 
@@ -187,6 +189,7 @@ def test_shipped_spec_loads():
         _gains(c)
 
 
+@pytest.mark.slow
 def test_flight_status_is_judged_with_the_scenarios_envelope():
     """A hover pushed 2-5 m off its point is lost control: its envelope is 2 m, not 5 m.
 

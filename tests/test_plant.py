@@ -74,6 +74,7 @@ def test_torque_free_conserves_momentum_and_energy(flyart):
     assert np.abs(R.T @ R - np.eye(3)).max() < 1e-12  # quaternion renormalised -> orthonormal
 
 
+@pytest.mark.slow
 def test_rk4_converges_at_fourth_order(flyart):
     # Torque-free rotation (smooth); reference at dt = 2^-12 s. Slope within ±0.3 of 4.
     v = _torque_free_vehicle(flyart)

@@ -10,6 +10,7 @@ from quadctl.sim.api import simulate
 from quadctl.sim.config import SimConfig, SimError
 
 
+@pytest.mark.slow
 def test_float32_figure8_matches_float64():
     """20 s geometric figure-8 on flyart (10 ms delay, 1 kHz RK4), the shipped tuned gains.
 
@@ -36,6 +37,7 @@ def test_float32_figure8_matches_float64():
     assert np.max(np.abs(r64.pos_E - r64.ref_pos_E)) > 10 * diff  # the flight does move
 
 
+@pytest.mark.slow
 def test_float32_flags_the_same_events():
     """A run that diverges in float64 diverges in float32 too, at the same step."""
     from quadctl.dynamics.rigid_body import Disturbance

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from quadctl.campaigns.faults_table import FAULT_CASES
 from quadctl.campaigns.spec import load_campaign
 from quadctl.cli import main
@@ -31,6 +33,7 @@ name = "geometric-pid"
 """
 
 
+@pytest.mark.slow
 def test_campaign_with_montecarlo_writes_the_robustness_section(tmp_path):
     (tmp_path / "tiny.toml").write_text(_MC)
     camp = tmp_path / "camp.toml"

@@ -190,6 +190,7 @@ def test_euler_of_quaternions_matches_scipy():
     assert ours.dtype == np.float64
 
 
+@pytest.mark.slow
 def test_integral_backstepping_yaw_limit_cycle_is_unstable(flyart):
     """The issue's case.
 
@@ -214,6 +215,7 @@ def test_integral_backstepping_yaw_limit_cycle_is_unstable(flyart):
     assert m["t_event_s"] is not None and m["metrics_until_s"] < m["t_event_s"]
 
 
+@pytest.mark.slow
 def test_spinning_vehicle_logs_unwrapped_yaw_and_is_lost_control(flyart):
     """0.5 N m of yaw torque against 0.14 N m of yaw authority spins the vehicle.
 

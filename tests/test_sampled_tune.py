@@ -24,6 +24,7 @@ from quadctl.tuning.weights import thesis_weights
 CHEAP = SimConfig(dt=0.005, sensor_delay=0.01)
 
 
+@pytest.mark.slow
 def test_position_tune_stabilises_the_thesis_x_cascade(flyart):
     """Table 3.3's x gains close an unstable cascade around the real attitude loop.
 
@@ -43,6 +44,7 @@ def test_position_tune_stabilises_the_thesis_x_cascade(flyart):
     assert again == pytest.approx(r.gammas, rel=1e-12)
 
 
+@pytest.mark.slow
 def test_three_parameter_tune_finds_the_grid_optimum(flyart):
     """The three-parameter tune (integral backstepping's roll) finds the grid's optimum.
 
@@ -82,6 +84,7 @@ def test_three_parameter_tune_finds_the_grid_optimum(flyart):
     assert tuned <= local.fun * 1.005, (r.params, tuned, local.fun, np.exp(local.x))
 
 
+@pytest.mark.slow
 def test_cli_tunes_an_axis_and_writes_a_gains_file_with_its_provenance(tmp_path, capsys):
     from quadctl.cli import main
 

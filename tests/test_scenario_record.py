@@ -60,6 +60,7 @@ def test_tables_take_their_columns_from_the_record():
     )
 
 
+@pytest.mark.slow
 def test_until_cuts_time_histories_only():
     from quadctl.sim.api import simulate
     from quadctl.sim.config import SimConfig

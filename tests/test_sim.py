@@ -25,6 +25,7 @@ def _stack(items):
     return jax.tree_util.tree_map(lambda *a: np.stack([np.asarray(x) for x in a]), *items)
 
 
+@pytest.mark.slow
 def test_batch_matches_single_runs(flyart):
     ref = Hover(pos_E=np.array([0.0, 0.0, -2.0]))
     starts = [np.array([0.3, -0.2, -1.8]), np.array([-0.5, 0.1, -2.4]), np.array([0.0, 0.4, -2.0])]
@@ -39,6 +40,7 @@ def test_batch_matches_single_runs(flyart):
         assert int(batch.status[i]) == int(s.status) == 0
 
 
+@pytest.mark.slow
 def test_batch_over_gains_and_eager_agree(flyart):
     ref = Hover()
     x0 = hover_state(flyart, pos_E=np.array([0.2, 0.0, -1.9]))
@@ -56,7 +58,7 @@ def test_batch_over_gains_and_eager_agree(flyart):
     from quadctl.sensors.sensors import SensorNoise
     from quadctl.sim.loop import build_rollout
 
-    cfg = SimConfig(duration=0.01, log_dt=1e-3)  # 10 steps: op-by-op evaluation is slow
+    cfg = SimConfig(duration=0.003, log_dt=1e-3)  # 3 steps: op-by-op evaluation is slow
     short = simulate("backstepping", ref, x0=x0, config=cfg)
     with jax.enable_x64(True), jax.disable_jit():
         fn = build_rollout(get_controller("backstepping"), cfg, False)
@@ -72,6 +74,7 @@ def test_batch_over_gains_and_eager_agree(flyart):
     np.testing.assert_allclose(np.asarray(log.x.pos_E), short.pos_E, atol=1e-12, rtol=0)
 
 
+@pytest.mark.slow
 def test_chunked_batch_equals_one_vmap(flyart):
     """Flying a batch a few vehicles at a time on each device changes numbers at round-off only."""
     from quadctl.sim.api import batch_layout
@@ -91,6 +94,7 @@ def test_chunked_batch_equals_one_vmap(flyart):
     assert not np.allclose(whole.pos_E[0], whole.pos_E[-1])  # the vehicles differ
 
 
+@pytest.mark.slow
 def test_batched_layouts_equal_vmap_of_the_rollout(flyart):
     """The vectorised step inside one scan (both layouts, chunked) = vmap of the rollout.
 
@@ -282,6 +286,7 @@ def test_bad_inputs():
         SimConfig(duration=-1.0)
 
 
+@pytest.mark.slow
 def test_noise_is_seeded_and_has_its_std():
     from quadctl.sensors.sensors import SensorNoise
 
@@ -299,6 +304,7 @@ def test_noise_is_seeded_and_has_its_std():
     assert np.std(a.meas_pos_E - a.pos_E) == pytest.approx(0.02, rel=0.1)
 
 
+@pytest.mark.slow
 def test_batch_over_vehicles(flyart):
     heavy = dataclasses.replace(flyart, mass=np.float64(1.2))
     ref = Hover()

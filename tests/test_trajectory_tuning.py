@@ -78,6 +78,7 @@ def test_lee2010_vehicle_is_the_papers():
     assert float(v.hover_rotor_speed) < float(v.max_rotor_speed)
 
 
+@pytest.mark.slow
 def test_gradient_matches_central_differences(loss):
     # forward-mode derivative of the whole rollout against central differences of the
     # loss itself, step 1e-3 in log-gain. Measured: the differences agree to 1.6e-7
@@ -95,6 +96,7 @@ def test_gradient_matches_central_differences(loss):
     np.testing.assert_allclose(grad, fd, rtol=1e-5, atol=1e-7 * np.max(np.abs(fd)))
 
 
+@pytest.mark.slow
 def test_reverse_mode_gradient_equals_forward_mode(loss, lee, gains0):
     # reverse mode through the checkpointed scan: finite (the hover start has zero moment
     # commands, where the mixer's unused scaling branch has an infinite derivative) and

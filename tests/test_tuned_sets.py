@@ -78,6 +78,7 @@ def test_every_tunable_law_ships_a_tuned_set_made_with_the_one_requirement_set()
 
 
 @pytest.mark.parametrize("law", LAWS)
+@pytest.mark.slow
 def test_header_margins_match_a_fresh_linearisation_and_the_loop_is_stable(law):
     get_controller(law)
     stated = _stated(law)

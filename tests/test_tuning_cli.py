@@ -185,6 +185,7 @@ def test_api_rejects_bad_values(monkeypatch) -> None:  # noqa: ANN001
         tune_loop("fixed", "attitude")
 
 
+@pytest.mark.slow
 def test_analyze_answers_from_the_simulated_loop_for_pid_and_a_plugin(
     tmp_path: Path, capsys
 ) -> None:  # noqa: ANN001

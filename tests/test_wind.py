@@ -166,6 +166,7 @@ def test_uncontrolled_hover_drifts_with_the_wind(flyart):
     assert r.pos_E[-1, 1] > 1.0  # it really drifted
 
 
+@pytest.mark.slow
 def test_no_wind_is_bit_for_bit_nominal(flyart):
     cfg = SimConfig(duration=0.5, log_dt=0.01)
     a = simulate("geometric", Hover(), config=cfg)
