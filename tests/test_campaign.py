@@ -355,6 +355,7 @@ def test_progress_on_a_terminal_says_compiling():
     p.close()
 
 
+@pytest.mark.slow
 def test_report_drawn_by_worker_processes_equals_the_one_drawn_here(full_run, tmp_path):
     import shutil
 

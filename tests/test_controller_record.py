@@ -175,6 +175,7 @@ def test_plugin_flies_a_campaign_with_its_own_gains(my_pd, tmp_path):
     assert rise["my-pd"] < 0.8 * rise["my-pd-soft"], rise
 
 
+@pytest.mark.slow
 def test_plugin_analyze_and_tune(my_pd, tmp_path, capsys, monkeypatch):
     argv = ["analyze", "--model", "thesis", "--plugin", str(PLUGIN), "--controller", "my-pd"]
     assert cli_main([*argv, "--axis", "z"]) == 0

@@ -94,6 +94,7 @@ def _tree(root: Path) -> set[str]:
     return {str(p) for p in root.rglob("*")}
 
 
+@pytest.mark.slow
 def test_cli_fuzz_one_line_errors_nothing_outside_out(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:

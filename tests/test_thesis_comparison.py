@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from quadctl.campaigns import load_campaign
 from quadctl.campaigns.linear_reasons import LinearReasons
@@ -12,6 +13,7 @@ from quadctl.sim.config import SimConfig
 from quadctl.tuning.linearise import linearise
 
 
+@pytest.mark.slow
 def test_the_thesis_x_cascade_is_named_unstable_with_its_pole(flyart):
     """Table 3.3's x/y cascade around the real attitude loop is named unstable.
 

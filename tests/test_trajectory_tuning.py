@@ -113,6 +113,7 @@ def test_reverse_mode_gradient_equals_forward_mode(loss, lee, gains0):
         TrajectoryLoss("geometric", lee, gains0, NAMES, loss.cases, mode="sideways")
 
 
+@pytest.mark.slow
 def test_margin_sensitivities_predict_the_margins(loss):
     # the linearised phase/gain margins against the exact check after a small step
     from quadctl.sim.config import SimConfig
@@ -134,6 +135,7 @@ def test_margin_sensitivities_predict_the_margins(loss):
         assert abs(a1.margins.phase_margin - predicted) < 0.1 + 0.1 * abs(change), a0.axis
 
 
+@pytest.mark.slow
 def test_tuning_lowers_the_loss_and_keeps_the_margins(loss, lee, gains0):
     lim = MarginLimits(30.0, 6.0)
     r = tune_trajectory("geometric", lee, gains0, NAMES, loss.cases, steps=3, limits=lim)

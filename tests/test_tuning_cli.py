@@ -18,6 +18,7 @@ from quadctl.tuning import TuningError, load_weights_file, thesis_weights, tune_
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.slow
 def test_tune_writes_report_plot_and_a_loadable_gains_file(tmp_path: Path, capsys) -> None:  # noqa: ANN001
     """Tune writes report plot and a loadable gains file.
 
@@ -40,6 +41,7 @@ def test_tune_writes_report_plot_and_a_loadable_gains_file(tmp_path: Path, capsy
     assert g["a3"] != 6.271
 
 
+@pytest.mark.slow
 def test_tune_position_cascade_with_user_weights(tmp_path: Path, capsys) -> None:  # noqa: ANN001
     """Tune position cascade with user weights.
 

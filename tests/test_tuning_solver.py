@@ -118,6 +118,7 @@ def test_no_stabilising_parameter_gives_infinite_gamma() -> None:
     assert res.gamma == float("inf")
 
 
+@pytest.mark.slow
 def test_tuned_parameters_respect_bounds_and_improve_on_the_thesis() -> None:
     """Tuned parameters respect bounds and improve on the thesis.
 

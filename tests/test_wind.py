@@ -68,6 +68,7 @@ def dryden_run():
     return wind, dt, np.asarray(uvw)
 
 
+@pytest.mark.slow
 def test_dryden_rms_equals_intensity(dryden_run):
     wind, _, uvw = dryden_run
     rms = np.sqrt(np.mean(uvw**2, axis=0))
@@ -76,6 +77,7 @@ def test_dryden_rms_equals_intensity(dryden_run):
 
 
 @pytest.mark.parametrize("axis", [0, 1, 2])
+@pytest.mark.slow
 def test_dryden_psd_matches_model(dryden_run, axis):
     wind, dt, uvw = dryden_run
     sigma, length, v = float(wind.sigma[axis]), float(wind.length[axis]), float(wind.airspeed)
