@@ -58,8 +58,8 @@ COMMANDS: dict[str, Command] = {
     ),
 }
 """Every sub-command, in the order ``quadctl --help`` lists them. A command's module is
-imported only when the command line names it (or by :func:`build_parser` with no
-``command``), so ``quadctl --help`` and the commands that fly nothing start without JAX
+imported only when the command line names it (or by :func:`build_parser` without
+``lazy``), so ``quadctl --help`` and the commands that fly nothing start without JAX
 (cli/README.md: how a command joins)."""
 
 
