@@ -16,6 +16,7 @@ from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parent.parent / "src" / "quadctl"
 
+
 def _modules(root: Path) -> dict[str, tuple[Path, bool]]:
     """Return module name -> (file, whether it is a package's ``__init__``)."""
     found = {}

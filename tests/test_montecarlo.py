@@ -86,6 +86,7 @@ def _store_files(out):
     return {p: p.read_bytes() for p in sorted((out / FLIGHTS_DIR).rglob("*")) if p.is_file()}
 
 
+@pytest.mark.slow
 def test_tiny_campaign_resumes_and_replays(tmp_path):
     spec = _tiny()
     res = run_montecarlo(spec, tmp_path)
@@ -117,6 +118,7 @@ def test_tiny_campaign_resumes_and_replays(tmp_path):
     np.testing.assert_allclose(m1["rms_error"], stored["rms_error"], rtol=1e-9)
 
 
+@pytest.mark.slow
 def test_chunked_batches_fly_the_flights_of_small_ones(tmp_path, monkeypatch):
     """A batch past the chunk size flies each draw as the small batches do, to round-off.
 
@@ -203,6 +205,7 @@ def test_shipped_spec_loads():
         resolve_gains(c)
 
 
+@pytest.mark.slow
 def test_flight_status_is_judged_with_the_scenarios_envelope():
     """A hover pushed 2-5 m off its point is lost control: its envelope is 2 m, not 5 m.
 

@@ -19,6 +19,7 @@ from quadctl.tuning import TuningError, load_weights_file, thesis_weights, tune_
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.slow
 def test_tune_writes_report_plot_and_a_loadable_gains_file(tmp_path: Path, capsys) -> None:
     """Tune writes report plot and a loadable gains file.
 
@@ -41,6 +42,7 @@ def test_tune_writes_report_plot_and_a_loadable_gains_file(tmp_path: Path, capsy
     assert g["a3"] != 6.271
 
 
+@pytest.mark.slow
 def test_tune_position_cascade_with_user_weights(tmp_path: Path, capsys) -> None:
     """Tune position cascade with user weights.
 
@@ -183,6 +185,7 @@ def test_api_rejects_bad_values(monkeypatch) -> None:
         tune_loop("fixed", "attitude")
 
 
+@pytest.mark.slow
 def test_analyze_answers_from_the_simulated_loop_for_pid_and_a_plugin(
     tmp_path: Path, capsys
 ) -> None:
