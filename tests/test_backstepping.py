@@ -75,7 +75,10 @@ def test_linearisation_is_pd_344(flyart):
 def test_pitch_step_30deg_table_32():
     cfg = SimConfig(duration=4.0, attitude_only=True)
     r = simulate(
-        "backstepping", AttitudeStep(amplitude=np.array([0.0, np.radians(30), 0.0])), config=cfg
+        "backstepping",
+        AttitudeStep(amplitude=np.array([0.0, np.radians(30), 0.0])),
+        gains="thesis",
+        config=cfg,
     )
     assert r.status_name == "ok"
     m = step_metrics(r.t, r.euler[:, 1], 0.5, 0.0, np.radians(30))

@@ -20,11 +20,16 @@ def test_held_controller_equals_the_static_rate(flyart):
     ref = Figure8(amplitude=np.float64(1.0), omega=np.float64(1.0), altitude=np.float64(2.0))
     kw = dict(vehicle=flyart, seed=0)
     r_static = simulate(
-        "pid", ref, config=SimConfig(duration=1.0, control_dt=4e-3, log_dt=0.02), **kw
+        "pid",
+        ref,
+        gains="thesis",
+        config=SimConfig(duration=1.0, control_dt=4e-3, log_dt=0.02),
+        **kw,
     )
     r_run = simulate(
         "pid",
         ref,
+        gains="thesis",
         config=SimConfig(duration=1.0, log_dt=0.02),
         perturbation=Perturbation(control_every=np.int32(4)),
         **kw,
@@ -39,6 +44,7 @@ def test_controller_rate_needs_the_physics_step_and_is_rounded(flyart):
         simulate(
             "pid",
             Figure8(amplitude=np.float64(1.0), omega=np.float64(1.0), altitude=np.float64(2.0)),
+            gains="thesis",
             vehicle=flyart,
             config=SimConfig(duration=0.1, control_dt=2e-3),
             perturbation=Perturbation(control_every=np.int32(2)),

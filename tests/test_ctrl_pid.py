@@ -148,6 +148,7 @@ def test_closed_loop_matches_linear_design(flyart):
         "pid",
         AttitudeStep(amplitude=np.array([0.0, amp, 0.0]), step_time=np.float64(0.2)),
         config=cfg,
+        gains="thesis",  # the linear design's preset
     )
     assert r.status_name == "ok"
     lin = _linear_pitch_step(flyart, r.t, amp, 0.2)

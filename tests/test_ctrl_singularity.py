@@ -27,6 +27,7 @@ def test_pitch_set_point_beyond_90_deg_is_flagged(name):
     r = simulate(
         name,
         AttitudeStep(amplitude=np.array([0.0, np.radians(120.0), 0.0]), step_time=np.float64(0.1)),
+        gains="thesis",
         config=cfg,
     )
     assert int(r.status) == Status.SINGULAR, r.status_name

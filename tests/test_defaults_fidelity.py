@@ -80,7 +80,7 @@ def test_no_feedforward_reproduces_the_thesis_lag_on_the_2_rad_s_sine(flyart):
     lags = {}
     for mode in ("rate+acc", "none"):
         cfg = SimConfig(duration=6.5, log_dt=0.01, attitude_only=True, feedforward=mode)
-        r = simulate("backstepping", ref, vehicle=flyart, config=cfg)
+        r = simulate("backstepping", ref, gains="thesis", vehicle=flyart, config=cfg)
         assert r.status_name == "ok", r.meta["status_reason"]
         lags[mode] = sine_metrics(r.t, r.euler[:, 1], r.ref_euler[:, 1], 2.0)["phase_lag_s"]
     assert abs(lags["rate+acc"]) < 0.08, lags

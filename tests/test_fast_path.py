@@ -99,9 +99,12 @@ def test_default_log_rate_is_200_hz_and_full_rate_on_request():
     ref = AttitudeStep(amplitude=np.array([0.0, 0.3, 0.0]))
     cfg = SimConfig(duration=0.5, attitude_only=True)
     assert cfg.log_every == round(DEFAULT_LOG_DT / 1e-3) == 5
-    dec = simulate("backstepping", ref, config=cfg)
+    dec = simulate("backstepping", ref, gains="thesis", config=cfg)
     full = simulate(
-        "backstepping", ref, config=SimConfig(duration=0.5, attitude_only=True, log_dt=1e-3)
+        "backstepping",
+        ref,
+        gains="thesis",
+        config=SimConfig(duration=0.5, attitude_only=True, log_dt=1e-3),
     )
     assert dec.t.shape == (100,) and full.t.shape == (500,)
     np.testing.assert_array_equal(dec.quat_wxyz, full.quat_wxyz[::5])  # the same run, sampled
@@ -116,6 +119,7 @@ def test_ring_buffer_delay_over_many_wraps():
     r = simulate(
         "backstepping",
         ref,
+        gains="thesis",
         config=SimConfig(duration=0.3, attitude_only=True, sensor_delay=0.007, log_dt=1e-3),
     )
     d = 7

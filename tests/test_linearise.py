@@ -179,7 +179,8 @@ def test_attitude_step_matches_the_simulation(flyart, name):
     cfg = SimConfig(duration=3.0, attitude_only=True, log_dt=1e-3)
     lin = linearise(name, flyart, config=cfg)
     ref = AttitudeStep(amplitude=np.array([step, 0.0, 0.0]), step_time=np.float64(0.0), pos_E=TRIM)
-    res = simulate(name, ref, vehicle=flyart, config=cfg, x0=hover_state(flyart, pos_E=TRIM))
+    res = simulate(name, ref, vehicle=flyart, config=cfg, x0=hover_state(flyart, pos_E=TRIM),
+                   gains="thesis")  # the preset, as linearise's default  # fmt: skip
     y = _linear_step(lin, "ref_phi", "phi", step, res.t.size)
     assert int(res.status) == 0
     assert np.max(np.abs(res.euler[:, 0] - y)) <= 0.01 * step
@@ -191,7 +192,7 @@ def test_position_step_matches_the_simulation(flyart, name):
     cfg = SimConfig(duration=3.0, log_dt=1e-3)
     lin = linearise(name, flyart, config=cfg)
     res = simulate(name, Hover(pos_E=TRIM + np.array([step, 0.0, 0.0])), vehicle=flyart, config=cfg,
-                   x0=hover_state(flyart, pos_E=TRIM))  # fmt: skip
+                   x0=hover_state(flyart, pos_E=TRIM), gains="thesis")  # fmt: skip
     y = _linear_step(lin, "ref_x", "x", step, res.t.size)
     assert int(res.status) == 0
     assert np.max(np.abs(res.pos_E[:, 0] - TRIM[0] - y)) <= 0.01 * step

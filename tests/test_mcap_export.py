@@ -25,6 +25,7 @@ def flight(flyart, tmp_path_factory):
     res = simulate(
         get_controller("geometric"),
         sc.reference,
+        gains="thesis",
         vehicle=flyart,
         config=SimConfig(duration=1.5, dt=1e-3, log_dt=1e-3),  # every step
         meta={"scenario": sc.name},

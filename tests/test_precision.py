@@ -53,6 +53,7 @@ def test_float32_flags_the_same_events():
         simulate(
             "backstepping",
             ref,
+            gains="thesis",
             config=SimConfig(duration=1.0, attitude_only=True, precision=p),
             **kw,
         )

@@ -64,7 +64,9 @@ def test_until_cuts_time_histories_only():
     from quadctl.sim.api import simulate
     from quadctl.sim.config import SimConfig
 
-    r = simulate("backstepping", Hover(), config=SimConfig(duration=0.3, log_dt=0.01))
+    r = simulate(
+        "backstepping", Hover(), gains="thesis", config=SimConfig(duration=0.3, log_dt=0.01)
+    )
     cut = r.until(0.1)
     assert cut.t.size == 10 and cut.t[-1] == pytest.approx(0.09) and cut.pos_E.shape == (10, 3)
     assert (

@@ -29,8 +29,10 @@ def test_batch_matches_single_runs(flyart):
     ref = Hover(pos_E=np.array([0.0, 0.0, -2.0]))
     starts = [np.array([0.3, -0.2, -1.8]), np.array([-0.5, 0.1, -2.4]), np.array([0.0, 0.4, -2.0])]
     x0s = [hover_state(flyart, pos_E=p) for p in starts]
-    singles = [simulate("backstepping", ref, x0=x0, config=HOVER_CFG) for x0 in x0s]
-    batch = simulate_batch("backstepping", ref, x0=_stack(x0s), batched=["x0"], config=HOVER_CFG)
+    singles = [simulate("backstepping", ref, gains="thesis", x0=x0, config=HOVER_CFG) for x0 in x0s]
+    batch = simulate_batch(
+        "backstepping", ref, gains="thesis", x0=_stack(x0s), batched=["x0"], config=HOVER_CFG
+    )
     assert batch.pos_E.shape == (3, 2000, 3)
     for i, s in enumerate(singles):
         # same XLA ops, vectorised: agreement to 1e-12 m (x64)
@@ -57,7 +59,7 @@ def test_batch_over_gains_and_eager_agree(flyart):
     from quadctl.sim.loop import build_rollout
 
     cfg = SimConfig(duration=0.01, log_dt=1e-3)  # 10 steps: op-by-op evaluation is slow
-    short = simulate("backstepping", ref, x0=x0, config=cfg)
+    short = simulate("backstepping", ref, gains="thesis", x0=x0, config=cfg)
     with jax.enable_x64(True), jax.disable_jit():
         fn = build_rollout(get_controller("backstepping"), cfg, False)
         _, log = fn(
@@ -83,8 +85,12 @@ def test_chunked_batch_equals_one_vmap(flyart):
     cfg = SimConfig(duration=0.1, log_dt=0.01)
     assert batch_layout(n, chunk=2) == (2, 2)  # 3 vehicles per device, flown 2 at a time
     assert batch_layout(n, chunk=0) == (0, 2) and batch_layout(7, chunk=2) == (2, 1)
-    whole = simulate_batch("backstepping", Hover(), x0=x0, batched=["x0"], config=cfg, chunk=0)
-    parts = simulate_batch("backstepping", Hover(), x0=x0, batched=["x0"], config=cfg, chunk=2)
+    whole = simulate_batch(
+        "backstepping", Hover(), gains="thesis", x0=x0, batched=["x0"], config=cfg, chunk=0
+    )
+    parts = simulate_batch(
+        "backstepping", Hover(), gains="thesis", x0=x0, batched=["x0"], config=cfg, chunk=2
+    )
     np.testing.assert_allclose(parts.pos_E, whole.pos_E, atol=1e-12, rtol=0)
     np.testing.assert_allclose(parts.rotor_speed, whole.rotor_speed, atol=1e-9, rtol=0)
     np.testing.assert_array_equal(parts.status, whole.status)
@@ -130,10 +136,16 @@ def test_batched_layouts_equal_vmap_of_the_rollout(flyart):
 def test_decimated_log_samples_the_same_run():
     ref = AttitudeStep(amplitude=np.array([0.0, 0.3, 0.0]))
     full = simulate(
-        "backstepping", ref, config=SimConfig(duration=1.0, attitude_only=True, log_dt=1e-3)
+        "backstepping",
+        ref,
+        gains="thesis",
+        config=SimConfig(duration=1.0, attitude_only=True, log_dt=1e-3),
     )
     dec = simulate(
-        "backstepping", ref, config=SimConfig(duration=1.0, attitude_only=True, log_dt=0.01)
+        "backstepping",
+        ref,
+        gains="thesis",
+        config=SimConfig(duration=1.0, attitude_only=True, log_dt=0.01),
     )
     assert dec.t.shape == (100,)
     np.testing.assert_allclose(dec.t, full.t[::10], atol=1e-12)
@@ -150,6 +162,7 @@ def test_control_rate_zero_order_hold(flyart):
     r = simulate(
         "backstepping",
         AttitudeStep(amplitude=np.array([0.0, 0.3, 0.0]), step_time=np.float64(0.0)),
+        gains="thesis",
         config=SimConfig(duration=0.2, control_dt=0.004, attitude_only=True),
     )
     assert r.t.shape == (50,)
@@ -174,6 +187,7 @@ def test_divergence_is_flagged_not_nan(flyart):
     r = simulate(
         "backstepping",
         AttitudeStep(amplitude=np.array([0.0, 0.3, 0.0])),
+        gains="thesis",
         disturbance=dist,
         config=SimConfig(duration=3.0, attitude_only=True),
     )
@@ -191,6 +205,7 @@ def test_singularity_flagged(flyart):
     r = simulate(
         "backstepping",
         Hover(pos_E=np.array([0.0, 0.0, -10.0])),
+        gains="thesis",
         x0=x0,
         config=SimConfig(duration=0.5),
     )
@@ -217,6 +232,7 @@ def test_hit_ground_flagged(flyart):
     r = simulate(
         "backstepping",
         Hover(pos_E=np.array([0.0, 0.0, -2.0])),
+        gains="thesis",
         x0=x0,
         disturbance=push,
         config=HOVER_CFG,
@@ -236,6 +252,7 @@ def test_result_roundtrip(tmp_path):
     r = simulate(
         "backstepping",
         AttitudeStep(amplitude=np.array([0.0, 0.3, 0.0])),
+        gains="thesis",
         config=SimConfig(duration=1.0, attitude_only=True, log_dt=0.01),
         meta={"scenario": "x"},
     )
@@ -277,7 +294,7 @@ def test_bad_inputs():
     with pytest.raises(GainsError, match="'a2' must be positive"):
         simulate("backstepping", ref, gains=BacksteppingGains(a2=np.float64(-1.0)))
     with pytest.raises(QuadctlError, match="non-finite"):
-        simulate("backstepping", Hover(pos_E=np.array([0.0, np.nan, -2.0])))
+        simulate("backstepping", Hover(pos_E=np.array([0.0, np.nan, -2.0])), gains="thesis")
     with pytest.raises(QuadctlError, match="'duration' must be"):
         SimConfig(duration=-1.0)
 
@@ -288,9 +305,9 @@ def test_noise_is_seeded_and_has_its_std():
     noise = SensorNoise(gyro_std=np.float64(0.01), pos_std=np.float64(0.02))
     cfg = SimConfig(duration=1.0, attitude_only=True, sensor_delay=0.0)
     ref = AttitudeStep(amplitude=np.zeros(3))
-    a = simulate("backstepping", ref, noise=noise, seed=1, config=cfg)
-    b = simulate("backstepping", ref, noise=noise, seed=1, config=cfg)
-    c = simulate("backstepping", ref, noise=noise, seed=2, config=cfg)
+    a = simulate("backstepping", ref, gains="thesis", noise=noise, seed=1, config=cfg)
+    b = simulate("backstepping", ref, gains="thesis", noise=noise, seed=1, config=cfg)
+    c = simulate("backstepping", ref, gains="thesis", noise=noise, seed=2, config=cfg)
     np.testing.assert_array_equal(a.meas_omega_B, b.meas_omega_B)  # same seed, same noise
     assert np.abs(a.meas_omega_B - c.meas_omega_B).max() > 1e-3
     # with no delay, meas - true is the noise itself: sample std within 10 % of 0.01
@@ -306,11 +323,12 @@ def test_batch_over_vehicles(flyart):
     batch = simulate_batch(
         "backstepping",
         ref,
+        gains="thesis",
         x0=x0,
         vehicle=_stack([flyart, heavy]),
         batched=["vehicle"],
         config=HOVER_CFG,
     )
-    one = simulate("backstepping", ref, x0=x0, vehicle=heavy, config=HOVER_CFG)
+    one = simulate("backstepping", ref, gains="thesis", x0=x0, vehicle=heavy, config=HOVER_CFG)
     np.testing.assert_allclose(batch.pos_E[1], one.pos_E, atol=1e-12, rtol=0)
     assert np.abs(batch.pos_E[0] - batch.pos_E[1]).max() > 1e-4  # the heavier one sags first

@@ -14,7 +14,7 @@ import pytest
 from quadctl.tuning import (
     DelayTF,
     TuningProblem,
-    analyze,
+    analyze_thesis,
     attitude_loop,
     backstepping_pd,
     backstepping_pd_as_printed,
@@ -149,7 +149,7 @@ def test_thesis_gain_sets_give_stable_loops(controller: str) -> None:
     g = preset_gains(controller)
     for ax in THESIS_SETS[controller]:
         assert rhp_root_count(build_loop(controller, ax, g, inner="unit").phi).stable, ax
-    res = analyze(controller, axes=("x", "y"))
+    res = analyze_thesis(controller, axes=("x", "y"))
     assert all(a.metrics.stable for a in res.values())
 
 
@@ -177,6 +177,6 @@ def test_cascade_margins_are_worse_than_the_unit_gain_model() -> None:
     but the real cascade with the Table 3.2 attitude loop has a small phase margin
     (< 15 deg): the numbers differ by far more than any numerical error.
     """
-    a = analyze("backstepping", axes=("x",))["x"]
+    a = analyze_thesis("backstepping", axes=("x",))["x"]
     assert a.unit_metrics.margins.phase_margin > 70.0
     assert a.metrics.margins.phase_margin < 15.0

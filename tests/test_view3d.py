@@ -26,7 +26,7 @@ def two_runs(flyart):
     cfg = SimConfig(duration=1.5, dt=1e-3, log_dt=1e-3)  # every step
     soft = ctrl.gains_type(kx=1.0, ky=1.0, kz=1.0)
     return [
-        ("geometric", simulate(ctrl, sc.reference, vehicle=flyart, config=cfg)),
+        ("geometric", simulate(ctrl, sc.reference, gains="thesis", vehicle=flyart, config=cfg)),
         ("soft", simulate(ctrl, sc.reference, vehicle=flyart, gains=soft, config=cfg)),
     ]
 

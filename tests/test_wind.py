@@ -168,8 +168,8 @@ def test_uncontrolled_hover_drifts_with_the_wind(flyart):
 
 def test_no_wind_is_bit_for_bit_nominal(flyart):
     cfg = SimConfig(duration=0.5, log_dt=0.01)
-    a = simulate("geometric", Hover(), config=cfg)
-    b = simulate("geometric", Hover(), config=cfg, perturbation=Perturbation())
+    a = simulate("geometric", Hover(), gains="thesis", config=cfg)
+    b = simulate("geometric", Hover(), gains="thesis", config=cfg, perturbation=Perturbation())
     np.testing.assert_array_equal(a.pos_E, b.pos_E)
     np.testing.assert_array_equal(a.quat_wxyz, b.quat_wxyz)
 

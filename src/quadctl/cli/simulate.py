@@ -167,23 +167,6 @@ def add_parsers(sub: Any) -> None:
     c.set_defaults(func=run_controllers)
 
 
-def default_gains_name(controller: str, vehicle: str, given: str | None) -> str | None:
-    """Return the gains ``simulate`` flies: ``given``, else the tuned set on its vehicle.
-
-    ``"thesis"`` (or no tuned set for this controller and vehicle) means the controller's
-    preset (the thesis tables): None. The shipped tuned sets ``<controller>-tuned`` were
-    tuned for ``flyart`` (their headers say how).
-    """
-    from quadctl.controllers.gain_presets import list_gain_presets
-
-    if given == "thesis":
-        return None
-    if given is not None:
-        return given
-    tuned = f"{controller}-tuned"
-    return tuned if vehicle == "flyart" and tuned in list_gain_presets() else None
-
-
 def run_simulate(args: argparse.Namespace) -> int:
     """Handle ``quadctl simulate``."""
     from quadctl.controllers import get_controller
@@ -200,7 +183,7 @@ def run_simulate(args: argparse.Namespace) -> int:
     load_plugins(args.plugin)
     ctrl = get_controller(args.controller)
     vehicle = load_vehicle(args.vehicle)
-    from quadctl.controllers.gain_presets import resolve_gains_path
+    from quadctl.controllers.gain_presets import default_gains_name, resolve_gains_path
 
     gains_name = default_gains_name(ctrl.name, vehicle.name, args.gains)
     gains = load_gains(ctrl.name, resolve_gains_path(gains_name)) if gains_name else None

@@ -278,7 +278,7 @@ def analyze_command(args: argparse.Namespace) -> int:
         raise TuningError(f"--model must be 'sim' or 'thesis', got '{args.model}'")
     from quadctl.controllers import controller_names
     from quadctl.controllers.plugins import load_plugins
-    from quadctl.tuning.design import analyze
+    from quadctl.tuning.design import analyze_thesis
     from quadctl.tuning.report import format_analysis
 
     load_plugins(args.plugin)
@@ -296,7 +296,7 @@ def analyze_command(args: argparse.Namespace) -> int:
     gains, src = _gains(args.controller, args.gains)
     vehicle = _vehicle(args.vehicle)
     src += f"; vehicle {vehicle.name}"
-    res = analyze(args.controller, gains, delay=delay, vehicle=vehicle, axes=axes)
+    res = analyze_thesis(args.controller, gains, delay=delay, vehicle=vehicle, axes=axes)
     print(format_analysis(args.controller, src, delay, res))
     return 0
 

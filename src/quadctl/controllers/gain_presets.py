@@ -18,3 +18,31 @@ def resolve_gains_path(name_or_path: str | Path) -> Path:
     if s in list_gain_presets():
         return Path(str(resources.files("quadctl.controllers").joinpath("presets", f"{s}.toml")))
     return Path(s)
+
+
+TUNED_VEHICLE = "flyart"
+"""The vehicle the shipped ``<controller>-tuned`` sets were tuned for (their headers say how)."""
+
+
+def default_gains_name(controller: str, vehicle: str, given: str | None = None) -> str | None:
+    """Return the gains a run flies by default (CLI ``simulate`` and ``quadctl.simulate`` alike).
+
+    ``given`` if named; else the shipped tuned set ``<controller>-tuned`` on the vehicle it
+    was tuned for (``flyart``); ``"thesis"`` (or no tuned set for this controller and
+    vehicle) means the controller's preset, the thesis tables: None.
+
+    Parameters
+    ----------
+    controller
+        Registry name.
+    vehicle
+        Vehicle name (``VehicleParams.name``).
+    given
+        What the user named: a preset name, a gains file, ``"thesis"`` or None.
+    """
+    if given == "thesis":
+        return None
+    if given is not None:
+        return given
+    tuned = f"{controller}-tuned"
+    return tuned if vehicle == TUNED_VEHICLE and tuned in list_gain_presets() else None

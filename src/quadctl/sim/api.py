@@ -593,8 +593,45 @@ def _prepare(
         veh = _preset_vehicle(vehicle)
     else:
         veh = load_vehicle(vehicle) if isinstance(vehicle, str) else vehicle
-    g = ctrl.default_gains() if gains is None else gains
+    g = (
+        _default_gains(ctrl, str(veh.name), gains)
+        if gains is None or isinstance(gains, str)
+        else gains
+    )
     return ctrl, veh, g
+
+
+def _default_gains(ctrl: Controller, vehicle_name: str, given: str | None) -> Any:
+    """Return the gain set a run flies when ``gains`` is None or a name, as ``quadctl simulate``.
+
+    None: the shipped tuned set ``<controller>-tuned`` on ``flyart``, else the preset;
+    ``"thesis"``: the preset (the thesis tables); any other string: a shipped gain preset
+    name or a gains file (:func:`quadctl.controllers.gain_presets.default_gains_name`).
+    """
+    from quadctl.controllers.gain_presets import default_gains_name, resolve_gains_path
+
+    name = default_gains_name(ctrl.name, vehicle_name, given)
+    if name is None:
+        return ctrl.default_gains()
+    if given is None and _registered(ctrl.name) is not ctrl:
+        return ctrl.default_gains()  # a user's record that shadows no shipped tuned set
+    return _load_gains_cached(ctrl.name, str(resolve_gains_path(name)))
+
+
+def _registered(name: str) -> Controller | None:
+    """Return the registered controller called ``name``, or None."""
+    try:
+        return get_controller(name)
+    except QuadctlError:
+        return None
+
+
+@functools.lru_cache(maxsize=64)
+def _load_gains_cached(controller: str, path: str) -> Any:
+    """Read a gains file once per process (gain leaves are immutable numpy scalars)."""
+    from quadctl.controllers.gains import load_gains
+
+    return load_gains(controller, path)
 
 
 def simulate(
@@ -623,7 +660,11 @@ def simulate(
     vehicle
         Preset name, TOML path or ``VehicleParams``.
     gains
-        Gain set of the controller's type; default its thesis preset.
+        Gain set of the controller's type, or a name: a shipped gain preset
+        (``"pid-tuned"``), a gains file, or ``"thesis"`` (the controller's preset, the
+        thesis tables). Default (None): the same set as ``quadctl simulate``, i.e. the
+        shipped tuned set ``<controller>-tuned`` on ``flyart`` (tuned for it, its header
+        says how), else the preset.
     x0
         Initial plant state; default level with rotors at hover speed at the reference's
         position and velocity at t = 0 (a flying start).

@@ -3,10 +3,11 @@
 The public API is what this module re-exports; see ``docs/tuning.md``.
 """
 
+from quadctl.tuning.analysis import analyze as analyze
 from quadctl.tuning.design import (
     AxisTuning as AxisTuning,
     LoopTuning as LoopTuning,
-    analyze as analyze,
+    analyze_thesis as analyze_thesis,
     build_loop as build_loop,
     preset_gains as preset_gains,
     tune_axis as tune_axis,

@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -393,8 +393,13 @@ class AxisAnalysis:
     metrics: LoopMetrics
     unit_metrics: LoopMetrics | None
 
+    @property
+    def margins(self) -> Any:  # noqa: ANN401 (Margins | None)
+        """Classical margins of the loop (``metrics.margins``; None if it is unstable)."""
+        return self.metrics.margins
 
-def analyze(
+
+def analyze_thesis(
     controller: str,
     gains: dict[str, float] | None = None,
     *,
@@ -402,7 +407,11 @@ def analyze(
     vehicle: VehicleParams | None = None,
     axes: tuple[str, ...] | None = None,
 ) -> dict[str, AxisAnalysis]:
-    """Linear-loop metrics of every axis of a gain set (default: the thesis preset).
+    """Linear-loop metrics of every axis on the thesis's model (default: the preset gains).
+
+    The continuous-time per-axis model with the exact delay (thesis 3.3), as
+    ``quadctl analyze --model thesis``; :func:`quadctl.analyze` defaults to the simulated
+    loop instead (``model="sim"``), as ``quadctl analyze`` does.
 
     Parameters
     ----------

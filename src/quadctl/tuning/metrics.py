@@ -13,7 +13,8 @@ All frequency-domain metrics use the exact delay.  The loop gain is ``L = P C_y 
   lower gain margin (conditionally stable loops, e.g. integral action on a double
   integrator): the one with the smallest ``|L| > 1`` (a negative number of dB).
 * Delay margin: ``min_i (PM_i mod 360 deg) / w_ci`` [s], the smallest extra delay that
-  rotates a crossover onto -1.
+  rotates a crossover onto -1, on a stable closed loop; an unstable loop has none: 0
+  (``margins(..., stable=False)``), never the phase arithmetic of its crossovers.
 * Bandwidths: ``w_BW`` where ``|T|`` first falls below ``1/sqrt 2`` (closed-loop bandwidth),
   ``w_B`` where ``|S|`` first rises to ``1/sqrt 2`` (Skogestad's sensitivity bandwidth).
 * Step response of ``T`` (reference to output) through a (6, 6) Pade approximant of each
@@ -57,7 +58,8 @@ class Margins:
     gain_margin_low
         Lower gain margin [dB], negative (-inf if the gain can be lowered arbitrarily).
     delay_margin
-        Extra loop delay tolerated [s] (inf without crossover; 0 if a phase margin <= 0).
+        Extra loop delay tolerated [s] (inf without crossover on a stable loop; 0 if the
+        closed loop is unstable).
     crossovers
         All gain crossover frequencies found [rad/s].
     """
@@ -81,7 +83,7 @@ def _roots_of(f, w: np.ndarray, vals: np.ndarray) -> list[float]:  # noqa: ANN00
     return out
 
 
-def margins(loop_gain: DelayTF, w: np.ndarray) -> Margins:
+def margins(loop_gain: DelayTF, w: np.ndarray, stable: bool = True) -> Margins:
     """Stability margins of ``L(s)`` on the frequency range of ``w`` [rad/s].
 
     Parameters
@@ -90,6 +92,10 @@ def margins(loop_gain: DelayTF, w: np.ndarray) -> Margins:
         The loop gain ``L(s)``, exact delays.
     w
         Increasing frequency grid [rad/s]; crossovers outside it are not seen.
+    stable
+        Whether the closed loop is stable (the caller's pole or Nyquist test). An
+        unstable loop tolerates no extra delay: its delay margin is 0, whatever
+        ``(PM mod 360 deg) / w_c`` would say.
 
     Returns
     -------
@@ -110,6 +116,8 @@ def margins(loop_gain: DelayTF, w: np.ndarray) -> Margins:
         dm = min(math.radians(float(np.remainder(p, 360.0))) / x for p, x in zip(pms, wc))
     else:
         crossover, pm, dm = float("nan"), float("nan"), float("inf")
+    if not stable:
+        dm = 0.0
     im = lw.imag
     wp = [x for x in _roots_of(lambda x: lval(x).imag, w, im) if lval(x).real < 0]
     mags = [abs(lval(x)) for x in wp]

@@ -383,9 +383,9 @@ def _analyse_axes(lin: LinearLoop, loop: str, w: np.ndarray) -> list[AxisAnalysi
         s_in = 1.0 + g[:, k, k]  # input sensitivity u -> cmd + u
         t_in = 1.0 - s_in
         tr = np.abs(g[:, len(axes) + k, len(axes) + k])
-        mg = margins(_LoopGain(lin, ch, w, s_in), w)
-        alpha, dgm, dpm = _disk(float(np.max(np.abs(s_in - 0.5))))
         poles = unstable_poles(lin, ch, tol=-1e-12)  # on or outside the unit circle
+        mg = margins(_LoopGain(lin, ch, w, s_in), w, stable=not poles)  # unstable: DM 0
+        alpha, dgm, dpm = _disk(float(np.max(np.abs(s_in - 0.5))))
         out.append(
             AxisAnalysis(
                 loop=loop,
@@ -427,6 +427,11 @@ def analyse(
     }
 
 
+def _dm(delay_margin: float, stable: bool) -> str:
+    """Format the DM cell [ms], 8 wide: ``none`` for an unstable loop (no delay margin)."""
+    return f"{1e3 * delay_margin:8.1f}" if stable else f"{'none':>8s}"
+
+
 def format_axes(results: dict[str, list[AxisAnalysis]], header: str) -> str:
     """Plain-text table of :func:`analyse` results (one row per loop and axis)."""
     lines = [header, ""]
@@ -443,7 +448,7 @@ def format_axes(results: dict[str, list[AxisAnalysis]], header: str) -> str:
             lines.append(
                 f"{loop:9s}{a.axis:6s}{a.channel:>5s}{'yes' if a.stable else 'NO':>8s}"
                 f"{m.crossover:8.3f}{m.phase_margin:8.2f}{m.gain_margin:8.2f}"
-                f"{1e3 * m.delay_margin:8.1f}{a.disk_alpha:8.3f}{a.disk_gain_margin:7.2f}"
+                f"{_dm(m.delay_margin, a.stable)}{a.disk_alpha:8.3f}{a.disk_gain_margin:7.2f}"
                 f"{a.disk_phase_margin:7.2f}{a.peak_s:8.2f}{a.peak_t:8.2f}{a.bandwidth:8.3f}"
             )
             for p in a.unstable_poles:
@@ -454,7 +459,8 @@ def format_axes(results: dict[str, list[AxisAnalysis]], header: str) -> str:
     if notes:
         lines += [""] + list(dict.fromkeys(notes))
     lines += ["", "PM/GM/DM: phase, gain and delay margins of the loop broken at the 'open' "
-              "channel (others closed); disk a: balanced disk margin with its gain (dGM) and "
+              "channel (others closed; DM none: the closed loop is unstable, it has no delay "
+              "margin); disk a: balanced disk margin with its gain (dGM) and "
               "phase (dPM) margins; |S|, |T|: input sensitivity peaks; BW: reference-to-output "
               "closed-loop bandwidth (-3 dB)."]  # fmt: skip
     return "\n".join(lines)
