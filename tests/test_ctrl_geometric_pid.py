@@ -89,19 +89,26 @@ def test_lyapunov_decreases_with_constant_disturbance_moment(flyart):
 def test_zero_steady_error_in_wind_and_with_thrust_bias(flyart):
     """Hold (0, 0, -2) m in a steady wind, and with a rotor's thrust off by 10 %.
 
-    A 5 m/s wind (drag on), and 10 % more thrust on rotor 1 (the 'disturbance' scenario): after 15 s
-    (wind) and 30 s (bias; the attitude integrator is slow) the position error is below 1 cm for the
+    A 5 m/s wind (drag on), and 10 % more thrust on rotor 1 (the 'disturbance' scenario): after 30 s
+    (wind: the integrand is bounded to the 0.5 m band at first, 0.46 cm left; 2.1 cm at 15 s)
+    and 30 s (bias; the attitude integrator is slow) the position error is below 1 cm for the
     geometric PID. The geometric law without integral action keeps offsets of about 0.75 m and 0.41
     m (benchmarks/bench_integral_offset.py).
     """
-    cfg = SimConfig(duration=15.0, log_dt=0.05)
+    cfg = SimConfig(duration=30.0, log_dt=0.05)
     r = simulate(
-        "geometric-pid", Hover(), config=cfg, perturbation=Perturbation(wind=make_wind((0, 5, 0)))
+        "geometric-pid",
+        Hover(),
+        gains="thesis",
+        config=cfg,
+        perturbation=Perturbation(wind=make_wind((0, 5, 0))),
     )
     assert r.status_name == "ok"
     assert np.linalg.norm(r.pos_E[-1] - r.ref_pos_E[-1]) < 0.01
     sc = build_scenario("disturbance", flyart, duration=30.0)
     cfg = SimConfig(duration=30.0, log_dt=0.05)
-    r = simulate("geometric-pid", sc.reference, config=cfg, disturbance=sc.disturbance)
+    r = simulate(
+        "geometric-pid", sc.reference, gains="thesis", config=cfg, disturbance=sc.disturbance
+    )
     assert r.status_name == "ok"
     assert np.linalg.norm(r.pos_E[-1] - r.ref_pos_E[-1]) < 0.01

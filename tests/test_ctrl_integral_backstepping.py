@@ -159,15 +159,19 @@ def test_moment_authority_matches_linear_programme(flyart):
     assert lp[2] == pytest.approx(0.1425, abs=5e-4)  # the yaw authority of flyart (issue figure)
 
 
-def test_integrators_clamp_and_reset(flyart):
-    """A constant 1 rad error integrates at dt per step and stops at the anti-windup clamp.
+def test_integrators_limit_hold_and_reset(flyart):
+    """Constant errors (1, -1, 0.5) rad from a level vehicle: band, hold, limit, cap, reset.
 
-    Init() is the zero (reset) state. Roll/pitch stop at xi_max (their clamp from the authority,
-    1.73 / (0.012 * 0.01 * 7.3) = 1.98e4 rad s, is far above it); yaw stops where the integral
-    moment Izz lam_psi a6 xi equals the yaw authority (from a linear programme on the mixer), 0.050
-    rad s instead of xi_max = 0.5. Exact arithmetic on the clamp: atol 1e-12 (the authority to the
-    LP's 1e-6).
+    Init() is the zero (reset) state. Roll and pitch integrate the error bounded to the
+    0.1 rad band (0.001 rad s per 10 ms step). The yaw moment of a 0.5 rad error is beyond
+    the yaw authority (0.1425 N m, from a linear programme on the mixer), so the yaw
+    integrator is held (conditional integration). The derived yaw limit is 1.25 times the
+    authority over Izz lam_psi a6 (0.0621 rad s with Table 3.5); a cap xi_max = 0.01 rad s
+    stops roll and pitch there. Exact arithmetic: atol 1e-12 (the authority to the LP's 1e-6).
     """
+    from quadctl.actuators.mixer import moment_authority
+    from quadctl.controllers.integrators import integral_limit
+
     meas = Measurement(
         pos_E=jnp.zeros(3),
         vel_E=jnp.zeros(3),
@@ -175,21 +179,30 @@ def test_integrators_clamp_and_reset(flyart):
         omega_B=jnp.zeros(3),
     )
     ref = dataclasses.replace(Hover(pos_E=jnp.zeros(3)).at(0.0), euler=jnp.array([1.0, -1.0, 0.5]))
-    step = jax.jit(
-        lambda s: ib.update(0.0, meas, ref, s, G, flyart, dt=0.01, attitude_only=True).state
-    )
+
+    def stepper(g):
+        return jax.jit(
+            lambda s: ib.update(0.0, meas, ref, s, g, flyart, dt=0.01, attitude_only=True)
+        )
+
+    step = stepper(G)
     s = ib.init(G, flyart)
     assert np.all(np.asarray(s.xi_att) == 0) and np.all(np.asarray(s.xi_pos) == 0)
-    s = step(s)
-    np.testing.assert_allclose(s.xi_att, [0.01, -0.01, 0.005], atol=1e-12)
+    out = step(s)
+    assert abs(float(out.wrench[3])) > _authority_by_lp(flyart, 3)  # yaw beyond authority
+    np.testing.assert_allclose(out.state.xi_att, [0.001, -0.001, 0.0], atol=1e-12)
+    gain = np.asarray(flyart.inertia) * np.array([G.lam_phi, G.lam_theta, G.lam_psi])
+    gain = gain * np.array([G.a2, G.a4, G.a6])
+    limit = np.asarray(integral_limit(G.xi_max, moment_authority(flyart), gain))
+    yaw_limit = 1.25 * _authority_by_lp(flyart, 3) / gain[2]
+    assert yaw_limit == pytest.approx(0.0621, abs=3e-4)
+    np.testing.assert_allclose(limit[2], yaw_limit, rtol=1e-6)
+    capped = dataclasses.replace(G, xi_max=np.float64(0.01))
+    step = stepper(capped)
+    s = ib.init(capped, flyart)
     for _ in range(200):
-        s = step(s)
-    yaw_clamp = _authority_by_lp(flyart, 3) / (
-        float(flyart.inertia[2]) * float(G.lam_psi) * float(G.a6)
-    )
-    assert yaw_clamp == pytest.approx(0.0497, abs=2e-4)
-    np.testing.assert_allclose(s.xi_att[:2], [G.xi_max, -G.xi_max], atol=1e-12)
-    np.testing.assert_allclose(s.xi_att[2], yaw_clamp, rtol=1e-6)
+        s = step(s).state
+    np.testing.assert_allclose(s.xi_att, [0.01, -0.01, 0.0], atol=1e-12)
     np.testing.assert_allclose(s.xi_pos, 0.0, atol=0)  # attitude-only: position integrators idle
 
 
@@ -212,7 +225,7 @@ def test_constant_torque_removed_where_backstepping_leaves_error(flyart):
     )
     ref = AttitudeStep(amplitude=np.zeros(3))
     cfg = SimConfig(duration=6.0, attitude_only=True, log_dt=0.01)
-    bs = simulate("backstepping", ref, config=cfg, disturbance=dist)
+    bs = simulate("backstepping", ref, gains="thesis", config=cfg, disturbance=dist)
     g = dataclasses.replace(G, lam_phi=np.float64(10.0))
     r = simulate("integral-backstepping", ref, gains=g, config=cfg, disturbance=dist)
     assert bs.status_name == "ok" and r.status_name == "ok"
@@ -257,3 +270,66 @@ def test_position_integral_removes_constant_force_offset():
         errors[lam] = np.abs(np.mean(r.pos_E[-100:, :2] - pos[:2], axis=0))
     assert np.all(errors[0.0] > 0.75 * offset), errors[0.0]
     assert np.all(errors[0.05] < 0.02 * offset), errors[0.05]
+
+
+def test_position_integral_lyapunov_on_the_design_model_with_a_constant_force():
+    """The position law on its design model, the double integrator, with a constant force.
+
+    Per axis ``p_dd = acc* + d`` (d = F/m, an unknown constant), the law in continuous time
+    with ``xi_dot = e`` (RK4, 1 ms, 20 s) from p - p_d = (0.8, -0.5, 0.3) m at rest. With
+    the shifted integral ``xi~ = xi + d/(lam a')`` and ``e_v~ = e_v + d/a'`` (docs/controllers.md),
+    ``V = (e^2 + e_v~^2 + lam xi~^2)/2`` obeys ``dV/dt = -a e^2 - a' e_v~^2`` exactly: V never
+    increases between steps (1e-9 of V(0) for rounding), its derivative by jvp equals the
+    formula at t = 0, 1, 2, 3, 4 s (rtol 1e-9), and the error ends below 1e-4 m although d
+    is never measured. Tuned Table 3.3-like gains with lam = 1.
+    """
+    a = jnp.array([1.53, 1.53, 1.37])  # a9, a11, a7 of integral-backstepping-tuned
+    a2 = jnp.array([0.62, 0.62, 1.37])  # a10, a12, a8
+    lam = jnp.array([1.0, 1.0, 1.0])
+    d = jnp.array([0.4, -0.25, 0.6])  # [m/s^2]
+    ref = Hover(pos_E=jnp.zeros(3)).at(0.0)
+
+    def f(y):
+        pos, vel, xi = y
+        acc = position_acceleration_integral(pos, vel, ref, xi, a, a2, lam) + d
+        return (vel, acc, ref.pos_E - pos)
+
+    def V(y):
+        pos, vel, xi = y
+        e = ref.pos_E - pos
+        xs = xi + d / (lam * a2)
+        ev = ref.vel_E + lam * xs + a * e - vel  # = e_v + d / a'
+        return 0.5 * jnp.sum(e**2 + ev**2 + lam * xs**2)
+
+    def vdot_formula(y):
+        pos, vel, xi = y
+        e = ref.pos_E - pos
+        ev = ref.vel_E + lam * (xi + d / (lam * a2)) + a * e - vel
+        return -jnp.sum(a * e**2 + a2 * ev**2)
+
+    h = 1e-3
+
+    @jax.jit
+    def rk4(y):
+        k1 = f(y)
+        k2 = f(jax.tree_util.tree_map(lambda u, k: u + 0.5 * h * k, y, k1))
+        k3 = f(jax.tree_util.tree_map(lambda u, k: u + 0.5 * h * k, y, k2))
+        k4 = f(jax.tree_util.tree_map(lambda u, k: u + h * k, y, k3))
+        return jax.tree_util.tree_map(
+            lambda u, a1, b, c, e: u + h / 6 * (a1 + 2 * b + 2 * c + e), y, k1, k2, k3, k4
+        )
+
+    def step(y, _):
+        y1 = rk4(y)
+        return y1, V(y1)
+
+    y0 = (jnp.array([0.8, -0.5, 0.3]), jnp.zeros(3), jnp.zeros(3))
+    yT, vs = jax.lax.scan(step, y0, None, length=20000)
+    vs = np.concatenate([[float(V(y0))], np.asarray(vs)])
+    assert np.all(np.diff(vs) <= 1e-9 * vs[0])
+    y = y0
+    for _ in range(5):  # the derivative along the flow at t = 0, 1, 2, 3, 4 s
+        _, vd = jax.jvp(V, (y,), (f(y),))
+        np.testing.assert_allclose(float(vd), float(vdot_formula(y)), rtol=1e-9, atol=1e-14)
+        y, _ = jax.lax.scan(step, y, None, length=1000)
+    assert float(jnp.max(jnp.abs(yT[0]))) < 1e-4

@@ -190,12 +190,13 @@ def test_euler_of_quaternions_matches_scipy():
     assert ours.dtype == np.float64
 
 
-def test_integral_backstepping_yaw_limit_cycle_is_unstable(flyart):
-    """The issue's case.
+def test_integral_backstepping_yaw_step_settles_with_conditional_integration(flyart):
+    """Table 3.5 on a 30 deg yaw step.
 
-    Table 3.5 on a 30 deg yaw step (flagged ok before). With the anti-windup sized from the yaw
-    authority it no longer spins, but it still cycles about the set-point by about +-20 deg:
-    unstable (no decay), metrics up to the event.
+    Once flagged ok while it spun, then (anti-windup sized from the yaw authority) a limit
+    cycle of about +-20 deg, ``unstable``. With conditional integration (the yaw integrator
+    held while the yaw moment is beyond the 0.14 N m authority, the integrand bounded to
+    0.1 rad) it settles: status ok, 2 % settling within the 4 s (3.46 s measured).
     """
     from quadctl.sim.api import simulate
     from quadctl.sim.config import SimConfig
@@ -207,11 +208,12 @@ def test_integral_backstepping_yaw_limit_cycle_is_unstable(flyart):
         "integral-backstepping",
         sc.reference,
         vehicle=flyart,
+        gains="thesis",
         config=SimConfig(duration=4.0, log_dt=0.005, attitude_only=True),
     )
     m = scenario_metrics(r, sc)
-    assert m["status"] == "unstable" and "sustained oscillation" in m["status_reason"]
-    assert m["t_event_s"] is not None and m["metrics_until_s"] < m["t_event_s"]
+    assert m["status"] == "ok", m["status_reason"]
+    assert m["axes"]["yaw"]["settling_time_s"] < 4.0
 
 
 def test_spinning_vehicle_logs_unwrapped_yaw_and_is_lost_control(flyart):
@@ -234,6 +236,7 @@ def test_spinning_vehicle_logs_unwrapped_yaw_and_is_lost_control(flyart):
     r = simulate(
         "backstepping",
         AttitudeStep(amplitude=np.zeros(3)),
+        gains="thesis",
         vehicle=flyart,
         disturbance=dist,
         config=SimConfig(duration=3.0, log_dt=0.005, attitude_only=True),

@@ -27,7 +27,8 @@ deg`` (``cos(theta) >= 8.7e-3``), so no NaN appears in either branch of the sele
 (which would otherwise poison gradients).
 
 Position loop and integrators: as :mod:`quadctl.controllers.integral_backstepping`
-(clamped explicit-Euler integrators in :class:`IntegratorState`; reset with ``init``).
+(explicit-Euler integrators in :class:`IntegratorState`, limits derived from the authority,
+conditional integration; reset with ``init``).
 
 References
 ----------

@@ -103,41 +103,6 @@ def zero_integrators() -> IntegratorState:
     return IntegratorState(xi_att=jnp.zeros(3), xi_pos=jnp.zeros(3))
 
 
-def integral_limit(xi_max: Array, authority: Array, gain: Array) -> Array:
-    """Per-axis anti-windup clamp [unit of xi]: ``min(xi_max, authority / gain)``.
-
-    ``gain`` is what one unit of integral adds to the command on that axis (a moment
-    [N m] per rad s, or an acceleration [m/s^2] per m s), ``authority`` the largest
-    command the actuators can give on it (:func:`acceleration_authority`,
-    :func:`quadctl.actuators.mixer.moment_authority`): the integral alone can then ask
-    for at most what the vehicle can do, never more. Axes without integral action
-    (``gain = 0``) keep ``xi_max``.
-    """
-    active = gain > 0.0
-    return jnp.where(active, jnp.minimum(xi_max, authority / jnp.where(active, gain, 1.0)), xi_max)
-
-
-def acceleration_authority(vehicle: Any, tilt_max: Array) -> Array:
-    """Largest |acceleration| [m/s^2] the position loop can command per axis (x, y, z), (3,).
-
-    Horizontal: ``g tan(tilt_max)`` (the tilt limit of the set-points, thrust holding the
-    weight); vertical: ``min(g, T_max/m - g)`` (up to full thrust, down to free fall).
-    """
-    t_max = 4.0 * vehicle.K_T * vehicle.max_rotor_speed**2
-    horizontal = GRAVITY * jnp.tan(tilt_max)
-    vertical = jnp.minimum(GRAVITY, t_max / vehicle.mass - GRAVITY)
-    return jnp.stack([horizontal, horizontal, jnp.maximum(vertical, 0.0)])
-
-
-def integrate_clamped(xi: Array, e: Array, dt: float, limit: Array) -> Array:
-    """One explicit-Euler integrator step ``xi + e dt``, clamped to ``[-limit, limit]``.
-
-    Clamping is the anti-windup: the integral's authority is bounded by ``K_I * limit``
-    whatever happens to the error (long saturation, a stuck vehicle on the ground).
-    """
-    return jnp.clip(xi + e * dt, -limit, limit)
-
-
 def integral_backstepping_acceleration(
     e: Array, e2: Array, xi: Array, acc_d: Array, a_first: Array, a_second: Array, lam: Array
 ) -> Array:

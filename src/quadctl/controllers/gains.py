@@ -84,8 +84,9 @@ class IntegralBacksteppingGains:
     Attitude (Table 3.5): a1, a2, lam_phi roll; a3, a4, lam_theta pitch; a5, a6, lam_psi yaw.
     Position: a7..a12 as backstepping (Table 3.3), with optional integral action
     lam_x, lam_y, lam_z (0 disables it; the thesis has none).
-    ``xi_max`` bounds each attitude integrator [rad s], ``xi_pos_max`` each position one [m s]
-    (clamping anti-windup).
+    The integrators' limits are derived from the vehicle's authority
+    (:mod:`quadctl.controllers.integrators`); ``xi_max`` [rad s] and ``xi_pos_max`` [m s]
+    are optional caps on top (0: none).
     """
 
     a1: Any = _f(7.3033)  # Table 3.5
@@ -106,11 +107,12 @@ class IntegralBacksteppingGains:
     lam_x: Any = _f(0.0, may_be_zero=True)
     lam_y: Any = _f(0.0, may_be_zero=True)
     lam_z: Any = _f(0.0, may_be_zero=True)
-    xi_max: Any = _f(0.5)
-    """Upper bound of each attitude integrator [rad s]; the clamp is also sized from the
-    vehicle's moment authority per axis (:mod:`quadctl.controllers.integral_backstepping`)."""
-    xi_pos_max: Any = _f(2.0)
-    """Upper bound of each position integrator [m s] (also sized from the acceleration limit)."""
+    xi_max: Any = _f(0.0, may_be_zero=True)
+    """Optional cap of each attitude integrator [rad s] on top of the limit derived from the
+    moment authority (:mod:`quadctl.controllers.integrators`); 0: the derived limit alone."""
+    xi_pos_max: Any = _f(0.0, may_be_zero=True)
+    """Optional cap of each position integrator [m s] on top of the limit derived from the
+    acceleration authority; 0: the derived limit alone."""
     tilt_max: Any = _f(math.radians(60.0))
 
 
@@ -136,8 +138,8 @@ class CoupledIntegralBacksteppingGains:
     lam_x: Any = _f(0.0, may_be_zero=True)
     lam_y: Any = _f(0.0, may_be_zero=True)
     lam_z: Any = _f(0.0, may_be_zero=True)
-    xi_max: Any = _f(0.5)
-    xi_pos_max: Any = _f(2.0)
+    xi_max: Any = _f(0.0, may_be_zero=True)  # caps on the derived limits (0: none)
+    xi_pos_max: Any = _f(0.0, may_be_zero=True)
     tilt_max: Any = _f(math.radians(60.0))
     theta_max: Any = _f(math.radians(85.0))
     """|theta| beyond which the law reports the Euler singularity [rad]."""
@@ -145,7 +147,11 @@ class CoupledIntegralBacksteppingGains:
 
 @pytree_dataclass
 class GeometricGains:
-    """Geometric control on SO(3) (thesis 3.6): Tables 3.7 and 3.8, Psi_max = 20."""
+    """Geometric control on SO(3) (thesis 3.6): Tables 3.7 and 3.8, Psi_max = 20.
+
+    The attitude error defaults to the large-angle one (``attitude_error = 1``); the thesis's
+    own is ``attitude_error = 0``.
+    """
 
     kx: Any = _f(3.0)  # Table 3.7 [N/m]
     ky: Any = _f(3.0)
@@ -164,9 +170,19 @@ class GeometricGains:
     thrust_mode: Any = _f(0.0, may_be_zero=True)
     """Thrust law: 0 the thesis's f = c(Psi) ||A|| (3.73); 1 the projection f = -A . R e3
     of Lee et al. (2010). A float so that gain sets stay pytrees of numbers."""
-    attitude_error: Any = _f(0.0, may_be_zero=True)
-    """Attitude error: 0 the thesis's/Lee 2010 e_R (3.72); 1 the large-angle form of Lee
-    (2012), e_R / sqrt(1 + tr(R_c^T R)), which recovers from near-inverted upsets."""
+    attitude_error: Any = _f(1.0, may_be_zero=True)
+    """Attitude error: 1 (the default) the large-angle form of Lee (2012),
+    e_R / sqrt(1 + tr(R_c^T R)), which recovers from near-inverted upsets (Lee 2010's
+    178 deg example from 20 m); 0 the thesis's/Lee 2010 e_R (3.72), whose restoring moment
+    vanishes near 180 deg and which, with Table 3.8 behind the motor lag, leaves the yaw
+    loop unstable on flyart. Near zero the large-angle e_R is half the thesis's: the same
+    loop needs twice the K_R."""
+    feedforward: Any = _f(0.0, may_be_zero=True)
+    """Acceleration behind ``Omega_c``, ``dOmega_c/dt``: 0 the drag-free model prediction
+    ``g e3 - (f/m) R e3`` (the thesis's D_f); 1 the acceleration the law commands, the
+    reference's (disturbance-consistent: under a constant force the vehicle rests while the
+    model predicts an acceleration, which turns the commanded frame and softens the law to
+    1.2-1.4 F/k_x; with 1 the steady offset is F/k_x, 0 with integral action)."""
     damping_compensation: Any = _f(0.0, may_be_zero=True)
     """Rotor-damping compensation: 0 the law as printed in (3.79), whose model (3.65) has no
     damping; 1 adds ``- D_stab Omega`` to the moment (cancels the rotor damping (2.40), as
@@ -179,7 +195,8 @@ class GeometricPIDGains(GeometricGains):
     """Geometric PID on SE(3) (Goodarzi, Lee & Leok 2013).
 
     The geometric gains (Tables 3.7, 3.8) plus integral terms ``e_i = int (e_v + c1 e_x) dt``
-    (position) and ``e_I = int (e_Omega + c2 e_R) dt`` (attitude), each clamped (anti-windup).
+    (position) and ``e_I = int (e_Omega + c2 e_R) dt`` (attitude), each limited from the
+    vehicle's authority with conditional integration (anti-windup).
 
     Defaults (an assumption, not from the thesis): per axis the position loop becomes
     ``m s^3 + k_v s^2 + (k_x + k_i) s + k_i c1``, Routh-stable with margin for k_i c1 = 3
@@ -196,14 +213,12 @@ class GeometricPIDGains(GeometricGains):
     c1: Any = _f(1.5)  # [1/s] e_i = int (e_v + c1 e_x)
     ki_R: Any = _f(0.05, may_be_zero=True)  # [N m/(rad s)] attitude integral gain k_I
     c2: Any = _f(2.0)  # [1/s] e_I = int (e_Omega + c2 e_R)
-    ei_max: Any = _f(2.0)
-    """Clamp of each position integrator [m] (anti-windup)."""
-    eI_max: Any = _f(1.0)
-    """Clamp of each attitude integrator [rad] (anti-windup)."""
-    attitude_error: Any = _f(1.0, may_be_zero=True)
-    """The large-angle attitude error of Lee (2012) by default: with the thesis's e_R
-    (0) the Table 3.8 yaw loop is unstable behind the motor lag on flyart
-    (docs/controllers.md)."""
+    ei_max: Any = _f(0.0, may_be_zero=True)
+    """Optional cap of each position integrator [m] on top of the limit derived from the
+    force authority (:mod:`quadctl.controllers.integrators`); 0: the derived limit alone."""
+    eI_max: Any = _f(0.0, may_be_zero=True)
+    """Optional cap of each attitude integrator [rad] on top of the limit derived from the
+    moment authority; 0: the derived limit alone."""
 
 
 @pytree_dataclass
@@ -238,11 +253,12 @@ class PIDGains:
     kp_z: Any = _f(4.0)
     kd_z: Any = _f(4.0)
     ki_z: Any = _f(1.0, may_be_zero=True)
-    xi_max: Any = _f(0.5)
-    """Upper bound of each attitude integrator [rad s]; the clamp is also sized from the
-    vehicle's moment authority per axis (anti-windup, :mod:`quadctl.controllers.pid`)."""
-    xi_pos_max: Any = _f(2.0)
-    """Upper bound of each position integrator [m s] (also sized from the acceleration limit)."""
+    xi_max: Any = _f(0.0, may_be_zero=True)
+    """Optional cap of each attitude integrator [rad s] on top of the limit derived from the
+    moment authority (:mod:`quadctl.controllers.integrators`); 0: the derived limit alone."""
+    xi_pos_max: Any = _f(0.0, may_be_zero=True)
+    """Optional cap of each position integrator [m s] on top of the limit derived from the
+    acceleration authority; 0: the derived limit alone."""
     tilt_max: Any = _f(math.radians(35.0))
     """Largest roll/pitch set-point [rad]; the small-angle mapping is meant for small tilt."""
 

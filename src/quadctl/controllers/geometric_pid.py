@@ -8,12 +8,18 @@ Integral terms (with ``e_x, e_v, e_R, e_Omega`` as in the geometric law)::
     e_i = int (e_v + c1 e_x) dt,   A = A_geometric - k_i e_i                   [Goodarzi 2013] (19)
     e_I = int (e_Omega + c2 e_R) dt,  M = M_geometric - k_I e_I                 [Goodarzi 2013] (12)
 
-each integrator clamped to ``[-ei_max, ei_max]`` / ``[-eI_max, eI_max]`` per axis
-(anti-windup by clamping; the paper bounds ``e_i`` with a saturation function). The extra
-force enters the commanded attitude with its exact derivatives: ``d(-k_i e_i)/dt =
--k_i (e_v + c1 e_x)`` and ``d^2/dt^2 = -k_i (a - x_dd_d + c1 e_v)`` with the model's
-acceleration prediction ``a`` (zero while clamped). The integrators advance by explicit
-Euler at the controller period, after the output is computed from their current value.
+each integrator limited per axis from the vehicle's authority
+(:mod:`quadctl.controllers.integrators`; the paper bounds ``e_i`` with a saturation
+function): ``k_i |e_i|`` within 1.25 times the force the vehicle can add beyond hover
+(:func:`~quadctl.controllers.integrators.force_authority`, ``tilt_max`` 60 deg) and
+``k_I |e_I|`` within 1.25 times the moment authority, ``ei_max`` / ``eI_max`` optional caps
+on top (0: none); each is held while its axis's command (the force ``A + m g e3``
+beyond hover, the moment) is beyond the authority and the step would push it further
+(conditional integration). The extra force enters the commanded attitude with its exact
+derivatives: ``d(-k_i e_i)/dt = -k_i (e_v + c1 e_x)`` and ``d^2/dt^2 = -k_i (a - x_dd_d +
+c1 e_v)`` with the model's acceleration prediction ``a`` (zero while held). The
+integrators advance by explicit Euler at the controller period, after the output is
+computed from their current value.
 
 Lyapunov property (attitude, constant disturbance moment Delta, constant R_c, equal gains
 per axis, the design model ``J dOmega/dt + Omega x J Omega = M + Delta`` of (3.65); with the
@@ -38,11 +44,13 @@ References
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import jax.numpy as jnp
 from jax import Array
 
+from quadctl.actuators.mixer import moment_authority
 from quadctl.controllers.base import Controller
 from quadctl.controllers.gains import GeometricPIDGains
 from quadctl.controllers.geometric import (
@@ -52,11 +60,23 @@ from quadctl.controllers.geometric import (
     attitude_set_point_command,
     position_command,
 )
+from quadctl.controllers.integrators import (
+    ATTITUDE_BAND,
+    POSITION_BAND,
+    force_authority,
+    integral_limit,
+    integrate_conditional,
+    integrator_moving,
+)
 from quadctl.controllers.linearisation import geometric_tunable
 from quadctl.core.conventions import GRAVITY
 from quadctl.core.lie import R_to_euler_zyx, quat_wxyz_to_R
 from quadctl.core.signals import ControlOutput, Measurement, Reference
 from quadctl.core.status import Status
+
+POSITION_TILT_MAX = math.radians(60.0)
+"""Tilt [rad] at which the force authority of the position integral is taken (the
+geometric law has no tilt limit of its own; 60 deg as the Euler laws' preset)."""
 
 
 def init(gains: GeometricPIDGains, vehicle: Any) -> tuple[Array, Array]:
@@ -119,20 +139,40 @@ def update(
         cmd = attitude_set_point_command(ref, vehicle)
         e_i_new = e_i
     else:
-        live = jnp.abs(e_i) < gains.ei_max  # clamped axes: the term is constant
         rate = e_v + gains.c1 * e_x  # d e_i / dt
-        # the model's acceleration at hover thrust, as the geometric law predicts it (D_f)
-        acc = GRAVITY * _e3() - (vehicle.weight / vehicle.mass) * (R @ _e3())
         force = -k_i * e_i  # [Goodarzi 2013] (19)
+        # anti-windup (quadctl.controllers.integrators): the force beyond hover it asks for
+        f_auth = force_authority(vehicle, POSITION_TILT_MAX)
+        k_x = jnp.stack([gains.kx, gains.ky, gains.kz])
+        k_v = jnp.stack([gains.kvx, gains.kvy, gains.kvz])
+        beyond = -k_x * e_x - k_v * e_v + vehicle.mass * ref.acc_E + force  # A + m g e3
+        ei_limit = integral_limit(gains.ei_max, f_auth, k_i)
+        live = integrator_moving(e_i, rate, ei_limit, beyond, f_auth, push=-1.0)
+        # the model's acceleration at hover thrust, as the geometric law predicts it (D_f)
+        model_acc = GRAVITY * _e3() - (vehicle.weight / vehicle.mass) * (R @ _e3())
+        acc = jnp.where(gains.feedforward > 0.5, ref.acc_E, model_acc)  # as the law's own
         force_dot = jnp.where(live, -k_i * rate, 0.0)
         force_ddot = jnp.where(live, -k_i * (acc - ref.acc_E + gains.c1 * e_v), 0.0)
         cmd = position_command(
             meas, ref, gains, vehicle, extra_force=(force, force_dot, force_ddot)
         )
-        e_i_new = jnp.clip(e_i + dt * rate, -gains.ei_max, gains.ei_max)
+        e_i_new = integrate_conditional(
+            e_i, rate, dt, ei_limit, beyond, f_auth, push=-1.0, band=gains.c1 * POSITION_BAND
+        )
     moments = attitude_moments(R, meas.omega_B, cmd, gains, vehicle) + integral_moment(e_I, gains)
     e_R, e_w = attitude_errors(R, meas.omega_B, cmd, gains)
-    e_I_new = jnp.clip(e_I + dt * (e_w + gains.c2 * e_R), -gains.eI_max, gains.eI_max)  # (12)
+    m_auth = moment_authority(vehicle)
+    eI_limit = integral_limit(gains.eI_max, m_auth, gains.ki_R * jnp.ones(3))
+    e_I_new = integrate_conditional(
+        e_I,
+        e_w + gains.c2 * e_R,
+        dt,
+        eI_limit,
+        moments,
+        m_auth,
+        push=-1.0,
+        band=gains.c2 * ATTITUDE_BAND,
+    )  # [Goodarzi 2013] (12)
     wrench = jnp.concatenate([jnp.atleast_1d(cmd.thrust), moments])
     return ControlOutput(
         state=(e_i_new, e_I_new),

@@ -37,15 +37,16 @@ expanded PID is ``lam a'``: with Table 3.3's ``a8 = 0.010`` the z integral is we
 Integrators and anti-windup. The integrators are the controller state
 (:class:`~quadctl.controllers.euler_common.IntegratorState`), advanced once per controller
 period ``dt`` by explicit Euler with the error of the current update (the law uses the
-integral accumulated up to the previous update). Each is clamped per axis, the clamp
-sized from the vehicle's actuator authority: the integral moment ``K_I xi = I lam a_even
-xi`` may reach at most the axis's moment authority at hover thrust
-(:func:`quadctl.actuators.mixer.moment_authority`; 1.73 N m roll/pitch, 0.143 N m yaw on
-``flyart``), and the position integral's acceleration ``lam a' xi`` at most the loop's
-acceleration authority (``g tan(tilt_max)`` horizontally, ``min(g, T_max/m - g)``
-vertically); ``xi_max`` [rad s] and ``xi_pos_max`` [m s] are upper bounds on top. With
-Table 3.5 the yaw clamp is 0.050 rad s instead of 0.5 (which allowed 1.43 N m of integral
-moment against 0.143 N m of authority, and 10 rad/s of rate demand). ``init(gains, vehicle)``
+integral accumulated up to the previous update). Each is limited per axis from the
+vehicle's actuator authority (:mod:`quadctl.controllers.integrators`): the integral moment
+``K_I xi = I lam a_even xi`` may reach 1.25 times the axis's moment authority at hover
+thrust (:func:`quadctl.actuators.mixer.moment_authority`; 1.73 N m roll/pitch, 0.143 N m
+yaw on ``flyart``), and the position integral's acceleration ``lam a' xi`` 1.25 times the
+loop's acceleration authority (``g tan(tilt_max)`` horizontally, ``min(g, T_max/m - g)``
+vertically); ``xi_max`` [rad s] and ``xi_pos_max`` [m s] are optional caps on top (0, the
+default: none). An integrator is held while its axis's command (the moment, ``acc*``) is
+beyond the authority and the step would push it further (conditional integration), so
+the large limits do not wind up on steps and upsets. ``init(gains, vehicle)``
 returns zero integrators; a user resets the controller by replacing its state with a fresh
 ``CONTROLLER.init(gains, vehicle)``. In attitude-only mode the position integrators stay at zero.
 
@@ -77,20 +78,24 @@ from quadctl.controllers.base import Controller
 from quadctl.controllers.euler_common import (
     EULER_SINGULAR_LIMIT,
     IntegratorState,
-    acceleration_authority,
     angle_error,
     euler_with_singularity,
     gyroscopic_terms,
     inner_setpoint,
     integral_backstepping_acceleration,
-    integral_limit,
-    integrate_clamped,
     position_acceleration_integral,
     singular_fallback,
     thrust_and_tilt,
     zero_integrators,
 )
 from quadctl.controllers.gains import IntegralBacksteppingGains
+from quadctl.controllers.integrators import (
+    ATTITUDE_BAND,
+    POSITION_BAND,
+    acceleration_authority,
+    integral_limit,
+    integrate_conditional,
+)
 from quadctl.controllers.linearisation import linearise_integral_backstepping, lyapunov_tunable
 from quadctl.core.conventions import GRAVITY
 from quadctl.core.signals import ControlOutput, Measurement, Reference
@@ -219,20 +224,35 @@ def cascade_update(
         )
         thrust, tilt_d = thrust_and_tilt(acc_star, euler, vehicle.mass, gains.tilt_max)
         euler_d, rate_d, acc_d = inner_setpoint(tilt_d, ref, gains.tilt_max)
-        # anti-windup: the integral's acceleration lam a' xi within the loop's authority
-        pos_limit = integral_limit(
-            gains.xi_pos_max, acceleration_authority(vehicle, gains.tilt_max), p_lam * p_second
+        # anti-windup (quadctl.controllers.integrators): the integral's acceleration
+        # lam a' xi within 1.25x the loop's authority, held while acc* is beyond it
+        acc_auth = acceleration_authority(vehicle, gains.tilt_max)
+        pos_limit = integral_limit(gains.xi_pos_max, acc_auth, p_lam * p_second)
+        xi_pos = integrate_conditional(
+            state.xi_pos,
+            ref.pos_E - meas.pos_E,
+            dt,
+            pos_limit,
+            acc_star,
+            acc_auth,
+            band=POSITION_BAND,
         )
-        xi_pos = integrate_clamped(state.xi_pos, ref.pos_E - meas.pos_E, dt, pos_limit)
     moments = moments_fn(
         euler, meas.omega_B, euler_d, rate_d, acc_d, state.xi_att, a_odd, a_even, lam, vehicle
     )
     # anti-windup: the integral's moment I lam a_even xi (the K_I of the expanded PID)
-    # within each axis's moment authority
-    att_limit = integral_limit(
-        gains.xi_max, moment_authority(vehicle), vehicle.inertia * lam * a_even
+    # within 1.25x each axis's moment authority, held while the moment is beyond it
+    m_auth = moment_authority(vehicle)
+    att_limit = integral_limit(gains.xi_max, m_auth, vehicle.inertia * lam * a_even)
+    xi_att = integrate_conditional(
+        state.xi_att,
+        angle_error(euler_d, euler),
+        dt,
+        att_limit,
+        moments,
+        m_auth,
+        band=ATTITUDE_BAND,
     )
-    xi_att = integrate_clamped(state.xi_att, angle_error(euler_d, euler), dt, att_limit)
     wrench = jnp.concatenate([jnp.atleast_1d(jnp.asarray(thrust, float)), moments])
     wrench, status = singular_fallback(singular, wrench, vehicle)
     return ControlOutput(
@@ -245,7 +265,7 @@ def cascade_update(
 
 CONTROLLER = Controller(
     name="integral-backstepping",
-    description="Integral backstepping attitude + position law (thesis 3.4), clamped integrators",
+    description="Integral backstepping attitude + position law (thesis 3.4), anti-windup",
     gains_type=IntegralBacksteppingGains,
     gains_source="Table 3.5 (attitude), Table 3.3 (position)",
     init=init,

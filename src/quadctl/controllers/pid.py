@@ -38,11 +38,13 @@ How the gains were chosen (preset :class:`~quadctl.controllers.gains.PIDGains`):
 
 The crossovers, margins and step figures measured on ``flyart``: docs/controllers.md.
 
-Integrators: explicit Euler at the controller period, clamped per axis (anti-windup) so
-that the integral alone asks for at most the axis's authority: ``I ki xi`` within the
+Integrators: explicit Euler at the controller period, limited per axis from the vehicle's
+authority (:mod:`quadctl.controllers.integrators`): ``I ki xi`` within 1.25 times the
 moment authority at hover thrust (:func:`quadctl.actuators.mixer.moment_authority`) and
-``ki xi`` within the position loop's acceleration authority, ``xi_max`` / ``xi_pos_max``
-as upper bounds on top; reset by a fresh ``init``. Like every Euler-angle law it
+``ki xi`` within 1.25 times the position loop's acceleration authority, ``xi_max`` /
+``xi_pos_max`` optional caps on top (0: none); held while the axis's command is beyond its
+authority and the step would push it further (conditional integration); reset by a fresh
+``init``. Like every Euler-angle law it
 reports ``Status.SINGULAR`` beyond ``|theta| > 89 deg`` with a safe finite wrench.
 """
 
@@ -59,15 +61,19 @@ from quadctl.controllers.base import AxisPID, Controller, ControllerError
 from quadctl.controllers.euler_common import (
     EULER_SINGULAR_LIMIT,
     IntegratorState,
-    acceleration_authority,
     angle_error,
     euler_with_singularity,
-    integral_limit,
-    integrate_clamped,
     singular_fallback,
     zero_integrators,
 )
 from quadctl.controllers.gains import PIDGains
+from quadctl.controllers.integrators import (
+    ATTITUDE_BAND,
+    POSITION_BAND,
+    acceleration_authority,
+    integral_limit,
+    integrate_conditional,
+)
 from quadctl.controllers.linearisation import pid_tunable
 from quadctl.core.conventions import GRAVITY
 from quadctl.core.signals import ControlOutput, Measurement, Reference
@@ -105,6 +111,13 @@ def attitude_moments(
     return vehicle.inertia * (ki * xi + kp * e + kd * (rate_d - omega_B) + acc_d)
 
 
+def position_acceleration(
+    pos_E: Array, vel_E: Array, ref: Reference, xi_pos: Array, kp: Array, kd: Array, ki: Array
+) -> Array:
+    """Desired acceleration [m/s^2], NED (3,): ``acc_d + ki xi + kp e + kd de/dt``."""
+    return ref.acc_E + ki * xi_pos + kp * (ref.pos_E - pos_E) + kd * (ref.vel_E - vel_E)
+
+
 def position_command(
     pos_E: Array,
     vel_E: Array,
@@ -118,7 +131,7 @@ def position_command(
     tilt_max: Array,
 ) -> tuple[Array, Array]:
     """Thrust T [N] and (phi_d, theta_d) [rad] of the linear position PID (small angles)."""
-    a = ref.acc_E + ki * xi_pos + kp * (ref.pos_E - pos_E) + kd * (ref.vel_E - vel_E)
+    a = position_acceleration(pos_E, vel_E, ref, xi_pos, kp, kd, ki)
     thrust = jnp.maximum(mass * (GRAVITY - a[2]), 0.0)
     c, s = jnp.cos(psi), jnp.sin(psi)
     theta_d = -(c * a[0] + s * a[1]) / GRAVITY
@@ -208,15 +221,28 @@ def update(
         tilt_rate, tilt_acc = tilt_feedforward(ref, euler[2], tilt_d, gains.tilt_max)
         rate_d = jnp.stack([tilt_rate[0], tilt_rate[1], ref.yaw_rate])
         acc_d = jnp.stack([tilt_acc[0], tilt_acc[1], ref.yaw_acc])
-        pos_limit = integral_limit(
-            gains.xi_pos_max, acceleration_authority(vehicle, gains.tilt_max), ki_p
+        # anti-windup (quadctl.controllers.integrators): ki xi within 1.25x the
+        # acceleration authority, held while the command is beyond it and pushing outwards
+        acc_auth = acceleration_authority(vehicle, gains.tilt_max)
+        pos_limit = integral_limit(gains.xi_pos_max, acc_auth, ki_p)
+        acc = position_acceleration(meas.pos_E, meas.vel_E, ref, state.xi_pos, kp_p, kd_p, ki_p)
+        xi_pos = integrate_conditional(
+            state.xi_pos, ref.pos_E - meas.pos_E, dt, pos_limit, acc, acc_auth, band=POSITION_BAND
         )
-        xi_pos = integrate_clamped(state.xi_pos, ref.pos_E - meas.pos_E, dt, pos_limit)
     moments = attitude_moments(
         euler, meas.omega_B, euler_d, rate_d, state.xi_att, kp, kd, ki, vehicle, acc_d
     )
-    att_limit = integral_limit(gains.xi_max, moment_authority(vehicle), vehicle.inertia * ki)
-    xi_att = integrate_clamped(state.xi_att, angle_error(euler_d, euler), dt, att_limit)
+    m_auth = moment_authority(vehicle)
+    att_limit = integral_limit(gains.xi_max, m_auth, vehicle.inertia * ki)
+    xi_att = integrate_conditional(
+        state.xi_att,
+        angle_error(euler_d, euler),
+        dt,
+        att_limit,
+        moments,
+        m_auth,
+        band=ATTITUDE_BAND,
+    )
     wrench = jnp.concatenate([jnp.atleast_1d(jnp.asarray(thrust, float)), moments])
     wrench, status = singular_fallback(singular, wrench, vehicle)
     return ControlOutput(
