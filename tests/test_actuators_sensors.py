@@ -73,6 +73,7 @@ def test_sensor_delay_is_exact():
     r = simulate(
         "backstepping",
         AttitudeStep(amplitude=np.array([0.0, 0.5, 0.0]), step_time=np.float64(0.1)),
+        gains="thesis",
         config=cfg,
     )
     d = 10  # 0.01 s at 1 kHz
@@ -88,15 +89,17 @@ def test_delay_must_be_whole_samples():
 
 
 def test_attitude_priority_keeps_moments_and_gives_up_thrust(flyart):
-    # Thrust far above the rotors' limit with a roll demand: "thrust" priority delivers no
-    # roll moment at all; "attitude" priority delivers the roll moment exactly and the most
-    # thrust that leaves room for it.
+    # Thrust far above the rotors' limit with a roll demand: "attitude" priority delivers the
+    # roll moment exactly and the most thrust that leaves room for it; "thrust" priority,
+    # which keeps thrust only up to hover when the moments do not fit above it
+    # (thrust_first_collective), now delivers the same.
     w = jnp.array([100.0, 0.3, 0.0, 0.0])
     s_thr, _ = mix(w, flyart, "thrust")
     s_att, sat = mix(w, flyart, "attitude")
     got_thr = np.asarray(flyart.mixer @ s_thr**2)
     got_att = np.asarray(flyart.mixer @ s_att**2)
-    assert abs(got_thr[1]) < 1e-9
+    assert got_thr[1] == pytest.approx(0.3, rel=1e-9)
+    np.testing.assert_allclose(got_thr, got_att, rtol=1e-9)
     assert bool(sat) and got_att[1] == pytest.approx(0.3, rel=1e-9)
     assert np.max(np.asarray(s_att)) == pytest.approx(float(flyart.max_rotor_speed), rel=1e-12)
     # inside the limits both priorities invert exactly

@@ -6,9 +6,13 @@ both:
 - ``"attitude"`` (default, as flight stacks do): roll and pitch first, then thrust, then
   yaw (described below);
 - ``"thrust"``: thrust first, then roll and pitch moments, then yaw. The thrust
-  is clipped to what four rotors can give; the (L, M) part is scaled by the largest factor
-  s1 in [0, 1] that keeps every rotor inside ``[0, Omega_max^2]``; the yaw part is then
-  scaled by the largest s2 in [0, 1] that still fits.
+  is clipped to what four rotors can give, and, when the (L, M) part does not fit on top of
+  it, lowered towards the largest thrust at which it fits, though never below hover
+  (:func:`thrust_first_collective`: thrust above the weight is not kept at the moments'
+  expense, so an upset cannot pin every rotor at full speed); the (L, M) part is then
+  scaled by the largest factor s1 in [0, 1] that keeps every rotor inside
+  ``[0, Omega_max^2]``; the yaw part is then scaled by the largest s2 in [0, 1] that still
+  fits.
 - ``"attitude"`` in detail: roll and pitch first, then thrust, then yaw ("air mode" in
   PX4's terms). The (L, M) part is scaled only if its spread across the rotors exceeds the
   range; the collective thrust is then moved, as little as possible, into the interval
@@ -67,6 +71,25 @@ def _room(base: Array, delta: Array, hi: Array) -> Array:
     return jnp.maximum(jnp.min(room), 0.0)
 
 
+def thrust_first_collective(thrust: Array, w_lm: Array, vehicle: Any) -> Array:  # noqa: ANN401
+    """Thrust [N] the thrust-first mixer keeps when the roll/pitch moments do not fit.
+
+    Thrust first, but not beyond hover at the moments' expense: the thrust is lowered to
+    the largest ``T_fit = 4 K_T (Omega_max^2 - max_i w_lm,i)`` at which the whole (L, M)
+    part ``w_lm`` [rad^2/s^2] fits under the rotors' maximum, though never below the hover
+    thrust ``m g`` (nor below the thrust asked for): ``min(T, max(T_fit, min(m g, T)))``.
+    When the moments fit, ``T`` is returned unchanged. Without this bound a law that asks for
+    full thrust while its moments saturate (an upset: the Euler laws' ``1/(cos phi cos
+    theta)``, the geometric ``||A||``) pins every rotor at its maximum with no moment left,
+    and the vehicle never turns over (it climbs hundreds of metres, or drives into the
+    ground inverted).
+    """
+    k4 = 4.0 * vehicle.K_T
+    t_fit = k4 * (vehicle.max_rotor_speed**2 - jnp.max(w_lm))
+    t_hover = vehicle.mass * GRAVITY
+    return jnp.minimum(thrust, jnp.maximum(t_fit, jnp.minimum(t_hover, thrust)))
+
+
 def mix(wrench: Array, vehicle: Any, priority: str = DEFAULT_PRIORITY) -> tuple[Array, Array]:
     """Rotor speed commands for a wrench, under saturation.
 
@@ -91,7 +114,7 @@ def mix(wrench: Array, vehicle: Any, priority: str = DEFAULT_PRIORITY) -> tuple[
     t_max = 4.0 * vehicle.K_T * hi
     w_lm = inv[:, 1:3] @ wrench[1:3]
     if priority == "thrust":
-        thrust = jnp.clip(wrench[0], 0.0, t_max)
+        thrust = thrust_first_collective(jnp.clip(wrench[0], 0.0, t_max), w_lm, vehicle)
         w_t = inv[:, 0] * thrust
         s1 = _largest_feasible_scale(w_t, w_lm, hi)
         w1 = w_t + s1 * w_lm
