@@ -29,13 +29,23 @@ computed in closed form by :func:`rc_from_force_derivatives` (product rule on th
 products and normalisations of (3.74)-(3.78)), which replaces the hand-written (3.82)-(3.92)
 and their typos and equals two nested ``jax.jvp`` of ``R_c`` to 1e-12 (tested) at a
 fraction of the operations.
-``A_dot`` and ``A_ddot`` need the vehicle's acceleration and jerk; as the thesis's ``D_f``,
-they come from the model with the current measured attitude and the commanded thrust:
+``A_dot`` and ``A_ddot`` need the vehicle's acceleration and jerk; with ``feedforward = 0``
+(the preset), as the thesis's ``D_f``, they come from the model with the current measured
+attitude and the commanded thrust:
 
     a      = g e3 - (f/m) R e3                           (prediction, no motor lag)
     A_dot  = -K_x e_v - K_v (a - x_dd_d) + m x_ddd_d
     j      = -(f_dot R e3 + f R hat(Omega) e3)/m,   f_dot of f(A, psi_d, R) in closed form
     A_ddot = -K_x (a - x_dd_d) - K_v (j - x_ddd_d) + m x_dddd_d
+
+With ``feedforward = 1`` (disturbance-consistent; the tuned sets) they are the acceleration
+and jerk the law commands, the reference's: ``a = x_dd_d``, ``j = x_ddd_d``, so
+``A_dot = -K_x e_v + m x_ddd_d`` and ``A_ddot = m x_dddd_d``. Under a constant force F
+(wind, a mass error) the vehicle settles at rest, but the drag-free model then predicts
+``a = -F/m``: ``A_dot = K_v F/m`` turns the commanded frame, the attitude settles off it
+(``K_R e_R = K_Omega Omega_c``) and the steady offset grows to 1.2-1.4 ``F/k_x``. With
+the commanded acceleration, ``Omega_c = 0`` at rest and the offset is ``F/k_x`` (zero with
+the geometric PID's integral).
 
 Attitude-only mode: thrust is the weight and ``R_c = R(ref.euler)`` (ZYX), whose
 derivatives follow from ``ref.euler_rate`` and ``ref.euler_acc`` by the same nested jvp
@@ -405,13 +415,16 @@ def position_command(
     frame = _frame(A, ref.yaw)
     R_c = frame.R
     f = _thrust_of(A, R_c, R, gains, k_R)
-    acc = GRAVITY * _e3() - (f / m) * (R @ _e3())  # model prediction (thesis D_f)
+    commanded = gains.feedforward > 0.5  # the reference's acceleration and jerk
+    model_acc = GRAVITY * _e3() - (f / m) * (R @ _e3())  # model prediction (thesis D_f)
+    acc = jnp.where(commanded, ref.acc_E, model_acc)
     A_dot = -k_x * e_v - k_v * (acc - ref.acc_E) + m * ref.jerk_E + F_dot
     R_dot = R @ hat(meas.omega_B)
     frame_rate = _frame_rate(frame, A_dot, ref.yaw_rate)
     Rc_dot = frame_rate.R
     f_dot = _thrust_rate(A, A_dot, R, R_dot, R_c, Rc_dot, f, gains, k_R)
-    jerk = -(f_dot * (R @ _e3()) + f * (R_dot @ _e3())) / m
+    model_jerk = -(f_dot * (R @ _e3()) + f * (R_dot @ _e3())) / m
+    jerk = jnp.where(commanded, ref.jerk_E, model_jerk)
     A_ddot = -k_x * (acc - ref.acc_E) - k_v * (jerk - ref.jerk_E) + m * ref.snap_E + F_ddot
     Rc_ddot = _frame_acc(frame, frame_rate, A_dot, A_ddot, ref.yaw_rate, ref.yaw_acc)
     omega_c, omega_c_dot = frame_rates(R_c, Rc_dot, Rc_ddot)  # (3.80), corrected
