@@ -58,7 +58,7 @@ finite.
 Large upsets. With ``attitude_error = 0`` the restoring term ``K_R e_R`` is
 ``K_R sin(angle)``, only 17 % of its peak at 170 deg; with the Table 3.8 gains on
 ``flyart`` the vehicle then falls 10 m before it has turned over. ``attitude_error = 1``
-(Lee 2012) keeps the restoring moment near its peak at large angles and recovers from
+(Lee 2012, the default) keeps the restoring moment near its peak at large angles and recovers from
 150, 170 and 179 deg of roll at 10 m with the Table 3.7/3.8 gains; the Euler-angle laws
 cannot (their thrust (3.36) divides by ``cos(phi) cos(theta)``). ``thrust_mode = 1``
 commands zero thrust while the vehicle is inverted, and a thrust-first mixer then has no
