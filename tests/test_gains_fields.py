@@ -19,19 +19,23 @@ from quadctl.controllers.gains import (
 )
 
 ZERO_OK = {
-    IntegralBacksteppingGains: {"lam_x", "lam_y", "lam_z"},
-    PIDGains: {"ki_phi", "ki_theta", "ki_psi", "ki_x", "ki_y", "ki_z"},
+    IntegralBacksteppingGains: {"lam_x", "lam_y", "lam_z", "xi_max", "xi_pos_max"},
+    PIDGains: {"ki_phi", "ki_theta", "ki_psi", "ki_x", "ki_y", "ki_z", "xi_max", "xi_pos_max"},
     GeometricPIDGains: {
         "thrust_mode",
         "attitude_error",
+        "feedforward",
         "damping_compensation",
         "ki_x",
         "ki_y",
         "ki_z",
         "ki_R",
+        "ei_max",
+        "eI_max",
     },
 }
-"""The integral actions and the switches (0 = off), as the docstrings of the gain sets say."""
+"""The integral actions, the switches (0 = off) and the integrator caps (0 = none, the
+limit derived from the authority alone), as the docstrings of the gain sets say."""
 
 
 @pytest.mark.parametrize("gains_type", list(ZERO_OK))

@@ -199,17 +199,20 @@ def test_position_step_matches_the_simulation(flyart, name):
 
 
 def test_sampled_tune_stabilises_the_geometric_yaw(flyart):
-    """Table 3.8's yaw gains are unstable on the simulated loop (10 ms delay).
+    """Table 3.8's yaw gains with the thesis's e_R are unstable on the simulated loop (10 ms).
 
     The structured H-inf tune on the linearised loop finds stable gains with gamma <= ~1.
+    (``attitude_error = 0``: with the default large-angle e_R, half as stiff near hover, the
+    Table 3.8 yaw loop is stable.)
     """
     from quadctl.controllers import get_controller
     from quadctl.tuning.sampled_tune import tune_sampled_axis, weighted_norms
     from quadctl.tuning.weights import thesis_weights
 
     ctrl = get_controller("geometric")
+    table_3_8 = dataclasses.replace(ctrl.default_gains(), attitude_error=np.float64(0.0))
     weights = thesis_weights("backstepping", "attitude")
-    r = tune_sampled_axis(ctrl, flyart, ctrl.default_gains(), "yaw", ("kR3", "kw3"), weights,
+    r = tune_sampled_axis(ctrl, flyart, table_3_8, "yaw", ("kR3", "kw3"), weights,
                           n_starts=1, maxfev=40)  # fmt: skip
     assert not r.before.stable and r.after.stable
     assert r.after.margins.phase_margin > 20.0 and r.after.margins.gain_margin > 6.0
@@ -218,7 +221,4 @@ def test_sampled_tune_stabilises_the_geometric_yaw(flyart):
 
     grid = frequency_grid(1e-3, per_decade=40)
     # unstable: no norm
-    assert (
-        weighted_norms(ctrl, flyart, ctrl.default_gains(), SimConfig(), "yaw", weights, grid)
-        is None
-    )
+    assert weighted_norms(ctrl, flyart, table_3_8, SimConfig(), "yaw", weights, grid) is None
