@@ -178,7 +178,8 @@ def test_attitude_step_matches_the_simulation(flyart, name):
     cfg = SimConfig(duration=3.0, attitude_only=True, log_dt=1e-3)
     lin = linearise(name, flyart, config=cfg)
     ref = AttitudeStep(amplitude=np.array([step, 0.0, 0.0]), step_time=np.float64(0.0), pos_E=TRIM)
-    res = simulate(name, ref, vehicle=flyart, config=cfg, x0=hover_state(flyart, pos_E=TRIM))
+    res = simulate(name, ref, vehicle=flyart, config=cfg, x0=hover_state(flyart, pos_E=TRIM),
+                   gains="thesis")  # the preset, as linearise's default  # fmt: skip
     y = _linear_step(lin, "ref_phi", "phi", step, res.t.size)
     assert int(res.status) == 0
     assert np.max(np.abs(res.euler[:, 0] - y)) <= 0.01 * step
@@ -191,7 +192,7 @@ def test_position_step_matches_the_simulation(flyart, name):
     cfg = SimConfig(duration=3.0, log_dt=1e-3)
     lin = linearise(name, flyart, config=cfg)
     res = simulate(name, Hover(pos_E=TRIM + np.array([step, 0.0, 0.0])), vehicle=flyart, config=cfg,
-                   x0=hover_state(flyart, pos_E=TRIM))  # fmt: skip
+                   x0=hover_state(flyart, pos_E=TRIM), gains="thesis")  # fmt: skip
     y = _linear_step(lin, "ref_x", "x", step, res.t.size)
     assert int(res.status) == 0
     assert np.max(np.abs(res.pos_E[:, 0] - TRIM[0] - y)) <= 0.01 * step
@@ -199,17 +200,20 @@ def test_position_step_matches_the_simulation(flyart, name):
 
 @pytest.mark.slow
 def test_sampled_tune_stabilises_the_geometric_yaw(flyart):
-    """Table 3.8's yaw gains are unstable on the simulated loop (10 ms delay).
+    """Table 3.8's yaw gains with the thesis's e_R are unstable on the simulated loop (10 ms).
 
     The structured H-inf tune on the linearised loop finds stable gains with gamma <= ~1.
+    (``attitude_error = 0``: with the default large-angle e_R, half as stiff near hover, the
+    Table 3.8 yaw loop is stable.)
     """
     from quadctl.controllers import get_controller
     from quadctl.tuning.sampled_tune import tune_sampled_axis, weighted_norms
     from quadctl.tuning.weights import thesis_weights
 
     ctrl = get_controller("geometric")
+    table_3_8 = dataclasses.replace(ctrl.default_gains(), attitude_error=np.float64(0.0))
     weights = thesis_weights("backstepping", "attitude")
-    r = tune_sampled_axis(ctrl, flyart, ctrl.default_gains(), "yaw", ("kR3", "kw3"), weights,
+    r = tune_sampled_axis(ctrl, flyart, table_3_8, "yaw", ("kR3", "kw3"), weights,
                           n_starts=1, maxfev=40)  # fmt: skip
     assert not r.before.stable and r.after.stable
     assert r.after.margins.phase_margin > 20.0 and r.after.margins.gain_margin > 6.0
@@ -218,7 +222,4 @@ def test_sampled_tune_stabilises_the_geometric_yaw(flyart):
 
     grid = frequency_grid(1e-3, per_decade=40)
     # unstable: no norm
-    assert (
-        weighted_norms(ctrl, flyart, ctrl.default_gains(), SimConfig(), "yaw", weights, grid)
-        is None
-    )
+    assert weighted_norms(ctrl, flyart, table_3_8, SimConfig(), "yaw", weights, grid) is None

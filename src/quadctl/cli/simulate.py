@@ -163,23 +163,6 @@ def add_parsers(sub: Any) -> None:
     p.set_defaults(func=run_simulate)
 
 
-def default_gains_name(controller: str, vehicle: str, given: str | None) -> str | None:
-    """Return the gains ``simulate`` flies: ``given``, else the tuned set on its vehicle.
-
-    ``"thesis"`` (or no tuned set for this controller and vehicle) means the controller's
-    preset (the thesis tables): None. The shipped tuned sets ``<controller>-tuned`` were
-    tuned for ``flyart`` (their headers say how).
-    """
-    from quadctl.controllers.gain_presets import list_gain_presets
-
-    if given == "thesis":
-        return None
-    if given is not None:
-        return given
-    tuned = f"{controller}-tuned"
-    return tuned if vehicle == "flyart" and tuned in list_gain_presets() else None
-
-
 def run_simulate(args: argparse.Namespace) -> int:
     """Handle ``quadctl simulate``: check everything, fly, write the files, report."""
     from quadctl.controllers import get_controller
@@ -194,6 +177,8 @@ def run_simulate(args: argparse.Namespace) -> int:
     load_plugins(args.plugin)
     ctrl = get_controller(args.controller)
     vehicle = load_vehicle(args.vehicle)
+    from quadctl.controllers.gain_presets import default_gains_name
+
     gains_name = default_gains_name(ctrl.name, vehicle.name, args.gains)
     gains = load_gains(ctrl.name, resolve_gains_path(gains_name)) if gains_name else None
     sc, cfg = _scenario_and_config(args, vehicle)
