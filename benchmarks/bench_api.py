@@ -100,6 +100,8 @@ def _rollout_alone(cfg, ref) -> tuple[float, float]:
                 (x0, veh, g, ref, api._no_disturbance_np(), api.SensorNoise()), dtype
             )
             args = args + (api._seed(0, dtype), None)
+            if hasattr(api, "FlightInputs"):  # the rollout's inputs as one record
+                args = (api.FlightInputs(*args),)
             call, leaves, _ = api._single_run(ctrl, cfg, False).lookup(*args)
             for _ in range(10):
                 c0, t0 = time.process_time(), time.perf_counter()

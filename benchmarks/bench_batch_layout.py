@@ -35,6 +35,7 @@ from quadctl.sim.api import (
     compiled_rollout,
 )
 from quadctl.sim.config import SimConfig
+from quadctl.sim.loop import FlightInputs
 from quadctl.vehicle import load_vehicle
 
 N = int(sys.argv[1])
@@ -56,13 +57,13 @@ ctrl = get_controller("geometric")
 cfg = SimConfig(duration=0.2, log_dt=0.1, precision=prec)
 steps = N * round(cfg.duration / cfg.dt)
 args = _as_float((x0, v, ctrl.default_gains(), Hover(), no_disturbance(), SensorNoise()), dtype)
-args = args + (jax.random.PRNGKey(0), None)
+args = FlightInputs(*args, jax.random.PRNGKey(0), None)
 print(f"{jax.device_count()} devices, {steps:.3g} vehicle-steps a call", flush=True)
 fns = {}
 for lay in layouts:
     name, c = lay
     chunk, devices = batch_layout(N, c)
-    placed = _shard_batch(args, ("x0",), devices)
+    placed = (_shard_batch(args, ("x0",), devices),)
     fn = compiled_rollout(ctrl, cfg, False, ("x0",), chunk, devices, name)
     t0 = time.perf_counter()
     fn.lower(*placed)

@@ -45,6 +45,7 @@ def _child(case: str) -> dict:
         compiled_rollout,
     )
     from quadctl.sim.config import SimConfig
+    from quadctl.sim.loop import FlightInputs
     from quadctl.vehicle import load_vehicle
 
     jax.config.update("jax_enable_x64", True)
@@ -55,7 +56,7 @@ def _child(case: str) -> dict:
         ref = Figure8()
         cfg = SimConfig(duration=20.0, log_dt=None if case.endswith("every-step") else 0.01)
         args = _as_f64((_flying_start(v, ref), v, ctrl.default_gains(), ref))
-        args = args + _as_f64((no_disturbance(), SensorNoise())) + (key, None)
+        args = (FlightInputs(*args, *_as_f64((no_disturbance(), SensorNoise())), key, None),)
         fn = compiled_rollout(ctrl, cfg, False)
         steps = cfg.n_steps
     else:
@@ -67,7 +68,7 @@ def _child(case: str) -> dict:
         cfg = SimConfig(duration=1.0, log_dt=0.1)
         chunk, devices = batch_layout(n)
         args = _as_f64((x0, v, ctrl.default_gains(), Hover(), no_disturbance(), SensorNoise()))
-        args = _shard_batch(args + (key, None), ("x0",), devices)
+        args = (_shard_batch(FlightInputs(*args, key, None), ("x0",), devices),)
         fn = compiled_rollout(ctrl, cfg, False, ("x0",), chunk, devices)
         steps = cfg.n_steps * n
     t0 = time.perf_counter()

@@ -38,6 +38,7 @@ def _single(log_dt: float | None, repeats: int) -> dict:
     from quadctl.sensors.sensors import SensorNoise
     from quadctl.sim.api import _as_f64, _flying_start, compiled_rollout
     from quadctl.sim.config import SimConfig
+    from quadctl.sim.loop import FlightInputs
     from quadctl.vehicle import load_vehicle
 
     jax.config.update("jax_enable_x64", True)
@@ -47,16 +48,16 @@ def _single(log_dt: float | None, repeats: int) -> dict:
     args = _as_f64(
         (_flying_start(v, ref), v, BacksteppingGains(), ref, no_disturbance(), SensorNoise())
     )
-    key = jax.random.PRNGKey(0)
+    inputs = FlightInputs(*args, jax.random.PRNGKey(0))
     fn = compiled_rollout(get_controller("backstepping"), cfg, False)
     t0 = time.perf_counter()
-    compiled = fn.lower(*args, key).compile()
+    compiled = fn.lower(inputs).compile()
     t_compile = time.perf_counter() - t0
-    jax.block_until_ready(compiled(*args, key))
+    jax.block_until_ready(compiled(inputs))
     ts = []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        jax.block_until_ready(compiled(*args, key))
+        jax.block_until_ready(compiled(inputs))
         ts.append(time.perf_counter() - t0)
     return {
         "log_dt": log_dt,
@@ -78,6 +79,7 @@ def _batch(n: int, duration: float, repeats: int) -> dict:
     from quadctl.sensors.sensors import SensorNoise
     from quadctl.sim.api import _as_f64, _shard_batch, batch_layout, compiled_rollout
     from quadctl.sim.config import SimConfig
+    from quadctl.sim.loop import FlightInputs
     from quadctl.vehicle import load_vehicle
 
     jax.config.update("jax_enable_x64", True)
@@ -89,21 +91,22 @@ def _batch(n: int, duration: float, repeats: int) -> dict:
     cfg = SimConfig(duration=duration, log_dt=0.1)
     key = jax.random.PRNGKey(0)
     chunk, devices = batch_layout(n)  # as simulate_batch flies it
-    args = _shard_batch(
-        _as_f64((x0, v, BacksteppingGains(), Hover(), no_disturbance(), SensorNoise())) + (key,),
+    inputs = _shard_batch(  # split over the host devices when there are several
+        FlightInputs(
+            *_as_f64((x0, v, BacksteppingGains(), Hover(), no_disturbance(), SensorNoise())), key
+        ),
         ("x0",),
         devices,
     )
-    args, key = args[:-1], args[-1]  # split over the host devices when there are several
     fn = compiled_rollout(get_controller("backstepping"), cfg, False, ("x0",), chunk, devices)
     t0 = time.perf_counter()
-    compiled = fn.lower(*args, key).compile()
+    compiled = fn.lower(inputs).compile()
     t_compile = time.perf_counter() - t0
-    jax.block_until_ready(compiled(*args, key))
+    jax.block_until_ready(compiled(inputs))
     ts = []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        out = compiled(*args, key)
+        out = compiled(inputs)
         jax.block_until_ready(out)
         ts.append(time.perf_counter() - t0)
     steps = round(duration / cfg.dt) * n

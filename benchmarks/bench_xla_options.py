@@ -15,6 +15,7 @@ and cost at most a few % of run time).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import statistics
@@ -52,14 +53,14 @@ def _round(names: list[str], duration: float) -> dict[str, dict[str, Any]]:
         args = api._as_float(
             (None, veh, g, ref, api._no_disturbance_np(), api.SensorNoise()), np.float64
         )
-        args = args + (api._seed(0, np.float64), None)
+        args = (api.FlightInputs(*args, api._seed(0, np.float64), None),)
         rollout = api.compiled_rollout(ctrl, cfg, False)
 
-        def run(*xs):
-            x0, veh_, g_, ref_, dist, noise, seed, pert = xs
-            x0 = api.flying_start(veh_, ref_)
-            key = jax.random.PRNGKey(seed)
-            return api._log_columns(*rollout(x0, veh_, g_, ref_, dist, noise, key, pert), cfg)
+        def run(inputs):
+            x0 = api.flying_start(inputs.vehicle, inputs.reference)
+            key = jax.random.PRNGKey(inputs.key)
+            inputs = dataclasses.replace(inputs, x0=x0, key=key)
+            return api._log_columns(*rollout(inputs), cfg)
 
         lowered = jax.jit(run).lower(*args)
         out: dict[str, dict[str, Any]] = {}

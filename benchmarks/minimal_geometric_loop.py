@@ -249,7 +249,7 @@ def main() -> None:
     from quadctl.sensors.sensors import SensorNoise
     from quadctl.sim.api import _as_f64, _flying_start, compiled_rollout
     from quadctl.sim.config import SimConfig
-    from quadctl.sim.loop import build_period, initial_carry
+    from quadctl.sim.loop import FlightInputs, build_period, initial_carry, prepare_inputs
     from quadctl.vehicle import load_vehicle
     from quadctl.vehicle.derived import prepare_vehicle
 
@@ -269,7 +269,8 @@ def main() -> None:
     mini = jax.jit(rollout)  # the numbers as arguments, like quadctl's
     mini_const = jax.jit(lambda x: rollout(x, params))  # the numbers folded into the code
 
-    carry, log = quad(x0, veh, gains, ref, dist, noise, key)
+    inputs = FlightInputs(x0, veh, gains, ref, dist, noise, key)
+    carry, log = quad(inputs)
     pos_q = np.asarray(log.x.pos_E)
     sat = float(np.max(np.asarray(log.saturation)))
     for name, pos in (
@@ -289,7 +290,7 @@ def main() -> None:
         return time.perf_counter() - t0, time.process_time() - c0
 
     runs = {
-        "quadctl compiled rollout": (quad, (x0, veh, gains, ref, dist, noise, key)),
+        "quadctl compiled rollout": (quad, (inputs,)),
         "minimal loop, numbers as arguments": (mini, (x0_flat, params)),
         "minimal loop, numbers as constants": (mini_const, (x0_flat,)),
     }
@@ -316,9 +317,9 @@ def main() -> None:
 
     if a.hlo:
         tick = build_period(ctrl, cfg, False)
-        c0 = initial_carry(ctrl, cfg, x0, prepare_vehicle(veh), gains, key)
-        pv = prepare_vehicle(veh)
-        q_step = jax.jit(lambda c: tick(c, pv, gains, ref, dist, noise)[0])
+        prepared = prepare_inputs(inputs)
+        c0 = initial_carry(ctrl, cfg, prepared)
+        q_step = jax.jit(lambda c: tick(c, prepared)[0])
         ring0 = jnp.broadcast_to(x0_flat[:13], (DELAY, 13))
         m_step = jax.jit(lambda c, k, p: step(k, c, p))  # everything an argument, as quadctl's
         rows = [

@@ -69,6 +69,12 @@ def _modules(pkg: str) -> list[object]:
     return [importlib.import_module(f"{pkg}.{m}") for m in _MODULES]
 
 
+def _call_args(pkg: str, args: tuple) -> tuple:
+    """Return the rollout's arguments in ``pkg``'s form: one ``FlightInputs``, or positional."""
+    loop = importlib.import_module(f"{pkg}.sim.loop")
+    return (loop.FlightInputs(*args),) if hasattr(loop, "FlightInputs") else tuple(args)
+
+
 def _single(pkg: str, name: str) -> tuple[object, tuple]:
     """Return the compiled 20 s figure-8 rollout of controller ``name`` in package ``pkg``."""
     ctrls, api, cfg_mod, refs, rb, sens, veh_mod, _ = _modules(pkg)
@@ -86,7 +92,7 @@ def _single(pkg: str, name: str) -> tuple[object, tuple]:
         )
     )
     cfg = cfg_mod.SimConfig(duration=20.0, log_dt=0.01)
-    return api.compiled_rollout(ctrl, cfg, False), args + (jax.random.PRNGKey(0),)
+    return api.compiled_rollout(ctrl, cfg, False), _call_args(pkg, args + (jax.random.PRNGKey(0),))
 
 
 def _batch(pkg: str, n: int, precision: str, chunk: int) -> tuple[object, tuple]:
@@ -104,7 +110,11 @@ def _batch(pkg: str, n: int, precision: str, chunk: int) -> tuple[object, tuple]
         (x0, v, ctrl.default_gains(), refs.Hover(), rb.no_disturbance(), sens.SensorNoise()), dtype
     ) + (jax.random.PRNGKey(0), None)
     per_device, devices = api.batch_layout(n, chunk)
-    placed = api._shard_batch(args, ("x0",), devices)
+    call = _call_args(pkg, args)
+    if len(call) == 1:  # one FlightInputs record
+        placed = (api._shard_batch(call[0], ("x0",), devices),)
+    else:
+        placed = api._shard_batch(call, ("x0",), devices)
     return api.compiled_rollout(ctrl, cfg, False, ("x0",), per_device, devices), placed
 
 
@@ -142,10 +152,14 @@ def main() -> None:
             )
             # the flight's own sensitivity: this tree, the start moved by 1e-15 m
             fn, args = fns["new"]
-            x0 = args[0]
+            one_record = len(args) == 1
+            x0 = args[0].x0 if one_record else args[0]
             moved = dataclasses.replace(x0, pos_E=np.asarray(x0.pos_E) + np.array([1e-15, 0, 0]))
+            moved_args = (
+                (dataclasses.replace(args[0], x0=moved),) if one_record else (moved,) + args[1:]
+            )
             own = float(
-                np.max(np.abs(np.asarray(fn(moved, *args[1:])[1].x.pos_E) - logs["new"].x.pos_E))
+                np.max(np.abs(np.asarray(fn(*moved_args)[1].x.pos_E) - logs["new"].x.pos_E))
             )
             t = _paired(fns, a.repeats)
             rows.append((f"{name}, 20 s figure-8, one vehicle", diff, own, t, 20_000))

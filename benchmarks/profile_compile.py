@@ -52,13 +52,14 @@ with jax.enable_x64(True):
     args = api._as_f64((x0, veh, g, ref, api._no_disturbance_np(), api.SensorNoise()))
     api.check_contract(ctrl, args[1], args[2], args[0], args[3], cfg)
     args = args + (jax.random.PRNGKey(0), api._as_f64(with_dryden(None, cfg.dt)))
+    inputs = api.FlightInputs(*args)
 mark("Python before the compiled call", t0, c0)
 from quadctl.runtime.compilation_cache import enable_compilation_cache
 enable_compilation_cache()
 from quadctl.sim.loop import build_rollout
 with jax.enable_x64(True):
     t0, c0 = time.perf_counter(), cpu()
-    traced = jax.jit(build_rollout(ctrl, cfg, False)).trace(*args)
+    traced = jax.jit(build_rollout(ctrl, cfg, False)).trace(inputs)
     mark("trace", t0, c0)
     t0, c0 = time.perf_counter(), cpu()
     lowered = traced.lower()
@@ -67,7 +68,7 @@ with jax.enable_x64(True):
     compiled = lowered.compile()
     mark("XLA compile (or cache load)", t0, c0)
     t0, c0 = time.perf_counter(), cpu()
-    jax.block_until_ready(compiled(*args))
+    jax.block_until_ready(compiled(inputs))
     mark("first execution", t0, c0)
     out["hlo ops"] = (float(lowered.as_text().count(" = ")), 0.0)
 t0, c0 = time.perf_counter(), cpu()

@@ -80,6 +80,7 @@ def main() -> None:
     from quadctl.sim.api import _as_f64, _flying_start, compiled_rollout, simulate
     from quadctl.sim.config import SimConfig
     from quadctl.sim.integrators import rk4_step
+    from quadctl.sim.loop import FlightInputs
     from quadctl.vehicle import load_vehicle
     from quadctl.vehicle.derived import prepare_vehicle
 
@@ -184,7 +185,8 @@ def main() -> None:
     def rollout_time(controller: Controller, cfg: SimConfig) -> float:
         fn = compiled_rollout(controller, cfg, False)
         n_steps = cfg.n_log * cfg.log_every * cfg.substeps
-        return _median_time(fn, x0, veh, gains, ref, dist, noise, key, repeats=a.repeats) / n_steps
+        inputs = FlightInputs(x0, veh, gains, ref, dist, noise, key)
+        return _median_time(fn, inputs, repeats=a.repeats) / n_steps
 
     hover_w = jnp.array([veh.weight, 0.0, 0.0, 0.0])
 

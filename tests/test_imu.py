@@ -119,11 +119,11 @@ def test_scale_factors_and_biases_drawn_once_and_applied():
             ("accel_bias", 0.05),
             ("accel_scale", 0.03),
         ):
-            np.testing.assert_allclose(np.std(np.asarray(s[name]), axis=0), std, rtol=0.05)
+            np.testing.assert_allclose(np.std(np.asarray(getattr(s, name)), axis=0), std, rtol=0.05)
         one = jax.tree_util.tree_map(lambda a: a[7], s)
         force = jnp.array([0.0, 0.0, -9.81])
         meas, _ = sensors_measure(model, one, m0, m0, force, jnp.asarray(True), 1e-3, keys[0])
-        expected = (1.0 + np.asarray(one["gyro_scale"])) * np.asarray(m0.omega_B) + np.asarray(
-            one["gyro_bias"]
+        expected = (1.0 + np.asarray(one.gyro_scale)) * np.asarray(m0.omega_B) + np.asarray(
+            one.gyro_bias
         )
         np.testing.assert_allclose(np.asarray(meas.omega_B), expected, rtol=0, atol=1e-15)

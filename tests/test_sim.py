@@ -54,20 +54,22 @@ def test_batch_over_gains_and_eager_agree(flyart):
     from quadctl.controllers import get_controller
     from quadctl.dynamics.rigid_body import no_disturbance
     from quadctl.sensors.sensors import SensorNoise
-    from quadctl.sim.loop import build_rollout
+    from quadctl.sim.loop import FlightInputs, build_rollout
 
     cfg = SimConfig(duration=0.01, log_dt=1e-3)  # 10 steps: op-by-op evaluation is slow
     short = simulate("backstepping", ref, x0=x0, config=cfg)
     with jax.enable_x64(True), jax.disable_jit():
         fn = build_rollout(get_controller("backstepping"), cfg, False)
         _, log = fn(
-            x0,
-            flyart,
-            BacksteppingGains(),
-            ref,
-            no_disturbance(),
-            SensorNoise(),
-            jax.random.PRNGKey(0),
+            FlightInputs(
+                x0,
+                flyart,
+                BacksteppingGains(),
+                ref,
+                no_disturbance(),
+                SensorNoise(),
+                jax.random.PRNGKey(0),
+            )
         )
     np.testing.assert_allclose(np.asarray(log.x.pos_E), short.pos_E, atol=1e-12, rtol=0)
 
@@ -101,6 +103,7 @@ def test_batched_layouts_equal_vmap_of_the_rollout(flyart):
     from quadctl.dynamics.rigid_body import no_disturbance
     from quadctl.sensors.sensors import SensorNoise
     from quadctl.sim.api import compiled_rollout
+    from quadctl.sim.loop import FlightInputs
 
     n = 5
     ctrl = get_controller("backstepping")
@@ -113,10 +116,12 @@ def test_batched_layouts_equal_vmap_of_the_rollout(flyart):
         )
         gains = _stack([BacksteppingGains(a1=np.float64(a)) for a in np.linspace(2.0, 6.0, n)])
         keys = jax.vmap(jax.random.PRNGKey)(jnp.arange(n))
-        args = (x0, flyart, gains, Hover(), no_disturbance(), noise, keys, None)
-        ref_carry, ref_log = compiled_rollout(ctrl, cfg, True, batched, 0, 1, "vmap-of-scan")(*args)
+        inputs = FlightInputs(x0, flyart, gains, Hover(), no_disturbance(), noise, keys, None)
+        ref_carry, ref_log = compiled_rollout(ctrl, cfg, True, batched, 0, 1, "vmap-of-scan")(
+            inputs
+        )
         for layout, chunk in (("vehicles-first", 2), ("vehicles-last", 0)):
-            carry, log = compiled_rollout(ctrl, cfg, True, batched, chunk, 1, layout)(*args)
+            carry, log = compiled_rollout(ctrl, cfg, True, batched, chunk, 1, layout)(inputs)
             assert log.x.pos_E.shape == ref_log.x.pos_E.shape == (n, 10, 3)
             np.testing.assert_allclose(log.x.pos_E, ref_log.x.pos_E, atol=1e-12, rtol=0)
             np.testing.assert_allclose(log.meas.pos_E, ref_log.meas.pos_E, atol=1e-12, rtol=0)

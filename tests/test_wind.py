@@ -187,7 +187,7 @@ def test_turbulence_is_discretised_on_the_host_only(flyart):
     from quadctl.sensors.sensors import SensorNoise
     from quadctl.sim.api import compiled_rollout
     from quadctl.sim.config import SimError
-    from quadctl.sim.loop import build_rollout
+    from quadctl.sim.loop import FlightInputs, build_rollout
     from quadctl.sim.perturbation import with_dryden
 
     cfg = SimConfig(duration=0.01)
@@ -198,7 +198,10 @@ def test_turbulence_is_discretised_on_the_host_only(flyart):
         args = (x0, flyart, ctrl.default_gains(), Hover(), no_disturbance(), SensorNoise())
         key = jax.random.PRNGKey(0)
         with pytest.raises(SimError, match="with_dryden"):
-            jax.eval_shape(build_rollout(ctrl, cfg, False), *args, key, Perturbation(wind=winds[0]))
+            jax.eval_shape(
+                build_rollout(ctrl, cfg, False),
+                FlightInputs(*args, key, Perturbation(wind=winds[0])),
+            )
         batch = with_dryden(stack_trees([Perturbation(wind=w) for w in winds]), cfg.dt)
         for i, w in enumerate(winds):
             alone = with_dryden(Perturbation(wind=w), cfg.dt).dryden
@@ -206,7 +209,7 @@ def test_turbulence_is_discretised_on_the_host_only(flyart):
                 np.testing.assert_array_equal(a, b[i])
         keys = jax.vmap(jax.random.PRNGKey)(jnp.arange(2))
         fn = compiled_rollout(ctrl, cfg, False, ("key", "perturbation"))
-        hlo = fn.lower(*args, keys, batch).as_text()
+        hlo = fn.lower(FlightInputs(*args, keys, batch)).as_text()
         batched_disc = jax.jit(jax.vmap(dryden_discretise, in_axes=(0, None)), static_argnums=1)
         control = batched_disc.lower(stack_trees(winds), cfg.dt).as_text()
     assert "lapack" in control.lower()  # the check can fail: the batched discretisation has it

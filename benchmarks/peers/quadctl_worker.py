@@ -31,6 +31,7 @@ from quadctl.references import Figure8  # noqa: E402
 from quadctl.sensors.sensors import SensorNoise  # noqa: E402
 from quadctl.sim.api import _as_f64, compiled_rollout  # noqa: E402
 from quadctl.sim.config import SimConfig  # noqa: E402
+from quadctl.sim.loop import FlightInputs  # noqa: E402
 from quadctl.vehicle import load_vehicle  # noqa: E402
 
 sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parent))
@@ -159,17 +160,17 @@ def run(job: dict) -> dict:
         mesh = jax.sharding.Mesh(np.array(jax.devices()), ("batch",))
         spec = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("batch"))
         args = (jax.device_put(args[0], spec),) + args[1:]
-    key = jax.random.PRNGKey(0)
+    inputs = FlightInputs(*args, jax.random.PRNGKey(0))
     fn = compiled_rollout(get_controller("geometric"), cfg, False, batched)
     t_setup = time.perf_counter() - t0
     t0 = time.perf_counter()
-    compiled = fn.lower(*args, key).compile()
+    compiled = fn.lower(inputs).compile()
     t_compile = time.perf_counter() - t0
-    out = jax.block_until_ready(compiled(*args, key))
+    out = jax.block_until_ready(compiled(inputs))
     times = []
     for _ in range(int(job.get("repeats", 3))):
         t0 = time.perf_counter()
-        out = jax.block_until_ready(compiled(*args, key))
+        out = jax.block_until_ready(compiled(inputs))
         times.append(time.perf_counter() - t0)
     carry, log = out
     steps = round(cfg.duration / dt)

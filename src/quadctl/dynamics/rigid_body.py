@@ -97,29 +97,47 @@ def plant_derivative(
         Fraction of its nominal thrust and drag torque each rotor produces, (4,) (a loss of
         effectiveness fault, :mod:`quadctl.actuators.faults`); ``None`` means all 1.
     """
+    f_dist_E, f_dist_B, m_dist_B = disturbance.at(t)
+    if wind_E is not None:  # R^T v: the rotation of the conjugate quaternion
+        air_B = quat_wxyz_rotate(x.quat_wxyz * jnp.array([1.0, -1.0, -1.0, -1.0]), x.vel_E - wind_E)
+        f_dist_B = f_dist_B + aero_force_B(air_B, x.rotor_speed, vehicle)
+    loads = (f_dist_E, f_dist_B, m_dist_B)
+    return loaded_derivative(x, throttle, vehicle, *loads, rotor_effectiveness)
+
+
+def loaded_derivative(
+    x: PlantState,
+    throttle: Array,
+    vehicle: Any,
+    force_E: Array | None = None,
+    force_B: Array | None = None,
+    torque_B: Array | None = None,
+    rotor_effectiveness: Array | None = None,
+) -> PlantState:
+    """Time derivative of the plant state under given external loads (None: absent).
+
+    ``force_E`` [N] (3,) in NED, ``force_B`` [N] (3,) and ``torque_B`` [N m] (3,) in body
+    axes: the sum of the disturbances at this instant; the rest as :func:`plant_derivative`.
+    """
     q = x.quat_wxyz
     if rotor_effectiveness is None:
         wrench = rotor_wrench(x.rotor_speed, vehicle)
     else:
         wrench = vehicle.mixer @ (rotor_effectiveness * x.rotor_speed**2)
-    f_dist_E, f_dist_B, m_dist_B = disturbance.at(t)
     thrust_B = jnp.array([0.0, 0.0, -wrench[0]])  # (2.35)-(2.36): along -z_B
-    if wind_E is not None:  # R^T v: the rotation of the conjugate quaternion
-        air_B = quat_wxyz_rotate(q * jnp.array([1.0, -1.0, -1.0, -1.0]), x.vel_E - wind_E)
-        f_dist_B = f_dist_B + aero_force_B(air_B, x.rotor_speed, vehicle)
+    body_B = thrust_B if force_B is None else thrust_B + force_B
     # R v without building R (4 times per RK4 step): the same to round-off, fewer operations
-    force_E = (
-        quat_wxyz_rotate(q, thrust_B + f_dist_B)
-        + jnp.array([0.0, 0.0, vehicle.mass * GRAVITY])
-        + f_dist_E
-    )
+    force = quat_wxyz_rotate(q, body_B) + jnp.array([0.0, 0.0, vehicle.mass * GRAVITY])
+    force_E = force if force_E is None else force + force_E
     # Ground (4.1.1): at z >= 0 with a net downward (or zero) force, the vehicle rests.
     resting = (x.pos_E[2] >= 0.0) & (force_E[2] >= 0.0)
     acc_E = jnp.where(resting, 0.0, force_E / vehicle.mass)
     vel = jnp.where(resting, jnp.minimum(x.vel_E, 0.0) * jnp.array([0.0, 0.0, 1.0]), x.vel_E)
 
     inertia = vehicle.inertia
-    moment_B = wrench[1:] + vehicle.damping * x.omega_B + m_dist_B  # (2.36), (2.39)
+    moment_B = wrench[1:] + vehicle.damping * x.omega_B  # (2.36), (2.39)
+    if torque_B is not None:
+        moment_B = moment_B + torque_B
     omega_dot = (moment_B - jnp.cross(x.omega_B, inertia * x.omega_B)) / inertia  # (2.32)
     return PlantState(
         pos_E=vel,

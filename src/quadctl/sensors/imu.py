@@ -189,31 +189,53 @@ def _rotvec_quat(v: Array) -> Array:
     return jnp.concatenate([jnp.cos(0.5 * a)[None], s * v])
 
 
-def sensors_init(model: SensorModel, m0: Measurement, key: Array) -> dict[str, Array]:
+@pytree_dataclass
+class ImuState:
+    """State of the IMU and motion-capture model between controller ticks."""
+
+    gyro_bias: Array
+    """Gyro bias (random walk) [rad/s], (3,)."""
+    accel_bias: Array
+    """Accelerometer bias (random walk) [m/s^2], (3,)."""
+    gyro_scale: Array
+    """Gyro scale-factor error per axis, drawn once [-], (3,)."""
+    accel_scale: Array
+    """Accelerometer scale-factor error per axis, drawn once [-], (3,)."""
+    mocap_pos: Array
+    """Held motion-capture position, NED [m], (3,)."""
+    mocap_vel: Array
+    """Held motion-capture velocity, NED [m/s], (3,)."""
+    mocap_quat: Array
+    """Held motion-capture attitude, quaternion wxyz, (4,)."""
+    q_est: Array
+    """Complementary filter's attitude estimate, quaternion wxyz, (4,)."""
+
+
+def sensors_init(model: SensorModel, m0: Measurement, key: Array) -> ImuState:
     """State of the sensor model at t = 0: biases, scale factors, held sample, estimate."""
     k = jax.random.split(key, 4)
-    return {
-        "gyro_bias": model.gyro_bias * jax.random.normal(k[0], (3,)),
-        "accel_bias": model.accel_bias * jax.random.normal(k[1], (3,)),
-        "gyro_scale": model.gyro_scale * jax.random.normal(k[2], (3,)),
-        "accel_scale": model.accel_scale * jax.random.normal(k[3], (3,)),
-        "mocap_pos": m0.pos_E,
-        "mocap_vel": m0.vel_E,
-        "mocap_quat": m0.quat_wxyz,
-        "q_est": m0.quat_wxyz,
-    }
+    return ImuState(
+        gyro_bias=model.gyro_bias * jax.random.normal(k[0], (3,)),
+        accel_bias=model.accel_bias * jax.random.normal(k[1], (3,)),
+        gyro_scale=model.gyro_scale * jax.random.normal(k[2], (3,)),
+        accel_scale=model.accel_scale * jax.random.normal(k[3], (3,)),
+        mocap_pos=m0.pos_E,
+        mocap_vel=m0.vel_E,
+        mocap_quat=m0.quat_wxyz,
+        q_est=m0.quat_wxyz,
+    )
 
 
 def sensors_measure(
     model: SensorModel,
-    s: dict[str, Array],
+    s: ImuState,
     imu: Measurement,
     mocap: Measurement,
     specific_force_B: Array,
     fresh: Array,
     period: float,
     key: Array,
-) -> tuple[Measurement, dict[str, Array]]:
+) -> tuple[Measurement, ImuState]:
     """One controller tick of the sensors: the measurement and the new sensor state.
 
     Parameters
@@ -233,15 +255,15 @@ def sensors_measure(
     """
     k = jax.random.split(key, 7)
     root = jnp.sqrt(period)
-    gyro_bias = s["gyro_bias"] + model.gyro_bias_walk * root * jax.random.normal(k[0], (3,))
-    accel_bias = s["accel_bias"] + model.accel_bias_walk * root * jax.random.normal(k[1], (3,))
+    gyro_bias = s.gyro_bias + model.gyro_bias_walk * root * jax.random.normal(k[0], (3,))
+    accel_bias = s.accel_bias + model.accel_bias_walk * root * jax.random.normal(k[1], (3,))
     gyro = (
-        (1.0 + s["gyro_scale"]) * imu.omega_B
+        (1.0 + s.gyro_scale) * imu.omega_B
         + gyro_bias
         + model.gyro_noise / root * jax.random.normal(k[2], (3,))
     )
     accel = (
-        (1.0 + s["accel_scale"]) * specific_force_B
+        (1.0 + s.accel_scale) * specific_force_B
         + accel_bias
         + model.accel_noise / root * jax.random.normal(k[3], (3,))
     )
@@ -250,13 +272,13 @@ def sensors_measure(
     quat = _qmul(
         mocap.quat_wxyz, _rotvec_quat(model.mocap_att_noise * jax.random.normal(k[6], (3,)))
     )
-    pos = jnp.where(fresh, pos, s["mocap_pos"])
-    vel = jnp.where(fresh, vel, s["mocap_vel"])
-    quat = jnp.where(fresh, quat, s["mocap_quat"])
+    pos = jnp.where(fresh, pos, s.mocap_pos)
+    vel = jnp.where(fresh, vel, s.mocap_vel)
+    quat = jnp.where(fresh, quat, s.mocap_quat)
 
     # Mahony et al. (2008) eq. (13): omega_mes = sum_i k_i v_i x v_hat_i, v the measured
     # directions in B, v_hat the estimated ones: gravity (down) and North.
-    q = s["q_est"]
+    q = s.q_est
     R_hat = quat_wxyz_to_R(q)
     down_m = -accel / jnp.maximum(jnp.linalg.norm(accel), 1e-9)
     R_mc = quat_wxyz_to_R(quat)
@@ -270,16 +292,16 @@ def sensors_measure(
 
     att = quat if model.attitude == "mocap" else q_new
     meas = Measurement(pos_E=pos, vel_E=vel, quat_wxyz=att, omega_B=gyro)
-    state = {
-        "gyro_bias": gyro_bias,
-        "accel_bias": accel_bias,
-        "gyro_scale": s["gyro_scale"],
-        "accel_scale": s["accel_scale"],
-        "mocap_pos": pos,
-        "mocap_vel": vel,
-        "mocap_quat": quat,
-        "q_est": q_new,
-    }
+    state = ImuState(
+        gyro_bias=gyro_bias,
+        accel_bias=accel_bias,
+        gyro_scale=s.gyro_scale,
+        accel_scale=s.accel_scale,
+        mocap_pos=pos,
+        mocap_vel=vel,
+        mocap_quat=quat,
+        q_est=q_new,
+    )
     return meas, state
 
 

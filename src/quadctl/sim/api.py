@@ -28,12 +28,20 @@ from quadctl.runtime.export_cache import ExportedFunction
 from quadctl.sensors.sensors import SensorNoise
 from quadctl.sim.assess import DEFAULT_CRITERIA, ControlCriteria, with_assessment
 from quadctl.sim.config import SimConfig, check_work
-from quadctl.sim.loop import build_batched_rollout, build_rollout
+from quadctl.sim.loop import (
+    INPUT_NAMES,
+    FlightInputs,
+    batch_axes,
+    batch_size,
+    build_batched_rollout,
+    build_rollout,
+)
 from quadctl.sim.perturbation import Perturbation, with_dryden
 from quadctl.sim.result import SimResult
 from quadctl.vehicle.params import VehicleParams, list_presets, load_vehicle
 
-_ARGS = ("x0", "vehicle", "gains", "reference", "disturbance", "noise", "key", "perturbation")
+_ARGS = INPUT_NAMES
+"""The names a batch can be vectorised over: the fields of :class:`FlightInputs`."""
 
 
 DEFAULT_CHUNK = 250
@@ -64,10 +72,11 @@ def compiled_rollout(
     devices: int = 1,
     layout: str = "vehicles-first",
 ) -> Any:
-    """Return the jitted rollout for a controller and config, vectorised over ``batched`` args.
+    """Return the jitted ``rollout(FlightInputs)`` for a controller and config.
 
-    ``batched`` names which of ``x0, vehicle, gains, reference, disturbance, noise, key,
-    perturbation`` carry a leading batch axis. ``chunk > 0`` flies the batch (each device's
+    ``batched`` names which fields of the :class:`quadctl.sim.loop.FlightInputs` (``x0,
+    vehicle, gains, reference, disturbance, noise, key, perturbation``) carry a leading
+    batch axis. ``chunk > 0`` flies the batch (each device's
     share of it) ``chunk`` vehicles at a time (a ``jax.lax.map`` over chunks); ``0`` flies it
     all at once. ``layout``: one of :data:`BATCH_LAYOUTS`. The caller places the arguments
     split over ``devices`` local devices (see :func:`_shard_batch`); the batch then runs one
@@ -84,23 +93,20 @@ def compiled_rollout(
         raise QuadctlError(f"cannot batch over {sorted(unknown)}; choose from {_ARGS}")
     if layout not in BATCH_LAYOUTS:
         raise QuadctlError(f"unknown batch layout {layout!r}; choose from {BATCH_LAYOUTS}")
-    is_batched = tuple(a in batched for a in _ARGS)
+    batched = tuple(batched)
     if layout == "vmap-of-scan":
-        fn = jax.vmap(
-            build_rollout(controller, cfg, with_noise),
-            in_axes=tuple(0 if b else None for b in is_batched),
-        )
+        fn = jax.vmap(build_rollout(controller, cfg, with_noise), in_axes=(batch_axes(batched),))
     else:
         fn = build_batched_rollout(
-            controller, cfg, with_noise, is_batched, vehicles_last=layout == "vehicles-last"
+            controller, cfg, with_noise, batched, vehicles_last=layout == "vehicles-last"
         )
-    fn = _chunked(fn, is_batched, chunk)
+    fn = _chunked(fn, batched, chunk)
     if devices > 1:
-        fn = _per_device(fn, is_batched, devices)
+        fn = _per_device(fn, batched, devices)
     return jax.jit(fn)
 
 
-def _chunked(fn: Any, is_batched: tuple[bool, ...], chunk: int) -> Any:
+def _chunked(fn: Any, batched: tuple[str, ...], chunk: int) -> Any:
     """``fn`` (batched) flown ``chunk`` vehicles at a time: a ``jax.lax.map`` over chunks.
 
     A batch of ``n`` becomes ``ceil(n / chunk)`` chunks of equal size, the last padded with
@@ -109,29 +115,23 @@ def _chunked(fn: Any, is_batched: tuple[bool, ...], chunk: int) -> Any:
     if chunk <= 0:
         return fn
 
-    def chunked(*args: Any) -> Any:
-        n = next(
-            int(np.shape(leaf)[0])
-            for a, b in zip(args, is_batched)
-            if b
-            for leaf in jax.tree_util.tree_leaves(a)
-        )
+    def chunked(inputs: FlightInputs) -> Any:
+        n = batch_size(inputs, batched)
         count = -(-n // chunk)
         size = -(-n // count)
         pad = count * size - n
         if count == 1:
-            return fn(*args)
+            return fn(inputs)
 
         def split(a: Any) -> Any:
             if pad:
                 a = jnp.concatenate([a, jnp.broadcast_to(a[-1:], (pad,) + a.shape[1:])])
             return a.reshape((count, size) + a.shape[1:])
 
-        chunks = tuple(jax.tree_util.tree_map(split, a) for a, b in zip(args, is_batched) if b)
+        chunks = {n: jax.tree_util.tree_map(split, getattr(inputs, n)) for n in batched}
 
-        def one(batch_args: tuple[Any, ...]) -> Any:
-            it = iter(batch_args)
-            return fn(*(next(it) if b else a for a, b in zip(args, is_batched)))
+        def one(chunk_fields: dict[str, Any]) -> Any:
+            return fn(dataclasses.replace(inputs, **chunk_fields))
 
         out = jax.lax.map(one, chunks)
         return jax.tree_util.tree_map(lambda a: a.reshape((count * size,) + a.shape[2:])[:n], out)
@@ -139,21 +139,23 @@ def _chunked(fn: Any, is_batched: tuple[bool, ...], chunk: int) -> Any:
     return chunked
 
 
-def _per_device(fn: Any, is_batched: tuple[bool, ...], devices: int) -> Any:
+def _per_device(fn: Any, batched: tuple[str, ...], devices: int) -> Any:
     """``fn`` run on each device's share of the batch axis (``jax.shard_map``)."""
     from jax.sharding import Mesh, PartitionSpec
 
     mesh = Mesh(np.array(jax.local_devices()[:devices]), ("batch",))
-    specs = tuple(PartitionSpec("batch") if b else PartitionSpec() for b in is_batched)
+    specs = FlightInputs(
+        **{n: PartitionSpec("batch") if n in batched else PartitionSpec() for n in _ARGS}
+    )
     return jax.shard_map(
-        fn, mesh=mesh, in_specs=specs, out_specs=PartitionSpec("batch"), check_vma=False
+        fn, mesh=mesh, in_specs=(specs,), out_specs=PartitionSpec("batch"), check_vma=False
     )
 
 
-def _batch_size(args: tuple[Any, ...], batched: tuple[str, ...]) -> int | None:
-    for name, a in zip(_ARGS, args):
+def _batch_size(inputs: FlightInputs, batched: tuple[str, ...]) -> int | None:
+    for name in _ARGS:
         if name in batched:
-            leaves = jax.tree_util.tree_leaves(a)
+            leaves = jax.tree_util.tree_leaves(getattr(inputs, name))
             if leaves:
                 return int(np.shape(leaves[0])[0])
     return None
@@ -181,20 +183,22 @@ def batch_layout(n: int, chunk: int | None = None) -> tuple[int, int]:
     return (per_device if 0 < per_device < n // devices else 0), devices
 
 
-def _shard_batch(args: tuple[Any, ...], batched: tuple[str, ...], devices: int) -> tuple[Any, ...]:
+def _shard_batch(inputs: FlightInputs, batched: tuple[str, ...], devices: int) -> FlightInputs:
     """Place the batch axis split over ``devices`` local devices, the rest replicated."""
     if devices < 2:
-        return args
+        return inputs
     from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
     mesh = Mesh(np.array(jax.local_devices()[:devices]), ("batch",))
     split = NamedSharding(mesh, PartitionSpec("batch"))
     whole = NamedSharding(mesh, PartitionSpec())
-    out = []
-    for name, a in zip(_ARGS, args):
+    placed = {}
+    for name in _ARGS:
         sharding = split if name in batched else whole
-        out.append(jax.tree_util.tree_map(lambda leaf: jax.device_put(leaf, sharding), a))
-    return tuple(out)
+        placed[name] = jax.tree_util.tree_map(
+            lambda leaf, s=sharding: jax.device_put(leaf, s), getattr(inputs, name)
+        )
+    return FlightInputs(**placed)
 
 
 @functools.lru_cache(maxsize=1)
@@ -383,7 +387,7 @@ def _shipped() -> dict[str, Controller]:
 def _single_run(controller: Controller, cfg: SimConfig, with_noise: bool) -> Any:
     """Return the single run's compiled call: the rollout and its packed log (one output).
 
-    Its arguments are :func:`compiled_rollout`'s, with the seed instead of the key and
+    Its argument is :func:`compiled_rollout`'s, with the seed instead of the key and
     (float64) ``x0=None`` for a flying start (:func:`flying_start`, computed inside).
 
     An :class:`quadctl.runtime.export_cache.ExportedFunction` around :func:`compiled_rollout`:
@@ -392,13 +396,12 @@ def _single_run(controller: Controller, cfg: SimConfig, with_noise: bool) -> Any
     """
     rollout = compiled_rollout(controller, cfg, with_noise)
 
-    def run(
-        x0: Any, veh: Any, g: Any, ref: Any, dist: Any, noise: Any, seed: Any, pert: Any
-    ) -> Any:
+    def run(inputs: FlightInputs) -> Any:
+        x0 = inputs.x0
         if x0 is None:
-            x0 = flying_start(veh, ref)
-        key = jax.random.PRNGKey(seed)  # traced: no eager JAX work per process
-        return _log_columns(*rollout(x0, veh, g, ref, dist, noise, key, pert), cfg)
+            x0 = flying_start(inputs.vehicle, inputs.reference)
+        key = jax.random.PRNGKey(inputs.key)  # traced: no eager JAX work per process
+        return _log_columns(*rollout(dataclasses.replace(inputs, x0=x0, key=key)), cfg)
 
     shipped = _shipped().get(controller.name) == controller
     key = f"single {controller.name} {cfg!r} noise={with_noise}"
@@ -431,7 +434,7 @@ def _batch_run(
 ) -> Any:
     """Return a batch's compiled call (:func:`compiled_rollout`, then :func:`_batch_outputs`).
 
-    Its arguments are :func:`compiled_rollout`'s with the seed (or array of seeds, ``key``
+    Its argument is :func:`compiled_rollout`'s with the seed (or array of seeds, ``key``
     batched) instead of the key.
 
     Exported like :func:`_single_run` when the controller is a shipped one.
@@ -439,9 +442,9 @@ def _batch_run(
     rollout = compiled_rollout(controller, cfg, with_noise, batched, chunk, devices)
     make_key = jax.vmap(jax.random.PRNGKey) if "key" in batched else jax.random.PRNGKey
 
-    def run(*args: Any) -> tuple[Any, ...]:
-        args = args[:6] + (make_key(args[6]),) + args[7:]  # seed(s) to key(s), traced
-        return _batch_outputs(*rollout(*args), cfg)
+    def run(inputs: FlightInputs) -> tuple[Any, ...]:
+        inputs = dataclasses.replace(inputs, key=make_key(inputs.key))  # seed(s) to key(s)
+        return _batch_outputs(*rollout(inputs), cfg)
 
     shipped = _shipped().get(controller.name) == controller
     key = f"batch {controller.name} {cfg!r} noise={with_noise} {batched} {chunk} {devices}"
@@ -667,16 +670,23 @@ def simulate(
         pert = with_dryden(perturbation, cfg.dt)  # the Dryden filters on the host
     _check_finite((x0, reference, dist), "simulation input")
     with jax.enable_x64(cfg.precision == "float64"):
-        args = _as_float((x0, veh, g, reference, dist, noise or SensorNoise()), dtype)
-        args = args + (_seed(seed, dtype), _as_float(pert, dtype))
+        inputs = FlightInputs(
+            *_as_float((x0, veh, g, reference, dist, noise or SensorNoise()), dtype),
+            key=_seed(seed, dtype),
+            perturbation=_as_float(pert, dtype),
+        )
         run = _single_run(ctrl, cfg, noise is not None)
-        call, leaves, _ = run.lookup(*args)
+        call, leaves, _ = run.lookup(inputs)
         if call is None:  # to be traced (not in memory, not exported): check the contract first
             with jax.enable_x64(True):
-                single = _as_f64(args[:4])
-                x = single[0] if x0 is not None else jax.eval_shape(flying_start, *single[1:4:2])
-                check_contract(ctrl, single[1], single[2], x, single[3], cfg)
-            rows, summary = run(*args)
+                one = _as_f64(inputs)
+                x = (
+                    one.x0
+                    if x0 is not None
+                    else jax.eval_shape(flying_start, one.vehicle, one.reference)
+                )
+                check_contract(ctrl, one.vehicle, one.gains, x, one.reference, cfg)
+            rows, summary = run(inputs)
         else:
             rows, summary = call(*leaves)
         info = {
@@ -747,24 +757,30 @@ def simulate_batch(
         dist = _no_disturbance_np() if disturbance is None else disturbance
         _check_finite((x0, reference, dist, g), "simulation input")
         seeds = np.asarray(seed, dtype=np.int64) if "key" in b else int(seed)  # keys: in the call
-        args = _as_f64((x0, veh, g, reference, dist, noise or SensorNoise())) + (
-            seeds,
-            _as_f64(with_dryden(perturbation, cfg.dt)),  # the Dryden filters on the host
+        inputs = FlightInputs(
+            *_as_f64((x0, veh, g, reference, dist, noise or SensorNoise())),
+            key=seeds,
+            perturbation=_as_f64(with_dryden(perturbation, cfg.dt)),  # Dryden on the host
         )
-        check_work(cfg, _batch_size(args, b) or 1)
+        check_work(cfg, _batch_size(inputs, b) or 1)
     with jax.enable_x64(cfg.precision == "float64"):
         dtype = _dtype(cfg)
         seeds = _seed(seeds, dtype) if "key" not in b else seeds.astype(_seed(0, dtype).dtype)
-        cast = _as_float(args[:6], dtype) + (seeds, _as_float(args[7], dtype))
+        cast = dataclasses.replace(_as_float(inputs, dtype), key=seeds)
         chunk_size, devices = batch_layout(_batch_size(cast, b) or 1, chunk)
         cast = _shard_batch(cast, b, devices)
         run = _batch_run(ctrl, cfg, noise is not None, b, chunk_size, devices)
-        call, leaves, _ = run.lookup(*cast)
+        call, leaves, _ = run.lookup(cast)
         if call is None:  # to be traced (not in memory, not exported): check the contract first
             with jax.enable_x64(True):
-                single = [_first(a) if n in b else a for n, a in zip(_ARGS, args)]
-                check_contract(ctrl, single[1], single[2], single[0], single[3], cfg)
-            out = jax.device_get(run(*cast))
+                one = FlightInputs(
+                    **{
+                        n: _first(getattr(inputs, n)) if n in b else getattr(inputs, n)
+                        for n in _ARGS
+                    }
+                )
+                check_contract(ctrl, one.vehicle, one.gains, one.x0, one.reference, cfg)
+            out = jax.device_get(run(cast))
         else:  # exported: no tracing in a process with a filled cache
             out = jax.device_get(call(*leaves))
         info = {

@@ -1,73 +1,121 @@
-"""The closed loop as one pure function, rolled out with ``lax.scan``.
+"""The closed loop: one control period as a list of stages, rolled out with ``lax.scan``.
 
-Data flow (docs/design.md, section 7)::
+A control period runs these stages, in order, over a typed carry (:class:`LoopCarry`)::
 
-    reference(t) -> controller -> (T, L, M, N) -> mixer -> throttle -> motors -> rotor speeds
-      -> forces/moments (+ gravity, damping, disturbance, ground) -> rigid body -> state
-      -> sensors (delay, noise) -> controller
+    reference    reference(t), with the feedforward the config asks for
+    sensors      the sensor channel (quadctl.sim.sensing): delay line, noise or IMU
+    controller   the law's update, with its rate hold (Perturbation.control_every)
+    mixer        wrench -> rotor speeds -> throttle, under saturation
+    actuators    faults: stuck rotors, speed cap (Perturbation.faults)
+    then, ``substeps`` times (the throttle held: zero-order hold):
+    environment  the disturbance channel (quadctl.sim.disturbances): step wrench, wind, ...
+    plant        RK4 of the rigid body under those loads, ground, status, delay line
 
-The controller runs every ``substeps`` physics steps and its throttle is held in between
-(zero-order hold); the plant is integrated with RK4. The scan emits one log record every
-``log_every`` controller updates (decimation), so long and batched runs stay small.
-The first event that is not OK (diverged, singular, hit the ground) freezes the state
-and is recorded with its time, so no NaN reaches the log.
+Each stage is a function of its own typed state; which stages a run has is read from its
+inputs' structure (:class:`FlightInputs`, :class:`StagePlan`) when the loop is traced, so a
+perturbation a run does not have is absent from the compiled program (no run-time branch),
+and the nominal loop is the thesis loop, bit for bit. The scan emits one log record every
+``log_every`` controller updates (decimation), so long and batched runs stay small. The
+first event that is not OK (diverged, singular, hit the ground) freezes the state and is
+recorded with its time, so no NaN reaches the log.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, NamedTuple
+from typing import Any, Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
 from jax import Array
 from jax.flatten_util import ravel_pytree
 
-from quadctl.actuators.faults import faulty_throttle, rotor_effectiveness, sensor_delay_steps
+from quadctl.actuators.faults import faulty_throttle, rotor_effectiveness
 from quadctl.actuators.mixer import mix
 from quadctl.actuators.motor import throttle_command
 from quadctl.controllers.base import Controller
-from quadctl.core.lie import quat_wxyz_to_R
-from quadctl.core.signals import Measurement
+from quadctl.core.lie import quat_wxyz_rotate, quat_wxyz_to_R
+from quadctl.core.pytree import pytree_dataclass
+from quadctl.core.signals import Measurement, Reference
 from quadctl.core.status import Status
-from quadctl.dynamics.aero import aero_force_B
-from quadctl.dynamics.rigid_body import Disturbance, ground_projection, plant_derivative
+from quadctl.dynamics.rigid_body import ground_projection, loaded_derivative
 from quadctl.dynamics.state import PlantState
-from quadctl.dynamics.wind import wind_init, wind_step, wind_velocity
 from quadctl.references.feedforward import feedforward
-from quadctl.sensors.imu import sensors_init, sensors_measure
-from quadctl.sensors.sensors import (
-    SensorNoise,
-    delay_init,
-    delay_output,
-    delay_push,
-    delay_read,
-    measure,
-)
+from quadctl.sensors.sensors import SensorNoise, delay_init, delay_push
 from quadctl.sim.config import SimConfig, SimError
+from quadctl.sim.disturbances import DisturbanceStage, Loads, as_records, disturbance_stage
 from quadctl.sim.integrators import rk4_step
 from quadctl.sim.perturbation import Perturbation
+from quadctl.sim.sensing import SensorReading, SensorStage, delayed_state, sensor_stage
 from quadctl.vehicle.derived import prepare_vehicle
+from quadctl.vehicle.params import VehicleParams
 
 _OK = int(Status.OK)
 _DIVERGED = int(Status.DIVERGED)
 _HIT_GROUND = int(Status.HIT_GROUND)
 
 
-class Carry(NamedTuple):
-    """Loop state carried by the scan."""
+@pytree_dataclass
+class FlightInputs:
+    """Everything one flight is given (each may carry a leading batch axis in a batch)."""
+
+    x0: PlantState
+    """Initial plant state."""
+    vehicle: VehicleParams
+    """The flown vehicle (prepared once per rollout: :func:`prepare_vehicle`)."""
+    gains: Any
+    """The controller's gain record."""
+    reference: Any
+    """A reference pytree with ``at(t) -> Reference``."""
+    disturbance: Any
+    """The disturbance channel's records: one registered record (a ``Disturbance``, ...)
+    or a tuple of them (:mod:`quadctl.sim.disturbances`)."""
+    noise: SensorNoise
+    """Standard deviations of the simple sensor noise (read when the run is noisy)."""
+    key: Array
+    """PRNG key of the run (the sensor noise, the turbulence)."""
+    perturbation: Perturbation | None = None
+    """Wind, faults, IMU, run-time delay and rate, software model (None: nominal)."""
+
+
+INPUT_NAMES = tuple(f.name for f in dataclasses.fields(FlightInputs))
+"""The fields of :class:`FlightInputs`, the names a batch can be vectorised over."""
+
+
+@pytree_dataclass
+class HeldCommand:
+    """State of the controller's rate hold: the last command, held between its updates."""
+
+    wrench: Array
+    """(T, L, M, N) [N, N m], (4,)."""
+    euler_des: Array
+    """Attitude set-point (roll, pitch, yaw) [rad], (3,)."""
+
+
+@pytree_dataclass
+class LoopCarry:
+    """Loop state carried by the scan: the plant's, then one field per stage's state."""
 
     x: PlantState
+    """True plant state."""
     ctrl: Any
-    line: Measurement
+    """The controller's own state (the structure its ``init`` returns)."""
+    line: Array
+    """Delay line of the sensors, (D, 13) (:func:`quadctl.sensors.sensors.delay_init`)."""
     status: Array
+    """Run status code, int32 () (:class:`quadctl.core.status.Status`)."""
     t_event: Array
+    """Time of the first event that is not OK [s], () (inf: none)."""
     step: Array
-    key: Array
-    bias: tuple[Array, Array]
+    """Physics step, int32 () (shared by a batch)."""
     sat_time: Array
-    aux: Any = ()
-    """State of the perturbations (``Perturbation``): Dryden filter state and its key."""
+    """Time spent with the mixer saturated [s], ()."""
+    sensors: Any
+    """The sensor stage's state (:mod:`quadctl.sim.sensing`; ``()`` for ideal sensors)."""
+    hold: HeldCommand | None
+    """The rate hold's state (None: the controller runs at the config's rate)."""
+    environment: tuple[Any, ...]
+    """Each disturbance stage's state, in the order of :attr:`StagePlan.disturbances`."""
 
 
 class LogRecord(NamedTuple):
@@ -84,6 +132,60 @@ class LogRecord(NamedTuple):
     throttle: Array
     saturation: Array
     status: Array
+
+
+@dataclasses.dataclass(frozen=True)
+class StagePlan:
+    """The stages of a run, read from its inputs' structure at trace time (static)."""
+
+    sensors: SensorStage
+    """The sensor channel's stage."""
+    sensor_record: Any
+    """Its parameters: ``SensorModel``, ``SensorNoise`` or None (ideal)."""
+    disturbances: tuple[DisturbanceStage, ...]
+    """The disturbance channel's stages, one per record of :attr:`records`."""
+    records: tuple[Any, ...]
+    """The disturbance records: the ``disturbance`` input's, then the perturbation's."""
+    perturbation: Perturbation
+    """The run's perturbation (``Perturbation()`` when none)."""
+
+    @property
+    def held(self) -> bool:
+        """Whether the controller runs at a per-run rate (the rate hold stage)."""
+        return self.perturbation.control_every is not None
+
+
+def plan_stages(inputs: FlightInputs, cfg: SimConfig, with_noise: bool) -> StagePlan:
+    """Return the run's stages (see :class:`StagePlan`).
+
+    Raises
+    ------
+    SimError
+        A turbulent wind without its discretised filters, or a per-run controller rate in a
+        loop whose controller does not run at every physics step.
+    """
+    pert = Perturbation() if inputs.perturbation is None else inputs.perturbation
+    if pert.turbulent and pert.dryden is None:  # discretised on the host only
+        raise SimError(
+            "a turbulent wind needs its Dryden filters discretised before the run: "
+            "quadctl.sim.perturbation.with_dryden(perturbation, dt)"
+        )
+    if pert.control_every is not None and cfg.substeps != 1:
+        raise SimError(
+            "a per-run controller rate (Perturbation.control_every) needs the controller "
+            f"at every physics step (control_dt = dt), got {cfg.substeps} steps per update"
+        )
+    records = as_records(inputs.disturbance) + pert.disturbances()
+    noisy = with_noise and pert.sensors is None
+    return StagePlan(
+        sensors=sensor_stage(pert.sensors, with_noise, cfg),
+        sensor_record=pert.sensors
+        if pert.sensors is not None
+        else (inputs.noise if noisy else None),
+        disturbances=tuple(disturbance_stage(r) for r in records),
+        records=records,
+        perturbation=pert,
+    )
 
 
 def _tree_where(cond: Array, a: Any, b: Any) -> Any:
@@ -103,131 +205,247 @@ def _is_bad(x: PlantState, cfg: SimConfig) -> Array:
     return jnp.any(~(a <= lim))
 
 
+def software_vehicle(inputs: FlightInputs) -> VehicleParams:
+    """Return the vehicle the flight software knows: ``Perturbation.model`` or the flown one."""
+    pert = inputs.perturbation
+    return inputs.vehicle if pert is None or pert.model is None else pert.model
+
+
+# ----- the stages of a control period -------------------------------------------------------
+def reference_stage(reference: Any, t: Array, cfg: SimConfig) -> tuple[Reference, Reference]:
+    """Return the reference at ``t`` [s] and what the controller is given of it."""
+    ref = reference.at(t)
+    return ref, feedforward(ref, cfg.feedforward)
+
+
+class Command(NamedTuple):
+    """What the controller stage hands on."""
+
+    wrench: Array
+    """(T, L, M, N) [N, N m], (4,) (zeros when the law's output was not finite)."""
+    euler_des: Array
+    """Attitude set-point [rad], (3,)."""
+    status: Array
+    """The law's status, int32 () (DIVERGED for a non-finite output)."""
+    state: Any
+    """The law's new state."""
+
+
+def controller_stage(
+    controller: Controller,
+    cfg: SimConfig,
+    plan: StagePlan,
+    c: LoopCarry,
+    t: Array,
+    meas: Measurement,
+    ref: Reference,
+    gains: Any,
+    software: VehicleParams,
+) -> tuple[Command, HeldCommand | None]:
+    """Run the law's update (its contract checked), then its rate hold (and its new state)."""
+    every = plan.perturbation.control_every
+    out = controller.update(
+        t,
+        meas,
+        ref,
+        c.ctrl,
+        gains,
+        software,
+        dt=every * cfg.control_period if plan.held else cfg.control_period,
+        attitude_only=cfg.attitude_only,
+    )
+    # the contract: a finite wrench and set-point. A non-finite output ends the run as
+    # DIVERGED, and zeros stand in for it, so no NaN reaches the mixer or the log.
+    finite_out = jnp.all(jnp.isfinite(out.wrench)) & jnp.all(jnp.isfinite(out.euler_des))
+    cmd = Command(
+        wrench=jnp.where(finite_out, out.wrench, 0.0),
+        euler_des=jnp.where(finite_out, out.euler_des, 0.0),
+        status=jnp.where(finite_out, out.status, _DIVERGED),
+        state=out.state,
+    )
+    if not plan.held:
+        return cmd, c.hold
+    return rate_hold(cmd, c, every)
+
+
+def rate_hold(cmd: Command, c: LoopCarry, every: Array) -> tuple[Command, HeldCommand]:
+    """Hold the command of a slower controller: it updates every ``every`` physics steps."""
+    update = (c.step % every) == 0
+    wrench = jnp.where(update, cmd.wrench, c.hold.wrench)
+    euler_des = jnp.where(update, cmd.euler_des, c.hold.euler_des)
+    held = Command(
+        wrench=wrench,
+        euler_des=euler_des,
+        status=jnp.where(update, cmd.status, _OK),
+        state=_tree_where(update, cmd.state, c.ctrl),
+    )
+    return held, HeldCommand(wrench=wrench, euler_des=euler_des)
+
+
+def mixer_stage(wrench: Array, software: VehicleParams, cfg: SimConfig) -> tuple[Array, Array]:
+    """Return the throttle (4,) [-] of a wrench and whether the mixer saturated (bool)."""
+    rotor_cmd, saturated = mix(wrench, software, cfg.mixer_priority)
+    return throttle_command(rotor_cmd, software), saturated
+
+
+def actuator_stage(plan: StagePlan, t: Array, throttle: Array, vehicle: VehicleParams) -> Array:
+    """Return the throttle the motors receive: the faults' stuck rotors and speed cap."""
+    faults = plan.perturbation.faults
+    return throttle if faults is None else faulty_throttle(t, throttle, faults, vehicle)
+
+
+def environment_stage(
+    plan: StagePlan, states: tuple[Any, ...], t: Array, step: Array
+) -> tuple[tuple[Any, ...], tuple[Any, ...]]:
+    """Return what each disturbance holds over the physics step at ``t``, and its new state."""
+    parts = zip(plan.disturbances, plan.records, states)
+    return _held(plan, states, t), tuple(st.advance(rec, s, step) for st, rec, s in parts)
+
+
+def _held(plan: StagePlan, states: tuple[Any, ...], t: Array) -> tuple[Any, ...]:
+    return tuple(st.hold(rec, s, t) for st, rec, s in zip(plan.disturbances, plan.records, states))
+
+
+def _loads(
+    plan: StagePlan,
+    held: tuple[Any, ...],
+    t: Array,
+    x: PlantState,
+    vehicle: VehicleParams,
+    to_body: Callable[[Array], Array],
+) -> Loads:
+    total = Loads()
+    for st, rec, h in zip(plan.disturbances, plan.records, held):
+        total = total + st.loads(rec, h, t, x, vehicle, to_body)
+    return total
+
+
+def plant_stage(
+    plan: StagePlan,
+    cfg: SimConfig,
+    x: PlantState,
+    throttle: Array,
+    vehicle: VehicleParams,
+    held: tuple[Any, ...],
+    t: Array,
+) -> tuple[PlantState, Array]:
+    """One RK4 step of the plant under the disturbances' loads, then the ground projection.
+
+    Returns the new state and the downward speed of a ground impact [m/s] (0: none).
+    """
+    faults = plan.perturbation.faults
+    eff = None if faults is None else rotor_effectiveness(t, faults)  # held over the step
+    # RK4 on the state as one flat vector: one fused kernel per stage update instead of
+    # one per state leaf (XLA:CPU pays a fixed cost per kernel).
+    x_flat, unravel = ravel_pytree(x)
+
+    def f_flat(tt: Array, xf: Array) -> Array:
+        xx = unravel(xf)
+        conj = xx.quat_wxyz * jnp.array([1.0, -1.0, -1.0, -1.0])  # R^T v: the conjugate
+
+        def to_body(v: Array) -> Array:
+            return quat_wxyz_rotate(conj, v)
+
+        loads = _loads(plan, held, tt, xx, vehicle, to_body)
+        dx = loaded_derivative(
+            xx, throttle, vehicle, loads.force_E, loads.force_B, loads.torque_B, eff
+        )
+        return ravel_pytree(dx)[0]
+
+    return ground_projection(unravel(rk4_step(f_flat, t, x_flat, cfg.dt)))
+
+
+def specific_force_B(plan: StagePlan, c: LoopCarry, t: Array, vehicle: VehicleParams) -> Array:
+    """Return the true specific force now, body axes [m/s^2]: non-gravity forces / m."""
+    x = c.x
+    R = quat_wxyz_to_R(x.quat_wxyz)
+    omega2 = x.rotor_speed**2
+    faults = plan.perturbation.faults
+    if faults is not None:
+        omega2 = rotor_effectiveness(t, faults) * omega2
+    force_B = jnp.array([0.0, 0.0, -vehicle.K_T * jnp.sum(omega2)])
+
+    def to_body(v: Array) -> Array:
+        return R.T @ v
+
+    held = _held(plan, c.environment, t)
+    for st, rec, h in zip(plan.disturbances, plan.records, held):
+        loads = st.loads(rec, h, t, x, vehicle, to_body)
+        if loads.force_B is not None:
+            force_B = force_B + loads.force_B
+        if loads.force_E is not None:
+            force_B = force_B + to_body(loads.force_E)
+    return force_B / vehicle.mass
+
+
+# ----- the period and the rollouts ----------------------------------------------------------
 def build_period(controller: Controller, cfg: SimConfig, with_noise: bool) -> Any:
-    """Return ``period(carry, vehicle, gains, reference, disturbance, noise, env=None)``.
+    """Return ``period(carry, inputs) -> (LoopCarry, LogRecord)``: one control period.
 
-    It advances the loop by one control period.
-
-    The function is pure (not jitted) and is the exact step the rollout scans: sensors
-    (delay line), controller update, mixer, throttle, then ``cfg.substeps`` RK4 physics
-    steps with the throttle held (zero-order hold). It returns ``(Carry, LogRecord)``;
-    the linearisation (:mod:`quadctl.tuning.linearise`) differentiates it. ``env`` is
-    ``(Perturbation, DrydenDiscrete | None)`` from :func:`perturbation_env` (default: none).
+    The function is pure (not jitted) and is the exact step the rollout scans: the stages
+    of the module docstring, the physics ones ``cfg.substeps`` times with the throttle held.
+    ``inputs`` is a prepared :class:`FlightInputs` (:func:`prepare_inputs`); the
+    linearisation (:mod:`quadctl.tuning.linearise`) differentiates the period.
     """
     dt = cfg.dt
     n_sub = cfg.substeps
-    d = cfg.delay_steps
-    d_buf = cfg.delay_buffer_steps  # == d unless a larger delay line was asked for
+    d_buf = cfg.delay_buffer_steps  # == the delay unless a larger delay line was asked for
 
     def physics_step(
-        c: Carry, throttle: Array, vehicle: Any, dist: Disturbance, t: Array, env: Any = None
-    ) -> Carry:
-        pert, disc = env if env is not None else (Perturbation(), None)
-        extra: tuple[Any, ...] = ()
-        aux = c.aux
-        if pert.wind is not None or pert.faults is not None:
-            wind_E = None
-            if pert.wind is not None:
-                wind_E = wind_velocity(t, aux["wind"], pert.wind, disc)  # held over the step
-                aux = {
-                    **aux,
-                    "wind": wind_step(
-                        aux["wind"], disc, jax.random.fold_in(aux["wind_key"], c.step)
-                    ),
-                }
-            eff = None if pert.faults is None else rotor_effectiveness(t, pert.faults)
-            extra = (wind_E, eff)
-        # RK4 on the state as one flat vector: one fused kernel per stage update instead of
-        # one per state leaf (XLA:CPU pays a fixed cost per kernel).
-        x_flat, unravel = ravel_pytree(c.x)
-
-        def f_flat(tt: Array, xf: Array, *args: Any) -> Array:
-            return ravel_pytree(plant_derivative(tt, unravel(xf), *args))[0]
-
-        x_new = unravel(rk4_step(f_flat, t, x_flat, dt, throttle, vehicle, dist, *extra))
-        x_new, impact = ground_projection(x_new)
+        c: LoopCarry, plan: StagePlan, throttle: Array, vehicle: VehicleParams, t: Array
+    ) -> LoopCarry:
+        held, environment = environment_stage(plan, c.environment, t, c.step)
+        x_new, impact = plant_stage(plan, cfg, c.x, throttle, vehicle, held, t)
         bad = _is_bad(x_new, cfg)
         hit = impact > cfg.impact_speed
         running = c.status == _OK
         event = jnp.where(bad, _DIVERGED, jnp.where(hit, _HIT_GROUND, _OK))
         status = jnp.where(running, event, c.status).astype(jnp.int32)
-        keep_new = running & ~bad
-        x = _tree_where(keep_new, x_new, c.x)
+        x = _tree_where(running & ~bad, x_new, c.x)
         t_event = jnp.where(running & (event != _OK), t + dt, c.t_event)
         line = delay_push(c.line, c.x, d_buf, c.step)  # the ring holds x_{k-D} .. x_{k-1} at step k
-        return c._replace(x=x, line=line, status=status, t_event=t_event, step=c.step + 1, aux=aux)
+        return dataclasses.replace(
+            c,
+            x=x,
+            line=line,
+            status=status,
+            t_event=t_event,
+            step=c.step + 1,
+            environment=environment,
+        )
 
-    def tick(
-        c: Carry,
-        vehicle: Any,
-        gains: Any,
-        reference: Any,
-        dist: Disturbance,
-        noise: Any,
-        env: Any = None,
-    ) -> tuple[Carry, LogRecord]:
+    def period(c: LoopCarry, inputs: FlightInputs) -> tuple[LoopCarry, LogRecord]:
+        plan = plan_stages(inputs, cfg, with_noise)
+        pert = plan.perturbation
+        vehicle, software = inputs.vehicle, software_vehicle(inputs)
         t = c.step * dt
-        pert = env[0] if env is not None else Perturbation()
-        key, sub = jax.random.split(c.key) if with_noise else (c.key, c.key)
-        delayed = None
-        if pert.dynamic_delay or d_buf != d:
-            delay = d if pert.delay_steps is None else pert.delay_steps
-            if pert.faults is not None:
-                delay = sensor_delay_steps(t, delay, pert.faults)
-            delayed = delay_read(c.line, c.x, d_buf, delay, c.step)
-        if pert.sensors is None:
-            meas = measure(
-                c.line, c.x, d, noise if with_noise else None, sub, c.bias, delayed, step=c.step
-            )
-        else:  # IMU + motion capture (quadctl.sensors.imu) instead of the simple noise
-            model = pert.sensors
-            imu = delay_output(c.line, c.x, d, c.step) if delayed is None else delayed
-            mocap = delay_read(c.line, c.x, d_buf, model.mocap_latency_steps, c.step)
-            fresh = (c.step % model.mocap_period_steps) < n_sub
-            f_B = _specific_force_B(t, c, vehicle, dist, env)
-            skey = jax.random.fold_in(c.aux["sens_key"], c.step)
-            meas, sens = sensors_measure(
-                model, c.aux["sens"], imu, mocap, f_B, fresh, cfg.control_period, skey
-            )
-            c = c._replace(aux={**c.aux, "sens": sens})
-        ref = reference.at(t)
-        held = pert.control_every is not None
-        software = vehicle if pert.model is None else pert.model  # what the controller knows
-        out = controller.update(
-            t,
-            meas,
-            feedforward(ref, cfg.feedforward),
-            c.ctrl,
-            gains,
-            software,
-            dt=pert.control_every * cfg.control_period if held else cfg.control_period,
-            attitude_only=cfg.attitude_only,
+        ref, ref_ff = reference_stage(inputs.reference, t, cfg)
+        reading = SensorReading(
+            line=c.line,
+            x=c.x,
+            step=c.step,
+            delayed=delayed_state(
+                c.line, c.x, c.step, t, cfg, pert.delay_steps, pert.faults, pert.dynamic_delay
+            ),
+            specific_force_B=lambda: specific_force_B(plan, c, t, vehicle),
+        )
+        meas, sensors = plan.sensors.measure(plan.sensor_record, c.sensors, reading)
+        cmd, hold = controller_stage(
+            controller, cfg, plan, c, t, meas, ref_ff, inputs.gains, software
         )
         running = c.status == _OK
-        # the contract: a finite wrench and set-point. A non-finite output ends the run as
-        # DIVERGED, and zeros stand in for it, so no NaN reaches the mixer or the log.
-        finite_out = jnp.all(jnp.isfinite(out.wrench)) & jnp.all(jnp.isfinite(out.euler_des))
-        wrench = jnp.where(finite_out, out.wrench, 0.0)
-        euler_des = jnp.where(finite_out, out.euler_des, 0.0)
-        ctrl_status = jnp.where(finite_out, out.status, _DIVERGED)
-        if held:  # a slower controller: update every k steps, hold the last wrench between
-            update = (c.step % pert.control_every) == 0
-            wrench = jnp.where(update, wrench, c.aux["held"][0])
-            euler_des = jnp.where(update, euler_des, c.aux["held"][1])
-            ctrl_status = jnp.where(update, ctrl_status, _OK)
-            out = dataclasses.replace(out, state=_tree_where(update, out.state, c.ctrl))
-            c = c._replace(aux={**c.aux, "held": (wrench, euler_des)})
-        ctrl_bad = ctrl_status != _OK
-        status = jnp.where(running, ctrl_status, c.status).astype(jnp.int32)
-        t_event = jnp.where(running & ctrl_bad, t, c.t_event)
-        ctrl = _tree_where(running & ~ctrl_bad, out.state, c.ctrl)
-        rotor_cmd, saturated = mix(wrench, software, cfg.mixer_priority)
-        throttle = throttle_command(rotor_cmd, software)
-        if pert.faults is not None:
-            throttle = faulty_throttle(t, throttle, pert.faults, vehicle)
-        c = c._replace(ctrl=ctrl, status=status, t_event=t_event, key=key)
-        c = c._replace(
-            sat_time=c.sat_time + jnp.where(running & saturated, cfg.control_period, 0.0)
+        ctrl_bad = cmd.status != _OK
+        status = jnp.where(running, cmd.status, c.status).astype(jnp.int32)
+        throttle, saturated = mixer_stage(cmd.wrench, software, cfg)
+        throttle = actuator_stage(plan, t, throttle, vehicle)
+        c = dataclasses.replace(
+            c,
+            ctrl=_tree_where(running & ~ctrl_bad, cmd.state, c.ctrl),
+            status=status,
+            t_event=jnp.where(running & ctrl_bad, t, c.t_event),
+            sat_time=c.sat_time + jnp.where(running & saturated, cfg.control_period, 0.0),
+            sensors=sensors,
+            hold=hold,
         )
         rec = LogRecord(
             t=t,
@@ -236,113 +454,63 @@ def build_period(controller: Controller, cfg: SimConfig, with_noise: bool) -> An
             ref_pos_E=ref.pos_E,
             ref_vel_E=ref.vel_E,
             ref_euler=ref.euler,
-            euler_des=euler_des,
-            wrench=wrench,
+            euler_des=cmd.euler_des,
+            wrench=cmd.wrench,
             throttle=throttle,
             saturation=saturated.astype(float),
             status=status,
         )
         if n_sub == 1:
-            c = physics_step(c, throttle, vehicle, dist, t, env)
+            c = physics_step(c, plan, throttle, vehicle, t)
         else:  # a loop, not Python unrolling: XLA:CPU runs large unrolled bodies slowly
             c = jax.lax.fori_loop(
-                0,
-                n_sub,
-                lambda i, cc: physics_step(cc, throttle, vehicle, dist, t + i * dt, env),
-                c,
+                0, n_sub, lambda i, cc: physics_step(cc, plan, throttle, vehicle, t + i * dt), c
             )
         return c, rec
 
-    return tick
-
-
-def _specific_force_B(t: Array, c: Carry, vehicle: Any, dist: Disturbance, env: Any) -> Array:
-    """Return the true specific force now, body axes [m/s^2]: non-gravity forces / m."""
-    pert, disc = env
-    x = c.x
-    R = quat_wxyz_to_R(x.quat_wxyz)
-    omega2 = x.rotor_speed**2
-    if pert.faults is not None:
-        omega2 = rotor_effectiveness(t, pert.faults) * omega2
-    thrust = vehicle.K_T * jnp.sum(omega2)
-    f_dist_E, f_dist_B, _ = dist.at(t)
-    force_B = jnp.array([0.0, 0.0, -thrust]) + f_dist_B + R.T @ f_dist_E
-    if pert.wind is not None:
-        wind_E = wind_velocity(t, c.aux["wind"], pert.wind, disc)
-        force_B = force_B + aero_force_B(R.T @ (x.vel_E - wind_E), x.rotor_speed, vehicle)
-    return force_B / vehicle.mass
+    return period
 
 
 def initial_carry(
-    controller: Controller,
-    cfg: SimConfig,
-    x0: PlantState,
-    vehicle: Any,
-    gains: Any,
-    key: Array,
-    bias: tuple[Array, Array] = (jnp.zeros(3), jnp.zeros(3)),
-    aux: Any = (),
-) -> Carry:
+    controller: Controller, cfg: SimConfig, inputs: FlightInputs, with_noise: bool = False
+) -> LoopCarry:
     """Return the loop state at t = 0: controller reset, delay line full of ``x0``, status OK.
 
-    ``aux`` is the perturbations' initial state (:func:`perturbation_env`).
+    Each stage starts from its own state, drawn from ``inputs.key`` where it is random (the
+    sensor biases, the stationary turbulence); ``inputs`` is prepared (:func:`prepare_inputs`).
     """
-    return Carry(
+    plan = plan_stages(inputs, cfg, with_noise)
+    x0, key = inputs.x0, inputs.key
+    hold = None
+    if plan.held:  # set at step 0 (0 % k == 0), before any read
+        hold = HeldCommand(wrench=jnp.zeros(4), euler_des=jnp.zeros(3))
+    return LoopCarry(
         x=x0,
-        ctrl=controller.init(gains, vehicle),
+        ctrl=controller.init(inputs.gains, software_vehicle(inputs)),
         line=delay_init(x0, cfg.delay_buffer_steps),
         status=jnp.int32(_OK),
         t_event=jnp.asarray(jnp.inf),
         step=jnp.int32(0),
-        key=key,
-        bias=bias,
         sat_time=jnp.zeros(()),
-        aux=aux,
+        sensors=plan.sensors.init(plan.sensor_record, x0, key),
+        hold=hold,
+        environment=tuple(st.init(r, key) for st, r in zip(plan.disturbances, plan.records)),
     )
 
 
-def perturbation_env(
-    perturbation: Perturbation | None, cfg: SimConfig, key: Array, x0: PlantState | None = None
-) -> tuple[Any, Any]:
-    """Prepare a run's perturbations: ``(env, aux0)`` for :func:`build_period` and the carry.
+def _prepared_perturbation(pert: Perturbation | None, prepare: Any) -> Perturbation | None:
+    if pert is None or pert.model is None:
+        return pert
+    return dataclasses.replace(pert, model=prepare(pert.model))
 
-    ``env = (perturbation, DrydenDiscrete | None)`` (the turbulence filters, discretised on
-    the host beforehand: ``Perturbation.dryden``); ``aux0`` their initial state: the
-    stationary Dryden state and the key of the turbulence noise, derived from ``key``
-    independently of the sensor noise; the IMU/motion-capture state (needs ``x0``) and its
-    key.
-    """
-    pert = Perturbation() if perturbation is None else perturbation
-    aux: Any = ()
-    disc = None
-    if pert.wind is not None:
-        wind_key = jax.random.fold_in(key, 0x57494E44)
-        if pert.wind.turbulence:
-            if pert.dryden is None:  # discretised on the host only (Perturbation.dryden)
-                raise SimError(
-                    "a turbulent wind needs its Dryden filters discretised before the run: "
-                    "quadctl.sim.perturbation.with_dryden(perturbation, dt)"
-                )
-            disc = pert.dryden
-        aux = {"wind": wind_init(disc, jax.random.fold_in(key, 0x57494E45)), "wind_key": wind_key}
-    if pert.sensors is not None:
-        if x0 is None:
-            raise ValueError("perturbation_env needs x0 for a sensor model")
-        m0 = delay_output(delay_init(x0, 0), x0, 0, 0)
-        aux = {
-            **(aux or {}),
-            "sens": sensors_init(pert.sensors, m0, jax.random.fold_in(key, 0x53454E53)),
-            "sens_key": jax.random.fold_in(key, 0x53454E54),
-        }
-    if pert.control_every is not None:
-        if cfg.substeps != 1:
-            raise SimError(
-                "a per-run controller rate (Perturbation.control_every) needs the controller "
-                f"at every physics step (control_dt = dt), got {cfg.substeps} steps per update"
-            )
-        held0 = (jnp.zeros(4), jnp.zeros(3))  # set at step 0 (0 % k == 0), before any read
-        aux = {**(aux or {}), "held": held0}
-    return (pert, disc), aux
+
+def prepare_inputs(inputs: FlightInputs) -> FlightInputs:
+    """Return ``inputs`` with the flown and the software vehicle prepared once."""
+    return dataclasses.replace(
+        inputs,
+        vehicle=prepare_vehicle(inputs.vehicle),
+        perturbation=_prepared_perturbation(inputs.perturbation, prepare_vehicle),
+    )
 
 
 def _flat_record(rec: LogRecord, unravel_box: list[Any]) -> tuple[Array, Array]:
@@ -387,80 +555,25 @@ def logged_block(step: Any, log_every: int) -> Any:
     return block
 
 
-def _prepared_model(perturbation: Perturbation | None) -> Perturbation | None:
-    """``perturbation`` with its software vehicle (``Perturbation.model``) prepared once."""
-    if perturbation is None or perturbation.model is None:
-        return perturbation
-    return dataclasses.replace(perturbation, model=prepare_vehicle(perturbation.model))
-
-
-def _software(vehicle: Any, perturbation: Perturbation | None) -> Any:
-    """Return the vehicle the flight software knows: ``Perturbation.model`` or the flown one."""
-    if perturbation is None or perturbation.model is None:
-        return vehicle
-    return perturbation.model
-
-
-def _start(
-    controller: Controller,
-    cfg: SimConfig,
-    with_noise: bool,
-    x0: PlantState,
-    vehicle: Any,
-    gains: Any,
-    noise: Any,
-    key: Array,
-    perturbation: Perturbation | None,
-) -> tuple[Any, Carry]:
-    """Return ``(env, carry at t = 0)`` of one vehicle's run.
-
-    ``env`` and the perturbations' state come from :func:`perturbation_env`; with noise,
-    the gyro and attitude biases are drawn from ``key`` (the rest of it seeds the noise).
-    """
-    env, aux0 = perturbation_env(perturbation, cfg, key, x0)
-    if with_noise:
-        key, kb1, kb2 = jax.random.split(key, 3)
-        bias = (
-            noise.gyro_bias_std * jax.random.normal(kb1, (3,)),
-            noise.att_bias_std * jax.random.normal(kb2, (3,)),
-        )
-    else:
-        bias = (jnp.zeros(3), jnp.zeros(3))
-    software = _software(vehicle, perturbation)
-    return env, initial_carry(controller, cfg, x0, software, gains, key, bias, aux0)
-
-
 def build_rollout(
     controller: Controller, cfg: SimConfig, with_noise: bool, checkpoint: bool = False
-) -> Any:
-    """Return ``rollout(x0, vehicle, gains, reference, disturbance, noise, key, perturbation)``.
+) -> Callable[[FlightInputs], tuple[LoopCarry, LogRecord]]:
+    """Return ``rollout(inputs: FlightInputs) -> (final LoopCarry, LogRecord)``.
 
-    The function is pure (not yet jitted): it returns ``(final Carry, LogRecord)`` with
-    log arrays of leading length ``cfg.n_log``. ``reference`` is any pytree with a method
-    ``at(t) -> Reference``. It scans :func:`build_period`. ``perturbation`` (a
-    :class:`Perturbation`, optional) adds wind and drag, faults and a run-time sensor delay;
-    without it the loop is the nominal one, bit for bit. ``checkpoint``: each log sample's
-    periods under ``jax.checkpoint`` (reverse-mode gradients keep the carry per sample
-    and recompute the rest; the values are the same).
+    The function is pure (not yet jitted); the log arrays have leading length
+    ``cfg.n_log``. It scans :func:`build_period`. Without a perturbation the loop is the
+    nominal one, bit for bit. ``checkpoint``: each log sample's periods under
+    ``jax.checkpoint`` (reverse-mode gradients keep the carry per sample and recompute the
+    rest; the values are the same).
     """
-    tick = build_period(controller, cfg, with_noise)
+    period = build_period(controller, cfg, with_noise)
 
-    def rollout(
-        x0: PlantState,
-        vehicle: Any,
-        gains: Any,
-        reference: Any,
-        dist: Disturbance,
-        noise: Any,
-        key: Array,
-        perturbation: Perturbation | None = None,
-    ) -> tuple[Carry, LogRecord]:
-        perturbation = _prepared_model(perturbation)
-        vehicle = prepare_vehicle(vehicle)  # mixer, damping, ... once, not every step
-        env, c0 = _start(controller, cfg, with_noise, x0, vehicle, gains, noise, key, perturbation)
+    def rollout(inputs: FlightInputs) -> tuple[LoopCarry, LogRecord]:
+        inputs = prepare_inputs(inputs)
+        c0 = initial_carry(controller, cfg, inputs, with_noise)
 
-        def step(c: Carry) -> tuple[Carry, Array, Array]:
-            c, rec = tick(c, vehicle, gains, reference, dist, noise, env)
+        def step(c: LoopCarry) -> tuple[LoopCarry, Array, Array]:
+            c, rec = period(c, inputs)
             return c, *_flat_record(rec, unravel_box)
 
         unravel_box: list[Any] = []  # filled while the period is traced (once)
@@ -478,100 +591,92 @@ def default_noise() -> SensorNoise:
     return SensorNoise()
 
 
+def batch_axes(batched: tuple[str, ...], axis: int | None = 0) -> FlightInputs:
+    """Return the :class:`FlightInputs` of vmap axes: ``axis`` for ``batched``, else None."""
+    return FlightInputs(**{n: (axis if n in batched else None) for n in INPUT_NAMES})
+
+
+def batch_size(inputs: FlightInputs, batched: tuple[str, ...]) -> int:
+    """Return the leading length of the first batched input's first leaf."""
+    return next(
+        int(jnp.shape(leaf)[0])
+        for n in INPUT_NAMES
+        if n in batched
+        for leaf in jax.tree_util.tree_leaves(getattr(inputs, n))
+    )
+
+
+def _map_fields(fn: Any, tree: Any, names: Any) -> Any:
+    """``tree`` with ``fn`` mapped over the leaves of its fields ``names``."""
+    return dataclasses.replace(
+        tree, **{n: jax.tree_util.tree_map(fn, getattr(tree, n)) for n in names}
+    )
+
+
 def build_batched_rollout(
     controller: Controller,
     cfg: SimConfig,
     with_noise: bool,
-    is_batched: tuple[bool, ...],
+    batched: tuple[str, ...],
     vehicles_last: bool = False,
-) -> Any:
+) -> Callable[[FlightInputs], tuple[LoopCarry, LogRecord]]:
     """Return the rollout of :func:`build_rollout` over a batch of vehicles.
 
-    Same arguments (``x0, vehicle, gains, reference, disturbance, noise, key,
-    perturbation``); those flagged in ``is_batched`` carry a leading batch axis. Same result
-    as ``jax.vmap`` of :func:`build_rollout` (final ``Carry`` leaves ``(B, ...)``, log leaves
-    ``(B, n_log, ...)``), computed differently: ONE scan over time whose body is the period
-    (:func:`build_period`) vectorised over the vehicles (``jax.vmap`` of the step inside the
-    scan, not of the scan), so JAX batches the step once instead of a whole scan per
-    fixed-point iteration over the carry. The step counter is shared by the batch (not
+    The fields ``batched`` of its :class:`FlightInputs` carry a leading batch axis. Same
+    result as ``jax.vmap`` of :func:`build_rollout` (final carry leaves ``(B, ...)``, log
+    leaves ``(B, n_log, ...)``), computed differently: ONE scan over time whose body is the
+    period (:func:`build_period`) vectorised over the vehicles (``jax.vmap`` of the step
+    inside the scan, not of the scan), so JAX batches the step once instead of a whole scan
+    per fixed-point iteration over the carry. The step counter is shared by the batch (not
     batched): the reference, the delay line's slot and the log time are computed once per
     step for all vehicles. ``vehicles_last``: the carry and the batched inputs hold the
     vehicles on their last (contiguous) axis, so each component of a 3-vector is one
     contiguous row of the batch (docs/benchmarks.md, "Batch layout").
     """
-    tick = build_period(controller, cfg, with_noise)
+    period = build_period(controller, cfg, with_noise)
     ax = -1 if vehicles_last else 0
+    axes = batch_axes(batched, ax)
+    per_vehicle = tuple(f.name for f in dataclasses.fields(LoopCarry) if f.name != "step")
 
-    def rollout(*args: Any) -> tuple[Carry, LogRecord]:
-        x0, vehicle, gains, reference, dist, noise, key, perturbation = args
-        size = next(
-            int(jnp.shape(leaf)[0])
-            for a, b in zip(args, is_batched)
-            if b
-            for leaf in jax.tree_util.tree_leaves(a)
-        )
+    def rollout(inputs: FlightInputs) -> tuple[LoopCarry, LogRecord]:
+        size = batch_size(inputs, batched)
         if vehicles_last:  # once per rollout: every batched input vehicle-last
-            args = tuple(
-                jax.tree_util.tree_map(lambda a: jnp.moveaxis(a, 0, -1), a) if b else a
-                for a, b in zip(args, is_batched)
-            )
-            x0, vehicle, gains, reference, dist, noise, key, perturbation = args
-        axes = tuple(ax if b else None for b in is_batched)
-        x_ax, veh_ax, gains_ax, ref_ax, dist_ax, noise_ax, key_ax, pert_ax = axes
-        vehicle = (
-            jax.vmap(prepare_vehicle, in_axes=veh_ax, out_axes=veh_ax)(vehicle)
-            if is_batched[1]
-            else prepare_vehicle(vehicle)
+            inputs = _map_fields(lambda a: jnp.moveaxis(a, 0, -1), inputs, batched)
+        inputs = dataclasses.replace(
+            inputs,
+            vehicle=jax.vmap(prepare_vehicle, in_axes=ax, out_axes=ax)(inputs.vehicle)
+            if "vehicle" in batched
+            else prepare_vehicle(inputs.vehicle),
+            perturbation=_prepared_perturbation(
+                inputs.perturbation,
+                jax.vmap(prepare_vehicle, in_axes=ax, out_axes=ax)
+                if "perturbation" in batched
+                else prepare_vehicle,
+            ),
         )
-        if perturbation is not None and perturbation.model is not None:
-            model = perturbation.model
-            model = (
-                jax.vmap(prepare_vehicle, in_axes=pert_ax, out_axes=pert_ax)(model)
-                if is_batched[7]
-                else prepare_vehicle(model)
-            )
-            perturbation = dataclasses.replace(perturbation, model=model)
-
-        def setup(x0: Any, vehicle: Any, gains: Any, noise: Any, key: Array, pert: Any) -> Carry:
-            return _start(controller, cfg, with_noise, x0, vehicle, gains, noise, key, pert)[1]
-
         c0 = jax.vmap(
-            setup,
-            in_axes=(x_ax, veh_ax, gains_ax, noise_ax, key_ax, pert_ax),
+            lambda inp: initial_carry(controller, cfg, inp, with_noise),
+            in_axes=(axes,),
             out_axes=ax,
             axis_size=size,
-        )(x0, vehicle, gains, noise, key, perturbation)
-        c0 = c0._replace(step=jnp.int32(0))  # shared by the whole batch
-        carry_ax = c0._replace(**{f: ax for f in Carry._fields if f != "step"}, step=None)
-        pert = Perturbation() if perturbation is None else perturbation
-        env = (pert, pert.dryden)
+        )(inputs)
+        c0 = dataclasses.replace(c0, step=jnp.int32(0))  # shared by the whole batch
+        carry_ax = dataclasses.replace(c0, **{f: ax for f in per_vehicle}, step=None)
         unravel_box: list[Any] = []  # filled while the period is traced (once)
 
-        def one(c: Carry, veh: Any, g: Any, ref: Any, d: Any, n: Any, e: Any) -> Any:
-            c, rec = tick(c, veh, g, ref, d, n, e)
+        def one(c: LoopCarry, inp: FlightInputs) -> tuple[LoopCarry, Array, Array]:
+            c, rec = period(c, inp)
             return c, *_flat_record(rec, unravel_box)
 
-        vtick = jax.vmap(
-            one,
-            in_axes=(carry_ax, veh_ax, gains_ax, ref_ax, dist_ax, noise_ax, (pert_ax, pert_ax)),
-            out_axes=(carry_ax, 0, 0),
-        )
-        block = logged_block(
-            lambda c: vtick(c, vehicle, gains, reference, dist, noise, env), cfg.log_every
-        )
+        vperiod = jax.vmap(one, in_axes=(carry_ax, axes), out_axes=(carry_ax, 0, 0))
+        block = logged_block(lambda c: vperiod(c, inputs), cfg.log_every)
         carry, (rows, sat) = jax.lax.scan(block, c0, None, length=cfg.n_log)
         unravel = jax.vmap(jax.vmap(unravel_box[0]))
         log = unravel(jnp.swapaxes(rows, 0, 1))
         log = log._replace(saturation=jnp.swapaxes(sat, 0, 1) / cfg.log_every)
-        carry = carry._replace(step=jnp.broadcast_to(carry.step, (size,)))
+        carry = dataclasses.replace(carry, step=jnp.broadcast_to(carry.step, (size,)))
         if vehicles_last:
-            carry = carry._replace(
-                **{
-                    f: jax.tree_util.tree_map(lambda a: jnp.moveaxis(a, -1, 0), getattr(carry, f))
-                    for f in Carry._fields
-                    if f != "step"
-                }
-            )
+            carry = _map_fields(lambda a: jnp.moveaxis(a, -1, 0), carry, per_vehicle)
         return carry, log
 
     return rollout

@@ -59,7 +59,7 @@ from quadctl.dynamics.state import PlantState, hover_state
 from quadctl.references import Hover
 from quadctl.sensors.sensors import SensorNoise
 from quadctl.sim.config import SimConfig
-from quadctl.sim.loop import build_period, initial_carry
+from quadctl.sim.loop import FlightInputs, build_period, initial_carry
 from quadctl.vehicle.params import VehicleParams, load_vehicle
 
 CHANNELS = ("T", "L", "M", "N")
@@ -219,9 +219,10 @@ def _jacobian_fn(controller: Controller, cfg: SimConfig) -> Any:  # noqa: ANN401
     def jacobians(vehicle: Any, gains: Any, pos_E: jax.Array, yaw: jax.Array) -> tuple[Any, ...]:  # noqa: ANN401
         x0 = hover_state(vehicle, pos_E=pos_E, euler=jnp.array([0.0, 0.0, 1.0]) * yaw)
         ref0 = Hover(pos_E=pos_E, yaw=yaw).at(jnp.zeros(()))
-        c0 = initial_carry(controller, cfg, x0, vehicle, gains, jax.random.PRNGKey(0))
-        z0, unravel = ravel_pytree((c0.x, c0.ctrl, c0.line))
         noise = SensorNoise()
+        inputs0 = FlightInputs(x0, vehicle, gains, None, None, noise, jax.random.PRNGKey(0))
+        c0 = initial_carry(controller, cfg, inputs0)
+        z0, unravel = ravel_pytree((c0.x, c0.ctrl, c0.line))
         n_d = len(DISTURBANCES)
 
         def step(z: jax.Array, v: jax.Array) -> tuple[jax.Array, jax.Array]:
@@ -230,9 +231,9 @@ def _jacobian_fn(controller: Controller, cfg: SimConfig) -> Any:  # noqa: ANN401
                                t_start=jnp.zeros(()))  # fmt: skip
             ref = _ConstantReference(_perturbed_reference(ref0, r, cfg.attitude_only))
             x, ctrl, line = unravel(z)
-            c = c0._replace(x=x, ctrl=ctrl, line=line)
+            c = dataclasses.replace(c0, x=x, ctrl=ctrl, line=line)
             period = build_period(_perturbed_controller(controller, u), cfg, False)
-            c_next, rec = period(c, vehicle, gains, ref, dist, noise)
+            c_next, rec = period(c, dataclasses.replace(inputs0, reference=ref, disturbance=dist))
             # The delay line is a ring (slot j mod D holds physics step j): rotate it back
             # so that entry 0 is again the oldest, which makes the map time-invariant.
             line = jax.tree_util.tree_map(lambda a: jnp.roll(a, -cfg.substeps, axis=0), c_next.line)

@@ -56,7 +56,7 @@ from quadctl.dynamics.rigid_body import Disturbance, no_disturbance
 from quadctl.dynamics.state import PlantState
 from quadctl.sensors.sensors import SensorNoise
 from quadctl.sim.config import SimConfig, check_work
-from quadctl.sim.loop import build_rollout
+from quadctl.sim.loop import FlightInputs, build_rollout
 from quadctl.tuning.errors import TuningError
 from quadctl.tuning.linearise import linearise
 from quadctl.tuning.sampled import AxisAnalysis, analyse_axes, frequency_grid, loop_config
@@ -347,7 +347,7 @@ def _case_fn(controller: Controller, cfg: SimConfig, mode: str) -> Any:  # noqa:
                 tree, [leaf * jnp.exp(s[i]) for i, leaf in enumerate(leaves)]
             )
             noise, key = SensorNoise(), jax.random.PRNGKey(0)
-            carry, log = rollout(x0, vehicle, gains, ref, dist, noise, key)
+            carry, log = rollout(FlightInputs(x0, vehicle, gains, ref, dist, noise, key))
             return _tracking_mse(log, cfg.attitude_only), carry.status
 
         return mse
