@@ -18,13 +18,12 @@ All fields are arrays, so a population of faults is batched with ``vmap``; the d
 
 from __future__ import annotations
 
-from typing import Any
-
 import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
 from quadctl.core.pytree import pytree_dataclass
+from quadctl.vehicle.params import VehicleParams
 
 
 @pytree_dataclass
@@ -75,7 +74,7 @@ def rotor_effectiveness(t: Array, faults: Faults) -> Array:
     return jnp.where(t >= faults.loe_start, faults.effectiveness, 1.0)
 
 
-def faulty_throttle(t: Array, throttle: Array, faults: Faults, vehicle: Any) -> Array:
+def faulty_throttle(t: Array, throttle: Array, faults: Faults, vehicle: VehicleParams) -> Array:
     """Apply stuck rotors and the speed cap: the throttle the motors receive at ``t``."""
     stuck = (t >= faults.stuck_start) & (faults.stuck > 0.5)
     thr = jnp.where(stuck, faults.stuck_speed / vehicle.motor_gain, throttle)

@@ -23,12 +23,11 @@ flagged saturated when any of these reductions is active.
 
 from __future__ import annotations
 
-from typing import Any
-
 import jax.numpy as jnp
 from jax import Array
 
 from quadctl.core.conventions import GRAVITY
+from quadctl.vehicle.params import VehicleParams
 
 
 def _largest_feasible_scale(base: Array, delta: Array, hi: Array) -> Array:
@@ -47,7 +46,7 @@ DEFAULT_PRIORITY = "attitude"
 """The default saturation priority (roll/pitch, then thrust, then yaw)."""
 
 
-def moment_authority(vehicle: Any) -> Array:
+def moment_authority(vehicle: VehicleParams) -> Array:
     """Largest |L|, |M|, |N| [N m] each axis can get alone at hover thrust, (3,).
 
     For each axis i, the largest ``s`` with every squared rotor speed of
@@ -67,7 +66,9 @@ def _room(base: Array, delta: Array, hi: Array) -> Array:
     return jnp.maximum(jnp.min(room), 0.0)
 
 
-def mix(wrench: Array, vehicle: Any, priority: str = DEFAULT_PRIORITY) -> tuple[Array, Array]:
+def mix(
+    wrench: Array, vehicle: VehicleParams, priority: str = DEFAULT_PRIORITY
+) -> tuple[Array, Array]:
     """Rotor speed commands for a wrench, under saturation.
 
     Parameters

@@ -8,17 +8,17 @@ The flight controller inverts the static gain: ``Th = Omega_cmd / k_m``, clipped
 
 from __future__ import annotations
 
-from typing import Any
-
 import jax.numpy as jnp
 from jax import Array
 
+from quadctl.vehicle.params import VehicleParams
 
-def throttle_command(rotor_speed_cmd: Array, vehicle: Any) -> Array:
+
+def throttle_command(rotor_speed_cmd: Array, vehicle: VehicleParams) -> Array:
     """Throttle (4,) for commanded rotor speeds [rad/s], static-gain inverse, clipped."""
     return jnp.clip(rotor_speed_cmd / vehicle.motor_gain, 0.0, vehicle.max_throttle)
 
 
-def motor_derivative(rotor_speed: Array, throttle: Array, vehicle: Any) -> Array:
+def motor_derivative(rotor_speed: Array, throttle: Array, vehicle: VehicleParams) -> Array:
     """dΩ/dt [rad/s^2] of the first-order lag (4.1) driven by ``throttle`` (4,)."""
     return (vehicle.motor_gain * throttle - rotor_speed) / vehicle.motor_time_constant

@@ -32,8 +32,10 @@ from typing import Any
 import jax.numpy as jnp
 from jax import Array
 
+from quadctl.vehicle.params import VehicleParams
 
-def aero_force_B(v_rel_B: Array, rotor_speed: Array, vehicle: Any) -> Array:
+
+def aero_force_B(v_rel_B: Array, rotor_speed: Array, vehicle: VehicleParams) -> Array:
     """Body drag plus rotor drag in body axes [N], (3,).
 
     Parameters
@@ -51,7 +53,7 @@ def aero_force_B(v_rel_B: Array, rotor_speed: Array, vehicle: Any) -> Array:
     return body + rotor
 
 
-def linear_drag_coefficient(vehicle: Any, rotor_speed_sum: Any) -> Array:
+def linear_drag_coefficient(vehicle: VehicleParams, rotor_speed_sum: Any) -> Array:
     """Return the small-speed drag coefficient per body axis [N s/m], (3,).
 
     ``d_lin + k_rd sum Omega``: the quadratic term has zero slope at zero airspeed.

@@ -12,16 +12,15 @@ It is singular at theta = ±90 deg; the simulator itself uses a quaternion. No g
 
 from __future__ import annotations
 
-from typing import Any
-
 import jax.numpy as jnp
 from jax import Array
 
 from quadctl.core.conventions import GRAVITY
 from quadctl.core.lie import euler_rates_matrix_inv, euler_zyx_to_R
+from quadctl.vehicle.params import VehicleParams
 
 
-def euler_state_derivative(x: Array, rotor_speed: Array, vehicle: Any) -> Array:
+def euler_state_derivative(x: Array, rotor_speed: Array, vehicle: VehicleParams) -> Array:
     """d/dt of the 12-vector ``(u, v, w, N, E, D, p, q, r, phi, theta, psi)`` (2.34)."""
     v_b, omega, eta = x[0:3], x[6:9], x[9:12]
     R = euler_zyx_to_R(eta)  # R_EB = T_BE^T

@@ -17,8 +17,6 @@ friction). Rotation is not constrained by the ground (the landing gear is a poin
 
 from __future__ import annotations
 
-from typing import Any
-
 import jax.numpy as jnp
 from jax import Array
 
@@ -29,6 +27,7 @@ from quadctl.core.precision import float64
 from quadctl.core.pytree import pytree_dataclass
 from quadctl.dynamics.aero import aero_force_B
 from quadctl.dynamics.state import PlantState
+from quadctl.vehicle.params import VehicleParams
 
 
 @pytree_dataclass
@@ -62,7 +61,7 @@ def no_disturbance() -> Disturbance:
     return Disturbance(force_E=z3, torque_B=z3, force_B=z3, t_start=jnp.zeros(()))
 
 
-def rotor_wrench(rotor_speed: Array, vehicle: Any) -> Array:
+def rotor_wrench(rotor_speed: Array, vehicle: VehicleParams) -> Array:
     """(T, L, M, N) [N, N m] of the rotors at speeds Omega [rad/s]: ``chi @ Omega^2`` (2.37)."""
     return vehicle.mixer @ (rotor_speed**2)
 
@@ -71,7 +70,7 @@ def plant_derivative(
     t: Array,
     x: PlantState,
     throttle: Array,
-    vehicle: Any,
+    vehicle: VehicleParams,
     disturbance: Disturbance,
     wind_E: Array | None = None,
     rotor_effectiveness: Array | None = None,
@@ -108,7 +107,7 @@ def plant_derivative(
 def loaded_derivative(
     x: PlantState,
     throttle: Array,
-    vehicle: Any,
+    vehicle: VehicleParams,
     force_E: Array | None = None,
     force_B: Array | None = None,
     torque_B: Array | None = None,

@@ -10,6 +10,7 @@ from jax import Array
 from quadctl.core.lie import euler_zyx_to_quat_wxyz
 from quadctl.core.precision import float64
 from quadctl.core.pytree import pytree_dataclass
+from quadctl.vehicle.params import VehicleParams
 
 
 @pytree_dataclass
@@ -30,7 +31,7 @@ class PlantState:
 
 @float64
 def hover_state(
-    vehicle: Any,
+    vehicle: VehicleParams,
     pos_E: Array | None = None,
     euler: Array | None = None,
     vel_E: Array | None = None,
@@ -67,7 +68,7 @@ def hover_state(
 
 
 @float64
-def flying_start(vehicle: Any, reference: Any) -> PlantState:
+def flying_start(vehicle: VehicleParams, reference: Any) -> PlantState:
     """Return the initial state of a flying start.
 
     Level, rotors at hover, at the reference's position and velocity at t = 0: what a run

@@ -207,7 +207,7 @@ def _no_disturbance_np() -> Disturbance:
     return jax.tree_util.tree_map(np.asarray, no_disturbance())
 
 
-def _flying_start_fields(vehicle: Any, reference: Any) -> tuple[Any, ...]:
+def _flying_start_fields(vehicle: VehicleParams, reference: Any) -> tuple[Any, ...]:
     x0 = flying_start(vehicle, reference)
     return tuple(getattr(x0, f.name) for f in dataclasses.fields(PlantState))
 
@@ -215,7 +215,7 @@ def _flying_start_fields(vehicle: Any, reference: Any) -> tuple[Any, ...]:
 _flying_start_exported = ExportedFunction(_flying_start_fields, "flying_start", exportable=True)
 
 
-def _flying_start(vehicle: Any, reference: Any) -> PlantState:
+def _flying_start(vehicle: VehicleParams, reference: Any) -> PlantState:
     """Return :func:`flying_start`, compiled once per reference type and exported.
 
     No tracing in a process with a filled cache (evaluating ``reference.at`` op by op costs
@@ -475,7 +475,12 @@ def _signature(tree: Any) -> Any:
 
 
 def check_contract(
-    ctrl: Controller, vehicle: Any, gains: Any, x0: PlantState, reference: Any, cfg: SimConfig
+    ctrl: Controller,
+    vehicle: VehicleParams,
+    gains: Any,
+    x0: PlantState,
+    reference: Any,
+    cfg: SimConfig,
 ) -> None:
     """Trace one update of ``ctrl`` abstractly (``jax.eval_shape``) and check the contract.
 
@@ -511,14 +516,19 @@ def check_contract(
 
 
 def _check_contract_traced(
-    ctrl: Controller, vehicle: Any, gains: Any, x0: PlantState, reference: Any, cfg: SimConfig
+    ctrl: Controller,
+    vehicle: VehicleParams,
+    gains: Any,
+    x0: PlantState,
+    reference: Any,
+    cfg: SimConfig,
 ) -> None:
     from quadctl.controllers.base import ControllerError
     from quadctl.core.signals import ControlOutput, Measurement
 
     name = ctrl.name
 
-    def one(g: Any, veh: Any, x: PlantState, ref: Any) -> Any:
+    def one(g: Any, veh: VehicleParams, x: PlantState, ref: Any) -> Any:
         meas = Measurement(pos_E=x.pos_E, vel_E=x.vel_E, quat_wxyz=x.quat_wxyz, omega_B=x.omega_B)
         state = ctrl.init(g, veh)
         out = ctrl.update(

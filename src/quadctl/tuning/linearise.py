@@ -216,7 +216,9 @@ def _jacobian_fn(controller: Controller, cfg: SimConfig) -> Any:  # noqa: ANN401
     """Jitted ``(vehicle, gains, pos_E, yaw) -> (A, B, C, D, wrench*, residual)``."""
     n_r = len(ATTITUDE_REFS if cfg.attitude_only else POSITION_REFS)
 
-    def jacobians(vehicle: Any, gains: Any, pos_E: jax.Array, yaw: jax.Array) -> tuple[Any, ...]:  # noqa: ANN401
+    def jacobians(
+        vehicle: VehicleParams, gains: Any, pos_E: jax.Array, yaw: jax.Array
+    ) -> tuple[Any, ...]:  # noqa: ANN401
         x0 = hover_state(vehicle, pos_E=pos_E, euler=jnp.array([0.0, 0.0, 1.0]) * yaw)
         ref0 = Hover(pos_E=pos_E, yaw=yaw).at(jnp.zeros(()))
         noise = SensorNoise()

@@ -33,6 +33,7 @@ from threadpoolctl import threadpool_limits
 from quadctl.sim.config import SimConfig
 from quadctl.tuning.linearise import LinearLoop, linearise
 from quadctl.tuning.metrics import Margins, margins
+from quadctl.vehicle.params import VehicleParams
 
 LOOPS = {
     "attitude": (
@@ -414,7 +415,7 @@ def loop_config(base: SimConfig, loop: str) -> SimConfig:
 
 def analyse(
     controller: Any,  # noqa: ANN401
-    vehicle: Any = "flyart",  # noqa: ANN401
+    vehicle: str | VehicleParams = "flyart",  # noqa: ANN401
     gains: Any = None,  # noqa: ANN401
     config: SimConfig | None = None,
     loops: tuple[str, ...] = ("attitude", "position"),

@@ -76,6 +76,7 @@ from quadctl.tuning.sampled import (
     unstable_poles,
 )
 from quadctl.tuning.weights import WeightSet
+from quadctl.vehicle.params import VehicleParams
 
 TUNING_ORDER = ("roll", "pitch", "yaw", "z", "x", "y")
 """Axes in the order :func:`tune_sampled_controller` tunes them: the inner loop first."""
@@ -166,7 +167,7 @@ and 29 deg of phase margin at the actuator (Skogestad and Postlethwaite, 2.4.3),
 every tuned axis beside the weighted requirements."""
 
 
-def axis_norms(controller: Any, vehicle: Any, gains: Any, cfg: SimConfig, axis: str,  # noqa: ANN401
+def axis_norms(controller: Any, vehicle: VehicleParams, gains: Any, cfg: SimConfig, axis: str,  # noqa: ANN401
                weights: WeightSet, w: np.ndarray) -> tuple[dict[str, float], float] | None:  # noqa: E501  # fmt: skip
     """Weighted peaks ``||W_X X||`` on ``w`` and ``||S_i||`` of one axis; None if unstable."""
     loop, ch, _, _ = _axis_row(axis)
@@ -178,7 +179,7 @@ def axis_norms(controller: Any, vehicle: Any, gains: Any, cfg: SimConfig, axis: 
     return peaks, float(np.max(np.abs(s_in)))
 
 
-def axis_responses(lin: Any, axis: str, vehicle: Any,  # noqa: ANN401
+def axis_responses(lin: Any, axis: str, vehicle: VehicleParams,  # noqa: ANN401
                    w: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:  # fmt: skip
     """Frequency responses of one axis's requirements on ``w`` [rad/s], in the module's units.
 
@@ -213,7 +214,7 @@ def axis_responses(lin: Any, axis: str, vehicle: Any,  # noqa: ANN401
     return resp, 1.0 + g[:, 2, 1]  # S_i: u -> cmd + u
 
 
-def static_rejection(lin: Any, axis: str, vehicle: Any) -> float:  # noqa: ANN401
+def static_rejection(lin: Any, axis: str, vehicle: VehicleParams) -> float:  # noqa: ANN401
     """``|SG(0)|`` of one axis [s^2]: the steady output per unit of a constant disturbance.
 
     Zero (to round-off, :data:`INTEGRAL_TOLERANCE`) where the loop ``lin`` integrates the
@@ -229,7 +230,7 @@ INTEGRAL_TOLERANCE = 1e-9
 integrator; a proportional loop's ``SG(0)`` is of the order of ``SG(j 0.01)``)."""
 
 
-def integral_gains(controller: Any, vehicle: Any, gains: Any, cfg: SimConfig, axis: str,  # noqa: ANN401
+def integral_gains(controller: Any, vehicle: VehicleParams, gains: Any, cfg: SimConfig, axis: str,  # noqa: ANN401
                    names: tuple[str, ...]) -> tuple[str, ...]:  # fmt: skip
     """Return the gains among ``names`` that give ``axis`` its integral action.
 
@@ -246,7 +247,7 @@ def integral_gains(controller: Any, vehicle: Any, gains: Any, cfg: SimConfig, ax
     return tuple(n for n in names if sg0(dataclasses.replace(gains, **{n: np.float64(0.0)})) != 0.0)
 
 
-def weighted_norms(controller: Any, vehicle: Any, gains: Any, cfg: SimConfig, axis: str,  # noqa: ANN401
+def weighted_norms(controller: Any, vehicle: VehicleParams, gains: Any, cfg: SimConfig, axis: str,  # noqa: ANN401
                    weights: WeightSet, w: np.ndarray) -> dict[str, float] | None:  # fmt: skip
     """Weighted peaks ``||W_X X||`` on ``w`` of one axis (module table); None if unstable."""
     r = axis_norms(controller, vehicle, gains, cfg, axis, weights, w)
@@ -277,7 +278,7 @@ def _distinct(points: list[np.ndarray], order: np.ndarray, n: int, sep: float) -
 
 def tune_sampled_axis(
     controller: Any,  # noqa: ANN401
-    vehicle: Any,  # noqa: ANN401
+    vehicle: VehicleParams,  # noqa: ANN401
     base_gains: Any,  # noqa: ANN401
     axis: str,
     names: tuple[str, ...],
@@ -450,7 +451,7 @@ def tunable_gains(controller: Any, axis: str) -> tuple[str, ...]:  # noqa: ANN40
 
 def tune_sampled_controller(
     controller: Any,  # noqa: ANN401
-    vehicle: Any,  # noqa: ANN401
+    vehicle: VehicleParams,  # noqa: ANN401
     base_gains: Any,  # noqa: ANN401
     weights: Mapping[str, WeightSet],
     config: SimConfig | None = None,

@@ -341,7 +341,9 @@ def _case_fn(controller: Controller, cfg: SimConfig, mode: str) -> Any:  # noqa:
         raise TuningError(f"gradient mode must be one of {GRADIENT_MODES}, got '{mode}'")
 
     def make_mse(rollout: Any) -> Any:  # noqa: ANN401
-        def mse(s: jax.Array, x0: Any, vehicle: Any, base: Any, ref: Any, dist: Any) -> Any:  # noqa: ANN401
+        def mse(
+            s: jax.Array, x0: Any, vehicle: VehicleParams, base: Any, ref: Any, dist: Any
+        ) -> Any:  # noqa: ANN401
             leaves, tree = jax.tree_util.tree_flatten(base)
             gains = jax.tree_util.tree_unflatten(
                 tree, [leaf * jnp.exp(s[i]) for i, leaf in enumerate(leaves)]
