@@ -101,3 +101,38 @@ def test_an_unregistered_disturbance_is_refused_in_one_line(flyart):
             config=SimConfig(duration=0.01),
             disturbance=Unknown(force_B=np.zeros(3)),
         )
+
+
+def test_absent_stages_are_absent_from_the_trace(flyart):
+    # Which stages a run has is decided when the loop is traced: an empty perturbation
+    # traces the very program of the nominal loop (the same jaxpr, op for op), and a stage
+    # that is present adds its operations (the faults: the actuator stage, the delay spike).
+    import dataclasses
+
+    import jax
+
+    from quadctl.actuators.faults import no_faults
+    from quadctl.controllers import get_controller
+    from quadctl.dynamics.rigid_body import no_disturbance
+    from quadctl.sensors.sensors import SensorNoise
+    from quadctl.sim.loop import FlightInputs, build_rollout
+    from quadctl.sim.perturbation import Perturbation
+
+    ctrl = get_controller("geometric")
+    rollout = build_rollout(ctrl, SimConfig(duration=0.01), False)
+    with jax.enable_x64(True):
+        x0 = hover_state(flyart, pos_E=POS)
+        key = jax.random.PRNGKey(0)
+        base = FlightInputs(
+            x0, flyart, ctrl.default_gains(), Hover(), no_disturbance(), SensorNoise(), key
+        )
+
+        def program(perturbation):
+            return str(
+                jax.make_jaxpr(rollout)(dataclasses.replace(base, perturbation=perturbation))
+            )
+
+        nominal = program(None)
+        assert program(Perturbation()) == nominal
+        faulty = program(Perturbation(faults=no_faults()))
+    assert faulty != nominal and len(faulty) > len(nominal)

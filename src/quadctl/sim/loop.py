@@ -586,11 +586,6 @@ def build_rollout(
     return rollout
 
 
-def default_noise() -> SensorNoise:
-    """Noise-free sensors (the thesis scenarios)."""
-    return SensorNoise()
-
-
 def batch_axes(batched: tuple[str, ...], axis: int | None = 0) -> FlightInputs:
     """Return the :class:`FlightInputs` of vmap axes: ``axis`` for ``batched``, else None."""
     return FlightInputs(**{n: (axis if n in batched else None) for n in INPUT_NAMES})

@@ -80,6 +80,7 @@ class IdealSensors:
     """The delayed true state."""
 
     cfg: SimConfig
+    """The run's settings (delay, delay line, rates)."""
 
     def init(self, record: Any, x0: PlantState, key: Array) -> tuple[()]:
         """No state."""
@@ -100,6 +101,7 @@ class NoisySensors:
     """The delayed state plus white noise and a constant bias (``SensorNoise``)."""
 
     cfg: SimConfig
+    """The run's settings (delay, delay line, rates)."""
 
     def init(self, noise: SensorNoise, x0: PlantState, key: Array) -> NoiseState:
         """Draw the biases from ``key``; the rest of it seeds the noise."""
@@ -127,6 +129,7 @@ class ImuSensors:
     """Gyro, accelerometer and motion capture (``SensorModel``)."""
 
     cfg: SimConfig
+    """The run's settings (delay, delay line, rates)."""
 
     def init(self, model: SensorModel, x0: PlantState, key: Array) -> ImuSensorState:
         """Return the model's state at t = 0 and its key, both from ``key``."""
