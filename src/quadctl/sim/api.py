@@ -618,7 +618,7 @@ def simulate(
     gains: Any = None,
     x0: PlantState | None = None,
     config: SimConfig | None = None,
-    disturbance: Disturbance | None = None,
+    disturbance: Any = None,
     noise: SensorNoise | None = None,
     seed: int = 0,
     meta: dict[str, Any] | None = None,
@@ -643,7 +643,10 @@ def simulate(
     config
         ``SimConfig`` (rates, delay, duration, logging, attitude-only mode).
     disturbance
-        External force/moment; default none.
+        The disturbance channel: one disturbance record or a tuple of them, each of a
+        registered kind (a step force and moment ``Disturbance``, a
+        ``quadctl.sim.disturbances.WindField``, or a kind of the user's registered with
+        ``quadctl.sim.disturbances.register_disturbance``); default none.
     noise
         Sensor noise standard deviations; default noise-free.
     seed
@@ -729,7 +732,7 @@ def simulate_batch(
     gains: Any = None,
     x0: PlantState | None = None,
     config: SimConfig | None = None,
-    disturbance: Disturbance | None = None,
+    disturbance: Any = None,
     noise: SensorNoise | None = None,
     seed: int | np.ndarray = 0,
     meta: dict[str, Any] | None = None,
