@@ -17,6 +17,8 @@ friction). Rotation is not constrained by the ground (the landing gear is a poin
 
 from __future__ import annotations
 
+from typing import Callable
+
 import jax.numpy as jnp
 from jax import Array
 
@@ -96,33 +98,41 @@ def plant_derivative(
         Fraction of its nominal thrust and drag torque each rotor produces, (4,) (a loss of
         effectiveness fault, :mod:`quadctl.actuators.faults`); ``None`` means all 1.
     """
-    f_dist_E, f_dist_B, m_dist_B = disturbance.at(t)
-    if wind_E is not None:  # R^T v: the rotation of the conjugate quaternion
-        air_B = quat_wxyz_rotate(x.quat_wxyz * jnp.array([1.0, -1.0, -1.0, -1.0]), x.vel_E - wind_E)
-        f_dist_B = f_dist_B + aero_force_B(air_B, x.rotor_speed, vehicle)
-    loads = (f_dist_E, f_dist_B, m_dist_B)
-    return loaded_derivative(x, throttle, vehicle, *loads, rotor_effectiveness)
+
+    def external() -> tuple[Array, Array, Array]:
+        f_dist_E, f_dist_B, m_dist_B = disturbance.at(t)
+        if wind_E is not None:  # R^T v: the rotation of the conjugate quaternion
+            conj = x.quat_wxyz * jnp.array([1.0, -1.0, -1.0, -1.0])
+            air_B = quat_wxyz_rotate(conj, x.vel_E - wind_E)
+            f_dist_B = f_dist_B + aero_force_B(air_B, x.rotor_speed, vehicle)
+        return f_dist_E, f_dist_B, m_dist_B
+
+    return loaded_derivative(x, throttle, vehicle, external, rotor_effectiveness)
+
+
+ExternalLoads = Callable[[], tuple[Array | None, Array | None, Array | None]]
+"""``() -> (force_E [N] (3,) NED, force_B [N] (3,) body, torque_B [N m] (3,) body)``, each
+None when absent: the sum of the disturbances at the instant being evaluated."""
 
 
 def loaded_derivative(
     x: PlantState,
     throttle: Array,
     vehicle: VehicleParams,
-    force_E: Array | None = None,
-    force_B: Array | None = None,
-    torque_B: Array | None = None,
+    external: ExternalLoads | None = None,
     rotor_effectiveness: Array | None = None,
 ) -> PlantState:
-    """Time derivative of the plant state under given external loads (None: absent).
+    """Time derivative of the plant state under external loads (:data:`ExternalLoads`).
 
-    ``force_E`` [N] (3,) in NED, ``force_B`` [N] (3,) and ``torque_B`` [N m] (3,) in body
-    axes: the sum of the disturbances at this instant; the rest as :func:`plant_derivative`.
+    ``external`` is called once, after the rotors' wrench (None: no external load); the
+    rest as :func:`plant_derivative`.
     """
     q = x.quat_wxyz
     if rotor_effectiveness is None:
         wrench = rotor_wrench(x.rotor_speed, vehicle)
     else:
         wrench = vehicle.mixer @ (rotor_effectiveness * x.rotor_speed**2)
+    force_E, force_B, torque_B = (None, None, None) if external is None else external()
     thrust_B = jnp.array([0.0, 0.0, -wrench[0]])  # (2.35)-(2.36): along -z_B
     body_B = thrust_B if force_B is None else thrust_B + force_B
     # R v without building R (4 times per RK4 step): the same to round-off, fewer operations

@@ -341,16 +341,16 @@ def plant_stage(
 
     def f_flat(tt: Array, xf: Array) -> Array:
         xx = unravel(xf)
-        conj = xx.quat_wxyz * jnp.array([1.0, -1.0, -1.0, -1.0])  # R^T v: the conjugate
 
-        def to_body(v: Array) -> Array:
-            return quat_wxyz_rotate(conj, v)
+        def to_body(v: Array) -> Array:  # R^T v: the rotation of the conjugate quaternion
+            return quat_wxyz_rotate(xx.quat_wxyz * jnp.array([1.0, -1.0, -1.0, -1.0]), v)
 
-        loads = _loads(plan, held, tt, xx, vehicle, to_body)
-        dx = loaded_derivative(
-            xx, throttle, vehicle, loads.force_E, loads.force_B, loads.torque_B, eff
-        )
-        return ravel_pytree(dx)[0]
+        def external() -> tuple[Array | None, Array | None, Array | None]:
+            loads = _loads(plan, held, tt, xx, vehicle, to_body)
+            return loads.force_E, loads.force_B, loads.torque_B
+
+        external_loads = external if plan.disturbances else None
+        return ravel_pytree(loaded_derivative(xx, throttle, vehicle, external_loads, eff))[0]
 
     return ground_projection(unravel(rk4_step(f_flat, t, x_flat, cfg.dt)))
 
