@@ -136,7 +136,11 @@ class LogRecord(NamedTuple):
 
 @dataclasses.dataclass(frozen=True)
 class StagePlan:
-    """The stages of a run, read from its inputs' structure at trace time (static)."""
+    """The stages of a run, read from its inputs' structure when the loop is traced.
+
+    Which stages there are is static (the inputs' pytree structure and types); the records
+    they read are the run's values (traced).
+    """
 
     sensors: SensorStage
     """The sensor channel's stage."""
@@ -176,12 +180,10 @@ def plan_stages(inputs: FlightInputs, cfg: SimConfig, with_noise: bool) -> Stage
             f"at every physics step (control_dt = dt), got {cfg.substeps} steps per update"
         )
     records = as_records(inputs.disturbance) + pert.disturbances()
-    noisy = with_noise and pert.sensors is None
+    sensor_record = pert.sensors if pert.sensors is not None else inputs.noise
     return StagePlan(
         sensors=sensor_stage(pert.sensors, with_noise, cfg),
-        sensor_record=pert.sensors
-        if pert.sensors is not None
-        else (inputs.noise if noisy else None),
+        sensor_record=sensor_record if pert.sensors is not None or with_noise else None,
         disturbances=tuple(disturbance_stage(r) for r in records),
         records=records,
         perturbation=pert,
