@@ -153,7 +153,7 @@ def _batch(
             precision=spec.precision,
             max_work=max_work,
         )
-    except Exception as exc:  # noqa: BLE001 - recorded per run; the campaign goes on
+    except Exception as exc:
         return Batch(entry, None, None, tuple(runs), _error_text(exc))
     return Batch(entry, tuple(gains), config, tuple(runs))
 
@@ -193,7 +193,7 @@ def plan_campaign(
         if r.controller not in gains:
             try:
                 gains[r.controller] = (resolve_gains(entry), None)
-            except Exception as exc:  # noqa: BLE001 - recorded per run; the campaign goes on
+            except Exception as exc:
                 gains[r.controller] = (None, _error_text(exc))
         g, error = gains[r.controller]
         sc = scenario_for(r, vehicle)
@@ -273,7 +273,7 @@ def fly_batch(vehicle: Any, batch: Batch) -> list[tuple[PlannedRun, SimResult | 
         return [(p, None, batch.error) for p in batch.runs]
     try:
         res = _fly(vehicle, batch)
-    except Exception as exc:  # noqa: BLE001 - recorded per run; the campaign goes on
+    except Exception as exc:
         msg = _error_text(exc)
         return [(p, None, msg) for p in batch.runs]
     out = []
@@ -305,7 +305,7 @@ def assess_run(result: SimResult, scenario: Scenario) -> dict[str, Any]:
 
     try:
         return scenario_metrics(result, scenario)
-    except Exception as exc:  # noqa: BLE001 - a metric that fails is recorded, the campaign goes on
+    except Exception as exc:
         return {
             "status": result.status_name,
             "metrics_error": f"{type(exc).__name__}: {exc}"[:500],

@@ -24,7 +24,7 @@ _BASE_NAMES = ("AXES", "AxisPID", "Controller", "ControllerError", "TunableGain"
 that the registry's static listing (:mod:`quadctl.controllers.catalogue`) needs no JAX."""
 
 
-def __getattr__(name: str) -> Any:  # noqa: ANN401 (any of the record's names)
+def __getattr__(name: str) -> Any:
     """Load one of :data:`_BASE_NAMES` from :mod:`quadctl.controllers.base` on first use."""
     if name not in _BASE_NAMES:
         raise AttributeError(f"module 'quadctl.controllers' has no attribute '{name}'")

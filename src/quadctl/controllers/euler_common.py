@@ -147,7 +147,7 @@ def reference_tilt(acc: Array, psi: Array) -> Array:
     return jnp.stack([phi, jnp.arcsin(fx / (norm * jnp.cos(phi)))])
 
 
-def tilt_feedforward(ref: Any, tilt_d: Array, tilt_max: Array) -> tuple[Array, Array]:  # noqa: ANN401
+def tilt_feedforward(ref: Any, tilt_d: Array, tilt_max: Array) -> tuple[Array, Array]:
     """Rate [rad/s] and acceleration [rad/s^2] of the tilt the reference asks for, (2,) each.
 
     The time derivatives of :func:`reference_tilt` along the reference (acceleration, jerk
@@ -167,7 +167,7 @@ def tilt_feedforward(ref: Any, tilt_d: Array, tilt_max: Array) -> tuple[Array, A
     return jnp.where(live, tilt_rate, 0.0), jnp.where(live, tilt_acc, 0.0)
 
 
-def inner_setpoint(tilt_d: Array, ref: Any, tilt_max: Array) -> tuple[Array, Array, Array]:  # noqa: ANN401
+def inner_setpoint(tilt_d: Array, ref: Any, tilt_max: Array) -> tuple[Array, Array, Array]:
     """(euler_d, rate_d, acc_d) of the inner loop in position mode.
 
     Roll/pitch from the position law, with the rate and acceleration of the tilt the

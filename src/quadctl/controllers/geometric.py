@@ -196,7 +196,7 @@ class _Frame(NamedTuple):
     live2: Array
 
     @property
-    def R(self) -> Array:  # noqa: N802  (R_c as in the thesis)
+    def R(self) -> Array:
         return jnp.stack([self.b1, self.b2, self.b3], axis=1)
 
 
@@ -212,7 +212,7 @@ class _FrameRate(NamedTuple):
     n2: Array
 
     @property
-    def R(self) -> Array:  # noqa: N802
+    def R(self) -> Array:
         return jnp.stack([self.b1, self.b2, self.b3], axis=1)
 
 

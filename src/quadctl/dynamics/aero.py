@@ -27,13 +27,13 @@ Foerster, J. (2015). System identification of the Crazyflie 2.0 nano quadrocopte
 
 from __future__ import annotations
 
-from typing import Any
-
 import jax.numpy as jnp
 from jax import Array
 
+from quadctl.vehicle.params import VehicleParams
 
-def aero_force_B(v_rel_B: Array, rotor_speed: Array, vehicle: Any) -> Array:
+
+def aero_force_B(v_rel_B: Array, rotor_speed: Array, vehicle: VehicleParams) -> Array:
     """Body drag plus rotor drag in body axes [N], (3,).
 
     Parameters

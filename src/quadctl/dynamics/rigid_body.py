@@ -17,7 +17,7 @@ friction). Rotation is not constrained by the ground (the landing gear is a poin
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Callable
 
 import jax.numpy as jnp
 from jax import Array
@@ -29,6 +29,7 @@ from quadctl.core.precision import float64
 from quadctl.core.pytree import pytree_dataclass
 from quadctl.dynamics.aero import aero_force_B
 from quadctl.dynamics.state import PlantState
+from quadctl.vehicle.params import VehicleParams
 
 
 @pytree_dataclass
@@ -62,7 +63,7 @@ def no_disturbance() -> Disturbance:
     return Disturbance(force_E=z3, torque_B=z3, force_B=z3, t_start=jnp.zeros(()))
 
 
-def rotor_wrench(rotor_speed: Array, vehicle: Any) -> Array:
+def rotor_wrench(rotor_speed: Array, vehicle: VehicleParams) -> Array:
     """(T, L, M, N) [N, N m] of the rotors at speeds Omega [rad/s]: ``chi @ Omega^2`` (2.37)."""
     return vehicle.mixer @ (rotor_speed**2)
 
@@ -71,7 +72,7 @@ def plant_derivative(
     t: Array,
     x: PlantState,
     throttle: Array,
-    vehicle: Any,
+    vehicle: VehicleParams,
     disturbance: Disturbance,
     wind_E: Array | None = None,
     rotor_effectiveness: Array | None = None,
@@ -97,29 +98,55 @@ def plant_derivative(
         Fraction of its nominal thrust and drag torque each rotor produces, (4,) (a loss of
         effectiveness fault, :mod:`quadctl.actuators.faults`); ``None`` means all 1.
     """
+
+    def external() -> tuple[Array, Array, Array]:
+        f_dist_E, f_dist_B, m_dist_B = disturbance.at(t)
+        if wind_E is not None:  # R^T v: the rotation of the conjugate quaternion
+            conj = x.quat_wxyz * jnp.array([1.0, -1.0, -1.0, -1.0])
+            air_B = quat_wxyz_rotate(conj, x.vel_E - wind_E)
+            f_dist_B = f_dist_B + aero_force_B(air_B, x.rotor_speed, vehicle)
+        return f_dist_E, f_dist_B, m_dist_B
+
+    return loaded_derivative(x, throttle, vehicle, external, rotor_effectiveness)
+
+
+ExternalLoads = Callable[[], tuple[Array | None, Array | None, Array | None]]
+"""``() -> (force_E [N] (3,) NED, force_B [N] (3,) body, torque_B [N m] (3,) body)``, each
+None when absent: the sum of the disturbances at the instant being evaluated."""
+
+
+def loaded_derivative(
+    x: PlantState,
+    throttle: Array,
+    vehicle: VehicleParams,
+    external: ExternalLoads | None = None,
+    rotor_effectiveness: Array | None = None,
+) -> PlantState:
+    """Time derivative of the plant state under external loads (:data:`ExternalLoads`).
+
+    ``external`` is called once, after the rotors' wrench (None: no external load); the
+    rest as :func:`plant_derivative`.
+    """
     q = x.quat_wxyz
     if rotor_effectiveness is None:
         wrench = rotor_wrench(x.rotor_speed, vehicle)
     else:
         wrench = vehicle.mixer @ (rotor_effectiveness * x.rotor_speed**2)
-    f_dist_E, f_dist_B, m_dist_B = disturbance.at(t)
+    force_E, force_B, torque_B = (None, None, None) if external is None else external()
     thrust_B = jnp.array([0.0, 0.0, -wrench[0]])  # (2.35)-(2.36): along -z_B
-    if wind_E is not None:  # R^T v: the rotation of the conjugate quaternion
-        air_B = quat_wxyz_rotate(q * jnp.array([1.0, -1.0, -1.0, -1.0]), x.vel_E - wind_E)
-        f_dist_B = f_dist_B + aero_force_B(air_B, x.rotor_speed, vehicle)
+    body_B = thrust_B if force_B is None else thrust_B + force_B
     # R v without building R (4 times per RK4 step): the same to round-off, fewer operations
-    force_E = (
-        quat_wxyz_rotate(q, thrust_B + f_dist_B)
-        + jnp.array([0.0, 0.0, vehicle.mass * GRAVITY])
-        + f_dist_E
-    )
+    force = quat_wxyz_rotate(q, body_B) + jnp.array([0.0, 0.0, vehicle.mass * GRAVITY])
+    force_E = force if force_E is None else force + force_E
     # Ground (4.1.1): at z >= 0 with a net downward (or zero) force, the vehicle rests.
     resting = (x.pos_E[2] >= 0.0) & (force_E[2] >= 0.0)
     acc_E = jnp.where(resting, 0.0, force_E / vehicle.mass)
     vel = jnp.where(resting, jnp.minimum(x.vel_E, 0.0) * jnp.array([0.0, 0.0, 1.0]), x.vel_E)
 
     inertia = vehicle.inertia
-    moment_B = wrench[1:] + vehicle.damping * x.omega_B + m_dist_B  # (2.36), (2.39)
+    moment_B = wrench[1:] + vehicle.damping * x.omega_B  # (2.36), (2.39)
+    if torque_B is not None:
+        moment_B = moment_B + torque_B
     omega_dot = (moment_B - jnp.cross(x.omega_B, inertia * x.omega_B)) / inertia  # (2.32)
     return PlantState(
         pos_E=vel,

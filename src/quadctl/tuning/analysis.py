@@ -24,7 +24,7 @@ _ATTITUDE = ("roll", "pitch", "yaw")
 _POSITION = ("x", "y", "z")
 
 
-def _gain_set(ctrl: Any, gains: Any) -> Any:  # noqa: ANN401
+def _gain_set(ctrl: Any, gains: Any) -> Any:
     """Return the controller's gain set from None (preset), a name/path, a mapping or a gain set."""
     from quadctl.controllers.gain_presets import resolve_gains_path
     from quadctl.controllers.gains import gains_from_dict, load_gains
@@ -40,10 +40,10 @@ def _gain_set(ctrl: Any, gains: Any) -> Any:  # noqa: ANN401
 
 def analyze(
     controller: str,
-    gains: Any = None,  # noqa: ANN401
+    gains: Any = None,
     *,
     model: str = "sim",
-    vehicle: Any = "flyart",  # noqa: ANN401
+    vehicle: Any = "flyart",
     delay: float | None = None,
     axes: tuple[str, ...] | None = None,
 ) -> dict[str, Any]:

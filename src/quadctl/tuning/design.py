@@ -416,7 +416,7 @@ class AxisAnalysis:
     unit_metrics: LoopMetrics | None
 
     @property
-    def margins(self) -> Any:  # noqa: ANN401 (Margins | None)
+    def margins(self) -> Any:
         """Classical margins of the loop (``metrics.margins``; None if it is unstable)."""
         return self.metrics.margins
 

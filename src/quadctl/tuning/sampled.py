@@ -34,6 +34,7 @@ from quadctl.runtime.outdir import save_figure
 from quadctl.sim.config import SimConfig
 from quadctl.tuning.linearise import LinearLoop, linearise
 from quadctl.tuning.metrics import Margins, margins
+from quadctl.vehicle.params import VehicleParams
 
 LOOPS = {
     "attitude": (
@@ -415,7 +416,7 @@ def loop_config(base: SimConfig, loop: str) -> SimConfig:
 
 def analyse(
     controller: Any,
-    vehicle: Any = "flyart",
+    vehicle: str | VehicleParams = "flyart",
     gains: Any = None,
     config: SimConfig | None = None,
     loops: tuple[str, ...] = ("attitude", "position"),

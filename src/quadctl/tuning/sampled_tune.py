@@ -76,6 +76,7 @@ from quadctl.tuning.sampled import (
     unstable_poles,
 )
 from quadctl.tuning.weights import WeightSet
+from quadctl.vehicle.params import VehicleParams
 
 TUNING_ORDER = ("roll", "pitch", "yaw", "z", "x", "y")
 """Axes in the order :func:`tune_sampled_controller` tunes them: the inner loop first."""
@@ -168,7 +169,7 @@ every tuned axis beside the weighted requirements."""
 
 def axis_norms(
     controller: Any,
-    vehicle: Any,
+    vehicle: VehicleParams,
     gains: Any,
     cfg: SimConfig,
     axis: str,
@@ -185,7 +186,7 @@ def axis_norms(
     return peaks, float(np.max(np.abs(s_in)))
 
 
-def axis_responses(lin: Any, axis: str, vehicle: Any,
+def axis_responses(lin: Any, axis: str, vehicle: VehicleParams,
                    w: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:  # fmt: skip
     """Frequency responses of one axis's requirements on ``w`` [rad/s], in the module's units.
 
@@ -220,7 +221,7 @@ def axis_responses(lin: Any, axis: str, vehicle: Any,
     return resp, 1.0 + g[:, 2, 1]  # S_i: u -> cmd + u
 
 
-def static_rejection(lin: Any, axis: str, vehicle: Any) -> float:
+def static_rejection(lin: Any, axis: str, vehicle: VehicleParams) -> float:
     """``|SG(0)|`` of one axis [s^2]: the steady output per unit of a constant disturbance.
 
     Zero (to round-off, :data:`INTEGRAL_TOLERANCE`) where the loop ``lin`` integrates the
@@ -236,7 +237,7 @@ INTEGRAL_TOLERANCE = 1e-9
 integrator; a proportional loop's ``SG(0)`` is of the order of ``SG(j 0.01)``)."""
 
 
-def integral_gains(controller: Any, vehicle: Any, gains: Any, cfg: SimConfig, axis: str,
+def integral_gains(controller: Any, vehicle: VehicleParams, gains: Any, cfg: SimConfig, axis: str,
                    names: tuple[str, ...]) -> tuple[str, ...]:  # fmt: skip
     """Return the gains among ``names`` that give ``axis`` its integral action.
 
@@ -253,7 +254,7 @@ def integral_gains(controller: Any, vehicle: Any, gains: Any, cfg: SimConfig, ax
     return tuple(n for n in names if sg0(dataclasses.replace(gains, **{n: np.float64(0.0)})) != 0.0)
 
 
-def weighted_norms(controller: Any, vehicle: Any, gains: Any, cfg: SimConfig, axis: str,
+def weighted_norms(controller: Any, vehicle: VehicleParams, gains: Any, cfg: SimConfig, axis: str,
                    weights: WeightSet, w: np.ndarray) -> dict[str, float] | None:  # fmt: skip
     """Weighted peaks ``||W_X X||`` on ``w`` of one axis (module table); None if unstable."""
     r = axis_norms(controller, vehicle, gains, cfg, axis, weights, w)
@@ -284,7 +285,7 @@ def _distinct(points: list[np.ndarray], order: np.ndarray, n: int, sep: float) -
 
 def tune_sampled_axis(
     controller: Any,
-    vehicle: Any,
+    vehicle: VehicleParams,
     base_gains: Any,
     axis: str,
     names: tuple[str, ...],
@@ -529,7 +530,7 @@ def tunable_gains(controller: Any, axis: str) -> tuple[str, ...]:
 
 def tune_sampled_controller(
     controller: Any,
-    vehicle: Any,
+    vehicle: VehicleParams,
     base_gains: Any,
     weights: Mapping[str, WeightSet],
     config: SimConfig | None = None,

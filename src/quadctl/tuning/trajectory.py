@@ -56,7 +56,7 @@ from quadctl.dynamics.rigid_body import Disturbance, no_disturbance
 from quadctl.dynamics.state import PlantState
 from quadctl.sensors.sensors import SensorNoise
 from quadctl.sim.config import SimConfig, check_work
-from quadctl.sim.loop import build_rollout
+from quadctl.sim.loop import FlightInputs, build_rollout
 from quadctl.tuning.errors import TuningError
 from quadctl.tuning.linearise import linearise
 from quadctl.tuning.sampled import AxisAnalysis, analyse_axes, frequency_grid, loop_config
@@ -341,13 +341,15 @@ def _case_fn(controller: Controller, cfg: SimConfig, mode: str) -> Any:
         raise TuningError(f"gradient mode must be one of {GRADIENT_MODES}, got '{mode}'")
 
     def make_mse(rollout: Any) -> Any:
-        def mse(s: jax.Array, x0: Any, vehicle: Any, base: Any, ref: Any, dist: Any) -> Any:
+        def mse(
+            s: jax.Array, x0: Any, vehicle: VehicleParams, base: Any, ref: Any, dist: Any
+        ) -> Any:
             leaves, tree = jax.tree_util.tree_flatten(base)
             gains = jax.tree_util.tree_unflatten(
                 tree, [leaf * jnp.exp(s[i]) for i, leaf in enumerate(leaves)]
             )
             noise, key = SensorNoise(), jax.random.PRNGKey(0)
-            carry, log = rollout(x0, vehicle, gains, ref, dist, noise, key)
+            carry, log = rollout(FlightInputs(x0, vehicle, gains, ref, dist, noise, key))
             return _tracking_mse(log, cfg.attitude_only), carry.status
 
         return mse
