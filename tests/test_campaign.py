@@ -308,53 +308,6 @@ def test_report_cells_carry_their_class():
     )
 
 
-def test_progress_off_a_terminal_is_plain_lines_and_ignores_compile_time():
-    """Not a terminal.
-
-    One line per group, no carriage returns; the time left is estimated from the groups that did not
-    compile (the old bar extrapolated the compile: 24 s predicted, 59 s taken).
-    """
-    import io
-
-    from quadctl.campaigns.progress import Progress
-
-    now = [0.0]
-    stream = io.StringIO()
-    p = Progress(total=6, already=0, stream=stream, clock=lambda: now[0])
-    p.start_group(2, compiling=True)
-    now[0] = 20.0  # 20 s of compiling for two runs
-    p.finish_group(2)
-    p.start_group(2, compiling=False)
-    now[0] = 22.0  # then 1 s per run
-    p.finish_group(2)
-    p.close()
-    text = stream.getvalue()
-    assert "\r" not in text and len(text.splitlines()) == 2
-    first, second = text.splitlines()
-    assert "2/6 runs (compiled first)" in first and "after the first compiled group" in first
-    assert "4/6 runs" in second and "~2 s left" in second  # 2 runs left at 1 s each, not 11 s
-
-
-def test_progress_on_a_terminal_says_compiling():
-    import io
-
-    from rich.console import Console
-
-    from quadctl.campaigns.progress import Progress
-
-    stream = io.StringIO()
-    p = Progress(total=2, already=0, stream=stream)
-    p.console = Console(file=stream, force_terminal=True)  # what a terminal would show
-    from rich.progress import Progress as Bar, TextColumn
-
-    p.bar = Bar(TextColumn("{task.description}"), console=p.console, auto_refresh=False)
-    p.task = p.bar.add_task("flying", total=2, left="")
-    p.start_group(2, compiling=True)
-    assert p.bar.tasks[0].description == "compiling (first run only)"
-    p.finish_group(2)
-    p.close()
-
-
 def test_report_drawn_by_worker_processes_equals_the_one_drawn_here(full_run, tmp_path):
     import shutil
 

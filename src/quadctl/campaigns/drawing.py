@@ -114,6 +114,10 @@ class DrawingPool:
             self._pool = None
             _stop_fork_server()
 
+    def pending(self) -> list[Future]:
+        """Return the tasks submitted so far that have not finished."""
+        return [f for f in self._pending if not f.done()]
+
     def drain(self) -> None:
         """Wait until every task submitted so far has finished (its errors are not raised)."""
         for f in self._pending:

@@ -9,6 +9,8 @@ from __future__ import annotations
 import datetime as _dt
 import json
 import platform
+import threading
+from concurrent.futures import Future
 from pathlib import Path
 from typing import Any
 
@@ -17,6 +19,7 @@ from markupsafe import Markup
 from quadctl.campaigns import figures as figs
 from quadctl.campaigns.drawing import DrawingPool
 from quadctl.campaigns.linear_reasons import LinearReasons
+from quadctl.campaigns.progress import Progress
 from quadctl.campaigns.render import cell_class as cell_class, image, render, table
 from quadctl.campaigns.robustness import robustness_context
 from quadctl.campaigns.runpages import write_run_page
@@ -45,7 +48,11 @@ def render_page(context: dict[str, Any]) -> str:
 
 
 def build_report(
-    spec: CampaignSpec, out: str | Path, mcap: bool = False, pool: DrawingPool | None = None
+    spec: CampaignSpec,
+    out: str | Path,
+    mcap: bool = False,
+    pool: DrawingPool | None = None,
+    progress: Progress | None = None,
 ) -> Path:
     """Write the campaign report into ``out``.
 
@@ -68,6 +75,8 @@ def build_report(
     pool
         Where the figures and run pages are drawn (:class:`~quadctl.campaigns.drawing.
         DrawingPool`, as ``quadctl campaign`` passes it); default this process.
+    progress
+        Where the drawing is counted (figures and run pages drawn of total), if anywhere.
 
     Returns
     -------
@@ -76,7 +85,7 @@ def build_report(
     """
     out = Path(out)
     with locked(out):
-        return _build_report(spec, out, mcap, pool)
+        return _build_report(spec, out, mcap, pool, progress)
 
 
 def _reuse_rows(spec: CampaignSpec, out: Path, missing: dict[str, str]) -> list[list[str]]:
@@ -159,12 +168,39 @@ def draw_scenario(
     return images, paths
 
 
-def _build_report(spec: CampaignSpec, out: Path, mcap: bool, pool: DrawingPool | None) -> Path:
+class _DrawCount:
+    """Counts the drawing tasks as they finish (from any thread) onto a :class:`Progress`."""
+
+    def __init__(self, progress: Progress | None, total: int) -> None:
+        self.progress, self.total, self.done = progress, total, 0
+        self.lock = threading.Lock()
+        if progress is not None:
+            progress.drawing(0, total)
+
+    def watch(self, future: Future) -> Future:
+        """Count ``future`` when it finishes (at once if it has); return it."""
+        if self.progress is not None:
+            future.add_done_callback(self._tick)
+        return future
+
+    def _tick(self, _: Future) -> None:
+        with self.lock:
+            self.done += 1
+            self.progress.drawing(min(self.done, self.total), self.total)
+
+
+def _build_report(
+    spec: CampaignSpec,
+    out: Path,
+    mcap: bool,
+    pool: DrawingPool | None,
+    progress: Progress | None = None,
+) -> Path:
     missing: dict[str, str] = {}
     metrics = load_run_metrics(out, spec, missing)
     if pool is None:  # drawn here: worker processes need the caller's `__main__` guard
         with DrawingPool(0) as own:
-            return _build_report(spec, out, mcap, own)
+            return _build_report(spec, out, mcap, own, progress)
     reasons = LinearReasons(spec)  # failure reasons from the linearised loop, once each
     fig_dir, tab_dir = out / "figures", out / "tables"
     fig_dir.mkdir(parents=True, exist_ok=True)
@@ -175,13 +211,19 @@ def _build_report(spec: CampaignSpec, out: Path, mcap: bool, pool: DrawingPool |
     run_of = {r.run_id: r for r in spec.runs}
     # the drawing first (worker processes), the tables and linearisations here meanwhile;
     # files of runs still being drawn (handed over while the campaign flew) are waited for
+    waiting = pool.pending()
+    count = _DrawCount(progress, len(waiting) + len(by_sid) + sum(map(len, by_sid.values())))
+    for f in waiting:
+        count.watch(f)
     pool.drain()
     drawn = {
-        sid: pool.submit(draw_scenario, ms[0]["scenario"], sid, ms, order, out)
+        sid: count.watch(pool.submit(draw_scenario, ms[0]["scenario"], sid, ms, order, out))
         for sid, ms in by_sid.items()
     }
     pages = {
-        m["run_id"]: pool.submit(write_run_page, out, spec, run_of[m["run_id"]], m, mcap)
+        m["run_id"]: count.watch(
+            pool.submit(write_run_page, out, spec, run_of[m["run_id"]], m, mcap)
+        )
         for ms in by_sid.values()
         for m in ms
     }

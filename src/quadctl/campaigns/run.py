@@ -392,7 +392,17 @@ def run_campaign(
                 f"for {len(pending)} runs is over the limit {max_work:.3g}; raise it with "
                 f"--max-work if you mean it"
             )
-        bar = Progress(len(spec.runs), len(spec.runs) - len(pending)) if progress else None
+        serial = jobs <= 1 or len(plan.batches) <= 1
+        compiles, seen = [], set()  # whether each batch's rollout is new to the process flying it
+        for b in plan.batches:
+            compiles.append(not serial or b.compile_key not in seen)  # workers: each compiles
+            seen.add(b.compile_key)
+        bar = Progress() if progress else None
+        if bar:
+            bar.flying(
+                [(len(b.runs), c) for b, c in zip(plan.batches, compiles)],
+                already=len(spec.runs) - len(pending),
+            )
         counts: dict[str, int] = {}
         write_last_call(out, spec, why)
 
@@ -405,23 +415,21 @@ def run_campaign(
                 on_group(statuses)
 
         try:
-            if jobs <= 1 or len(plan.batches) <= 1:
-                compiled: set[tuple] = set()
-                for b in plan.batches:
+            if serial:
+                for b, compiling in zip(plan.batches, compiles):
                     if bar:
-                        bar.start_group(len(b.runs), compiling=b.compile_key not in compiled)
-                    compiled.add(b.compile_key)
+                        bar.start_group(len(b.runs), compiling=compiling)
                     account(run_batch(spec, plan.vehicle, b, out, on_stored))
             else:
                 import multiprocessing as mp
 
-                if bar:  # every worker compiles its own batches: no warm estimate until one is back
-                    bar.start_group(0, compiling=True)
                 with ProcessPoolExecutor(
                     max_workers=jobs, mp_context=mp.get_context("spawn")
                 ) as pool:
                     args = [(spec, plan.vehicle, b, str(out)) for b in plan.batches]
                     for statuses in pool.map(_batch_worker, args):
+                        if bar:  # timed from the previous group's return (the pool's pace)
+                            bar.start_group(len(statuses), compiling=True, from_last=True)
                         account(statuses)
         finally:
             if bar:

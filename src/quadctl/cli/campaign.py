@@ -89,7 +89,14 @@ def run(args: argparse.Namespace) -> int:
             spec, out, progress=None if args.no_progress else print, max_work=args.max_work
         )
         t1 = time.perf_counter()
-        index = build_report(spec, out, mcap=args.mcap, pool=pool)
+        from quadctl.campaigns.progress import Progress
+
+        drawing = None if args.no_progress else Progress()
+        try:
+            index = build_report(spec, out, mcap=args.mcap, pool=pool, progress=drawing)
+        finally:
+            if drawing is not None:
+                drawing.close()
     t2 = time.perf_counter()
     done = ", ".join(f"{k} {v}" for k, v in sorted(counts.items())) or "nothing new to run"
     print(
