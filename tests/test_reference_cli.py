@@ -89,3 +89,40 @@ def test_bad_reference_file_is_one_line_error(tmp_path, capsys, text, kind, matc
     assert rc == 2 and len(err.strip().splitlines()) == 1
     assert re.search(match, err)
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.slow  # two compiled flights: about 15 s on a shared 2-core machine
+def test_a_second_simulate_into_the_same_folder_leaves_none_of_the_first_runs_files(
+    tmp_path, capsys
+):
+    """A waypoint run with --mcap, then a pitch step into the same --out: only the step's files.
+
+    The user's own files there (and what a link points to) are left alone.
+    """
+    from quadctl.cli.simulate import SIMULATE_FILES
+
+    wp = tmp_path / "four.toml"
+    wp.write_text(FOUR)
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    elsewhere = tmp_path / "elsewhere.png"
+    elsewhere.write_text("not quadctl's")
+    (out / "trajectory.png").symlink_to(elsewhere)  # a link named like a plot: only it goes
+    common = ["--log-rate", "100", "--rate", "500", "--delay", "0", "--out", str(out)]
+    argv = ["simulate", "--reference", str(wp), "--duration", "1", "--mcap", *common]
+    assert main(argv) == 0
+    first = {p.name for p in out.iterdir()}
+    assert {"log.mcap", "position.png", "trajectory.png", "notes.txt"} <= first
+    capsys.readouterr()
+    argv = ["simulate", "--scenario", "pitch-step", "--duration", "0.5", *common]
+    assert main(argv) == 0
+    text = capsys.readouterr().out
+    written = re.search(r"^wrote (.*)$", text, re.M).group(1).split(", ")
+    names = {written[0].rsplit("/", 1)[-1], *written[1:]}
+    assert names <= set(SIMULATE_FILES)
+    assert {p.name for p in out.iterdir()} == names | {"notes.txt"}  # no log.mcap, no position
+    assert "log.mcap" not in names and "position.png" not in names
+    assert "removed the previous run's log.mcap, trajectory.png, position.png" in text
+    assert (out / "notes.txt").read_text() == "mine" and elsewhere.read_text() == "not quadctl's"
+    assert SimResult.load_npz(out / "log.npz").meta["scenario"] == "pitch-step"

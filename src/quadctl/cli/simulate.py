@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import stat
+from pathlib import Path
 from typing import Any
 
 from quadctl.cli.options import add_max_work, add_plugin, add_precision, number, text
@@ -25,7 +28,8 @@ def add_parsers(sub: Any) -> None:
         "simulate",
         help="fly one scenario and write its log, plots and metrics",
         description="Fly one scenario and write log.npz, log.csv, metrics.json and plots into "
-        "--out. "
+        "--out, after removing the files an earlier simulate wrote there (by name; other files "
+        "are left alone). "
         "Every value is checked, and the output folder is prepared, before any work.",
     )
     p.add_argument(
@@ -167,6 +171,41 @@ def add_parsers(sub: Any) -> None:
     c.set_defaults(func=run_controllers)
 
 
+SIMULATE_FILES = (
+    "log.npz",
+    "log.csv",
+    "log.mcap",
+    "metrics.json",
+    "view3d.html",
+    "attitude.png",
+    "errors.png",
+    "trajectory.png",
+    "position.png",
+    "rotors.png",
+)
+"""Every file ``simulate`` writes into ``--out`` (by name; the plots those of ``plot_run``)."""
+
+
+def clear_previous_run(out: Path) -> list[str]:
+    """Remove from ``out`` the files an earlier ``simulate`` wrote there; return their names.
+
+    Only the names of :data:`SIMULATE_FILES`, each a file or a link (the link itself is
+    removed, never what it points to); a folder of such a name and every other file of
+    ``out`` are left alone.
+    """
+    removed = []
+    for name in SIMULATE_FILES:
+        path = out / name
+        try:
+            mode = os.lstat(path).st_mode  # the entry itself: a link is not followed
+        except FileNotFoundError:
+            continue
+        if stat.S_ISREG(mode) or stat.S_ISLNK(mode):
+            path.unlink()
+            removed.append(name)
+    return removed
+
+
 def default_gains_name(controller: str, vehicle: str, given: str | None) -> str | None:
     """Return the gains ``simulate`` flies: ``given``, else the tuned set on its vehicle.
 
@@ -230,6 +269,7 @@ def run_simulate(args: argparse.Namespace) -> int:
     )
     check_work(cfg, 1)
     out = prepare_out_dir(args.out)  # before the flight: a bad folder fails at once
+    cleared = clear_previous_run(out)  # no file of an earlier run is left beside this one's
     res = simulate(
         ctrl,
         sc.reference,
@@ -283,6 +323,9 @@ def run_simulate(args: argparse.Namespace) -> int:
         )
     print(format_metrics(metrics))
     print("wrote " + ", ".join(str(p) if i == 0 else p.name for i, p in enumerate(written)))
+    stale = [name for name in cleared if name not in {p.name for p in written}]
+    if stale:
+        print(f"removed the previous run's {', '.join(stale)} (not written by this run)")
     if int(res.status) != 0:
         print(
             f"note: the run ended {res.status_name} at t = {float(res.t_event):.3f} s; the log "
