@@ -31,6 +31,8 @@ img{max-width:100%;border:1px solid #eee;margin:.4em 0}
 .ok{color:#1a7f37} .bad{color:#b42318} .note{color:#555;font-size:.9em}
 .agrees{color:#1a7f37;font-weight:600} .differs{color:#b42318;font-weight:600}
 .summary{font-size:1.05em} ul.failed{font-size:.85em}
+table.verdict{display:table;width:100%;font-size:.8em}
+table.verdict td:nth-child(3){font-weight:600}
 """
 """Stylesheet of the campaign pages."""
 

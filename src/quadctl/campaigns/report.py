@@ -26,6 +26,7 @@ from quadctl.campaigns.runpages import write_run_page
 from quadctl.campaigns.spec import CampaignSpec
 from quadctl.campaigns.store import LAST_CALL, RUNS_DIR, load_run_metrics
 from quadctl.campaigns.tables import claims_rows, scenario_table, to_csv, to_markdown
+from quadctl.campaigns.verdict import rankings, verdict_rows
 from quadctl.campaigns.views import trajectory_view
 from quadctl.core.status import LOOP_STATUSES, Status
 from quadctl.runtime.outdir import atomic_write, locked
@@ -227,7 +228,12 @@ def _build_report(
         for ms in by_sid.values()
         for m in ms
     }
+    v_header, v_rows, v_failed = verdict_rows(rankings(spec, metrics))
     sections, md = [], [f"# {spec.name}: comparison\n\n{spec.description}\n"]
+    if v_rows:
+        md.append("## Verdict\n\n" + to_markdown(v_header, v_rows) + "\n")
+        if v_failed:
+            md.append("Not ranked:\n\n" + "".join(f"- {line}\n" for line in v_failed))
     for sid, ms in by_sid.items():
         scenario = ms[0]["scenario"]
         header, rows = scenario_table(sid, metrics, spec)
@@ -302,6 +308,8 @@ def _build_report(
     page = render_page(
         {
             "spec": spec,
+            "verdict": table(v_header, v_rows, "text verdict") if v_rows else None,
+            "verdict_failed": v_failed,
             "counts": sorted(counts.items(), key=lambda kv: (kv[0] != "ok", kv[0])),
             "criteria": table(["status", "criterion"], crit, "text criteria"),
             "overrides": criteria_overrides(),
