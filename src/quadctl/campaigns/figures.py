@@ -96,23 +96,76 @@ def _lbl(meta: dict, res: SimResult) -> str:
     elif "amplitude_deg" in p and sweep:
         s += f" ({p['amplitude_deg']:g}°)"
     st = str(res.status_name)
-    return s if st == "ok" else f"{s} [{st}]"
+    if st == "ok":
+        return s
+    t = float(res.t_event)
+    return f"{s} [{st} at {t:.3g} s]" if np.isfinite(t) else f"{s} [{st}]"
 
 
-def attitude_figures(
-    scenario: str, runs: list[SimResult], order: list[str], out: Path, stem: str
-) -> list[Path]:
-    """Response against reference and tracking error of the excited axes [deg]."""
+FADED = 0.35
+"""Opacity of a failed run's curves (the ok runs, which set the axes, stay opaque)."""
+
+
+def _ok(r: SimResult) -> bool:
+    return int(r.status) == 0
+
+
+def _cut(r: SimResult) -> SimResult:
+    """Return a failed run up to its event (the samples its table is computed on); ok runs whole."""
+    t_event = float(r.t_event)
+    if _ok(r) or not np.isfinite(t_event) or r.t.size < 2:
+        return r
+    half = 0.5 * float(r.t[1] - r.t[0])
+    return r.until(t_event + half + 1e-9)  # keeps the samples at t <= t_event
+
+
+def _style(r: SimResult, order: list[str], lw: float) -> dict:
+    """Return a run's line style: its colour, opaque if ok, faded and thinner if it failed."""
+    c = colour(r.meta["controller_label"], order)
+    return {"color": c, "lw": lw} if _ok(r) else {"color": c, "lw": 0.8 * lw, "alpha": FADED}
+
+
+def _mark_event(ax: object, r: SimResult, order: list[str]) -> None:
+    """Mark a failed run's event on a time axis (a dotted line in its colour)."""
+    if not _ok(r) and np.isfinite(float(r.t_event)):
+        c = colour(r.meta["controller_label"], order)
+        ax.axvline(float(r.t_event), color=c, ls=":", lw=1.0, alpha=0.7)  # type: ignore[attr-defined]
+
+
+def _scale_on(ax: object, arrays: list[np.ndarray], pad: float = 0.08, floor: float = 0.0) -> None:
+    """Scale the y axis on ``arrays`` (the ok runs, the reference), padded by ``pad`` of the range.
+
+    A failed run drawn beyond them leaves the axes (its label and event line say so); with
+    nothing ok to scale on, the axes keep matplotlib's own limits.
+    """
+    vals = [np.asarray(a, dtype=float).ravel() for a in arrays if np.size(a)]
+    vals = [v[np.isfinite(v)] for v in vals]
+    vals = [v for v in vals if v.size]
+    if not vals:
+        return
+    lo = min(float(v.min()) for v in vals)
+    hi = max(float(v.max()) for v in vals)
+    half = max(0.5 * (hi - lo) * (1.0 + 2.0 * pad), floor, 1e-9)
+    mid = 0.5 * (lo + hi)
+    ax.set_ylim(mid - half, mid + half)  # type: ignore[attr-defined]
+
+
+def response_figure(scenario: str, runs: list[SimResult], order: list[str], stem: str) -> object:
+    """Return the figure of the excited axes' response against the reference [deg].
+
+    Failed runs are drawn faded up to their event (marked); the axes are scaled on the
+    references and the ok runs.
+    """
     plt = file_figures()
+    runs = [_cut(r) for r in runs]
     axes_names = scenario_type(scenario).axes
-    paths = []
     fig, axs = plt.subplots(
         len(axes_names), 1, figsize=(11, 3.2 * len(axes_names)), sharex=True, squeeze=False
     )
     for k, an in enumerate(axes_names):
         ax = axs[k, 0]
         i = _AX[an]
-        refs = []
+        refs: list[np.ndarray] = []
         styles = ("-", "--", ":", "-.")
         for r in runs:  # one reference per distinct set-point (sweeps), each dashed
             if not any(np.array_equal(r.ref_euler[:, i], q) for q in refs):
@@ -130,23 +183,27 @@ def attitude_figures(
             ax.plot(
                 r.t,
                 np.degrees(r.euler[:, i]),  # unwrapped along time (SimResult.euler)
-                color=colour(r.meta["controller_label"], order),
-                lw=1.4,
                 ls=styles[k_ref % 4],
                 label=_lbl(r.meta, r),
+                **_style(r, order, 1.4),
             )
-        _clip_to_reference(ax, refs)
+            _mark_event(ax, r, order)
+        ok = [np.degrees(r.euler[:, i]) for r in runs if _ok(r)]
+        _scale_on(ax, [np.degrees(q) for q in refs] + ok, floor=5.0)
         ax.set_ylabel(f"{an} [deg]")
         ax.grid(alpha=0.3)
     leg = _legend_beside(axs[0, 0])
     axs[-1, 0].set_xlabel("time [s]")
     axs[0, 0].set_title(f"{stem}: response against reference", fontsize=10)
     _fixed_layout(fig, leg)
-    p = out / f"{stem}_response.png"
-    fig.savefig(p, dpi=100)
-    plt.close(fig)
-    paths.append(p)
+    return fig
 
+
+def error_figure(scenario: str, runs: list[SimResult], order: list[str], stem: str) -> object:
+    """Return the figure of the excited axes' tracking error [deg] (scaled on the ok runs)."""
+    plt = file_figures()
+    runs = [_cut(r) for r in runs]
+    axes_names = scenario_type(scenario).axes
     fig, axs = plt.subplots(
         len(axes_names), 1, figsize=(11, 2.8 * len(axes_names)), sharex=True, squeeze=False
     )
@@ -157,89 +214,117 @@ def attitude_figures(
             ax.plot(
                 r.t,
                 np.degrees(r.ref_euler[:, i] - r.euler[:, i]),
-                color=colour(r.meta["controller_label"], order),
-                lw=1.2,
                 label=_lbl(r.meta, r),
+                **_style(r, order, 1.2),
             )
+            _mark_event(ax, r, order)
+        _scale_on(
+            ax, [np.degrees(r.ref_euler[:, i] - r.euler[:, i]) for r in runs if _ok(r)], floor=1.0
+        )
         ax.set_ylabel(f"{an} error [deg]")
         ax.grid(alpha=0.3)
     leg = _legend_beside(axs[0, 0])
     axs[-1, 0].set_xlabel("time [s]")
     axs[0, 0].set_title(f"{stem}: tracking error (reference − response)", fontsize=10)
     _fixed_layout(fig, leg)
-    p = out / f"{stem}_error.png"
-    fig.savefig(p, dpi=100)
-    plt.close(fig)
-    paths.append(p)
-    return paths
+    return fig
 
 
-def trajectory_figures(runs: list[SimResult], order: list[str], out: Path, stem: str) -> list[Path]:
-    """Plan view (x-y) and altitude (z) of the figure-8, position and attitude errors."""
+def _save(fig: object, path: Path) -> Path:
+    fig.savefig(path, dpi=100)  # type: ignore[attr-defined]
+    file_figures().close(fig)
+    return path
+
+
+def attitude_figures(
+    scenario: str, runs: list[SimResult], order: list[str], out: Path, stem: str
+) -> list[Path]:
+    """Response against reference and tracking error of the excited axes [deg]."""
+    return [
+        _save(response_figure(scenario, runs, order, stem), out / f"{stem}_response.png"),
+        _save(error_figure(scenario, runs, order, stem), out / f"{stem}_error.png"),
+    ]
+
+
+def plan_figure(runs: list[SimResult], order: list[str], stem: str) -> object:
+    """Return the plan view (x-y) and altitude (z) figure, scaled on the reference and ok runs."""
     plt = file_figures()
+    runs = [_cut(r) for r in runs]
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(14, 4.8), gridspec_kw={"width_ratios": [1, 1.4]})
     r0 = runs[0]
     a1.plot(r0.ref_pos_E[:, 1], r0.ref_pos_E[:, 0], "k--", lw=1.3, label="reference")
     for r in runs:
-        c = colour(r.meta["controller_label"], order)
-        a1.plot(r.pos_E[:, 1], r.pos_E[:, 0], color=c, lw=1.3, label=_lbl(r.meta, r))
-        a2.plot(r.t, -r.pos_E[:, 2], color=c, lw=1.3)
+        st = _style(r, order, 1.3)
+        a1.plot(r.pos_E[:, 1], r.pos_E[:, 0], label=_lbl(r.meta, r), **st)
+        a2.plot(r.t, -r.pos_E[:, 2], **st)
+        _mark_event(a2, r, order)
+        if not _ok(r) and r.t.size:  # where it failed, on the plan
+            a1.plot(r.pos_E[-1, 1], r.pos_E[-1, 0], "x", color=st["color"], ms=7, mew=1.5)
     a2.plot(r0.t, -r0.ref_pos_E[:, 2], "k--", lw=1.3)
-    lim = 1.6 * max(np.abs(r0.ref_pos_E[:, :2]).max(), 0.5)
+    ok = [r for r in runs if _ok(r)]
+    plan = [r0.ref_pos_E[:, :2]] + [r.pos_E[:, :2] for r in ok]
+    lim = 1.1 * max(float(np.abs(np.concatenate(plan)).max()), 0.5)  # square, about 0
     a1.set_xlim(-lim, lim)
     a1.set_ylim(-lim, lim)
     a1.set_aspect("equal")
+    _scale_on(a2, [-r0.ref_pos_E[:, 2]] + [-r.pos_E[:, 2] for r in ok], floor=0.05)
     a1.set_xlabel("y, East [m]")
     a1.set_ylabel("x, North [m]")
     a1.grid(alpha=0.3)
     a1.set_title(f"{stem}: plan view", fontsize=10)
     handles, labels = a1.get_legend_handles_labels()
     leg = _legend_beside(
-        a2, fontsize=7, handles=handles, labels=labels
+        a2, fontsize=8, handles=handles, labels=labels
     )  # the plan view stays clear
     a2.set_xlabel("time [s]")
     a2.set_ylabel("altitude −z [m]")
     a2.grid(alpha=0.3)
     a2.set_title("altitude", fontsize=10)
     _fixed_layout(fig, leg, wspace=0.3)
-    p1 = out / f"{stem}_xy_z.png"
-    fig.savefig(p1, dpi=100)
-    plt.close(fig)
+    return fig
 
+
+def tracking_errors_figure(runs: list[SimResult], order: list[str], stem: str) -> object:
+    """Return the x, y, z position errors [m] and the roll/pitch error [deg] against time.
+
+    Scaled on the ok runs; failed runs faded, cut at their event (marked).
+    """
+    plt = file_figures()
+    runs = [_cut(r) for r in runs]
     fig, axs = plt.subplots(4, 1, figsize=(11, 9), sharex=True)
     for r in runs:
-        c = colour(r.meta["controller_label"], order)
+        st = _style(r, order, 1.1)
         e = r.pos_E - r.ref_pos_E
-        for i, name in enumerate(("x", "y", "z")):
-            axs[i].plot(r.t, e[:, i], color=c, lw=1.1, label=_lbl(r.meta, r))
-        tilt_err = np.degrees(np.linalg.norm((r.euler_des - r.euler)[:, :2], axis=1))
-        axs[3].plot(r.t, tilt_err, color=c, lw=1.1)
+        for i in range(3):
+            axs[i].plot(r.t, e[:, i], label=_lbl(r.meta, r), **st)
+        axs[3].plot(r.t, _tilt_error_deg(r), **st)
+        for ax in axs:
+            _mark_event(ax, r, order)
+    ok = [r for r in runs if _ok(r)]
     for i, name in enumerate(("x, North", "y, East", "z, Down")):
         axs[i].set_ylabel(f"e {name} [m]")
         axs[i].grid(alpha=0.3)
-        lim = max(
-            0.05,
-            1.2 * max(np.percentile(np.abs(r.pos_E[:, i] - r.ref_pos_E[:, i]), 95) for r in runs),
-        )
-        axs[i].set_ylim(-lim, lim)
+        _scale_on(axs[i], [r.pos_E[:, i] - r.ref_pos_E[:, i] for r in ok], floor=0.05)
+    _scale_on(axs[3], [_tilt_error_deg(r) for r in ok], floor=1.0)
     axs[3].set_ylabel("roll/pitch error [deg]")
     axs[3].grid(alpha=0.3)
     axs[3].set_xlabel("time [s]")
-    leg = _legend_beside(axs[0], fontsize=7)
+    leg = _legend_beside(axs[0], fontsize=8)
     axs[0].set_title(f"{stem}: tracking errors (response − reference)", fontsize=10)
     _fixed_layout(fig, leg)
-    p2 = out / f"{stem}_errors.png"
-    fig.savefig(p2, dpi=100)
-    plt.close(fig)
-    return [p1, p2]
+    return fig
 
 
-def _clip_to_reference(ax: object, refs: list[np.ndarray]) -> None:
-    """Keep the reference's range in view (a spinning run leaves the plot, its label says so)."""
-    lo = min(float(np.degrees(q).min()) for q in refs)
-    hi = max(float(np.degrees(q).max()) for q in refs)
-    pad = max(0.6 * (hi - lo), 10.0)
-    ax.set_ylim(lo - pad, hi + pad)
+def _tilt_error_deg(r: SimResult) -> np.ndarray:
+    return np.degrees(np.linalg.norm((r.euler_des - r.euler)[:, :2], axis=1))
+
+
+def trajectory_figures(runs: list[SimResult], order: list[str], out: Path, stem: str) -> list[Path]:
+    """Plan view (x-y) and altitude (z) of the figure-8, position and attitude errors."""
+    return [
+        _save(plan_figure(runs, order, stem), out / f"{stem}_xy_z.png"),
+        _save(tracking_errors_figure(runs, order, stem), out / f"{stem}_errors.png"),
+    ]
 
 
 def setpoint_figure(runs: list[SimResult], order: list[str], out: Path, stem: str) -> Path:
@@ -249,17 +334,29 @@ def setpoint_figure(runs: list[SimResult], order: list[str], out: Path, stem: st
     (geometric on the figure-8).
     """
     plt = file_figures()
+    runs = [_cut(r) for r in runs]
     fig, axs = plt.subplots(4, 1, figsize=(11, 10), sharex=True)
     for r in runs:
-        c = colour(r.meta["controller_label"], order)
+        st = _style(r, order, 1.3)
         for i in range(3):
-            axs[i].plot(r.t, np.degrees(r.euler_des[:, i]), color=c, lw=1.0, ls="--")
-            axs[i].plot(r.t, np.degrees(r.euler[:, i]), color=c, lw=1.3, label=_lbl(r.meta, r))
+            axs[i].plot(r.t, np.degrees(r.euler_des[:, i]), ls="--", **{**st, "lw": 1.0})
+            axs[i].plot(r.t, np.degrees(r.euler[:, i]), label=_lbl(r.meta, r), **st)
         err = attitude_error_angle(r.quat_wxyz, r.euler_des)
-        axs[3].plot(r.t, np.degrees(err), color=c, lw=1.1)
+        axs[3].plot(r.t, np.degrees(err), **st)
+        for ax in axs:
+            _mark_event(ax, r, order)
+    ok = [r for r in runs if _ok(r)]
     for i, name in enumerate(("roll φ", "pitch θ", "yaw ψ")):
         axs[i].set_ylabel(f"{name} [deg]")
         axs[i].grid(alpha=0.3)
+        _scale_on(
+            axs[i],
+            [np.degrees(r.euler[:, i]) for r in ok] + [np.degrees(r.euler_des[:, i]) for r in ok],
+            floor=1.0,
+        )
+    _scale_on(
+        axs[3], [np.degrees(attitude_error_angle(r.quat_wxyz, r.euler_des)) for r in ok], floor=1.0
+    )
     axs[3].set_ylabel("attitude error [deg]")
     axs[3].grid(alpha=0.3)
     axs[3].set_xlabel("time [s]")
@@ -321,14 +418,20 @@ def regulation_figures(
 ) -> list[Path]:
     """Tilt [deg], altitude [m] and position error [m] against time (upset, disturbance)."""
     plt = file_figures()
+    runs = [_cut(r) for r in runs]
     fig, axs = plt.subplots(3, 1, figsize=(11, 8), sharex=True)
     for r in runs:
-        c = colour(r.meta["controller_label"], order)
-        tilt = np.degrees(tilt_angle(r.quat_wxyz))
-        axs[0].plot(r.t, tilt, color=c, lw=1.3, label=_lbl(r.meta, r))
-        axs[1].plot(r.t, -r.pos_E[:, 2], color=c, lw=1.3)
-        axs[2].plot(r.t, np.linalg.norm(r.pos_E - r.ref_pos_E, axis=1), color=c, lw=1.3)
+        st = _style(r, order, 1.3)
+        axs[0].plot(r.t, np.degrees(tilt_angle(r.quat_wxyz)), label=_lbl(r.meta, r), **st)
+        axs[1].plot(r.t, -r.pos_E[:, 2], **st)
+        axs[2].plot(r.t, np.linalg.norm(r.pos_E - r.ref_pos_E, axis=1), **st)
+        for ax in axs:
+            _mark_event(ax, r, order)
     axs[1].plot(runs[0].t, -runs[0].ref_pos_E[:, 2], "k--", lw=1.2, label="reference")
+    ok = [r for r in runs if _ok(r)]
+    _scale_on(axs[0], [np.degrees(tilt_angle(r.quat_wxyz)) for r in ok], floor=1.0)
+    _scale_on(axs[1], [-runs[0].ref_pos_E[:, 2]] + [-r.pos_E[:, 2] for r in ok], floor=0.05)
+    _scale_on(axs[2], [np.linalg.norm(r.pos_E - r.ref_pos_E, axis=1) for r in ok], floor=0.05)
     axs[0].set_ylabel("tilt from level [deg]")
     axs[1].set_ylabel("altitude −z [m]")
     axs[2].set_ylabel("|position error| [m]")
