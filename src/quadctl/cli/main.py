@@ -37,6 +37,9 @@ def build_parser() -> argparse.ArgumentParser:
     from quadctl.cli import montecarlo as montecarlo_cli
 
     montecarlo_cli.add_parsers(sub)
+    from quadctl.cli import replay as replay_cli
+
+    replay_cli.add_parsers(sub)
     try:
         from quadctl.cli import tune as tuning_cli
     except ImportError:  # tuning not installed in this build
@@ -91,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
-    except Exception as exc:  # noqa: BLE001 - a bug: one line, the traceback on request
+    except Exception as exc:  # a bug: one line, the traceback on request
         if os.environ.get("QUADCTL_DEBUG"):
             raise
         print(

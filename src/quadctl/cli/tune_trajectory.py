@@ -10,12 +10,15 @@ command) and ``report.txt`` (every step) into ``--out``.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
+from typing import TYPE_CHECKING
 
-from quadctl.cli.options import integer
+from quadctl.cli.options import integer, number
 from quadctl.core.errors import QuadctlError
 from quadctl.tuning.errors import TuningError
+
+if TYPE_CHECKING:
+    from quadctl.sim.config import SimConfig
 
 METHODS = ("hinf", "trajectory")
 """Values of ``quadctl tune --method``."""
@@ -26,7 +29,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     from quadctl.tuning.trajectory import DEFAULT_SCENARIOS
 
     p.add_argument(
-        "--method", default="hinf",
+        "--method", default="hinf", choices=METHODS,
         help="hinf (default: structured H-infinity, see --model) | trajectory (gradient "
         "steps on the tracking loss of whole simulated flights, with margin constraints)",
     )  # fmt: skip
@@ -39,27 +42,35 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "see `quadctl scenarios`)",
     )  # fmt: skip
     g.add_argument(
-        "--duration", default=None, metavar="S",
+        "--duration", default=None, metavar="S", type=number(0.0, 3600.0, low_open=True, unit="s"),
         help="flight time of every scenario [s] (default: each scenario's own)",
     )  # fmt: skip
-    g.add_argument("--lr", default="0.2", metavar="X",
+    g.add_argument("--lr", default=0.2, metavar="X", type=number(0.0, 10.0, low_open=True),
                    help="Adam step on the log-gains (default 0.2)")  # fmt: skip
-    g.add_argument("--pm", default="30", metavar="DEG",
+    g.add_argument("--pm", default=30.0, metavar="DEG",
+                   type=number(-180.0, 90.0, low_open=True, unit="deg"),
                    help="smallest phase margin kept [deg] (default 30)")  # fmt: skip
-    g.add_argument("--gm", default="6", metavar="DB",
+    g.add_argument("--gm", default=6.0, metavar="DB",
+                   type=number(-1e3, 1e3, low_open=True, unit="dB"),
                    help="smallest gain margin kept [dB] (default 6)")  # fmt: skip
 
 
-def _number(name: str, text: str | None, lo: float, hi: float = math.inf) -> float | None:
-    if text is None:
-        return None
+def delay_config(delay: float | None) -> SimConfig:
+    """Return the simulator's settings with sensor delay ``delay`` [s] (None: its own).
+
+    Raises
+    ------
+    TuningError
+        A delay the simulator refuses (not a whole number of physics steps), naming --delay.
+    """
+    from quadctl.sim.config import SimConfig
+
+    if delay is None:
+        return SimConfig()
     try:
-        v = float(text)
-    except (TypeError, ValueError):
-        raise TuningError(f"{name} must be a number, got '{text}'") from None
-    if not (math.isfinite(v) and lo < v <= hi):
-        raise TuningError(f"{name} must be in ({lo:g}, {hi:g}], got '{text}'")
-    return v
+        return SimConfig(sensor_delay=delay)
+    except QuadctlError as exc:
+        raise TuningError(f"--delay: {exc}") from None
 
 
 def trajectory_command(args: argparse.Namespace) -> int:
@@ -69,8 +80,7 @@ def trajectory_command(args: argparse.Namespace) -> int:
     from quadctl.controllers import get_controller
     from quadctl.controllers.gains import gains_to_dict, load_gains, write_gains
     from quadctl.controllers.plugins import load_plugins
-    from quadctl.runtime.outdir import prepare_out_dir
-    from quadctl.sim.config import SimConfig
+    from quadctl.runtime.outdir import atomic_write_text, prepare_out_dir
     from quadctl.tuning.trajectory import MarginLimits, scenario_cases, tune_trajectory
     from quadctl.vehicle import load_vehicle
 
@@ -92,17 +102,8 @@ def trajectory_command(args: argparse.Namespace) -> int:
     scenarios = tuple(s.strip() for s in args.scenarios.split(",") if s.strip())
     if not scenarios:
         raise TuningError("--scenarios names no scenario")
-    duration = _number("--duration", args.duration, 0.0, 3600.0)
-    lr = _number("--lr", args.lr, 0.0, 10.0)
-    pm = _number("--pm", args.pm, -180.0, 90.0)
-    gm = _number("--gm", args.gm, -1e3, 1e3)
-    cfg = SimConfig()
-    if args.delay is not None:  # else the simulator's own
-        delay = _number("--delay", args.delay, -1e-300, 1.0)
-        try:
-            cfg = dataclasses.replace(cfg, sensor_delay=delay)
-        except QuadctlError as exc:
-            raise TuningError(f"--delay: {exc}") from None
+    duration, lr, pm, gm = args.duration, args.lr, args.pm, args.gm
+    cfg = delay_config(args.delay)
     try:
         vehicle = load_vehicle(args.vehicle)
         base = ctrl.default_gains() if args.gains is None else load_gains(ctrl.name, args.gains)
@@ -150,7 +151,7 @@ def trajectory_command(args: argparse.Namespace) -> int:
     text = "\n".join(lines)
     source = f"{cmd}; {summary}".replace('"', "'")
     write_gains(out / "gains.toml", ctrl.name, gains_to_dict(r.gains), source)
-    (out / "report.txt").write_text(text + "\n")
+    atomic_write_text(out / "report.txt", text + "\n")
     print(text)
     print(f"\nwrote {out / 'gains.toml'} and {out / 'report.txt'}")
     return 0
