@@ -51,7 +51,12 @@ def test_ranking_margin_failures_and_equal_gain_sets_from_metrics():
         _m("ys", "firm", 2.0),
         _m("ys", "soft-again", 2.5),  # equal gains but other numbers: not merged
     ]
-    gains = {"soft": "A", "soft-again": "A", "firm": "B"}
+    a, b = {"a3": 3.0, "a4": 3.0}, {"a3": 12.0, "a4": 12.0}
+    gains = {
+        "soft": (a, "attitude", None),
+        "soft-again": ({**a, "theta_max": 1.48}, "attitude", None),  # one more gain: no matter
+        "firm": (b, "attitude", None),
+    }
     rs = rankings(spec, metrics, gains)
     assert [(r.scenario_id, r.family) for r in rs] == [
         ("ps", "tuned and other gain sets"),
@@ -67,10 +72,21 @@ def test_ranking_margin_failures_and_equal_gain_sets_from_metrics():
     assert lines == ["ys, soft: lost_control at t = 0.812 s (attitude error over 90 deg)"]
 
 
+def test_equal_gains_means_every_shared_gain_mixer_and_feedforward():
+    from quadctl.campaigns.verdict import equal_gains
+
+    a = ({"a1": 1.0, "a2": 2.0}, "attitude", None)
+    assert equal_gains(a, ({"a1": 1.0, "a2": 2.0, "theta_max": 1.0}, "attitude", None))
+    assert not equal_gains(a, ({"a1": 1.0, "a2": 2.5}, "attitude", None))
+    assert not equal_gains(a, ({"a1": 1.0, "a2": 2.0}, "thrust", None))
+    assert not equal_gains(a, ({"a1": 1.0, "a2": 2.0}, "attitude", "none"))
+    assert not equal_gains(a, None) and not equal_gains(a, ({"b": 1.0}, "attitude", None))
+
+
 def test_thesis_gains_and_other_sets_are_ranked_apart():
     spec = campaign_from_dict(TINY, "test")
     metrics = [_m("ps", "soft", 4.0, preset=True), _m("ps", "firm", 3.0)]
-    rs = rankings(spec, metrics, {"soft": "A", "firm": "B"})
+    rs = rankings(spec, metrics, {"soft": None, "firm": None})
     assert [(r.family, r.winner.name, r.margin()) for r in rs] == [
         ("thesis gains", "soft", "only entry ranked"),
         ("tuned and other gain sets", "firm", "only entry ranked"),

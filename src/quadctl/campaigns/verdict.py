@@ -5,8 +5,9 @@ scenario record says which, :func:`score_of`): the attitude error of the excited
 an attitude scenario, the position error for a position one, lower is better. The thesis's
 gain tables (entries flying the law's preset) and the other gain sets (tuned sets, gains of
 the campaign file) are ranked apart: a tuned set against a table says something about the
-tuning, not the law. Entries whose gain sets are equal (same values, mixer priority and
-feed-forward) and that flew the same numbers are one entry listing both labels. An entry
+tuning, not the law. Entries whose gain sets are equal (the same value of every gain both
+have, the same mixer priority and feed-forward) and that flew the same numbers are one
+entry listing both labels. An entry
 that did not end ok in every one of its runs is not ranked; it gets one line with its
 status and event time. In a sweep (several runs of an entry in one scenario) an entry's
 score is its worst run's.
@@ -15,7 +16,6 @@ score is its worst run's.
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from typing import Any
 
@@ -25,7 +25,7 @@ from quadctl.sim.scenarios import scenario_type
 FAMILIES = ("thesis gains", "tuned and other gain sets")
 """The two rankings of a scenario: the laws' preset tables, then every other gain set."""
 
-SAME_SCORE_RTOL = 1e-12
+SAME_SCORE_RTOL = 1e-9
 """Relative difference under which two entries with equal gain sets flew "the same"."""
 
 
@@ -123,20 +123,36 @@ def failure_of(m: dict[str, Any]) -> str:
     return ""
 
 
-def gain_sets(spec: CampaignSpec) -> dict[str, str | None]:
-    """Return each entry's gain set as text to compare (values, mixer, feed-forward), or None."""
+GainSet = tuple[dict[str, float], str, str | None]
+"""An entry's gains by name, mixer priority and feed-forward."""
+
+
+def gain_sets(spec: CampaignSpec) -> dict[str, GainSet | None]:
+    """Return each entry's gain set (gains, mixer priority, feed-forward); None: does not load."""
     from quadctl.campaigns.run import resolve_gains
     from quadctl.controllers.gains import gains_to_dict
 
-    out: dict[str, str | None] = {}
+    out: dict[str, GainSet | None] = {}
     for c in spec.controllers:
         try:
             gains = {k: float(v) for k, v in gains_to_dict(resolve_gains(c)).items()}
         except Exception:  # noqa: BLE001 - a gain set that does not load is never merged
             out[c.label] = None
             continue
-        out[c.label] = json.dumps([gains, c.mixer_priority, c.feedforward], sort_keys=True)
+        out[c.label] = (gains, c.mixer_priority, c.feedforward)
     return out
+
+
+def equal_gains(a: GainSet | None, b: GainSet | None) -> bool:
+    """Return True if two gain sets are equal on every gain both have, mixer and feed-forward.
+
+    A gain only one law has (a limit of a coupled variant) does not tell them apart: two
+    entries are then merged only if they also flew the same numbers.
+    """
+    if a is None or b is None or a[1:] != b[1:]:
+        return False
+    shared = a[0].keys() & b[0].keys()
+    return bool(shared) and all(a[0][k] == b[0][k] for k in shared)
 
 
 def _entries(runs: dict[str, list[dict[str, Any]]]) -> list[Entry]:
@@ -157,13 +173,13 @@ def _entries(runs: dict[str, list[dict[str, Any]]]) -> list[Entry]:
     return entries
 
 
-def _merge_equal(entries: list[Entry], gains: dict[str, str | None]) -> list[Entry]:
+def _merge_equal(entries: list[Entry], gains: dict[str, GainSet | None]) -> list[Entry]:
     """Merge entries with equal gain sets that flew the same score (or failed alike)."""
     merged: list[Entry] = []
     for e in entries:
         g = gains.get(e.labels[0])
         for i, other in enumerate(merged):
-            if g is None or gains.get(other.labels[0]) != g:
+            if not equal_gains(g, gains.get(other.labels[0])):
                 continue
             same = (
                 e.score is not None
@@ -179,7 +195,9 @@ def _merge_equal(entries: list[Entry], gains: dict[str, str | None]) -> list[Ent
 
 
 def rankings(
-    spec: CampaignSpec, metrics: list[dict[str, Any]], gains: dict[str, str | None] | None = None
+    spec: CampaignSpec,
+    metrics: list[dict[str, Any]],
+    gains: dict[str, GainSet | None] | None = None,
 ) -> list[Ranking]:
     """Return each scenario's rankings (thesis gains, then the other gain sets), campaign order.
 
