@@ -90,3 +90,23 @@ def test_plan_view_and_errors_are_scaled_on_the_ok_runs():
         assert -0.1 < lo and hi < 0.1  # about the ok run's 1 cm, not the failed run's 25 m
     figures.file_figures().close(plan)
     figures.file_figures().close(errs)
+
+
+def test_sweep_marks_failed_runs_where_the_log_axis_shows_them():
+    """A failed run's × sits at 3 % of the axes' height (a y of 0 on a log axis is never drawn)."""
+    ms = [
+        {"controller": "pid", "omega_rad_s": w, "status": s, "position_rms_m": e}
+        for w, s, e in ((1.0, "ok", 0.01), (2.0, "ok", 0.05), (3.0, "unstable", None))
+    ]
+    fig = figures.sweep_plot(ms, ["pid"], "sw")
+    ax = fig.axes[0]
+    crosses = [ln for ln in ax.get_lines() if ln.get_marker() == "x"]
+    assert len(crosses) == 1 and list(crosses[0].get_xdata()) == [3.0]
+    renderer = fig.canvas.get_renderer()
+    box = ax.get_window_extent(renderer)
+    drawn = (crosses[0].get_xdata()[0], crosses[0].get_ydata()[0])  # as plotted
+    x, y = crosses[0].get_transform().transform(drawn)  # in pixels
+    assert np.isfinite([x, y]).all() and box.x0 <= x <= box.x1 and box.y0 <= y <= box.y1
+    lo, hi = ax.get_ylim()
+    assert lo > 0 and lo < 0.01 and hi > 0.05  # the ok errors set the log axis
+    figures.file_figures().close(fig)

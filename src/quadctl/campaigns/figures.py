@@ -372,8 +372,12 @@ def setpoint_figure(runs: list[SimResult], order: list[str], out: Path, stem: st
     return p
 
 
-def sweep_figure(metrics: list[dict], order: list[str], out: Path, stem: str) -> Path:
-    """Position RMS error against figure-8 frequency, per controller; failures marked."""
+def sweep_plot(metrics: list[dict], order: list[str], stem: str) -> object:
+    """Return the figure of the position RMS error against figure-8 frequency; failures marked.
+
+    A failed run has no error to plot: it is an × at the bottom of the axes (in axes
+    coordinates, so the log scale shows it) at its frequency.
+    """
     plt = file_figures()
     fig, ax = plt.subplots(1, 1, figsize=(10.5, 4))
     for label in order:
@@ -392,11 +396,13 @@ def sweep_figure(metrics: list[dict], order: list[str], out: Path, stem: str) ->
         if bad:
             ax.plot(
                 bad,
-                [0.0] * len(bad),
+                [0.03] * len(bad),
                 "x",
                 color=colour(label, order),
                 ms=9,
                 mew=2,
+                transform=ax.get_xaxis_transform(),  # x in data, y in axes fractions
+                clip_on=False,
             )
     ax.set_yscale("log")
     ax.set_xlabel("figure-8 frequency ω [rad/s]")
@@ -404,13 +410,15 @@ def sweep_figure(metrics: list[dict], order: list[str], out: Path, stem: str) ->
     ax.grid(alpha=0.3, which="both")
     leg = _legend_beside(ax)
     ax.set_title(
-        f"{stem}: tracking error against frequency (× on the axis: run failed)", fontsize=10
+        f"{stem}: tracking error against frequency (× at the bottom: run failed)", fontsize=10
     )
     _fixed_layout(fig, leg)
-    p = out / f"{stem}_sweep.png"
-    fig.savefig(p, dpi=100)
-    plt.close(fig)
-    return p
+    return fig
+
+
+def sweep_figure(metrics: list[dict], order: list[str], out: Path, stem: str) -> Path:
+    """Position RMS error against figure-8 frequency, per controller; failures marked."""
+    return _save(sweep_plot(metrics, order, stem), out / f"{stem}_sweep.png")
 
 
 def regulation_figures(
