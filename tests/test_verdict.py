@@ -66,6 +66,7 @@ def test_ranking_margin_failures_and_equal_gain_sets_from_metrics():
     assert [e.name for e in ps.ranked] == ["firm", "soft = soft-again"]
     assert ps.margin() == "1 (25 % below soft = soft-again)"  # (4 - 3) / 4
     assert [e.name for e in ys.ranked] == ["firm", "soft-again"] and ys.margin().startswith("0.5 ")
+    assert "about even" not in ps.margin()
     header, rows, lines = verdict_rows(rs)
     assert rows[0][2] == "firm" and rows[0][4] == "firm 3 < soft = soft-again 4"
     assert rows[1][4] == "firm 2 < soft-again 2.5 · 1 failed"
@@ -81,6 +82,12 @@ def test_equal_gains_means_every_shared_gain_mixer_and_feedforward():
     assert not equal_gains(a, ({"a1": 1.0, "a2": 2.0}, "thrust", None))
     assert not equal_gains(a, ({"a1": 1.0, "a2": 2.0}, "attitude", "none"))
     assert not equal_gains(a, None) and not equal_gains(a, ({"b": 1.0}, "attitude", None))
+
+
+def test_a_margin_under_one_percent_is_called_about_even():
+    spec = campaign_from_dict(TINY, "test")
+    rs = rankings(spec, [_m("ps", "soft", 10.05), _m("ps", "firm", 10.0)], {})
+    assert rs[0].margin() == "0.05 (0.5 % below soft; under 1 %: about even)"
 
 
 def test_thesis_gains_and_other_sets_are_ranked_apart():

@@ -25,6 +25,9 @@ from quadctl.sim.scenarios import scenario_type
 FAMILIES = ("thesis gains", "tuned and other gain sets")
 """The two rankings of a scenario: the laws' preset tables, then every other gain set."""
 
+EVEN_PCT = 1.0
+"""A winner less than this share [%] below the second is called "about even" beside its margin."""
+
 SAME_SCORE_RTOL = 1e-9
 """Relative difference under which two entries with equal gain sets flew "the same"."""
 
@@ -69,7 +72,8 @@ class Ranking:
         best, second = self.ranked[0].score, self.ranked[1].score
         diff = second - best
         pct = 100.0 * diff / second if second > 0 else 0.0
-        return f"{diff:.3g} ({pct:.2g} % below {self.ranked[1].name})"
+        even = f"; under {EVEN_PCT:g} %: about even" if pct < EVEN_PCT else ""
+        return f"{diff:.3g} ({pct:.2g} % below {self.ranked[1].name}{even})"
 
 
 def score_of(m: dict[str, Any]) -> tuple[float | None, str]:
