@@ -26,7 +26,7 @@ from quadctl.campaigns.runpages import write_run_page
 from quadctl.campaigns.spec import CampaignSpec
 from quadctl.campaigns.store import LAST_CALL, RUNS_DIR, load_run_metrics
 from quadctl.campaigns.tables import claims_rows, scenario_table, to_csv, to_markdown
-from quadctl.campaigns.verdict import rankings, verdict_rows
+from quadctl.campaigns.verdict import EVEN_PCT, rankings, verdict_rows
 from quadctl.campaigns.views import trajectory_view
 from quadctl.core.status import LOOP_STATUSES, Status
 from quadctl.runtime.outdir import atomic_write, locked
@@ -302,6 +302,7 @@ def _build_report(
             "spec": spec,
             "verdict": table(v_header, v_rows, "text verdict") if v_rows else None,
             "verdict_failed": v_failed,
+            "even_pct": f"{EVEN_PCT:g}",
             "counts": sorted(counts.items(), key=lambda kv: (kv[0] != "ok", kv[0])),
             "criteria": table(["status", "criterion"], crit, "text criteria"),
             "overrides": criteria_overrides(),
