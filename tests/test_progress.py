@@ -101,3 +101,22 @@ def test_on_a_terminal_the_bar_says_compiling_only_while_a_compiling_group_flies
     assert p.bar.tasks[0].completed == 2 and p.bar.tasks[0].total == 3
     p.close()
     assert p.bar is None
+
+
+def test_groups_back_from_worker_processes_are_timed_from_the_previous_return():
+    """With --jobs, a group is announced when it comes back: its time is since the last one."""
+    now = [0.0]
+    p, stream = _plain(now)
+    p.flying([(3, True), (3, True)])
+    now[0] = 8.0
+    p.start_group(3, True, from_last=True)
+    p.finish_group(3)
+    now[0] = 10.0
+    p.start_group(3, True, from_last=True)
+    p.finish_group(3)
+    lines = stream.getvalue().splitlines()
+    assert lines[1] == (
+        "compiling + flying group 1/2 took 8 s: 3/6 runs, 8 s elapsed, "
+        "1 group to compile (so far 8 s each)"
+    )
+    assert lines[3] == "compiling + flying group 2/2 took 2 s: 6/6 runs, 10 s elapsed, done in 10 s"
