@@ -308,6 +308,7 @@ def test_report_cells_carry_their_class():
     )
 
 
+@pytest.mark.slow
 def test_report_drawn_by_worker_processes_equals_the_one_drawn_here(full_run, tmp_path):
     import shutil
 

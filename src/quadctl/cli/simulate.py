@@ -1,4 +1,4 @@
-"""``quadctl simulate`` and ``quadctl controllers``."""
+"""``quadctl simulate``."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from quadctl.cli.options import add_max_work, add_plugin, add_precision, number,
 
 
 def add_parsers(sub: Any) -> None:
-    """Register ``simulate`` and ``controllers`` on an argparse sub-parser set."""
+    """Register ``simulate`` on an argparse sub-parser set."""
     from quadctl.actuators.mixer import DEFAULT_PRIORITY, PRIORITIES
     from quadctl.references.feedforward import (
         DEFAULT_MODE as DEFAULT_FEEDFORWARD,
@@ -166,10 +166,6 @@ def add_parsers(sub: Any) -> None:
     )
     p.set_defaults(func=run_simulate)
 
-    c = sub.add_parser("controllers", help="list the controllers, their gains and sources")
-    add_plugin(c, "also list the controllers of FILE")
-    c.set_defaults(func=run_controllers)
-
 
 SIMULATE_FILES = (
     "log.npz",
@@ -206,23 +202,6 @@ def clear_previous_run(out: Path) -> list[str]:
     return removed
 
 
-def default_gains_name(controller: str, vehicle: str, given: str | None) -> str | None:
-    """Return the gains ``simulate`` flies: ``given``, else the tuned set on its vehicle.
-
-    ``"thesis"`` (or no tuned set for this controller and vehicle) means the controller's
-    preset (the thesis tables): None. The shipped tuned sets ``<controller>-tuned`` were
-    tuned for ``flyart`` (their headers say how).
-    """
-    from quadctl.controllers.gain_presets import list_gain_presets
-
-    if given == "thesis":
-        return None
-    if given is not None:
-        return given
-    tuned = f"{controller}-tuned"
-    return tuned if vehicle == "flyart" and tuned in list_gain_presets() else None
-
-
 def run_simulate(args: argparse.Namespace) -> int:
     """Handle ``quadctl simulate``: check everything, fly, write the files, report."""
     from quadctl.controllers import get_controller
@@ -237,6 +216,8 @@ def run_simulate(args: argparse.Namespace) -> int:
     load_plugins(args.plugin)
     ctrl = get_controller(args.controller)
     vehicle = load_vehicle(args.vehicle)
+    from quadctl.controllers.gain_presets import default_gains_name
+
     gains_name = default_gains_name(ctrl.name, vehicle.name, args.gains)
     gains = load_gains(ctrl.name, resolve_gains_path(gains_name)) if gains_name else None
     sc, cfg = _scenario_and_config(args, vehicle)
@@ -368,24 +349,3 @@ def _print_summary(
         )
     print(format_metrics(metrics))
     print("wrote " + ", ".join(str(p) if i == 0 else p.name for i, p in enumerate(written)))
-
-
-def run_controllers(args: argparse.Namespace) -> int:
-    """Handle ``quadctl controllers``."""
-    from quadctl.controllers import get_controller
-    from quadctl.controllers.gains import gains_to_dict
-    from quadctl.controllers.plugins import load_plugins
-
-    load_plugins(args.plugin)
-    from quadctl.controllers import controller_names
-
-    for name in controller_names():
-        c = get_controller(name)
-        print(f"{c.name}: {c.description}")
-        print(f"  preset gains ({c.gains_source}):")
-        g = gains_to_dict(c.default_gains())
-        print("    " + ", ".join(f"{k}={v:.6g}" for k, v in g.items()))
-    from quadctl.controllers.gain_presets import list_gain_presets
-
-    print("shipped gain files (--gains NAME): " + ", ".join(list_gain_presets()))
-    return 0

@@ -295,7 +295,7 @@ def analyze_command(args: argparse.Namespace) -> int:
         return _analyze_sim(args)
     from quadctl.controllers import controller_names
     from quadctl.controllers.plugins import load_plugins
-    from quadctl.tuning.design import analyze, check_delay
+    from quadctl.tuning.design import analyze_thesis, check_delay
     from quadctl.tuning.report import format_analysis
 
     load_plugins(args.plugin)
@@ -308,7 +308,7 @@ def analyze_command(args: argparse.Namespace) -> int:
     gains, src = _gains(args.controller, args.gains)
     vehicle = _vehicle(args.vehicle)
     src += f"; vehicle {vehicle.name}"
-    res = analyze(args.controller, gains, delay=delay, vehicle=vehicle, axes=axes)
+    res = analyze_thesis(args.controller, gains, delay=delay, vehicle=vehicle, axes=axes)
     print(format_analysis(args.controller, src, delay, res))
     return 0
 
