@@ -261,3 +261,51 @@ def test_a_bad_pwm_map_table_is_one_line(tmp_path: Path) -> None:
     bad.write_text(text.replace("rotor_scale = [", "rotor_scale = [1.0, "))
     with pytest.raises(VehicleError, match="rotor_scale"):
         load_vehicle(bad)
+
+
+def test_differential_gain_scales_the_commands_about_their_mean() -> None:
+    """Kappa 1 leaves the map alone; kappa 0 gives each rotor the mean command's thrust."""
+    pwm = jnp.array([[40000.0, 44000.0, 48000.0, 52000.0]])
+    one = dataclasses.replace(FOERSTER_2015, c0=0.0)
+    none = dataclasses.replace(one, differential_gain=0.0)
+    half = dataclasses.replace(one, differential_gain=0.5)
+    np.testing.assert_allclose(none.thrust(pwm, None), one.thrust(jnp.full((1, 4), 46000.0), None))
+    np.testing.assert_allclose(
+        half.thrust(pwm, None), one.thrust(jnp.array([[43000.0, 45000, 47000, 49000]]), None)
+    )
+
+
+def test_savitzky_golay_angular_acceleration_of_a_sine() -> None:
+    """A 1 Hz sine at 100 Hz: the derivative within 1 % (a quadratic over 90 ms: 0.8 %).
+
+    A held sample spikes a central difference by ``step / (2 dt)``; the fit spreads it.
+    """
+    from quadctl.sysid.identify import angular_acceleration
+
+    t = np.arange(300) * DT
+    w = np.stack([np.sin(2 * np.pi * t)] * 3, axis=1)
+    a = angular_acceleration(w, DT)
+    exact = 2 * np.pi * np.cos(2 * np.pi * t)[:, None].repeat(3, 1)
+    np.testing.assert_allclose(a[10:-10], exact[10:-10], atol=0.01 * 2 * np.pi)
+    held = w.copy()
+    held[150] = held[149]
+    central = np.zeros_like(w)
+    central[1:-1] = (held[2:] - held[:-2]) / (2 * DT)
+    jump_cd = np.abs(central - exact)[10:-10].max()
+    jump_sg = np.abs(angular_acceleration(held, DT) - exact)[10:-10].max()
+    assert jump_sg < 0.5 * jump_cd
+
+
+def test_fixing_an_unknown_parameter_is_one_line() -> None:
+    from quadctl.sysid.flight import SysidError
+    from quadctl.sysid.identify import identify
+
+    with pytest.raises(SysidError, match="cannot fix inertia_zz"):
+        identify([], load_vehicle("crazyflie"), fixed={"inertia_zz": 1e-5})
+
+
+def test_shipped_nanobench_preset_has_a_plausible_inertia_and_yaw_coefficient() -> None:
+    """Within 50 % of Foerster's Crazyflie (1.4e-5, 1.4e-5, 2.17e-5 kg m^2); K_Q/K_T 1-50 mm."""
+    v = load_vehicle("crazyflie-nanobench")
+    np.testing.assert_allclose(np.asarray(v.inertia), [1.4e-5, 1.4e-5, 2.17e-5], rtol=0.5)
+    assert 1e-3 < float(v.K_Q) / float(v.K_T) < 5e-2  # m

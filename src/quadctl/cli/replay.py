@@ -59,6 +59,21 @@ def add_parsers(sub: Any) -> None:
         metavar="LOG",
         help="logs held out for validation, named in the header (not fitted)",
     )
+    q.add_argument(
+        "--fix",
+        nargs="*",
+        default=[],
+        type=text(),
+        metavar="NAME[=VALUE]",
+        help="parameters held during the fit, at VALUE (SI) or at the template's "
+        "(names as fit.json lists them, e.g. inertia_xx=1.4e-5 torque_coefficient_KQ)",
+    )
+    q.add_argument(
+        "--staged",
+        action="store_true",
+        help="fit the rotor scales to the angular accelerations alone and the other free "
+        "parameters to the linear ones (with the inertia fixed)",
+    )
     q.set_defaults(func=_identify)
 
 
@@ -90,13 +105,29 @@ def _identify(args: argparse.Namespace) -> int:
 
     if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._+-]{0,63}", args.name):
         raise UsageError(f"--name {args.name!r}: letters, digits and . _ + - only")
+    fixed: dict[str, float | None] = {}
+    for item in args.fix:
+        name, sep, value = item.partition("=")
+        try:
+            fixed[name] = float(value) if sep else None
+        except ValueError:
+            raise UsageError(f"--fix {item!r}: VALUE must be a number") from None
     command = (
         "quadctl identify "
         + " ".join(os.path.basename(p) for p in args.logs)
         + f" --vehicle-template {args.vehicle_template} --name {args.name}"
+        + (" --fix " + " ".join(args.fix) if args.fix else "")
+        + (" --staged" if args.staged else "")
     )
     r = run_identify(
-        args.logs, args.vehicle_template, args.out, args.name, args.validation, command=command
+        args.logs,
+        args.vehicle_template,
+        args.out,
+        args.name,
+        args.validation,
+        command=command,
+        fixed=fixed,
+        staged=args.staged,
     )
     fit = r["fit"]
     for n, v in fit["parameters"].items():

@@ -107,8 +107,13 @@ def run_identify(
     name: str = "identified",
     validation: list[str] | None = None,
     command: str = "",
+    fixed: dict[str, float | None] | None = None,
+    staged: bool = False,
 ) -> dict[str, Any]:
     """Identify a vehicle from ``logs``; write ``NAME.toml``, fit.json, fit.html and figures.
+
+    ``fixed`` holds parameters during the fit and ``staged`` fits the rotor scales to the
+    angular accelerations alone (:func:`quadctl.sysid.identify.identify`).
 
     With a rest before take-off in a log, also ``NAME-imu.toml`` (a sensors file, the IMU
     noise densities from the Allan deviation, :mod:`quadctl.sysid.allan`) and allan.png.
@@ -127,7 +132,7 @@ def run_identify(
     t0 = time.perf_counter()
     records = [read_flight_log(p) for p in logs]
     params = load_vehicle(template)
-    result = identify(records, params)
+    result = identify(records, params, fixed=fixed or {}, staged=staged)
     text = vehicle_toml(
         result, params, template, name, [r.source for r in records], validation, command
     )
@@ -136,6 +141,8 @@ def run_identify(
         "logs": [r.source for r in records],
         "template": template,
         "delay_s": result.delay_s,
+        "fixed": sorted(fixed or {}),
+        "staged": staged,
         "residual_rms": result.rms,
         "loss_by_delay": {str(k): v for k, v in result.loss_by_delay.items()},
         "parameters": {

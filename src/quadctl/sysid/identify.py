@@ -5,7 +5,8 @@ Equation error: at every usable sample (airborne, neither gyro nor motors satura
 (:func:`quadctl.dynamics.rigid_body.plant_derivative`, differentiable in JAX) at the
 measured state and logged command gives the linear acceleration ``dv/dt`` [m/s^2, NED] and
 the angular acceleration ``domega/dt`` [rad/s^2, FRD]; the residuals against the measured
-ones (central differences of the Vicon velocity and of the gyro) are weighted by the
+ones (central differences of the Vicon velocity; a Savitzky-Golay derivative of the gyro,
+:func:`angular_acceleration`) are weighted by the
 inverse RMS of each group and minimised by Levenberg-Marquardt with the exact Jacobian
 (``jax.jacfwd``). Logs without a pose (the SD-card logs) contribute the angular
 acceleration and the accelerometer's body z specific force ``-T / m`` instead.
@@ -19,7 +20,15 @@ to the template's mass, and only ``T / m`` and ``I / (m b)`` matter to the motio
 - diagonal inertia [kg m^2] (Ixx, Iyy; Izz kept at the template's ratio to Ixx + Iyy,
   since the yaw channel shows only K_Q / Izz); yaw torque coefficient K_Q [N m s^2];
   linear drag per body axis [N s/m];
+- the differential gain kappa of the commands (:mod:`quadctl.sysid.pwm`), held at 1 unless
+  the inertia is held (only kappa / I is seen in the angular accelerations);
 - a pure command delay, chosen on a grid of whole samples by the smallest loss.
+
+Any of them can be held at a given value instead (``fixed``): on 100 Hz NanoBench logs the
+logged PWM differences are mostly noise at the rotational time scales (docs/validation.md,
+"Why the rotational fit fails"), which biases a free inertia upwards by errors in the
+regressors, so the shipped fit holds inertia, ``K_Q`` and the motor lag at values measured
+elsewhere.
 
 Confidence intervals: 95 %, ``1.96 sqrt(diag((J^T J)^-1) s^2)`` at the optimum, with the
 residuals' correlation over ``c`` samples counted by inflating by ``sqrt(c)`` (``c`` from
@@ -36,6 +45,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import Array
+from scipy.signal import savgol_filter
 
 from quadctl.core.precision import float64
 from quadctl.dynamics.rigid_body import no_disturbance, plant_derivative
@@ -67,8 +77,10 @@ NAMES = (
     "drag_linear_x",
     "drag_linear_y",
     "drag_linear_z",
+    "command_differential_gain",
 )
 LOG_PARAMS = {
+    "command_differential_gain",
     "motor_time_constant",
     "inertia_xx",
     "inertia_yy",
@@ -77,7 +89,11 @@ LOG_PARAMS = {
     "drag_linear_y",
     "drag_linear_z",
 }
-DELAYS_SAMPLES = (0, 1, 2, 3)
+DELAYS_SAMPLES = (0, 1, 2, 3, 4, 5)
+"""Command delays tried [samples]: 0-50 ms at 100 Hz (the cross-correlation of the PWM
+moments with the angular acceleration peaks at 30-50 ms on the NanoBench flights)."""
+SAVGOL_WINDOW_S = 0.09
+"""Window of the Savitzky-Golay derivative of the gyro [s] (9 samples at 100 Hz)."""
 MIN_USABLE = 50
 """Fewest usable samples of a log worth fitting (13 parameters)."""
 GROUND_SETTLE_S = 1.0
@@ -113,6 +129,21 @@ def _ranges(mask: np.ndarray, t: np.ndarray) -> list[tuple[float, float]]:
     return [(float(t[a]), float(t[b - 1])) for a, b in zip(edges[::2], edges[1::2])]
 
 
+def angular_acceleration(rate_B: np.ndarray, dt: float) -> np.ndarray:
+    """Angular acceleration [rad/s^2] (N, 3): Savitzky-Golay derivative of the gyro.
+
+    A quadratic fitted over :data:`SAVGOL_WINDOW_S` (odd, at least 5 samples), differentiated
+    at its centre; against a central difference it removes the isolated spikes a held,
+    resampled gyro stream gives, without shifting the signal in time.
+    """
+    n = max(5, int(round(SAVGOL_WINDOW_S / dt)) | 1)
+    if rate_B.shape[0] < n:
+        alpha = np.zeros_like(rate_B)
+        alpha[1:-1] = (rate_B[2:] - rate_B[:-2]) / (2 * dt)
+        return alpha
+    return savgol_filter(rate_B, n, 2, deriv=1, delta=dt, axis=0)
+
+
 def fit_data(record: FlightRecord) -> FitData:
     """Prepare one log for the fit (NanoBench with a pose; an SD-card log without).
 
@@ -125,13 +156,13 @@ def fit_data(record: FlightRecord) -> FitData:
     record = block_average(record)
     factor = raw.n // record.n
     dt = record.dt
-    alpha = np.zeros_like(record.rate_B)
-    alpha[1:-1] = (record.rate_B[2:] - record.rate_B[:-2]) / (2 * dt)
+    alpha = angular_acceleration(record.rate_B, dt)
     n = record.n
     gyro_sat = gyro_sat_raw[: n * factor].reshape(n, factor).any(axis=1)
     motor_sat = motor_sat_raw[: n * factor].reshape(n, factor).any(axis=1)
-    # one sample either side of a saturated one: the central differences reach it
-    near = np.convolve(gyro_sat | motor_sat, np.ones(3), "same") > 0
+    # samples within the derivative's half-window of a saturated one
+    reach = 2 * (max(5, int(round(SAVGOL_WINDOW_S / dt)) | 1) // 2) + 1
+    near = np.convolve(gyro_sat | motor_sat, np.ones(reach), "same") > 0
     if record.has_pose:
         flight = prepare_flight(record)
         state = PlantState(
@@ -178,10 +209,10 @@ def fit_data(record: FlightRecord) -> FitData:
         cut={
             "on the ground or motors off": int((~airborne).sum()),
             "gyro saturated (and neighbours)": int(
-                (airborne & (np.convolve(gyro_sat, np.ones(3), "same") > 0)).sum()
+                (airborne & (np.convolve(gyro_sat, np.ones(reach), "same") > 0)).sum()
             ),
             "motor saturated (and neighbours)": int(
-                (airborne & (np.convolve(motor_sat, np.ones(3), "same") > 0)).sum()
+                (airborne & (np.convolve(motor_sat, np.ones(reach), "same") > 0)).sum()
             ),
         },
         t=record.time_s,
@@ -204,6 +235,7 @@ def initial_guess(template: VehicleParams) -> np.ndarray:
             1e-3,
             1e-3,
             1e-3,
+            1.0,
         ]
     )
     return to_free(g)
@@ -269,6 +301,7 @@ def pwm_map_of_params(p: np.ndarray, delay_s: float, source: str) -> PwmMap:
         c2=float(p[1]),
         voltage_exponent=float(p[2]),
         delay_s=delay_s,
+        differential_gain=float(p[13]),
         rotor_scale=tuple(float(x) for x in s),
         source=source,
     )
@@ -279,7 +312,14 @@ def predictions(z: Array, data: FitData, pwm: Array, template: VehicleParams) ->
     p = to_physical(z)
     vehicle = prepare_vehicle(vehicle_of(p, template))
     bat = None if data.battery_v is None else jnp.asarray(data.battery_v)
-    thrust = static_thrust(pwm, bat, jnp.stack([0.0 * p[0], p[0], p[1]]), p[2], rotor_scales(p))
+    thrust = static_thrust(
+        pwm,
+        bat,
+        jnp.stack([0.0 * p[0], p[0], p[1]]),
+        p[2],
+        rotor_scales(p),
+        differential_gain=p[13],
+    )
     throttle = (
         jnp.sqrt(jnp.maximum(thrust, 1e-12) / vehicle.K_T) / vehicle.motor_gain
     )  # finite gradient at 0
@@ -329,6 +369,8 @@ class FitResult:
     loss_by_delay: dict[float, float]
     data: list[FitData]
     iterations: int
+    fixed: tuple[str, ...] = ()
+    """Parameters held during the fit (their ``ci95`` is 0)."""
 
 
 def _levenberg_marquardt(
@@ -368,30 +410,51 @@ def identify(
     records: list[FlightRecord],
     template: VehicleParams,
     iterations: int = 20,
-    fixed: tuple[str, ...] = (),
+    fixed: tuple[str, ...] | dict[str, float | None] = (),
+    staged: bool = False,
 ) -> FitResult:
     """Fit the parameters of :data:`NAMES` (and the delay) to the logs.
 
-    ``fixed`` names parameters kept at their starting value (the template's).
+    ``fixed`` names parameters held during the fit: a name alone (or mapped to ``None``)
+    keeps its starting value (the template's), a name mapped to a value keeps that value
+    (physical units of :data:`NAMES`). ``staged`` fits the rotor scales to the angular
+    accelerations alone and every other free parameter to the linear ones (and the
+    specific force) alone: with the inertia held, the noisy PWM differences then cannot pull
+    the thrust map or the motor lag towards shrinking the predicted moments.
 
     The groups are weighted by their RMS at a first fit without delay; every delay of
-    :data:`DELAYS_SAMPLES` is then fitted with those weights and the smallest loss wins.
+    :data:`DELAYS_SAMPLES` is then fitted with those weights and the smallest loss wins
+    (staged: the smallest loss of the angular accelerations).
 
     Raises
     ------
     SysidError
-        If a log has too few usable samples.
+        If a log has too few usable samples, or ``fixed`` names an unknown parameter or a
+        value out of its range.
     """
+    fixed = dict(fixed) if isinstance(fixed, dict) else dict.fromkeys(fixed)
+    unknown = sorted(set(fixed) - set(NAMES))
+    if unknown:
+        raise SysidError(f"cannot fix {', '.join(unknown)}: the parameters are {', '.join(NAMES)}")
+    if not {"inertia_xx", "inertia_yy"} <= set(fixed):
+        fixed.setdefault("command_differential_gain", 1.0)  # only kappa / I is seen
     data = [fit_data(r) for r in records]
-    z0 = initial_guess(template)
+    p0 = np.array(to_physical(jnp.asarray(initial_guess(template))))
+    for name, value in fixed.items():
+        if value is None:
+            continue
+        if not math.isfinite(value) or (name in LOG_PARAMS and value <= FLOOR.get(name, 0.0)):
+            raise SysidError(f"cannot fix {name} at {value!r}: out of its range")
+        p0[NAMES.index(name)] = value
+    z0 = to_free(p0)
     keys = sorted(
         residual_groups(jnp.asarray(z0), data, [jnp.asarray(d.pwm) for d in data], template)
     )
 
-    def weighted(z: Array, pwms: list[Array], scale: Array) -> Array:
+    def weighted(z: Array, pwms: list[Array], scale: Array, on: Array) -> Array:
         groups = residual_groups(z, data, pwms, template)
         return jnp.concatenate(
-            [groups[k] / (scale[i] * math.sqrt(groups[k].size)) for i, k in enumerate(keys)]
+            [on[i] * groups[k] / (scale[i] * math.sqrt(groups[k].size)) for i, k in enumerate(keys)]
         )
 
     f = jax.jit(weighted)
@@ -402,20 +465,42 @@ def identify(
         return jnp.array([float(jnp.sqrt(jnp.mean(g[k] ** 2))) for k in keys])
 
     free = np.array([n not in fixed for n in NAMES])
+    everything = jnp.ones(len(keys))
+    if staged:
+        # rotor scales from the angular group alone, everything else from the others
+        is_scale = np.array(
+            [n.startswith("rotor_scale") or n == "command_differential_gain" for n in NAMES]
+        )
+        angular = jnp.asarray([float(k == "angular") for k in keys])
+        stages = [(free & ~is_scale, 1.0 - angular), (free & is_scale, angular)]
+    else:
+        stages = [(free, everything)]
+
+    def fit_stages(z: np.ndarray, pwms: list[Array], scale: Array) -> tuple[np.ndarray, int]:
+        its = 0
+        for mask, on in stages:
+            z, _, _, it = _levenberg_marquardt(f, jac, z, (pwms, scale, on), iterations, mask)
+            its += it
+        return z, its
+
     pwms0 = [jnp.asarray(d.pwm) for d in data]
-    z1, _, _, _ = _levenberg_marquardt(f, jac, z0, (pwms0, rms_of(z0, pwms0)), iterations, free)
+    z1, _ = fit_stages(z0, pwms0, rms_of(z0, pwms0))
     scale = rms_of(z1, pwms0)
     best = None
     losses: dict[float, float] = {}
     dt = data[0].dt
     for delay in DELAYS_SAMPLES:
         pwms = [delayed(d.pwm, delay) for d in data]
-        z, J, cost, it = _levenberg_marquardt(f, jac, z1, (pwms, scale), iterations, free)
+        z, it = fit_stages(z1, pwms, scale)
+        # staged, the delay is chosen where it shows: on the angular accelerations
+        r_all = f(jnp.asarray(z), pwms, scale, stages[-1][1])
+        cost = float(r_all @ r_all)
         losses[round(delay * dt, 6)] = cost
         if best is None or cost < best[0]:
-            best = (cost, delay, z, J, pwms, it)
-    cost, delay, z, J, pwms, it = best
-    r = np.asarray(f(jnp.asarray(z), pwms, scale))
+            best = (cost, delay, z, pwms, it)
+    cost, delay, z, pwms, it = best
+    J = np.asarray(jac(jnp.asarray(z), pwms, scale, everything))
+    r = np.asarray(f(jnp.asarray(z), pwms, scale, everything))
     groups = residual_groups(jnp.asarray(z), data, pwms, template)
     rms = {k: float(jnp.sqrt(jnp.mean(v**2))) for k, v in groups.items()}
     # covariance of the free parameters; the weights divide by sqrt(size), undone for s^2
@@ -443,6 +528,7 @@ def identify(
         loss_by_delay=losses,
         data=data,
         iterations=it,
+        fixed=tuple(n for n in NAMES if n in fixed),
     )
 
 

@@ -5,9 +5,12 @@ Per rotor, the static thrust map [N] (a vehicle's ``[pwm_map]`` table, :class:`P
     w = (PWM / full_scale) (V_bat / V_ref)^gamma        effective command [-]
     T_i = s_i (c0 + c1 w + c2 w^2)     (PWM > 0),   T_i = 0 (PWM = 0)
 
-quadratic in PWM, ``s_i`` a per-rotor scale (unequal motors and propellers, or a centre
-of gravity off the rotors' centre, whose moment grows with thrust), the battery entering
-through the motor's effective voltage
+quadratic in PWM, ``w_i`` first replaced by ``w_mean + kappa (w_i - w_mean)`` (``kappa``
+the differential gain, the fraction of the logged command differences that reaches the
+rotors, below 1 where a log samples, at its rate, a command that varies faster), ``s_i`` a
+per-rotor scale (unequal motors and propellers, or a centre of gravity off the rotors'
+centre, whose moment grows with thrust), the battery entering through the motor's
+effective voltage
 ``PWM V_bat``. The plant (:mod:`quadctl.dynamics.rigid_body`) makes thrust ``K_T Omega^2``
 from rotor speeds that follow the throttle through the motor lag (4.1), so the command is
 handed over as the rotor speed that would give ``T`` at steady state:
@@ -53,6 +56,8 @@ class PwmMap:
     """gamma: 0 ignores the battery, 1 makes the command the motor's mean voltage."""
     delay_s: float = 0.0
     """Pure delay from the logged command to the rotor [s]."""
+    differential_gain: float = 1.0
+    """kappa: the commands' differences from their mean are scaled by it [-]."""
     rotor_scale: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
     """s_i: thrust of rotor i relative to the map [-]."""
     source: str = ""
@@ -68,6 +73,7 @@ class PwmMap:
             jnp.asarray(self.rotor_scale),
             self.full_scale,
             self.voltage_reference_V,
+            self.differential_gain,
         )
 
     def throttle(self, pwm: Array, battery_v: Array | None, vehicle: Any) -> Array:
@@ -84,6 +90,7 @@ def static_thrust(
     rotor_scale: Array,
     full_scale: float = 65535.0,
     voltage_reference_V: float = 4.2,
+    differential_gain: Array | float = 1.0,
 ) -> Array:
     """``T_i = s_i (c0 + c1 w + c2 w^2)`` [N] (..., 4) of the module docstring; traceable.
 
@@ -94,6 +101,8 @@ def static_thrust(
     if battery_v is not None:
         ratio = jnp.clip(jnp.asarray(battery_v) / voltage_reference_V, 0.1, 10.0)
         w = w * ratio[..., None] ** voltage_exponent
+    w_mean = jnp.mean(w, axis=-1, keepdims=True)
+    w = w_mean + differential_gain * (w - w_mean)
     c0, c1, c2 = coefficients[0], coefficients[1], coefficients[2]
     t = (c0 + c1 * w + c2 * w**2) * rotor_scale
     return jnp.where(jnp.asarray(pwm) > 0.0, jnp.maximum(t, 0.0), 0.0)
@@ -120,6 +129,7 @@ def pwm_map_of(vehicle_name_or_path: str | Path) -> PwmMap:
         voltage_reference_V=table.voltage_reference_V,
         voltage_exponent=table.voltage_exponent,
         delay_s=table.delay_s,
+        differential_gain=table.differential_gain,
         rotor_scale=tuple(table.rotor_scale),
         source=f"[pwm_map] of {vehicle_name_or_path}",
     )

@@ -25,6 +25,7 @@ UNITS = {
     "drag_linear_x": "N s/m",
     "drag_linear_y": "N s/m",
     "drag_linear_z": "N s/m",
+    "command_differential_gain": "-",
 }
 
 
@@ -57,6 +58,11 @@ def vehicle_toml(
     omega_max = 1.1 * math.sqrt(max(full, 1e-9) / float(template.K_T))
     hover = math.sqrt(float(template.mass) * 9.81 / (4 * float(template.K_T)))
     omega_max = max(omega_max, 1.2 * hover)
+
+    def how(*names: str) -> str:
+        held = [n for n in names if n in result.fixed]
+        return "held fixed, ASSUMED" if held else "identified"
+
     lines = [
         f"# {name}: identified from real flights by `quadctl identify` "
         f"(template '{template_name}').",
@@ -87,8 +93,15 @@ def vehicle_toml(
         "# Identified parameters with 95 % confidence half-widths (Hessian of the fit, inflated",
         "# by the residuals' correlation length):",
     ]
+    if result.fixed:
+        lines.append(
+            "# Parameters held fixed are the template's unless the command above gives a value."
+        )
     for n, val, ci in zip(NAMES, p, result.ci95):
-        lines.append(f"#   {n:<24} = {val:.5g} +- {ci:.3g} {UNITS[n]}")
+        if n in result.fixed:
+            lines.append(f"#   {n:<24} = {val:.5g} {UNITS[n]} (held fixed, ASSUMED: not fitted)")
+        else:
+            lines.append(f"#   {n:<24} = {val:.5g} +- {ci:.3g} {UNITS[n]}")
     lines += [
         f"# Mass ({_num(template.mass)} kg), arm, K_T, rotor geometry and the motor gain are the "
         "template's:",
@@ -102,16 +115,16 @@ def vehicle_toml(
         "",
         f"mass = {_num(template.mass)}             # kg (template)",
         f"arm_length = {_num(template.arm_length)}      # m (template)",
-        f"inertia = {_vec(v.inertia)}   # kg m^2 (identified; Izz by ratio)",
+        f"inertia = {_vec(v.inertia)}   # kg m^2 ({how('inertia_xx', 'inertia_yy')}; Izz by ratio)",
         f"prop_radius = {_num(template.prop_radius)}     # m (template)",
         f"solidity = {_num(template.solidity)}",
         f"thrust_coefficient_KT = {_num(template.K_T)}   # N s^2 (template; the map sets thrust)",
-        f"torque_coefficient_KQ = {_num(v.K_Q)}  # N m s^2 (identified)",
+        f"torque_coefficient_KQ = {_num(v.K_Q)}  # N m s^2 ({how('torque_coefficient_KQ')})",
         f"lift_slope = {_num(template.lift_slope)}",
         f"air_density = {_num(template.air_density)}",
         f"max_rotor_speed = {_num(omega_max)}  # rad/s",
         f"motor_gain = {_num(template.motor_gain)}",
-        f"motor_time_constant = {_num(v.motor_time_constant)}  # s (identified)",
+        f"motor_time_constant = {_num(v.motor_time_constant)}  # s ({how('motor_time_constant')})",
         f"drag_linear = {_vec(v.drag_linear)}  # N s/m (identified)",
         "drag_quadratic = [0.0, 0.0, 0.0]",
         "rotor_drag = [0.0, 0.0, 0.0]",
@@ -124,6 +137,7 @@ def vehicle_toml(
         f"voltage_reference_V = {_num(pmap.voltage_reference_V)}",
         f"voltage_exponent = {_num(pmap.voltage_exponent)}",
         f"delay_s = {_num(pmap.delay_s)}",
+        f"differential_gain = {_num(pmap.differential_gain)}",
         f"rotor_scale = {_vec(scales)}",
         "",
     ]

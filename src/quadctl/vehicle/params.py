@@ -192,7 +192,10 @@ class PwmMapFile(FileModel):
     Per rotor, ``T = c0 + c1 w + c2 w^2`` [N] with ``w = (PWM / pwm_full_scale)
     (V_bat / voltage_reference_V)^voltage_exponent``, the command reaching the rotor
     ``delay_s`` late, rotor i's thrust scaled by ``rotor_scale[i]`` (unequal motors and
-    propellers, a centre of gravity off the rotors' centre); the plant tracks
+    propellers, a centre of gravity off the rotors' centre), and the four commands'
+    differences from their mean scaled by ``differential_gain`` before the map (the fraction
+    of the logged differences that reaches the rotors: below 1 where the log samples a
+    command that varies faster than its rate); the plant tracks
     ``Omega_cmd = sqrt(T / K_T)`` with its motor lag.
     Used by the tools that fly logged commands (:mod:`quadctl.sysid`); the closed loop
     ignores it.
@@ -205,6 +208,7 @@ class PwmMapFile(FileModel):
     voltage_reference_V: finite(0.1, 100.0) = 4.2
     voltage_exponent: finite(-5.0, 5.0) = 0.0
     delay_s: finite(0.0, 1.0) = 0.0
+    differential_gain: finite(0.001, 10.0) = 1.0
     rotor_scale: Annotated[list[finite(0.1, 10.0)], Field(min_length=4, max_length=4)] = [
         1.0,
         1.0,
