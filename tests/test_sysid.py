@@ -309,3 +309,55 @@ def test_shipped_nanobench_preset_has_a_plausible_inertia_and_yaw_coefficient() 
     v = load_vehicle("crazyflie-nanobench")
     np.testing.assert_allclose(np.asarray(v.inertia), [1.4e-5, 1.4e-5, 2.17e-5], rtol=0.5)
     assert 1e-3 < float(v.K_Q) / float(v.K_T) < 5e-2  # m
+
+
+def _hover_inputs(omega_B: np.ndarray):
+    from quadctl.core.signals import Measurement, Reference
+
+    z3 = jnp.zeros(3)
+    meas = Measurement(
+        pos_E=jnp.array([0.0, 0.0, -1.0]),
+        vel_E=z3,
+        quat_wxyz=jnp.array([1.0, 0.0, 0.0, 0.0]),
+        omega_B=jnp.asarray(omega_B),
+    )
+    ref = Reference(
+        pos_E=jnp.array([0.0, 0.0, -1.0]),
+        vel_E=z3,
+        acc_E=z3,
+        jerk_E=z3,
+        snap_E=z3,
+        yaw=jnp.zeros(()),
+        yaw_rate=jnp.zeros(()),
+        yaw_acc=jnp.zeros(()),
+        euler=z3,
+        euler_rate=z3,
+        euler_acc=z3,
+    )
+    return meas, ref
+
+
+def test_crazyflie_pid_converts_firmware_counts_to_si_through_the_mixing() -> None:
+    """At hover, T = 4 k c_T; a roll-rate error of 1 deg/s gives L = 2 l k (250 + 500 dt)."""
+    from quadctl.controllers import get_controller
+
+    ctrl = get_controller("crazyflie-pid")
+    vehicle = prepare_vehicle(load_vehicle("crazyflie-nanobench"))
+    gains = ctrl.gains_type()
+    k = float(gains.thrust_per_count_N)
+    gains = dataclasses.replace(
+        gains, thrust_base=np.float64(float(vehicle.mass) * GRAVITY / (4 * k))
+    )
+    dt = 0.002
+    meas, ref = _hover_inputs(np.zeros(3))
+    out = ctrl.update(
+        0.0, meas, ref, ctrl.init(gains, vehicle), gains, vehicle, dt=dt, attitude_only=False
+    )
+    np.testing.assert_allclose(out.wrench, [float(vehicle.mass) * GRAVITY, 0, 0, 0], atol=1e-12)
+    meas, ref = _hover_inputs(np.array([-np.pi / 180.0, 0.0, 0.0]))  # 1 deg/s too slow
+    out = ctrl.update(
+        0.0, meas, ref, ctrl.init(gains, vehicle), gains, vehicle, dt=dt, attitude_only=False
+    )
+    lever = float(vehicle.arm_length) / np.sqrt(2.0)
+    np.testing.assert_allclose(out.wrench[1], 2 * lever * k * (250.0 + 500.0 * dt), rtol=1e-9)
+    np.testing.assert_allclose(out.wrench[2:], 0.0, atol=1e-15)
