@@ -22,6 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from quadctl.cli import main as quadctl_main
+from quadctl.controllers import register_controller
+from quadctl.controllers.crazyflie_pid import CONTROLLER as CRAZYFLIE_PID
 from quadctl.flightlogs.read import read_flight_log
 from quadctl.flightlogs.record import FlightRecord
 from quadctl.vehicle.params import load_vehicle
@@ -47,6 +49,7 @@ def window(record: FlightRecord) -> tuple[np.ndarray, float]:
 
 def fly(log: str, out: Path, controllers: list[str]) -> dict[str, dict[str, float]]:
     """Run the closed loops; return the RMS figures per controller [m]."""
+    register_controller(CRAZYFLIE_PID)
     rec = read_flight_log(log)
     idx, ground_z = window(rec)
     t = rec.time_s[idx] - rec.time_s[idx[0]]

@@ -339,9 +339,8 @@ def _hover_inputs(omega_B: np.ndarray):
 
 def test_crazyflie_pid_converts_firmware_counts_to_si_through_the_mixing() -> None:
     """At hover, T = 4 k c_T; a roll-rate error of 1 deg/s gives L = 2 l k (250 + 500 dt)."""
-    from quadctl.controllers import get_controller
+    from quadctl.controllers.crazyflie_pid import CONTROLLER as ctrl
 
-    ctrl = get_controller("crazyflie-pid")
     vehicle = prepare_vehicle(load_vehicle("crazyflie-nanobench"))
     gains = ctrl.gains_type()
     k = float(gains.thrust_per_count_N)

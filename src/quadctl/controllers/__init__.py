@@ -20,7 +20,6 @@ def _registry() -> dict[str, Controller]:
     from quadctl.controllers import (
         backstepping,
         coupled_integral_backstepping,
-        crazyflie_pid,
         geometric,
         geometric_pid,
         integral_backstepping,
@@ -36,7 +35,6 @@ def _registry() -> dict[str, Controller]:
             geometric.CONTROLLER,
             geometric_pid.CONTROLLER,
             pid.CONTROLLER,
-            crazyflie_pid.CONTROLLER,
         )
     }
 

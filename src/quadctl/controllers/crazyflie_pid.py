@@ -31,6 +31,10 @@ the four motors, so with ``k`` the thrust per count of one rotor near hover [N/c
 ``crazyflie-nanobench`` at 3.3 V); it is the only number that ties the firmware's counts to
 a vehicle. Integrators: explicit Euler at the control period, clamped (the firmware's
 limits; the velocity ones ASSUMED); derivatives on the error, by finite difference.
+
+Not in the shipped registry (the campaigns fly the thesis laws): it is a plugin,
+``quadctl simulate --plugin src/quadctl/controllers/crazyflie_pid.py --controller
+crazyflie-pid``, or ``register_controller(CONTROLLER)`` from Python.
 """
 
 from __future__ import annotations
