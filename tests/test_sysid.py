@@ -360,3 +360,26 @@ def test_crazyflie_pid_converts_firmware_counts_to_si_through_the_mixing() -> No
     lever = float(vehicle.arm_length) / np.sqrt(2.0)
     np.testing.assert_allclose(out.wrench[1], 2 * lever * k * (250.0 + 500.0 * dt), rtol=1e-9)
     np.testing.assert_allclose(out.wrench[2:], 0.0, atol=1e-15)
+
+
+@pytest.mark.slow
+def test_held_inertia_fit_finds_kappa_one_on_commands_that_act_in_full() -> None:
+    """Plant-flown data, inertia, K_Q and motor lag held at the truth: kappa = 1 within 5 %.
+
+    (The Savitzky-Golay derivative's attenuation of the 0.5-3 Hz content is within that.)
+    """
+    from quadctl.sysid.identify import NAMES, identify
+
+    with jax.enable_x64(True):
+        truth = dataclasses.replace(
+            load_vehicle("crazyflie"),
+            motor_time_constant=np.float64(0.03),
+            drag_quadratic=np.zeros(3),
+            rotor_drag=np.zeros(3),
+        )
+        pmap = dataclasses.replace(FOERSTER_2015, c0=0.0)
+        rec = synthetic_flight(truth, pmap, seconds=4.0, seed=4)
+        held = {"inertia_xx": None, "inertia_yy": None, "torque_coefficient_KQ": None}
+        held["motor_time_constant"] = 0.03
+        fit = dict(zip(NAMES, identify([rec], truth, fixed=held, staged=True).params))
+    np.testing.assert_allclose(fit["command_differential_gain"], 1.0, rtol=0.05)
