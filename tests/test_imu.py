@@ -25,6 +25,7 @@ def _fly(vehicle, model, duration=2.0, wind=None, seed=3, **cfg):
     )
 
 
+@pytest.mark.slow
 def test_gyro_noise_density_and_bias_walk(flyart):
     # Level open-loop hover: the true rates are 0, so the gyro reads its errors alone.
     # 1 kHz: per-sample std = density / sqrt(1 ms); 3 x 2000 samples: 2 % scatter, 5 % bound.
@@ -37,6 +38,7 @@ def test_gyro_noise_density_and_bias_walk(flyart):
     )
 
 
+@pytest.mark.slow
 def test_mocap_rate_and_latency(flyart):
     # Open-loop drift in wind; motion capture every 8 steps, 5 steps late, no noise: the
     # position held from sample k (k % 8 == 0) is the true position at k - 5, exactly.
@@ -48,6 +50,7 @@ def test_mocap_rate_and_latency(flyart):
     assert np.ptp(r.pos_E[:, 1]) > 1e-3
 
 
+@pytest.mark.slow
 def test_complementary_filter_steady_error_is_bias_over_gain(flyart):
     # Passive complementary filter without bias estimation (Mahony 2008): a constant gyro
     # bias b leaves an attitude error +b/k per axis (the estimate leans with the bias),
@@ -76,7 +79,9 @@ def test_sensors_file_validation():
     )
     with pytest.raises(SensorError, match="unknown key"):
         sensors_from_dict({"gyro_nose": 1.0}, 1e-3)
-    with pytest.raises(SensorError, match=">= 0"):
+    with pytest.raises(
+        SensorError, match="gyro_noise.: Input should be greater than or equal to 0"
+    ):
         sensors_from_dict({"gyro_noise": -1.0}, 1e-3)
     with pytest.raises(SensorError, match="multiple"):
         sensors_from_dict({"mocap_rate_hz": 300.0}, 1e-3)
@@ -85,6 +90,7 @@ def test_sensors_file_validation():
     assert dataclasses.replace(m, attitude="complementary").attitude == "complementary"
 
 
+@pytest.mark.slow
 def test_scale_factors_and_biases_drawn_once_and_applied():
     """Gyro/accelerometer scale factors and biases are drawn once per run with their stds.
 
@@ -119,11 +125,33 @@ def test_scale_factors_and_biases_drawn_once_and_applied():
             ("accel_bias", 0.05),
             ("accel_scale", 0.03),
         ):
-            np.testing.assert_allclose(np.std(np.asarray(s[name]), axis=0), std, rtol=0.05)
+            np.testing.assert_allclose(np.std(np.asarray(getattr(s, name)), axis=0), std, rtol=0.05)
         one = jax.tree_util.tree_map(lambda a: a[7], s)
         force = jnp.array([0.0, 0.0, -9.81])
         meas, _ = sensors_measure(model, one, m0, m0, force, jnp.asarray(True), 1e-3, keys[0])
-        expected = (1.0 + np.asarray(one["gyro_scale"])) * np.asarray(m0.omega_B) + np.asarray(
-            one["gyro_bias"]
+        expected = (1.0 + np.asarray(one.gyro_scale)) * np.asarray(m0.omega_B) + np.asarray(
+            one.gyro_bias
         )
         np.testing.assert_allclose(np.asarray(meas.omega_B), expected, rtol=0, atol=1e-15)
+
+
+def test_sensors_files_are_read_as_every_user_file(tmp_path):
+    from quadctl.core.schema import MAX_FILE_BYTES
+
+    text = 'gyro_noise = 0.002\nattitude = "complementary"\n'
+    marked = tmp_path / "bom.toml"
+    marked.write_bytes(b"\xef\xbb\xbf" + text.encode())
+    m = load_sensors(marked)
+    assert float(m.gyro_noise) == 0.002 and m.attitude == "complementary"
+    for name, data, match in (
+        ("latin1.toml", (text + "# caf\xe9\n").encode("latin-1"), "not UTF-8"),
+        ("huge.toml", b"#" * (MAX_FILE_BYTES + 1), "more than the 1000000 allowed"),
+        ("bad.toml", b"gyro_noise = \n", "not valid TOML"),
+    ):
+        (tmp_path / name).write_bytes(data)
+        with pytest.raises(SensorError, match=match):
+            load_sensors(tmp_path / name)
+    with pytest.raises(SensorError, match="is a folder"):
+        load_sensors(tmp_path)
+    with pytest.raises(SensorError, match="neither a preset"):
+        load_sensors(tmp_path / "nope.toml")

@@ -20,7 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from quadctl.controllers import Controller
+from quadctl.controllers import Controller, shipped_controller_names
 from quadctl.core.conventions import GRAVITY
 from quadctl.core.lie import quat_wxyz_to_euler_zyx
 from quadctl.core.pytree import pytree_dataclass
@@ -34,13 +34,7 @@ from quadctl.tuning.design import preset_gains
 from quadctl.tuning.linearise import LinearisationError, linearise
 from quadctl.tuning.sampled import _DiscreteResponse, analyse_axes
 
-CONTROLLERS = (
-    "backstepping",
-    "integral-backstepping",
-    "coupled-integral-backstepping",
-    "geometric",
-    "pid",
-)
+CONTROLLERS = tuple(shipped_controller_names())
 TRIM = np.array([0.0, 0.0, -10.0])
 
 
@@ -50,7 +44,7 @@ class _PDGains:
     kd: float = 8.0
 
 
-def _pd_update(t, meas, ref, state, gains, vehicle, *, dt, attitude_only):  # noqa: ANN001, ANN202
+def _pd_update(t, meas, ref, state, gains, vehicle, *, dt, attitude_only):
     euler = quat_wxyz_to_euler_zyx(meas.quat_wxyz)
     moments = -vehicle.inertia * (gains.kp * (euler - ref.euler) + gains.kd * meas.omega_B)
     wrench = jnp.concatenate([jnp.reshape(vehicle.mass * GRAVITY, (1,)), moments])
@@ -76,6 +70,7 @@ def _rk4_transition(a: np.ndarray, h: float) -> np.ndarray:
     return out
 
 
+@pytest.mark.slow
 def test_pd_with_one_sample_delay_has_the_closed_form_poles(flyart):
     gains = _PDGains()
     cfg = SimConfig(dt=1e-3, sensor_delay=1e-3, attitude_only=True)
@@ -103,6 +98,7 @@ def test_pd_with_one_sample_delay_has_the_closed_form_poles(flyart):
         assert np.min(np.abs(got - p)) < 1e-9, p
 
 
+@pytest.mark.slow
 def test_trim_must_be_an_equilibrium(flyart):
     def offset_update(*a, **k):
         out = _pd_update(*a, **k)
@@ -136,6 +132,7 @@ def no_damping(flyart):
 
 
 @pytest.mark.parametrize("axis", ["roll", "yaw"])
+@pytest.mark.slow
 def test_thesis_structure_agrees_with_the_continuous_exact_delay_model(no_damping, axis):
     cfg = SimConfig(dt=1e-3, sensor_delay=0.02, attitude_only=True)
     lin = linearise("backstepping", no_damping, config=cfg)
@@ -148,6 +145,7 @@ def test_thesis_structure_agrees_with_the_continuous_exact_delay_model(no_dampin
     assert abs(got.phase_margin - ref.phase_margin) < 1.0
 
 
+@pytest.mark.slow
 def test_added_delay_moves_the_margins_as_predicted(flyart):
     res = {}
     for delay in (0.01, 0.015):
@@ -174,41 +172,48 @@ def _linear_step(lin, ref_name: str, out_name: str, amplitude: float, n: int) ->
 
 
 @pytest.mark.parametrize("name", CONTROLLERS)
+@pytest.mark.slow
 def test_attitude_step_matches_the_simulation(flyart, name):
     step = math.radians(1.0)
     cfg = SimConfig(duration=3.0, attitude_only=True, log_dt=1e-3)
     lin = linearise(name, flyart, config=cfg)
     ref = AttitudeStep(amplitude=np.array([step, 0.0, 0.0]), step_time=np.float64(0.0), pos_E=TRIM)
-    res = simulate(name, ref, vehicle=flyart, config=cfg, x0=hover_state(flyart, pos_E=TRIM))
+    res = simulate(name, ref, vehicle=flyart, config=cfg, x0=hover_state(flyart, pos_E=TRIM),
+                   gains="thesis")  # the preset, as linearise's default  # fmt: skip
     y = _linear_step(lin, "ref_phi", "phi", step, res.t.size)
     assert int(res.status) == 0
     assert np.max(np.abs(res.euler[:, 0] - y)) <= 0.01 * step
 
 
 @pytest.mark.parametrize("name", CONTROLLERS)
+@pytest.mark.slow
 def test_position_step_matches_the_simulation(flyart, name):
     step = 0.01  # m
     cfg = SimConfig(duration=3.0, log_dt=1e-3)
     lin = linearise(name, flyart, config=cfg)
     res = simulate(name, Hover(pos_E=TRIM + np.array([step, 0.0, 0.0])), vehicle=flyart, config=cfg,
-                   x0=hover_state(flyart, pos_E=TRIM))  # fmt: skip
+                   x0=hover_state(flyart, pos_E=TRIM), gains="thesis")  # fmt: skip
     y = _linear_step(lin, "ref_x", "x", step, res.t.size)
     assert int(res.status) == 0
     assert np.max(np.abs(res.pos_E[:, 0] - TRIM[0] - y)) <= 0.01 * step
 
 
+@pytest.mark.slow
 def test_sampled_tune_stabilises_the_geometric_yaw(flyart):
-    """Table 3.8's yaw gains are unstable on the simulated loop (10 ms delay).
+    """Table 3.8's yaw gains with the thesis's e_R are unstable on the simulated loop (10 ms).
 
     The structured H-inf tune on the linearised loop finds stable gains with gamma <= ~1.
+    (``attitude_error = 0``: with the default large-angle e_R, half as stiff near hover, the
+    Table 3.8 yaw loop is stable.)
     """
     from quadctl.controllers import get_controller
     from quadctl.tuning.sampled_tune import tune_sampled_axis, weighted_norms
     from quadctl.tuning.weights import thesis_weights
 
     ctrl = get_controller("geometric")
+    table_3_8 = dataclasses.replace(ctrl.default_gains(), attitude_error=np.float64(0.0))
     weights = thesis_weights("backstepping", "attitude")
-    r = tune_sampled_axis(ctrl, flyart, ctrl.default_gains(), "yaw", ("kR3", "kw3"), weights,
+    r = tune_sampled_axis(ctrl, flyart, table_3_8, "yaw", ("kR3", "kw3"), weights,
                           n_starts=1, maxfev=40)  # fmt: skip
     assert not r.before.stable and r.after.stable
     assert r.after.margins.phase_margin > 20.0 and r.after.margins.gain_margin > 6.0
@@ -217,7 +222,4 @@ def test_sampled_tune_stabilises_the_geometric_yaw(flyart):
 
     grid = frequency_grid(1e-3, per_decade=40)
     # unstable: no norm
-    assert (
-        weighted_norms(ctrl, flyart, ctrl.default_gains(), SimConfig(), "yaw", weights, grid)
-        is None
-    )
+    assert weighted_norms(ctrl, flyart, table_3_8, SimConfig(), "yaw", weights, grid) is None

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pytest
+
 from quadctl.campaigns.fault_cases import CASE_NAMES
 from quadctl.campaigns.faults_table import read_fault_survival
 from quadctl.campaigns.montecarlo import FLIGHTS_DIR, read_flights
@@ -43,6 +45,7 @@ def _files(out):
     }
 
 
+@pytest.mark.slow
 def test_campaign_with_montecarlo_writes_the_robustness_section(tmp_path, capsys):
     camp = tmp_path / "camp.toml"
     camp.write_text(CAMPAIGN)

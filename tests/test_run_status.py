@@ -134,7 +134,7 @@ def test_metrics_stop_at_the_event_and_saturation_counts_the_own_duration():
     from quadctl.sim.metrics import scenario_metrics
     from quadctl.sim.scenarios import build_scenario
 
-    sc = build_scenario("hover", None if False else _FLYART())
+    sc = build_scenario("hover", _FLYART())
     t = np.arange(0, 3, DT)
     pos = np.zeros((t.size, 3))
     ref = np.zeros_like(pos)
@@ -190,12 +190,14 @@ def test_euler_of_quaternions_matches_scipy():
     assert ours.dtype == np.float64
 
 
-def test_integral_backstepping_yaw_limit_cycle_is_unstable(flyart):
-    """A real case.
+@pytest.mark.slow
+def test_integral_backstepping_yaw_step_settles_with_conditional_integration(flyart):
+    """Table 3.5 on a 30 deg yaw step.
 
-    Table 3.5 on a 30 deg yaw step (flagged ok before). With the anti-windup sized from the yaw
-    authority it no longer spins, but it still cycles about the set-point by about +-20 deg:
-    unstable (no decay), metrics up to the event.
+    Once flagged ok while it spun, then (anti-windup sized from the yaw authority) a limit
+    cycle of about +-20 deg, ``unstable``. With conditional integration (the yaw integrator
+    held while the yaw moment is beyond the 0.14 N m authority, the integrand bounded to
+    0.1 rad) it settles: status ok, 2 % settling within the 4 s (3.46 s measured).
     """
     from quadctl.sim.api import simulate
     from quadctl.sim.config import SimConfig
@@ -207,13 +209,15 @@ def test_integral_backstepping_yaw_limit_cycle_is_unstable(flyart):
         "integral-backstepping",
         sc.reference,
         vehicle=flyart,
+        gains="thesis",
         config=SimConfig(duration=4.0, log_dt=0.005, attitude_only=True),
     )
     m = scenario_metrics(r, sc)
-    assert m["status"] == "unstable" and "sustained oscillation" in m["status_reason"]
-    assert m["t_event_s"] is not None and m["metrics_until_s"] < m["t_event_s"]
+    assert m["status"] == "ok", m["status_reason"]
+    assert m["axes"]["yaw"]["settling_time_s"] < 4.0
 
 
+@pytest.mark.slow
 def test_spinning_vehicle_logs_unwrapped_yaw_and_is_lost_control(flyart):
     """0.5 N m of yaw torque against 0.14 N m of yaw authority spins the vehicle.
 
@@ -234,6 +238,7 @@ def test_spinning_vehicle_logs_unwrapped_yaw_and_is_lost_control(flyart):
     r = simulate(
         "backstepping",
         AttitudeStep(amplitude=np.zeros(3)),
+        gains="thesis",
         vehicle=flyart,
         disturbance=dist,
         config=SimConfig(duration=3.0, log_dt=0.005, attitude_only=True),

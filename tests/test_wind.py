@@ -68,6 +68,7 @@ def dryden_run():
     return wind, dt, np.asarray(uvw)
 
 
+@pytest.mark.slow
 def test_dryden_rms_equals_intensity(dryden_run):
     wind, _, uvw = dryden_run
     rms = np.sqrt(np.mean(uvw**2, axis=0))
@@ -76,6 +77,7 @@ def test_dryden_rms_equals_intensity(dryden_run):
 
 
 @pytest.mark.parametrize("axis", [0, 1, 2])
+@pytest.mark.slow
 def test_dryden_psd_matches_model(dryden_run, axis):
     wind, dt, uvw = dryden_run
     sigma, length, v = float(wind.sigma[axis]), float(wind.length[axis]), float(wind.airspeed)
@@ -166,10 +168,11 @@ def test_uncontrolled_hover_drifts_with_the_wind(flyart):
     assert r.pos_E[-1, 1] > 1.0  # it really drifted
 
 
+@pytest.mark.slow
 def test_no_wind_is_bit_for_bit_nominal(flyart):
     cfg = SimConfig(duration=0.5, log_dt=0.01)
-    a = simulate("geometric", Hover(), config=cfg)
-    b = simulate("geometric", Hover(), config=cfg, perturbation=Perturbation())
+    a = simulate("geometric", Hover(), gains="thesis", config=cfg)
+    b = simulate("geometric", Hover(), gains="thesis", config=cfg, perturbation=Perturbation())
     np.testing.assert_array_equal(a.pos_E, b.pos_E)
     np.testing.assert_array_equal(a.quat_wxyz, b.quat_wxyz)
 
@@ -187,7 +190,7 @@ def test_turbulence_is_discretised_on_the_host_only(flyart):
     from quadctl.sensors.sensors import SensorNoise
     from quadctl.sim.api import compiled_rollout
     from quadctl.sim.config import SimError
-    from quadctl.sim.loop import build_rollout
+    from quadctl.sim.loop import FlightInputs, build_rollout
     from quadctl.sim.perturbation import with_dryden
 
     cfg = SimConfig(duration=0.01)
@@ -198,7 +201,10 @@ def test_turbulence_is_discretised_on_the_host_only(flyart):
         args = (x0, flyart, ctrl.default_gains(), Hover(), no_disturbance(), SensorNoise())
         key = jax.random.PRNGKey(0)
         with pytest.raises(SimError, match="with_dryden"):
-            jax.eval_shape(build_rollout(ctrl, cfg, False), *args, key, Perturbation(wind=winds[0]))
+            jax.eval_shape(
+                build_rollout(ctrl, cfg, False),
+                FlightInputs(*args, key, Perturbation(wind=winds[0])),
+            )
         batch = with_dryden(stack_trees([Perturbation(wind=w) for w in winds]), cfg.dt)
         for i, w in enumerate(winds):
             alone = with_dryden(Perturbation(wind=w), cfg.dt).dryden
@@ -206,7 +212,7 @@ def test_turbulence_is_discretised_on_the_host_only(flyart):
                 np.testing.assert_array_equal(a, b[i])
         keys = jax.vmap(jax.random.PRNGKey)(jnp.arange(2))
         fn = compiled_rollout(ctrl, cfg, False, ("key", "perturbation"))
-        hlo = fn.lower(*args, keys, batch).as_text()
+        hlo = fn.lower(FlightInputs(*args, keys, batch)).as_text()
         batched_disc = jax.jit(jax.vmap(dryden_discretise, in_axes=(0, None)), static_argnums=1)
         control = batched_disc.lower(stack_trees(winds), cfg.dt).as_text()
     assert "lapack" in control.lower()  # the check can fail: the batched discretisation has it

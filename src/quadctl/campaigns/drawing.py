@@ -114,6 +114,10 @@ class DrawingPool:
             self._pool = None
             _stop_fork_server()
 
+    def pending(self) -> list[Future]:
+        """Return the tasks submitted so far that have not finished."""
+        return [f for f in self._pending if not f.done()]
+
     def drain(self) -> None:
         """Wait until every task submitted so far has finished (its errors are not raised)."""
         for f in self._pending:
@@ -129,6 +133,6 @@ class DrawingPool:
         done: Future = Future()
         try:
             done.set_result(fn(*args))
-        except Exception as exc:  # noqa: BLE001 - handed to the caller through the future
+        except Exception as exc:  # handed to the caller through the future
             done.set_exception(exc)
         return done

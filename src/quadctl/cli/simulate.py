@@ -1,16 +1,19 @@
-"""``quadctl simulate`` and ``quadctl controllers``."""
+"""``quadctl simulate``."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import stat
+from pathlib import Path
 from typing import Any
 
 from quadctl.cli.options import add_max_work, add_plugin, add_precision, number, text
 
 
 def add_parsers(sub: Any) -> None:
-    """Register ``simulate`` and ``controllers`` on an argparse sub-parser set."""
+    """Register ``simulate`` on an argparse sub-parser set."""
     from quadctl.actuators.mixer import DEFAULT_PRIORITY, PRIORITIES
     from quadctl.references.feedforward import (
         DEFAULT_MODE as DEFAULT_FEEDFORWARD,
@@ -19,13 +22,14 @@ def add_parsers(sub: Any) -> None:
     from quadctl.references.files import KINDS
     from quadctl.references.piecewise import FIT_TOLERANCE_M, FIT_TOLERANCE_RAD
     from quadctl.sim.config import MAX_DELAY, MAX_DURATION, MAX_RATE_HZ, MIN_RATE_HZ, SimConfig
-    from quadctl.sim.scenarios import MAX_AMPLITUDE_DEG, OMEGA_RANGE, SCENARIOS
+    from quadctl.sim.scenarios import MAX_AMPLITUDE_DEG, OMEGA_RANGE, scenario_names
 
     p = sub.add_parser(
         "simulate",
         help="fly one scenario and write its log, plots and metrics",
         description="Fly one scenario and write log.npz, log.csv, metrics.json and plots into "
-        "--out. "
+        "--out, after removing the files an earlier simulate wrote there (by name; other files "
+        "are left alone). "
         "Every value is checked, and the output folder is prepared, before any work.",
     )
     p.add_argument(
@@ -39,7 +43,7 @@ def add_parsers(sub: Any) -> None:
         "Python file defining a Controller to register (repeatable); see "
         "examples/custom_controller.py",
     )
-    p.add_argument("--scenario", default="figure8", choices=SCENARIOS)
+    p.add_argument("--scenario", default="figure8", choices=scenario_names())
     p.add_argument(
         "--reference",
         default=None,
@@ -162,48 +166,93 @@ def add_parsers(sub: Any) -> None:
     )
     p.set_defaults(func=run_simulate)
 
-    c = sub.add_parser("controllers", help="list the controllers, their gains and sources")
-    add_plugin(c, "also list the controllers of FILE")
-    c.set_defaults(func=run_controllers)
+
+SIMULATE_FILES = (
+    "log.npz",
+    "log.csv",
+    "log.mcap",
+    "metrics.json",
+    "view3d.html",
+    "attitude.png",
+    "errors.png",
+    "trajectory.png",
+    "position.png",
+    "rotors.png",
+)
+"""Every file ``simulate`` writes into ``--out`` (by name; the plots those of ``plot_run``)."""
 
 
-def default_gains_name(controller: str, vehicle: str, given: str | None) -> str | None:
-    """Return the gains ``simulate`` flies: ``given``, else the tuned set on its vehicle.
+def clear_previous_run(out: Path) -> list[str]:
+    """Remove from ``out`` the files an earlier ``simulate`` wrote there; return their names.
 
-    ``"thesis"`` (or no tuned set for this controller and vehicle) means the controller's
-    preset (the thesis tables): None. The shipped tuned sets ``<controller>-tuned`` were
-    tuned for ``flyart`` (their headers say how).
+    Only the names of :data:`SIMULATE_FILES`, each a file or a link (the link itself is
+    removed, never what it points to); a folder of such a name and every other file of
+    ``out`` are left alone.
     """
-    from quadctl.controllers.gain_presets import list_gain_presets
-
-    if given == "thesis":
-        return None
-    if given is not None:
-        return given
-    tuned = f"{controller}-tuned"
-    return tuned if vehicle == "flyart" and tuned in list_gain_presets() else None
+    removed = []
+    for name in SIMULATE_FILES:
+        path = out / name
+        try:
+            mode = os.lstat(path).st_mode  # the entry itself: a link is not followed
+        except FileNotFoundError:
+            continue
+        if stat.S_ISREG(mode) or stat.S_ISLNK(mode):
+            path.unlink()
+            removed.append(name)
+    return removed
 
 
 def run_simulate(args: argparse.Namespace) -> int:
-    """Handle ``quadctl simulate``."""
+    """Handle ``quadctl simulate``: check everything, fly, write the files, report."""
     from quadctl.controllers import get_controller
+    from quadctl.controllers.gain_presets import resolve_gains_path
     from quadctl.controllers.gains import load_gains
     from quadctl.controllers.plugins import load_plugins
     from quadctl.runtime.outdir import prepare_out_dir
     from quadctl.sim.api import simulate
-    from quadctl.sim.config import SimConfig, check_work
-    from quadctl.sim.metrics import format_metrics, json_safe, scenario_metrics
-    from quadctl.sim.plots import plot_run
-    from quadctl.sim.scenarios import scenario_for_source
+    from quadctl.sim.config import check_work
     from quadctl.vehicle import load_vehicle
 
     load_plugins(args.plugin)
     ctrl = get_controller(args.controller)
     vehicle = load_vehicle(args.vehicle)
-    from quadctl.controllers.gain_presets import resolve_gains_path
+    from quadctl.controllers.gain_presets import default_gains_name
 
     gains_name = default_gains_name(ctrl.name, vehicle.name, args.gains)
     gains = load_gains(ctrl.name, resolve_gains_path(gains_name)) if gains_name else None
+    sc, cfg = _scenario_and_config(args, vehicle)
+    check_work(cfg, 1)
+    out = prepare_out_dir(args.out)  # before the flight: a bad folder fails at once
+    cleared = clear_previous_run(out)  # no file of an earlier run is left beside this one's
+    res = simulate(
+        ctrl,
+        sc.reference,
+        vehicle=vehicle,
+        gains=gains,
+        x0=sc.x0,
+        config=cfg,
+        disturbance=sc.disturbance,
+        meta={"scenario": sc.name, "scenario_params": sc.params},
+    )
+    metrics, written = _write_outputs(args, out, res, sc, ctrl.name, vehicle)
+    _print_summary(ctrl, vehicle, sc, cfg, res, gains_name, metrics, written)
+    stale = [name for name in cleared if name not in {p.name for p in written}]
+    if stale:
+        print(f"removed the previous run's {', '.join(stale)} (not written by this run)")
+    if int(res.status) != 0:
+        print(
+            f"note: the run ended {res.status_name} at t = {float(res.t_event):.3f} s; the log "
+            f"and plots show it"
+        )
+        return 3 if args.fail_on_status else 0
+    return 0
+
+
+def _scenario_and_config(args: argparse.Namespace, vehicle: Any) -> tuple[Any, Any]:
+    """Return the scenario the options name and the ``SimConfig`` it flies with."""
+    from quadctl.sim.config import SimConfig
+    from quadctl.sim.scenarios import scenario_for_source
+
     sc = scenario_for_source(
         vehicle,
         name=args.scenario,
@@ -215,10 +264,9 @@ def run_simulate(args: argparse.Namespace) -> int:
         tolerance_m=args.reference_tolerance,
         tolerance_rad=args.reference_yaw_tolerance,
     )
-    dt = 1.0 / args.rate
     cfg = SimConfig(
         duration=sc.duration,
-        dt=dt,
+        dt=1.0 / args.rate,
         control_dt=None if args.control_rate is None else 1.0 / args.control_rate,
         sensor_delay=args.delay,
         log_dt=None if args.log_rate is None else 1.0 / args.log_rate,
@@ -228,35 +276,37 @@ def run_simulate(args: argparse.Namespace) -> int:
         max_work=args.max_work,
         precision=args.precision,
     )
-    check_work(cfg, 1)
-    out = prepare_out_dir(args.out)  # before the flight: a bad folder fails at once
-    res = simulate(
-        ctrl,
-        sc.reference,
-        vehicle=vehicle,
-        gains=gains,
-        x0=sc.x0,
-        config=cfg,
-        disturbance=sc.disturbance,
-        meta={"scenario": sc.name, "scenario_params": sc.params},
-    )
+    return sc, cfg
+
+
+def _write_outputs(
+    args: argparse.Namespace, out: Any, res: Any, sc: Any, name: str, vehicle: Any
+) -> tuple[dict[str, Any], list[Any]]:
+    """Write the log, metrics, plots, 3D view (and MCAP log) atomically into ``out``.
+
+    Returns the run's metrics and the paths written, in the order they are reported.
+    """
+    from quadctl.runtime.outdir import atomic_write_text
+    from quadctl.sim.metrics import json_safe, scenario_metrics
+    from quadctl.sim.plots import plot_run
+    from quadctl.sim.view3d import write_view
+
     res.save_npz(out / "log.npz")
     res.save_csv(out / "log.csv")
     metrics = scenario_metrics(res, sc)
     if args.reference is not None:
         metrics["reference"] = {k: v for k, v in sc.params.items() if k != "waypoints"}
-    (out / "metrics.json").write_text(
-        json.dumps(json_safe(metrics), indent=2, allow_nan=False, default=str)
+    atomic_write_text(
+        out / "metrics.json",
+        json.dumps(json_safe(metrics), indent=2, allow_nan=False, default=str),
     )
     plots = plot_run(res, out, float(vehicle.max_rotor_speed))
-    from quadctl.sim.view3d import write_view
-
     written = [out / "log.npz", out / "log.csv", out / "metrics.json", *plots]
     written.append(
         write_view(
-            [(ctrl.name, res)],
+            [(name, res)],
             out / "view3d.html",
-            title=f"{ctrl.name} on {sc.name}",
+            title=f"{name} on {sc.name}",
             arm_length=float(vehicle.arm_length),
             waypoints=sc.params.get("waypoints"),
         )
@@ -265,6 +315,22 @@ def run_simulate(args: argparse.Namespace) -> int:
         from quadctl.sim.mcap_log import write_mcap
 
         written.append(write_mcap(res, out / "log.mcap"))
+    return metrics, written
+
+
+def _print_summary(
+    ctrl: Any,
+    vehicle: Any,
+    sc: Any,
+    cfg: Any,
+    res: Any,
+    gains_name: str | None,
+    metrics: dict[str, Any],
+    written: list[Any],
+) -> None:
+    """Print what was flown, with which settings, its status, fit, metrics and files."""
+    from quadctl.sim.metrics import format_metrics
+
     print(f"{ctrl.name} on {sc.name} ({vehicle.name}, {sc.duration:g} s): status {res.status_name}")
     print(
         f"gains {gains_name or 'preset (' + ctrl.gains_source + ')'}, sensor delay "
@@ -283,31 +349,3 @@ def run_simulate(args: argparse.Namespace) -> int:
         )
     print(format_metrics(metrics))
     print("wrote " + ", ".join(str(p) if i == 0 else p.name for i, p in enumerate(written)))
-    if int(res.status) != 0:
-        print(
-            f"note: the run ended {res.status_name} at t = {float(res.t_event):.3f} s; the log "
-            f"and plots show it"
-        )
-        return 3 if args.fail_on_status else 0
-    return 0
-
-
-def run_controllers(args: argparse.Namespace) -> int:
-    """Handle ``quadctl controllers``."""
-    from quadctl.controllers import get_controller
-    from quadctl.controllers.gains import gains_to_dict
-    from quadctl.controllers.plugins import load_plugins
-
-    load_plugins(args.plugin)
-    from quadctl.controllers import controller_names
-
-    for name in controller_names():
-        c = get_controller(name)
-        print(f"{c.name}: {c.description}")
-        print(f"  preset gains ({c.gains_source}):")
-        g = gains_to_dict(c.default_gains())
-        print("    " + ", ".join(f"{k}={v:.6g}" for k, v in g.items()))
-    from quadctl.controllers.gain_presets import list_gain_presets
-
-    print("shipped gain files (--gains NAME): " + ", ".join(list_gain_presets()))
-    return 0

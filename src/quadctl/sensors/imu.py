@@ -30,21 +30,29 @@ special orthogonal group. IEEE TAC 53(5), 1203-1218.
 
 from __future__ import annotations
 
-import math
-import tomllib
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import Array
+from pydantic import create_model
 
-from quadctl.core.conventions import GRAVITY
 from quadctl.core.errors import QuadctlError
 from quadctl.core.lie import quat_wxyz_to_R
 from quadctl.core.pytree import pytree_dataclass, static_field
+from quadctl.core.schema import (
+    FileModel,
+    ShortText,
+    display_path,
+    finite,
+    parse_toml,
+    path_exists,
+    read_toml,
+    validate,
+)
 from quadctl.core.signals import Measurement
 
 
@@ -96,9 +104,24 @@ _FLOAT_KEYS = tuple(
     if f not in ("attitude", "mocap_period_steps", "mocap_latency_steps")
 )
 
+MAX_MOCAP_LATENCY_S = 1.0
+"""Longest motion-capture latency a sensors file may give [s]."""
+
+SensorsFile = create_model(
+    "SensorsFile",
+    __base__=FileModel,
+    __doc__="A sensors file: the :class:`SensorModel` fields, times in seconds (schema).",
+    description=(ShortText, ""),
+    attitude=(Literal["mocap", "complementary"], "mocap"),
+    mocap_rate_hz=(finite(gt=0.0) | None, None),
+    mocap_latency_s=(finite(0.0, MAX_MOCAP_LATENCY_S), 0.0),
+    **{k: (finite(0.0), float(SensorModel.__dataclass_fields__[k].default)) for k in _FLOAT_KEYS},
+)
+"""The schema of a sensors file (finite numbers >= 0, unknown keys refused)."""
+
 
 def sensors_from_dict(d: dict[str, Any], dt: float, source: str = "sensors") -> SensorModel:
-    """Validate a sensors table (TOML keys; times in seconds) and build a ``SensorModel``.
+    """Validate a sensors table (:data:`SensorsFile`; times in seconds) into a ``SensorModel``.
 
     ``mocap_rate_hz`` and ``mocap_latency_s`` are converted to physics steps of ``dt`` [s].
 
@@ -108,37 +131,21 @@ def sensors_from_dict(d: dict[str, Any], dt: float, source: str = "sensors") -> 
         On unknown keys, non-numeric, negative or non-finite values, an unknown attitude
         mode, or a motion-capture period that is not a whole number of physics steps.
     """
-    allowed = set(_FLOAT_KEYS) | {"attitude", "mocap_rate_hz", "mocap_latency_s", "description"}
-    unknown = sorted(set(d) - allowed)
-    if unknown:
-        raise SensorError(f"{source}: unknown key(s) {unknown}; allowed: {sorted(allowed)}")
-    vals: dict[str, Any] = {}
-    for k in _FLOAT_KEYS + ("mocap_rate_hz", "mocap_latency_s"):
-        if k not in d:
-            continue
-        v = d[k]
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-            raise SensorError(f"{source}: '{k}' must be a finite number >= 0, got {v!r}")
-        vals[k] = float(v)
-    mode = d.get("attitude", "mocap")
-    if mode not in ("mocap", "complementary"):
-        raise SensorError(f"{source}: 'attitude' must be 'mocap' or 'complementary', got {mode!r}")
+    m = validate(SensorsFile, d, source, SensorError)
     period = 1
-    if "mocap_rate_hz" in vals:
-        if vals["mocap_rate_hz"] <= 0:
-            raise SensorError(f"{source}: 'mocap_rate_hz' must be positive")
-        r = 1.0 / (vals.pop("mocap_rate_hz") * dt)
+    if m.mocap_rate_hz is not None:
+        r = 1.0 / (m.mocap_rate_hz * dt)
         period = round(r)
         if period < 1 or abs(r - period) > 1e-6 * r:
             raise SensorError(
-                f"{source}: the motion-capture period must be a multiple of the physics step {dt} s"
+                f"{source}: key 'mocap_rate_hz': the motion-capture period "
+                f"{1.0 / m.mocap_rate_hz:g} s is not a multiple of the physics step {dt:g} s"
             )
-    latency = round(vals.pop("mocap_latency_s", 0.0) / dt)
     return SensorModel(
-        **{k: np.float64(v) for k, v in vals.items()},
+        **{k: np.float64(v) for k, v in m.model_dump(include=set(_FLOAT_KEYS)).items()},
         mocap_period_steps=np.int32(period),
-        mocap_latency_steps=np.int32(latency),
-        attitude=mode,
+        mocap_latency_steps=np.int32(round(m.mocap_latency_s / dt)),
+        attitude=m.attitude,
     )
 
 
@@ -151,6 +158,8 @@ def list_sensor_presets() -> list[str]:
 def load_sensors(name_or_path: str | Path, dt: float = 1e-3) -> SensorModel:
     """Load a sensors preset by name (e.g. ``optitrack-imu``) or a TOML file by path.
 
+    A file is read as every user file is (:func:`quadctl.core.schema.read_toml`).
+
     Raises
     ------
     SensorError
@@ -160,17 +169,14 @@ def load_sensors(name_or_path: str | Path, dt: float = 1e-3) -> SensorModel:
     if s in list_sensor_presets():
         text = resources.files("quadctl.sensors").joinpath("presets", f"{s}.toml").read_text()
         source = f"sensors preset '{s}'"
+        d = parse_toml(text, source, SensorError)
+    elif not path_exists(s):
+        raise SensorError(
+            f"sensors {display_path(s)} is neither a preset "
+            f"({', '.join(list_sensor_presets())}) nor a file"
+        )
     else:
-        p = Path(s)
-        if not p.is_file():
-            raise SensorError(
-                f"sensors '{s}' is neither a preset ({', '.join(list_sensor_presets())}) nor a file"
-            )
-        text, source = p.read_text(), str(p)
-    try:
-        d = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SensorError(f"{source}: not valid TOML ({exc})") from None
+        d, source = read_toml(s, SensorError, "sensors")
     return sensors_from_dict(d, dt, source)
 
 
@@ -189,31 +195,53 @@ def _rotvec_quat(v: Array) -> Array:
     return jnp.concatenate([jnp.cos(0.5 * a)[None], s * v])
 
 
-def sensors_init(model: SensorModel, m0: Measurement, key: Array) -> dict[str, Array]:
+@pytree_dataclass
+class ImuState:
+    """State of the IMU and motion-capture model between controller ticks."""
+
+    gyro_bias: Array
+    """Gyro bias (random walk) [rad/s], (3,)."""
+    accel_bias: Array
+    """Accelerometer bias (random walk) [m/s^2], (3,)."""
+    gyro_scale: Array
+    """Gyro scale-factor error per axis, drawn once [-], (3,)."""
+    accel_scale: Array
+    """Accelerometer scale-factor error per axis, drawn once [-], (3,)."""
+    mocap_pos: Array
+    """Held motion-capture position, NED [m], (3,)."""
+    mocap_vel: Array
+    """Held motion-capture velocity, NED [m/s], (3,)."""
+    mocap_quat: Array
+    """Held motion-capture attitude, quaternion wxyz, (4,)."""
+    q_est: Array
+    """Complementary filter's attitude estimate, quaternion wxyz, (4,)."""
+
+
+def sensors_init(model: SensorModel, m0: Measurement, key: Array) -> ImuState:
     """State of the sensor model at t = 0: biases, scale factors, held sample, estimate."""
     k = jax.random.split(key, 4)
-    return {
-        "gyro_bias": model.gyro_bias * jax.random.normal(k[0], (3,)),
-        "accel_bias": model.accel_bias * jax.random.normal(k[1], (3,)),
-        "gyro_scale": model.gyro_scale * jax.random.normal(k[2], (3,)),
-        "accel_scale": model.accel_scale * jax.random.normal(k[3], (3,)),
-        "mocap_pos": m0.pos_E,
-        "mocap_vel": m0.vel_E,
-        "mocap_quat": m0.quat_wxyz,
-        "q_est": m0.quat_wxyz,
-    }
+    return ImuState(
+        gyro_bias=model.gyro_bias * jax.random.normal(k[0], (3,)),
+        accel_bias=model.accel_bias * jax.random.normal(k[1], (3,)),
+        gyro_scale=model.gyro_scale * jax.random.normal(k[2], (3,)),
+        accel_scale=model.accel_scale * jax.random.normal(k[3], (3,)),
+        mocap_pos=m0.pos_E,
+        mocap_vel=m0.vel_E,
+        mocap_quat=m0.quat_wxyz,
+        q_est=m0.quat_wxyz,
+    )
 
 
 def sensors_measure(
     model: SensorModel,
-    s: dict[str, Array],
+    s: ImuState,
     imu: Measurement,
     mocap: Measurement,
     specific_force_B: Array,
     fresh: Array,
     period: float,
     key: Array,
-) -> tuple[Measurement, dict[str, Array]]:
+) -> tuple[Measurement, ImuState]:
     """One controller tick of the sensors: the measurement and the new sensor state.
 
     Parameters
@@ -233,15 +261,15 @@ def sensors_measure(
     """
     k = jax.random.split(key, 7)
     root = jnp.sqrt(period)
-    gyro_bias = s["gyro_bias"] + model.gyro_bias_walk * root * jax.random.normal(k[0], (3,))
-    accel_bias = s["accel_bias"] + model.accel_bias_walk * root * jax.random.normal(k[1], (3,))
+    gyro_bias = s.gyro_bias + model.gyro_bias_walk * root * jax.random.normal(k[0], (3,))
+    accel_bias = s.accel_bias + model.accel_bias_walk * root * jax.random.normal(k[1], (3,))
     gyro = (
-        (1.0 + s["gyro_scale"]) * imu.omega_B
+        (1.0 + s.gyro_scale) * imu.omega_B
         + gyro_bias
         + model.gyro_noise / root * jax.random.normal(k[2], (3,))
     )
     accel = (
-        (1.0 + s["accel_scale"]) * specific_force_B
+        (1.0 + s.accel_scale) * specific_force_B
         + accel_bias
         + model.accel_noise / root * jax.random.normal(k[3], (3,))
     )
@@ -250,13 +278,13 @@ def sensors_measure(
     quat = _qmul(
         mocap.quat_wxyz, _rotvec_quat(model.mocap_att_noise * jax.random.normal(k[6], (3,)))
     )
-    pos = jnp.where(fresh, pos, s["mocap_pos"])
-    vel = jnp.where(fresh, vel, s["mocap_vel"])
-    quat = jnp.where(fresh, quat, s["mocap_quat"])
+    pos = jnp.where(fresh, pos, s.mocap_pos)
+    vel = jnp.where(fresh, vel, s.mocap_vel)
+    quat = jnp.where(fresh, quat, s.mocap_quat)
 
     # Mahony et al. (2008) eq. (13): omega_mes = sum_i k_i v_i x v_hat_i, v the measured
     # directions in B, v_hat the estimated ones: gravity (down) and North.
-    q = s["q_est"]
+    q = s.q_est
     R_hat = quat_wxyz_to_R(q)
     down_m = -accel / jnp.maximum(jnp.linalg.norm(accel), 1e-9)
     R_mc = quat_wxyz_to_R(quat)
@@ -270,19 +298,14 @@ def sensors_measure(
 
     att = quat if model.attitude == "mocap" else q_new
     meas = Measurement(pos_E=pos, vel_E=vel, quat_wxyz=att, omega_B=gyro)
-    state = {
-        "gyro_bias": gyro_bias,
-        "accel_bias": accel_bias,
-        "gyro_scale": s["gyro_scale"],
-        "accel_scale": s["accel_scale"],
-        "mocap_pos": pos,
-        "mocap_vel": vel,
-        "mocap_quat": quat,
-        "q_est": q_new,
-    }
+    state = ImuState(
+        gyro_bias=gyro_bias,
+        accel_bias=accel_bias,
+        gyro_scale=s.gyro_scale,
+        accel_scale=s.accel_scale,
+        mocap_pos=pos,
+        mocap_vel=vel,
+        mocap_quat=quat,
+        q_est=q_new,
+    )
     return meas, state
-
-
-def specific_force(R_EB: Array, acc_E: Array) -> Array:
-    """Specific force in body axes [m/s^2]: ``R^T (a_E - g e3)`` (what an accelerometer reads)."""
-    return R_EB.T @ (acc_E - jnp.array([0.0, 0.0, GRAVITY]))

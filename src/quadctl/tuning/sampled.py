@@ -30,9 +30,11 @@ from typing import Any
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from quadctl.runtime.outdir import save_figure
 from quadctl.sim.config import SimConfig
 from quadctl.tuning.linearise import LinearLoop, linearise
 from quadctl.tuning.metrics import Margins, margins
+from quadctl.vehicle.params import VehicleParams
 
 LOOPS = {
     "attitude": (
@@ -383,9 +385,9 @@ def _analyse_axes(lin: LinearLoop, loop: str, w: np.ndarray) -> list[AxisAnalysi
         s_in = 1.0 + g[:, k, k]  # input sensitivity u -> cmd + u
         t_in = 1.0 - s_in
         tr = np.abs(g[:, len(axes) + k, len(axes) + k])
-        mg = margins(_LoopGain(lin, ch, w, s_in), w)
-        alpha, dgm, dpm = _disk(float(np.max(np.abs(s_in - 0.5))))
         poles = unstable_poles(lin, ch, tol=-1e-12)  # on or outside the unit circle
+        mg = margins(_LoopGain(lin, ch, w, s_in), w, stable=not poles)  # unstable: DM 0
+        alpha, dgm, dpm = _disk(float(np.max(np.abs(s_in - 0.5))))
         out.append(
             AxisAnalysis(
                 loop=loop,
@@ -413,9 +415,9 @@ def loop_config(base: SimConfig, loop: str) -> SimConfig:
 
 
 def analyse(
-    controller: Any,  # noqa: ANN401
-    vehicle: Any = "flyart",  # noqa: ANN401
-    gains: Any = None,  # noqa: ANN401
+    controller: Any,
+    vehicle: str | VehicleParams = "flyart",
+    gains: Any = None,
     config: SimConfig | None = None,
     loops: tuple[str, ...] = ("attitude", "position"),
 ) -> dict[str, list[AxisAnalysis]]:
@@ -425,6 +427,11 @@ def analyse(
         lp: analyse_axes(linearise(controller, vehicle, gains, loop_config(base, lp)), lp)
         for lp in loops
     }
+
+
+def _dm(delay_margin: float, stable: bool) -> str:
+    """Format the DM cell [ms], 8 wide: ``none`` for an unstable loop (no delay margin)."""
+    return f"{1e3 * delay_margin:8.1f}" if stable else f"{'none':>8s}"
 
 
 def format_axes(results: dict[str, list[AxisAnalysis]], header: str) -> str:
@@ -443,7 +450,7 @@ def format_axes(results: dict[str, list[AxisAnalysis]], header: str) -> str:
             lines.append(
                 f"{loop:9s}{a.axis:6s}{a.channel:>5s}{'yes' if a.stable else 'NO':>8s}"
                 f"{m.crossover:8.3f}{m.phase_margin:8.2f}{m.gain_margin:8.2f}"
-                f"{1e3 * m.delay_margin:8.1f}{a.disk_alpha:8.3f}{a.disk_gain_margin:7.2f}"
+                f"{_dm(m.delay_margin, a.stable)}{a.disk_alpha:8.3f}{a.disk_gain_margin:7.2f}"
                 f"{a.disk_phase_margin:7.2f}{a.peak_s:8.2f}{a.peak_t:8.2f}{a.bandwidth:8.3f}"
             )
             for p in a.unstable_poles:
@@ -454,13 +461,14 @@ def format_axes(results: dict[str, list[AxisAnalysis]], header: str) -> str:
     if notes:
         lines += [""] + list(dict.fromkeys(notes))
     lines += ["", "PM/GM/DM: phase, gain and delay margins of the loop broken at the 'open' "
-              "channel (others closed); disk a: balanced disk margin with its gain (dGM) and "
+              "channel (others closed; DM none: the closed loop is unstable, it has no delay "
+              "margin); disk a: balanced disk margin with its gain (dGM) and "
               "phase (dPM) margins; |S|, |T|: input sensitivity peaks; BW: reference-to-output "
               "closed-loop bandwidth (-3 dB)."]  # fmt: skip
     return "\n".join(lines)
 
 
-def plot_axes(lin: LinearLoop, loop: str, out_dir: Any, title: str) -> list[Any]:  # noqa: ANN401
+def plot_axes(lin: LinearLoop, loop: str, out_dir: Any, title: str) -> list[Any]:
     """Write Bode, Nyquist and singular-value PNGs of a loop into ``out_dir``.
 
     Bode and Nyquist of each axis's loop gain; the singular values of the MIMO input
@@ -495,7 +503,7 @@ def plot_axes(lin: LinearLoop, loop: str, out_dir: Any, title: str) -> list[Any]
     ax_m.set_title(f"{title}: loop gains, {loop} loop")
     fig.tight_layout()
     paths.append(out / f"{loop}_bode.png")
-    fig.savefig(paths[-1], dpi=110)
+    save_figure(fig, paths[-1], dpi=110)
     circle = np.exp(1j * np.linspace(0, 2 * np.pi, 200))
     ax_n.plot(circle.real, circle.imag, color="0.7", lw=0.6)
     ax_n.plot([-1], [0], "k+", ms=12)
@@ -508,7 +516,7 @@ def plot_axes(lin: LinearLoop, loop: str, out_dir: Any, title: str) -> list[Any]
     ax_n.set_title(f"{title}: Nyquist, {loop} loop")
     figq.tight_layout()
     paths.append(out / f"{loop}_nyquist.png")
-    figq.savefig(paths[-1], dpi=110)
+    save_figure(figq, paths[-1], dpi=110)
     figs, ax_s = plt.subplots(figsize=(8, 5))
     sv_s = np.linalg.svd(s_mimo, compute_uv=False)
     sv_t = np.linalg.svd(np.eye(len(chans))[None] - s_mimo, compute_uv=False)
@@ -521,7 +529,7 @@ def plot_axes(lin: LinearLoop, loop: str, out_dir: Any, title: str) -> list[Any]
     ax_s.set_title(f"{title}: MIMO input sensitivities ({', '.join(chans)}), {loop} loop")
     figs.tight_layout()
     paths.append(out / f"{loop}_sigma.png")
-    figs.savefig(paths[-1], dpi=110)
+    save_figure(figs, paths[-1], dpi=110)
     for f in (fig, figq, figs):
         plt.close(f)
     return paths
