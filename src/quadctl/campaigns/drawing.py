@@ -63,6 +63,46 @@ def _warm_up() -> None:
         importlib.import_module(name)
 
 
+ORPHAN_POLL_S = 0.5
+"""How often a worker checks that the campaign process that started it is still alive [s]."""
+
+
+def _campaign_alive(pid: int) -> bool:
+    """Tell whether process ``pid`` runs (a zombie, killed but not yet reaped, does not)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # exists, owned by another user: not ours, but alive
+        return True
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as f:
+            return f.read().rsplit(b")", 1)[1].split()[0] != b"Z"
+    except OSError:  # no /proc (not Linux): os.kill's answer stands
+        return True
+
+
+def exit_with_campaign(pid: int) -> None:
+    """Make this worker process exit when process ``pid`` (the campaign) is gone.
+
+    The initializer of every worker pool of a campaign (drawing workers, ``--jobs``
+    workers). A campaign killed with SIGKILL runs no clean-up, and its workers would
+    otherwise wait on their task queue for ever, holding the fork server and the
+    resource tracker alive with them: a daemon thread polls the campaign every
+    :data:`ORPHAN_POLL_S` and ends the worker at once (``os._exit``) when it is gone, and
+    the fork server and the resource tracker, left without clients, then exit too.
+    """
+    import threading
+    import time
+
+    def watch() -> None:
+        while _campaign_alive(pid):
+            time.sleep(ORPHAN_POLL_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-campaign", daemon=True).start()
+
+
 def _context() -> Any:
     """Return the multiprocessing context of the workers: a preloaded fork server, or spawn."""
     import multiprocessing as mp
@@ -102,7 +142,12 @@ class DrawingPool:
     def __enter__(self) -> DrawingPool:
         """Start the workers (each imports the drawing modules at once)."""
         if self.workers > 0:
-            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=_context())
+            self._pool = ProcessPoolExecutor(
+                max_workers=self.workers,
+                mp_context=_context(),
+                initializer=exit_with_campaign,
+                initargs=(os.getpid(),),
+            )
             for _ in range(self.workers):  # start and import now, beside the flights
                 self._pool.submit(_warm_up)
         return self

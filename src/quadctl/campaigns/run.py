@@ -38,6 +38,7 @@ from typing import Any, Callable
 import jax
 import numpy as np
 
+from quadctl.campaigns.drawing import exit_with_campaign
 from quadctl.campaigns.progress import Progress
 from quadctl.campaigns.spec import CampaignSpec, ControllerEntry, RunSpec, scenario_for
 from quadctl.campaigns.store import (
@@ -424,7 +425,10 @@ def run_campaign(
                 import multiprocessing as mp
 
                 with ProcessPoolExecutor(
-                    max_workers=jobs, mp_context=mp.get_context("spawn")
+                    max_workers=jobs,
+                    mp_context=mp.get_context("spawn"),
+                    initializer=exit_with_campaign,
+                    initargs=(os.getpid(),),
                 ) as pool:
                     args = [(spec, plan.vehicle, b, str(out)) for b in plan.batches]
                     for statuses in pool.map(_batch_worker, args):
