@@ -5,7 +5,7 @@ position and yaw set-points on the identified ``crazyflie-nanobench``; the scrip
 per controller, the simulated-minus-real position RMS and the tracking RMS (set-point minus
 position) of the simulation beside the real one, over the airborne part of the flight::
 
-    python examples/crazyflie_closed_loop.py LOG.csv.gz OUT_DIR [CONTROLLER ...]
+    python benchmarks/crazyflie_closed_loop.py LOG.csv.gz OUT_DIR [CONTROLLER ...]
 
 The simulation starts hovering at the first set-point of the window with the firmware's
 thrust base at the vehicle's hover command (its integrator already wound, as after the
