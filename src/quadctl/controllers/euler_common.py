@@ -26,9 +26,12 @@ import jax
 import jax.numpy as jnp
 from jax import Array
 
+from quadctl.actuators.mixer import moment_authority
+from quadctl.controllers.integrators import ATTITUDE_BAND, integral_limit, integrate_conditional
 from quadctl.core.conventions import GRAVITY
 from quadctl.core.lie import quat_wxyz_to_euler_zyx, quat_wxyz_to_R, wrap_angle
 from quadctl.core.pytree import pytree_dataclass
+from quadctl.core.signals import ControlOutput
 from quadctl.core.status import Status
 
 EULER_SINGULAR_LIMIT = math.radians(89.0)
@@ -202,3 +205,67 @@ def euler_with_singularity(quat_wxyz: Array, limit: Array) -> tuple[Array, Array
     level = jnp.array([1.0, 0.0, 0.0, 0.0])
     quat_safe = jnp.where(singular, level, quat_wxyz)
     return quat_wxyz_to_euler_zyx(quat_safe), singular
+
+
+def integral_attitude_output(
+    euler: Array,
+    euler_d: Array,
+    singular: Array,
+    thrust: Array,
+    moments: Array,
+    state: IntegratorState,
+    xi_pos: Array,
+    moment_per_xi: Array,
+    xi_max: Array,
+    vehicle: Any,
+    dt: float,
+) -> ControlOutput:
+    """Advance the attitude integrator and return the update's output (Euler laws with xi).
+
+    Anti-windup (:mod:`quadctl.controllers.integrators`): the integral's moment
+    ``moment_per_xi * xi`` stays within 1.25x each axis's moment authority, and the
+    integrator is held while the moment is beyond it. The wrench is replaced by the safe
+    one when ``singular`` (:func:`singular_fallback`).
+
+    Parameters
+    ----------
+    euler, euler_d
+        Measured and set-point ZYX Euler angles [rad], (3,).
+    singular
+        The singularity flag of :func:`euler_with_singularity`.
+    thrust
+        Collective thrust [N].
+    moments
+        The attitude law's moments (L, M, N) [N m], (3,).
+    state
+        The integrators before the step; ``state.xi_att`` [rad s] is advanced.
+    xi_pos
+        The position integrator after the step [m s], (3,).
+    moment_per_xi
+        Moment per unit of the attitude integral [N m / (rad s)], (3,).
+    xi_max
+        Optional cap on the attitude integral [rad s] (0: none).
+    vehicle
+        ``VehicleParams``.
+    dt
+        Control period [s].
+    """
+    m_auth = moment_authority(vehicle)
+    att_limit = integral_limit(xi_max, m_auth, moment_per_xi)
+    xi_att = integrate_conditional(
+        state.xi_att,
+        angle_error(euler_d, euler),
+        dt,
+        att_limit,
+        moments,
+        m_auth,
+        band=ATTITUDE_BAND,
+    )
+    wrench = jnp.concatenate([jnp.atleast_1d(jnp.asarray(thrust, float)), moments])
+    wrench, status = singular_fallback(singular, wrench, vehicle)
+    return ControlOutput(
+        state=IntegratorState(xi_att=xi_att, xi_pos=xi_pos),
+        wrench=wrench,
+        status=status,
+        euler_des=euler_d,
+    )

@@ -101,7 +101,7 @@ from jax import Array
 
 from quadctl.controllers.base import AxisPID, Controller, ControllerError
 from quadctl.controllers.gains import GeometricGains
-from quadctl.controllers.linearisation import geometric_tunable
+from quadctl.controllers.linearisation import GEOMETRIC_PAIRS, geometric_tunable
 from quadctl.core.conventions import GRAVITY
 from quadctl.core.lie import (
     R_to_euler_zyx,
@@ -538,16 +538,6 @@ def update(
     )
 
 
-_GEOMETRIC_AXIS = {
-    "roll": ("kR1", "kw1"),
-    "pitch": ("kR2", "kw2"),
-    "yaw": ("kR3", "kw3"),
-    "x": ("kx", "kvx"),
-    "y": ("ky", "kvy"),
-    "z": ("kz", "kvz"),
-}
-
-
 def linearise(axis: str, gains: Mapping[str, float], vehicle: Any) -> AxisPID:
     """Hover linearisation on ``axis``.
 
@@ -556,7 +546,7 @@ def linearise(axis: str, gains: Mapping[str, float], vehicle: Any) -> AxisPID:
     """
     if vehicle is None:
         raise ControllerError("the geometric law's linearisation needs a vehicle (mass, inertia)")
-    kp_name, kd_name = _GEOMETRIC_AXIS[axis]
+    kp_name, kd_name = GEOMETRIC_PAIRS[axis]
     if axis in ("x", "y", "z"):
         scale = float(vehicle.mass)
     else:

@@ -73,7 +73,6 @@ from typing import Any
 import jax.numpy as jnp
 from jax import Array
 
-from quadctl.actuators.mixer import moment_authority
 from quadctl.controllers.base import Controller
 from quadctl.controllers.euler_common import (
     EULER_SINGULAR_LIMIT,
@@ -82,15 +81,14 @@ from quadctl.controllers.euler_common import (
     euler_with_singularity,
     gyroscopic_terms,
     inner_setpoint,
+    integral_attitude_output,
     integral_backstepping_acceleration,
     position_acceleration_integral,
-    singular_fallback,
     thrust_and_tilt,
     zero_integrators,
 )
 from quadctl.controllers.gains import IntegralBacksteppingGains
 from quadctl.controllers.integrators import (
-    ATTITUDE_BAND,
     POSITION_BAND,
     acceleration_authority,
     integral_limit,
@@ -242,24 +240,18 @@ def cascade_update(
     )
     # anti-windup: the integral's moment I lam a_even xi (the K_I of the expanded PID)
     # within 1.25x each axis's moment authority, held while the moment is beyond it
-    m_auth = moment_authority(vehicle)
-    att_limit = integral_limit(gains.xi_max, m_auth, vehicle.inertia * lam * a_even)
-    xi_att = integrate_conditional(
-        state.xi_att,
-        angle_error(euler_d, euler),
-        dt,
-        att_limit,
+    return integral_attitude_output(
+        euler,
+        euler_d,
+        singular,
+        thrust,
         moments,
-        m_auth,
-        band=ATTITUDE_BAND,
-    )
-    wrench = jnp.concatenate([jnp.atleast_1d(jnp.asarray(thrust, float)), moments])
-    wrench, status = singular_fallback(singular, wrench, vehicle)
-    return ControlOutput(
-        state=IntegratorState(xi_att=xi_att, xi_pos=xi_pos),
-        wrench=wrench,
-        status=status,
-        euler_des=euler_d,
+        state,
+        xi_pos,
+        vehicle.inertia * lam * a_even,
+        gains.xi_max,
+        vehicle,
+        dt,
     )
 
 

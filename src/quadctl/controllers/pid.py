@@ -56,19 +56,17 @@ from typing import Any
 import jax.numpy as jnp
 from jax import Array
 
-from quadctl.actuators.mixer import moment_authority
 from quadctl.controllers.base import AxisPID, Controller, ControllerError
 from quadctl.controllers.euler_common import (
     EULER_SINGULAR_LIMIT,
     IntegratorState,
     angle_error,
     euler_with_singularity,
-    singular_fallback,
+    integral_attitude_output,
     zero_integrators,
 )
 from quadctl.controllers.gains import PIDGains
 from quadctl.controllers.integrators import (
-    ATTITUDE_BAND,
     POSITION_BAND,
     acceleration_authority,
     integral_limit,
@@ -232,24 +230,18 @@ def update(
     moments = attitude_moments(
         euler, meas.omega_B, euler_d, rate_d, state.xi_att, kp, kd, ki, vehicle, acc_d
     )
-    m_auth = moment_authority(vehicle)
-    att_limit = integral_limit(gains.xi_max, m_auth, vehicle.inertia * ki)
-    xi_att = integrate_conditional(
-        state.xi_att,
-        angle_error(euler_d, euler),
-        dt,
-        att_limit,
+    return integral_attitude_output(
+        euler,
+        euler_d,
+        singular,
+        thrust,
         moments,
-        m_auth,
-        band=ATTITUDE_BAND,
-    )
-    wrench = jnp.concatenate([jnp.atleast_1d(jnp.asarray(thrust, float)), moments])
-    wrench, status = singular_fallback(singular, wrench, vehicle)
-    return ControlOutput(
-        state=IntegratorState(xi_att=xi_att, xi_pos=xi_pos),
-        wrench=wrench,
-        status=status,
-        euler_des=euler_d,
+        state,
+        xi_pos,
+        vehicle.inertia * ki,
+        gains.xi_max,
+        vehicle,
+        dt,
     )
 
 
