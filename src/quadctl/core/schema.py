@@ -81,22 +81,22 @@ def path_exists(path: str | os.PathLike) -> bool:
     return True
 
 
-def read_text(
+def read_user_bytes(
     path: str | os.PathLike,
     error: type[QuadctlError],
     what: str,
     limit: int = MAX_FILE_BYTES,
-) -> tuple[str, str]:
-    """Read a user file as UTF-8 text; returns ``(text, name for messages)``.
+) -> tuple[bytes, str]:
+    """Read a user file's bytes; returns ``(content, name for messages)``.
 
-    A byte-order mark is dropped. ``limit`` is the largest size read [bytes] (default
-    :data:`MAX_FILE_BYTES`).
+    ``limit`` is the largest size read [bytes] (default :data:`MAX_FILE_BYTES`); ``what``
+    names the kind of file in messages (``"vehicle"``: "vehicle file x.toml not found").
 
     Raises
     ------
     error
         If the path holds a NUL byte, is too long, does not exist, is not a regular file,
-        is larger than ``limit``, cannot be read, or is not UTF-8.
+        is larger than ``limit`` or cannot be read.
     """
     src = display_path(path)
     try:
@@ -118,6 +118,27 @@ def read_text(
             raise error(f"{what} file {src}: more than the {limit} bytes allowed")
     except OSError as exc:
         raise error(f"{what} file {src}: cannot read it ({exc.strerror or exc})") from None
+    return data, src
+
+
+def read_text(
+    path: str | os.PathLike,
+    error: type[QuadctlError],
+    what: str,
+    limit: int = MAX_FILE_BYTES,
+) -> tuple[str, str]:
+    """Read a user file as UTF-8 text; returns ``(text, name for messages)``.
+
+    A byte-order mark is dropped. ``limit`` is the largest size read [bytes] (default
+    :data:`MAX_FILE_BYTES`).
+
+    Raises
+    ------
+    error
+        If the path holds a NUL byte, is too long, does not exist, is not a regular file,
+        is larger than ``limit``, cannot be read, or is not UTF-8.
+    """
+    data, src = read_user_bytes(path, error, what, limit)
     try:
         return data.decode("utf-8-sig"), src
     except UnicodeDecodeError as exc:

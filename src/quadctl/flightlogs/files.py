@@ -5,11 +5,9 @@ from __future__ import annotations
 import gzip
 import io
 import os
-import stat
 import zlib
-from pathlib import Path
 
-from quadctl.core.schema import display_path
+from quadctl.core.schema import read_user_bytes
 from quadctl.flightlogs.record import FlightLogError
 
 MAX_LOG_BYTES = 256 * 1024 * 1024
@@ -23,25 +21,10 @@ def read_log_bytes(path: str | os.PathLike) -> tuple[bytes, str]:
     Raises
     ------
     FlightLogError
-        If the path is missing, not a regular file, too large, unreadable, or a broken gzip.
+        If the path is missing, not a regular file, too large, unreadable, or a broken gzip
+        (:func:`quadctl.core.schema.read_user_bytes`).
     """
-    src = display_path(path)
-    try:
-        info = os.stat(path)
-    except ValueError:
-        raise FlightLogError(f"log file {src}: the path contains a NUL byte") from None
-    except FileNotFoundError:
-        raise FlightLogError(f"log file {src} not found") from None
-    except OSError as exc:
-        raise FlightLogError(f"log file {src}: {exc.strerror or exc}") from None
-    if not stat.S_ISREG(info.st_mode):
-        raise FlightLogError(f"log file {src}: is not a regular file")
-    if info.st_size > MAX_LOG_BYTES:
-        raise FlightLogError(f"log file {src}: {info.st_size} bytes, more than {MAX_LOG_BYTES}")
-    try:
-        data = Path(path).read_bytes()
-    except OSError as exc:
-        raise FlightLogError(f"log file {src}: cannot read it ({exc.strerror or exc})") from None
+    data, src = read_user_bytes(path, FlightLogError, "log", MAX_LOG_BYTES)
     if data[:2] == GZIP_MAGIC:
         data = _gunzip(data, src)
     return data, src

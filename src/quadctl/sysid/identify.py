@@ -79,16 +79,8 @@ NAMES = (
     "drag_linear_z",
     "command_differential_gain",
 )
-LOG_PARAMS = {
-    "command_differential_gain",
-    "motor_time_constant",
-    "inertia_xx",
-    "inertia_yy",
-    "torque_coefficient_KQ",
-    "drag_linear_x",
-    "drag_linear_y",
-    "drag_linear_z",
-}
+LOG_PARAMS = frozenset(NAMES[NAMES.index("motor_time_constant") :])
+"""Parameters fitted in log space: all from the motor time constant on (positive scales)."""
 DELAYS_SAMPLES = (0, 1, 2, 3, 4, 5)
 """Command delays tried [samples]: 0-50 ms at 100 Hz (the cross-correlation of the PWM
 moments with the angular acceleration peaks at 30-50 ms on the NanoBench flights)."""
