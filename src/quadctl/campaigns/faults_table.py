@@ -29,6 +29,7 @@ from quadctl.campaigns.montecarlo import (
     flight_metrics,
     nominal_vehicle,
     stage_scenario,
+    stage_sim_config,
 )
 from quadctl.campaigns.run import resolve_gains
 from quadctl.campaigns.spec import CampaignError, CampaignSpec, stage_run
@@ -55,20 +56,9 @@ def faults_of(spec: CampaignSpec) -> Any:
 
 def sim_config(spec: CampaignSpec, label: str) -> Any:
     """Return the ``SimConfig`` of the fault flights of entry ``label``."""
-    from quadctl.sim.config import SimConfig
-
     fa = faults_of(spec)
-    sc = stage_scenario(spec, fa.scenario_id)
-    return SimConfig(
-        duration=sc.duration,
-        dt=1.0 / spec.rate_hz,
-        sensor_delay=spec.sensor_delay_s,
-        max_sensor_delay=fa.max_sensor_delay,
-        log_dt=fa.log_dt,
-        attitude_only=sc.attitude_only,
-        mixer_priority=entry(spec, label).mixer_priority,
-        feedforward=stage_run(spec, fa.scenario_id, label).feedforward,
-        precision=spec.precision,
+    return stage_sim_config(
+        spec, fa.scenario_id, label, max_sensor_delay=fa.max_sensor_delay, log_dt=fa.log_dt
     )
 
 

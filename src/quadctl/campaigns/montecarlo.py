@@ -224,23 +224,59 @@ def batch_size(spec: CampaignSpec) -> int:
     return -(-n // devices) * devices
 
 
-def sim_config(spec: CampaignSpec, label: str) -> Any:
-    """Return the ``SimConfig`` every Monte Carlo flight of entry ``label`` shares."""
+def stage_sim_config(
+    spec: CampaignSpec,
+    scenario_id: str,
+    label: str,
+    *,
+    max_sensor_delay: float,
+    log_dt: float,
+    control_dt: float | None = None,
+) -> Any:
+    """Return the ``SimConfig`` of entry ``label`` flying stage scenario ``scenario_id``.
+
+    Parameters
+    ----------
+    spec
+        The campaign.
+    scenario_id
+        The stage's scenario (sets the duration and the attitude-only mode).
+    label
+        The controller entry (sets the mixer priority and the feed-forward mode).
+    max_sensor_delay
+        Capacity of the delay line [s] for drawn or spiking delays.
+    log_dt
+        Logging period [s].
+    control_dt
+        Controller period [s]; default ``None``, the physics step.
+    """
     from quadctl.sim.config import SimConfig
 
-    mc = montecarlo_of(spec)
-    sc = stage_scenario(spec, mc.scenario_id)
+    sc = stage_scenario(spec, scenario_id)
     return SimConfig(
         duration=sc.duration,
         dt=1.0 / spec.rate_hz,
-        control_dt=mc.control_dt,
+        control_dt=control_dt,
         sensor_delay=spec.sensor_delay_s,
-        max_sensor_delay=mc.max_sensor_delay,
-        log_dt=mc.log_dt,
+        max_sensor_delay=max_sensor_delay,
+        log_dt=log_dt,
         attitude_only=sc.attitude_only,
         mixer_priority=entry(spec, label).mixer_priority,
-        feedforward=stage_run(spec, mc.scenario_id, label).feedforward,
+        feedforward=stage_run(spec, scenario_id, label).feedforward,
         precision=spec.precision,
+    )
+
+
+def sim_config(spec: CampaignSpec, label: str) -> Any:
+    """Return the ``SimConfig`` every Monte Carlo flight of entry ``label`` shares."""
+    mc = montecarlo_of(spec)
+    return stage_sim_config(
+        spec,
+        mc.scenario_id,
+        label,
+        max_sensor_delay=mc.max_sensor_delay,
+        log_dt=mc.log_dt,
+        control_dt=mc.control_dt,
     )
 
 
