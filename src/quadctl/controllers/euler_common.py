@@ -106,6 +106,12 @@ def zero_integrators() -> IntegratorState:
     return IntegratorState(xi_att=jnp.zeros(3), xi_pos=jnp.zeros(3))
 
 
+def init_integrators(gains: Any, vehicle: Any) -> IntegratorState:
+    """Return zero integrators: the ``init`` (initial and reset state) of the laws with xi."""
+    del gains, vehicle
+    return zero_integrators()
+
+
 def integral_backstepping_acceleration(
     e: Array, e2: Array, xi: Array, acc_d: Array, a_first: Array, a_second: Array, lam: Array
 ) -> Array:

@@ -80,12 +80,12 @@ from quadctl.controllers.euler_common import (
     angle_error,
     euler_with_singularity,
     gyroscopic_terms,
+    init_integrators as init,
     inner_setpoint,
     integral_attitude_output,
     integral_backstepping_acceleration,
     position_acceleration_integral,
     thrust_and_tilt,
-    zero_integrators,
 )
 from quadctl.controllers.gains import IntegralBacksteppingGains
 from quadctl.controllers.integrators import (
@@ -146,12 +146,6 @@ def gain_vectors(g: Any) -> tuple[Array, ...]:
     p_second = jnp.stack([g.a10, g.a12, g.a8])
     p_lam = jnp.stack([g.lam_x, g.lam_y, g.lam_z])
     return a_odd, a_even, lam, p_first, p_second, p_lam
-
-
-def init(gains: Any, vehicle: Any) -> IntegratorState:
-    """Zero integrators: the initial and the reset state."""
-    del gains, vehicle
-    return zero_integrators()
 
 
 def update(

@@ -62,8 +62,8 @@ from quadctl.controllers.euler_common import (
     IntegratorState,
     angle_error,
     euler_with_singularity,
+    init_integrators as init,
     integral_attitude_output,
-    zero_integrators,
 )
 from quadctl.controllers.gains import PIDGains
 from quadctl.controllers.integrators import (
@@ -172,12 +172,6 @@ def tilt_feedforward(
     rate = jnp.where(live, to_tilt * b_dot[::-1], 0.0)
     acc = jnp.where(live, to_tilt * b_ddot[::-1], 0.0)
     return rate, acc
-
-
-def init(gains: PIDGains, vehicle: Any) -> IntegratorState:
-    """Zero integrators: the initial and the reset state."""
-    del gains, vehicle
-    return zero_integrators()
 
 
 def update(
