@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -150,18 +151,37 @@ def _scale_on(ax: object, arrays: list[np.ndarray], pad: float = 0.08, floor: fl
     ax.set_ylim(mid - half, mid + half)  # type: ignore[attr-defined]
 
 
+def _axes_stack(
+    scenario: str, runs: list[SimResult], height: float
+) -> tuple[list[SimResult], tuple[str, ...], Any, Any]:
+    """Return the cut runs, the scenario's excited axes and a figure of one row per axis.
+
+    ``height`` is the height of a row [in].
+    """
+    plt = file_figures()
+    runs = [_cut(r) for r in runs]
+    axes_names = scenario_type(scenario).axes
+    fig, axs = plt.subplots(
+        len(axes_names), 1, figsize=(11, height * len(axes_names)), sharex=True, squeeze=False
+    )
+    return runs, axes_names, fig, axs
+
+
+def _finish_axes_stack(fig: Any, axs: Any, title: str) -> None:
+    """Put the legend beside the top row, the time label under the bottom one, and the title."""
+    leg = _legend_beside(axs[0, 0])
+    axs[-1, 0].set_xlabel("time [s]")
+    axs[0, 0].set_title(title, fontsize=10)
+    _fixed_layout(fig, leg)
+
+
 def response_figure(scenario: str, runs: list[SimResult], order: list[str], stem: str) -> object:
     """Return the figure of the excited axes' response against the reference [deg].
 
     Failed runs are drawn faded up to their event (marked); the axes are scaled on the
     references and the ok runs.
     """
-    plt = file_figures()
-    runs = [_cut(r) for r in runs]
-    axes_names = scenario_type(scenario).axes
-    fig, axs = plt.subplots(
-        len(axes_names), 1, figsize=(11, 3.2 * len(axes_names)), sharex=True, squeeze=False
-    )
+    runs, axes_names, fig, axs = _axes_stack(scenario, runs, 3.2)
     for k, an in enumerate(axes_names):
         ax = axs[k, 0]
         i = _AX[an]
@@ -192,21 +212,13 @@ def response_figure(scenario: str, runs: list[SimResult], order: list[str], stem
         _scale_on(ax, [np.degrees(q) for q in refs] + ok, floor=5.0)
         ax.set_ylabel(f"{an} [deg]")
         ax.grid(alpha=0.3)
-    leg = _legend_beside(axs[0, 0])
-    axs[-1, 0].set_xlabel("time [s]")
-    axs[0, 0].set_title(f"{stem}: response against reference", fontsize=10)
-    _fixed_layout(fig, leg)
+    _finish_axes_stack(fig, axs, f"{stem}: response against reference")
     return fig
 
 
 def error_figure(scenario: str, runs: list[SimResult], order: list[str], stem: str) -> object:
     """Return the figure of the excited axes' tracking error [deg] (scaled on the ok runs)."""
-    plt = file_figures()
-    runs = [_cut(r) for r in runs]
-    axes_names = scenario_type(scenario).axes
-    fig, axs = plt.subplots(
-        len(axes_names), 1, figsize=(11, 2.8 * len(axes_names)), sharex=True, squeeze=False
-    )
+    runs, axes_names, fig, axs = _axes_stack(scenario, runs, 2.8)
     for k, an in enumerate(axes_names):
         ax = axs[k, 0]
         i = _AX[an]
@@ -223,10 +235,7 @@ def error_figure(scenario: str, runs: list[SimResult], order: list[str], stem: s
         )
         ax.set_ylabel(f"{an} error [deg]")
         ax.grid(alpha=0.3)
-    leg = _legend_beside(axs[0, 0])
-    axs[-1, 0].set_xlabel("time [s]")
-    axs[0, 0].set_title(f"{stem}: tracking error (reference − response)", fontsize=10)
-    _fixed_layout(fig, leg)
+    _finish_axes_stack(fig, axs, f"{stem}: tracking error (reference − response)")
     return fig
 
 

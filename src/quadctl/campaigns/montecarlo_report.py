@@ -19,6 +19,7 @@ from quadctl.campaigns.montecarlo import summarise
 from quadctl.campaigns.render import image, render, table
 from quadctl.campaigns.spec import CampaignSpec, scenario_run
 from quadctl.campaigns.tables import to_markdown
+from quadctl.runtime.outdir import save_figure
 
 
 def _fmt_ci(ci: tuple[float, float]) -> str:
@@ -54,6 +55,14 @@ def _legend_outside(ax: Any) -> None:
     ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5), frameon=False)
 
 
+def _save(plt: Any, fig: Any, path: Path) -> Path:
+    """Lay out ``fig``, write it to ``path`` (110 dpi, never through a link) and close it."""
+    fig.tight_layout()
+    save_figure(fig, path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def write_figures(
     spec: CampaignSpec, flights: dict[str, list[dict[str, Any]]], out: Path
 ) -> list[Path]:
@@ -78,11 +87,7 @@ def write_figures(
     ax.set_title(f"{spec.name}: CDF of the tracking error")
     ax.grid(True, which="both", alpha=0.3)
     _legend_outside(ax)
-    fig.tight_layout()
-    p = out / "mc_error_cdf.png"
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    paths.append(p)
+    paths.append(_save(plt, fig, out / "mc_error_cdf.png"))
 
     fig, ax = plt.subplots(figsize=(9.5, 4.2))
     width = min(b - a for a, b in zip(mc.wind_bins[:-1], mc.wind_bins[1:]))
@@ -101,11 +106,7 @@ def write_figures(
     ax.set_title(f"{spec.name}: success against the wind speed")
     ax.grid(True, alpha=0.3)
     _legend_outside(ax)
-    fig.tight_layout()
-    p = out / "mc_success_vs_wind.png"
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    paths.append(p)
+    paths.append(_save(plt, fig, out / "mc_success_vs_wind.png"))
     return paths
 
 

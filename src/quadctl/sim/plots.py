@@ -128,6 +128,18 @@ def plot_attitude(result: Any, path: Path) -> Path:
     return _finish(plt, fig, path)
 
 
+_EULER_NAMES = ("roll", "pitch", "yaw")
+
+
+def _plot_errors(ax: Any, t: Any, err: Any, names: tuple[str, ...], ylabel: str) -> None:
+    """Draw the three columns of ``err`` against ``t`` as ``e_<name>``, labelled and gridded."""
+    for i, name in enumerate(names):
+        ax.plot(t, err[:, i], color=_AXIS_COLOURS[i], label=f"e_{name}")
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+
+
 def plot_errors(result: Any, path: Path) -> Path:
     """Tracking errors: attitude [deg] (attitude-only runs) or position [m] and attitude [deg]."""
     plt = file_figures()
@@ -137,29 +149,23 @@ def plot_errors(result: Any, path: Path) -> Path:
             result.ref_euler - result.euler
         )  # unwrapped: a spin reads as a growing error
         fig, ax = plt.subplots(1, 1, figsize=(8, 3.6))
-        for i, name in enumerate(("roll", "pitch", "yaw")):
-            ax.plot(result.t, err[:, i], color=_AXIS_COLOURS[i], label=f"e_{name}")
-        ax.set_ylabel("attitude error (ref − response) [deg]")
+        _plot_errors(ax, result.t, err, _EULER_NAMES, "attitude error (ref − response) [deg]")
         ax.set_xlabel("time [s]")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
         _mark_event(ax, result)
         ax.set_title(_title(result, "tracking errors"), fontsize=10)
     else:
         fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
         err = result.pos_E - result.ref_pos_E
-        for i, name in enumerate(("x (North)", "y (East)", "z (Down)")):
-            a1.plot(result.t, err[:, i], color=_AXIS_COLOURS[i], label=f"e_{name}")
-        a1.set_ylabel("position error (response − ref) [m]")
-        a1.legend(fontsize=8)
-        a1.grid(alpha=0.3)
+        _plot_errors(
+            a1,
+            result.t,
+            err,
+            ("x (North)", "y (East)", "z (Down)"),
+            "position error (response − ref) [m]",
+        )
         att = np.degrees(result.euler_des - result.euler)
-        for i, name in enumerate(("roll", "pitch", "yaw")):
-            a2.plot(result.t, att[:, i], color=_AXIS_COLOURS[i], label=f"e_{name}")
-        a2.set_ylabel("attitude error (set-point − response) [deg]")
+        _plot_errors(a2, result.t, att, _EULER_NAMES, "attitude error (set-point − response) [deg]")
         a2.set_xlabel("time [s]")
-        a2.legend(fontsize=8)
-        a2.grid(alpha=0.3)
         for ax in (a1, a2):
             _mark_event(ax, result)
         a1.set_title(_title(result, "tracking errors"), fontsize=10)
