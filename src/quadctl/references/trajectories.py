@@ -58,23 +58,51 @@ class Hover:
         )
 
 
-def _along_curve(curve: Any, t: Array) -> Reference:
-    """Return the reference of a curve with analytic ``derivative(t, k)`` at constant yaw."""
-    y = jnp.asarray(curve.yaw)  # constant in t (computed once outside a compiled loop)
-    z3 = jnp.zeros(3)
-    return Reference(
-        pos_E=curve.derivative(t, 0),
-        vel_E=curve.derivative(t, 1),
-        acc_E=curve.derivative(t, 2),
-        jerk_E=curve.derivative(t, 3),
-        snap_E=curve.derivative(t, 4),
-        yaw=y,
-        yaw_rate=0.0 * y,
-        yaw_acc=0.0 * y,
-        euler=jnp.stack([0.0 * y, 0.0 * y, y]),
-        euler_rate=z3,
-        euler_acc=z3,
-    )
+class _ConstantYawCurve:
+    """A position curve with analytic derivatives, flown at constant yaw.
+
+    Subclasses (pytree dataclasses with a ``yaw`` field [rad]) give
+    ``_position_derivative(t, k)``.
+    """
+
+    def derivative(self, t: Array, k: int) -> Array:
+        """Return the k-th time derivative of the position reference at ``t`` [m/s^k], NED, (3,).
+
+        Parameters
+        ----------
+        t
+            Time [s].
+        k
+            Order of the derivative (0 is the position).
+        """
+        return self._position_derivative(t, k)
+
+    def _position_derivative(self, t: Array, k: int) -> Array:
+        raise NotImplementedError
+
+    def at(self, t: Array) -> Reference:
+        """Return the reference at time ``t`` [s]: the curve and its derivatives to snap.
+
+        Parameters
+        ----------
+        t
+            Time [s].
+        """
+        y = jnp.asarray(self.yaw)  # constant in t (computed once outside a compiled loop)
+        z3 = jnp.zeros(3)
+        return Reference(
+            pos_E=self.derivative(t, 0),
+            vel_E=self.derivative(t, 1),
+            acc_E=self.derivative(t, 2),
+            jerk_E=self.derivative(t, 3),
+            snap_E=self.derivative(t, 4),
+            yaw=y,
+            yaw_rate=0.0 * y,
+            yaw_acc=0.0 * y,
+            euler=jnp.stack([0.0 * y, 0.0 * y, y]),
+            euler_rate=z3,
+            euler_acc=z3,
+        )
 
 
 def _sin_derivative(phase: Array, k: int) -> Array:
@@ -87,7 +115,7 @@ def _sin_derivative(phase: Array, k: int) -> Array:
 
 
 @pytree_dataclass
-class Figure8:
+class Figure8(_ConstantYawCurve):
     """Lemniscate of Gerono: amplitude A [m], frequency w [rad/s], altitude h [m], yaw [rad].
 
     The period is 2 pi / w; the y excursion is A/2 at twice the frequency.
@@ -102,35 +130,17 @@ class Figure8:
     yaw: Any = np.float64(0.0)
     """Constant yaw set-point [rad]."""
 
-    def derivative(self, t: Array, k: int) -> Array:
-        """Return the k-th time derivative of the position reference at ``t`` [m/s^k], NED, (3,).
-
-        Parameters
-        ----------
-        t
-            Time [s].
-        k
-            Order of the derivative (0 is the position).
-        """
+    def _position_derivative(self, t: Array, k: int) -> Array:
+        """Return the k-th derivative of ``(A sin(w t), (A / 2) sin(2 w t), -h)``."""
         a, w = self.amplitude, self.omega
         x = a * w**k * _sin_derivative(w * t, k)
         y = 0.5 * a * (2.0 * w) ** k * _sin_derivative(2.0 * w * t, k)
         z = -self.altitude if k == 0 else 0.0 * self.altitude
         return jnp.stack([x, y, jnp.broadcast_to(z, jnp.shape(x))])
 
-    def at(self, t: Array) -> Reference:
-        """Return the reference at time ``t`` [s].
-
-        Parameters
-        ----------
-        t
-            Time [s].
-        """
-        return _along_curve(self, t)
-
 
 @pytree_dataclass
-class Circle:
+class Circle(_ConstantYawCurve):
     """Circle started at its own rim, with a vertical wobble (the DiffTune benchmark's).
 
         x_d = r (1 - cos(w t)),   y_d = r sin(w t),   z_d = -h + a_z sin(w t)   (NED)
@@ -151,29 +161,11 @@ class Circle:
     yaw: Any = np.float64(0.0)
     """Constant yaw set-point [rad]."""
 
-    def derivative(self, t: Array, k: int) -> Array:
-        """Return the k-th time derivative of the position reference at ``t`` [m/s^k], NED, (3,).
-
-        Parameters
-        ----------
-        t
-            Time [s].
-        k
-            Order of the derivative (0 is the position).
-        """
+    def _position_derivative(self, t: Array, k: int) -> Array:
+        """Return the k-th derivative of ``(r (1 - cos(w t)), r sin(w t), -h + a_z sin(w t))``."""
         r, w, az = self.radius, self.omega, self.z_amplitude
         ph = w * t + k * jnp.pi / 2.0  # d^k/dt^k sin(w t) = w^k sin(w t + k pi/2), cos alike
         x = (r if k == 0 else 0.0) - r * w**k * jnp.cos(ph)
         y = r * w**k * jnp.sin(ph)
         z = (-self.altitude if k == 0 else 0.0) + az * w**k * jnp.sin(ph)
         return jnp.stack([x, y, z])
-
-    def at(self, t: Array) -> Reference:
-        """Return the reference at time ``t`` [s].
-
-        Parameters
-        ----------
-        t
-            Time [s].
-        """
-        return _along_curve(self, t)
