@@ -123,10 +123,10 @@ def run_identify(
     QuadctlError
         A bad log, template or folder, or logs too short to fit.
     """
-    from quadctl.sysid.allan import imu_noise, sensors_toml
+    from quadctl.sysid.allan import imu_noise
     from quadctl.sysid.figures import allan_figure, fit_figures, fit_page
-    from quadctl.sysid.identify import NAMES, fitted_predictions, identify
-    from quadctl.sysid.vehicle_file import UNITS, vehicle_toml
+    from quadctl.sysid.identify import fitted_predictions, identify
+    from quadctl.sysid.vehicle_file import vehicle_toml
 
     out_dir = prepare_out_dir(out)
     t0 = time.perf_counter()
@@ -137,7 +137,42 @@ def run_identify(
         result, params, template, name, [r.source for r in records], validation, command
     )
     target = inside(out_dir, f"{name}.toml")
-    fit = {
+    fit = _fit_summary(result, records, template, fixed, staged)
+    with locked(out_dir):
+        _write_text(inside(out_dir, "fit.json"), json.dumps(fit, indent=2) + "\n")
+        _write_text(target, text)
+        try:
+            load_vehicle(target)  # what simulate will do with it: refuse here, not later
+        except VehicleError as exc:
+            raise SysidError(
+                f"the logs do not determine a valid vehicle (parameters in fit.json): {exc}"
+            ) from None
+        preds = fitted_predictions(result, params)
+        images = fit_figures(preds, [r.source for r in records], out_dir)
+        sections = _page_sections(text, result, records)
+        noise = imu_noise(records)
+        if noise is not None:
+            imu_text = _write_imu_noise(noise, name, out_dir, fit)
+            images.append(allan_figure(noise, out_dir))
+            sections.append(("IMU noise at rest (sensors file)", imu_text))
+        fit_page(out_dir, f"quadctl identify: {name}", sections, images)
+    if not result.data:
+        raise SysidError("no log to fit")
+    return {"vehicle_file": str(target), "fit": fit, "seconds": time.perf_counter() - t0}
+
+
+def _fit_summary(
+    result: Any,
+    records: list[Any],
+    template: str,
+    fixed: dict[str, float | None] | None,
+    staged: bool,
+) -> dict[str, Any]:
+    """Return fit.json's content: logs, delay, residuals, parameters with 95 % intervals, cuts."""
+    from quadctl.sysid.identify import NAMES
+    from quadctl.sysid.vehicle_file import UNITS
+
+    return {
         "logs": [r.source for r in records],
         "template": template,
         "delay_s": result.delay_s,
@@ -153,56 +188,40 @@ def run_identify(
         "usable_time_ranges_s": {d.source: d.time_ranges for d in result.data},
         "defects": {r.source: [d.detail for d in r.defects] for r in records},
     }
-    with locked(out_dir):
-        _write_text(inside(out_dir, "fit.json"), json.dumps(fit, indent=2) + "\n")
-        _write_text(target, text)
-        try:
-            load_vehicle(target)  # what simulate will do with it: refuse here, not later
-        except VehicleError as exc:
-            raise SysidError(
-                f"the logs do not determine a valid vehicle (parameters in fit.json): {exc}"
-            ) from None
-        preds = fitted_predictions(result, params)
-        images = fit_figures(preds, [r.source for r in records], out_dir)
-        sections = [
-            ("Vehicle file", text),
-            (
-                "Segments cut out",
-                "\n".join(
-                    f"{d.source}: "
-                    + "; ".join(f"{k}: {n} samples" for k, n in d.cut.items())
-                    + f"; kept {d.idx.size} samples"
-                    for d in result.data
-                ),
-            ),
-            (
-                "Data defects",
-                "\n".join(f"{r.source}: {d.detail}" for r in records for d in r.defects) or "none",
-            ),
-        ]
-        noise = imu_noise(records)
-        if noise is not None:
-            from importlib import resources
 
-            template_text = (
-                resources.files("quadctl.sensors")
-                .joinpath("presets", f"{SENSORS_TEMPLATE}.toml")
-                .read_text()
-            )
-            imu_text = sensors_toml(noise, f"{name}-imu", template_text)
-            _write_text(inside(out_dir, f"{name}-imu.toml"), imu_text)
-            images.append(allan_figure(noise, out_dir))
-            sections.append(("IMU noise at rest (sensors file)", imu_text))
-            fit["imu_noise"] = {
-                "gyro_density_radps_rthz": noise.gyro.density.tolist(),
-                "accel_density_mps2_rthz": noise.accel.density.tolist(),
-                "gyro_bias_instability_radps": noise.gyro.bias_instability.tolist(),
-                "accel_bias_instability_mps2": noise.accel.bias_instability.tolist(),
-                "rest_s": noise.seconds,
-                "source": noise.sources[0],
-            }
-            _write_text(inside(out_dir, "fit.json"), json.dumps(fit, indent=2) + "\n")
-        fit_page(out_dir, f"quadctl identify: {name}", sections, images)
-    if not result.data:
-        raise SysidError("no log to fit")
-    return {"vehicle_file": str(target), "fit": fit, "seconds": time.perf_counter() - t0}
+
+def _page_sections(text: str, result: Any, records: list[Any]) -> list[tuple[str, str]]:
+    """Return fit.html's text sections: the vehicle file, the segments cut out, the defects."""
+    cut = "\n".join(
+        f"{d.source}: "
+        + "; ".join(f"{k}: {n} samples" for k, n in d.cut.items())
+        + f"; kept {d.idx.size} samples"
+        for d in result.data
+    )
+    defects = "\n".join(f"{r.source}: {d.detail}" for r in records for d in r.defects)
+    return [("Vehicle file", text), ("Segments cut out", cut), ("Data defects", defects or "none")]
+
+
+def _write_imu_noise(noise: Any, name: str, out_dir: Path, fit: dict[str, Any]) -> str:
+    """Write ``NAME-imu.toml`` (a sensors file), add the noise to fit.json; return the file."""
+    from importlib import resources
+
+    from quadctl.sysid.allan import sensors_toml
+
+    template_text = (
+        resources.files("quadctl.sensors")
+        .joinpath("presets", f"{SENSORS_TEMPLATE}.toml")
+        .read_text()
+    )
+    imu_text = sensors_toml(noise, f"{name}-imu", template_text)
+    _write_text(inside(out_dir, f"{name}-imu.toml"), imu_text)
+    fit["imu_noise"] = {
+        "gyro_density_radps_rthz": noise.gyro.density.tolist(),
+        "accel_density_mps2_rthz": noise.accel.density.tolist(),
+        "gyro_bias_instability_radps": noise.gyro.bias_instability.tolist(),
+        "accel_bias_instability_mps2": noise.accel.bias_instability.tolist(),
+        "rest_s": noise.seconds,
+        "source": noise.sources[0],
+    }
+    _write_text(inside(out_dir, "fit.json"), json.dumps(fit, indent=2) + "\n")
+    return imu_text

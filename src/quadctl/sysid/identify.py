@@ -424,20 +424,8 @@ def identify(
         If a log has too few usable samples, or ``fixed`` names an unknown parameter or a
         value out of its range.
     """
-    fixed = dict(fixed) if isinstance(fixed, dict) else dict.fromkeys(fixed)
-    unknown = sorted(set(fixed) - set(NAMES))
-    if unknown:
-        raise SysidError(f"cannot fix {', '.join(unknown)}: the parameters are {', '.join(NAMES)}")
-    if not {"inertia_xx", "inertia_yy"} <= set(fixed):
-        fixed.setdefault("command_differential_gain", 1.0)  # only kappa / I is seen
+    fixed, p0 = _fixed_start(fixed, template)
     data = [fit_data(r) for r in records]
-    p0 = np.array(to_physical(jnp.asarray(initial_guess(template))))
-    for name, value in fixed.items():
-        if value is None:
-            continue
-        if not math.isfinite(value) or (name in LOG_PARAMS and value <= FLOOR.get(name, 0.0)):
-            raise SysidError(f"cannot fix {name} at {value!r}: out of its range")
-        p0[NAMES.index(name)] = value
     z0 = to_free(p0)
     keys = sorted(
         residual_groups(jnp.asarray(z0), data, [jnp.asarray(d.pwm) for d in data], template)
@@ -458,15 +446,7 @@ def identify(
 
     free = np.array([n not in fixed for n in NAMES])
     everything = jnp.ones(len(keys))
-    if staged:
-        # rotor scales from the angular group alone, everything else from the others
-        is_scale = np.array(
-            [n.startswith("rotor_scale") or n == "command_differential_gain" for n in NAMES]
-        )
-        angular = jnp.asarray([float(k == "angular") for k in keys])
-        stages = [(free & ~is_scale, 1.0 - angular), (free & is_scale, angular)]
-    else:
-        stages = [(free, everything)]
+    stages = _fit_stages_of(free, keys, staged)
 
     def fit_stages(z: np.ndarray, pwms: list[Array], scale: Array) -> tuple[np.ndarray, int]:
         its = 0
@@ -495,23 +475,8 @@ def identify(
     r = np.asarray(f(jnp.asarray(z), pwms, scale, everything))
     groups = residual_groups(jnp.asarray(z), data, pwms, template)
     rms = {k: float(jnp.sqrt(jnp.mean(v**2))) for k, v in groups.items()}
-    # covariance of the free parameters; the weights divide by sqrt(size), undone for s^2
-    n, k = r.size, z.size
-    s2 = float(r @ r) / max(n - k, 1) * n
-    Jn = J * math.sqrt(n)
-    corr = _correlation_length(np.asarray(groups["angular"]).reshape(-1, 3)[:, 0])
-    Jf = Jn[:, free]
-    cov = np.linalg.pinv(Jf.T @ Jf) * s2 * corr
-    sd_free = np.zeros(k)
-    sd_free[free] = np.sqrt(np.maximum(np.diag(cov), 0.0))
     p = np.asarray(to_physical(jnp.asarray(z)))
-    is_log = np.array([nm in LOG_PARAMS for nm in NAMES])
-    with np.errstate(over="ignore"):
-        ci = np.where(
-            is_log,
-            (p - _floor()) * (np.exp(np.minimum(1.96 * sd_free, 50.0)) - 1.0),
-            1.96 * sd_free,
-        )
+    ci = _confidence_95(p, J, r, np.asarray(groups["angular"]), free)
     return FitResult(
         params=p,
         ci95=ci,
@@ -522,6 +487,70 @@ def identify(
         iterations=it,
         fixed=tuple(n for n in NAMES if n in fixed),
     )
+
+
+def _fixed_start(
+    fixed: tuple[str, ...] | dict[str, float | None], template: VehicleParams
+) -> tuple[dict[str, float | None], np.ndarray]:
+    """Return the held parameters (name -> value or None) and the starting point (physical).
+
+    Raises
+    ------
+    SysidError
+        If ``fixed`` names an unknown parameter or a value out of its range.
+    """
+    fixed = dict(fixed) if isinstance(fixed, dict) else dict.fromkeys(fixed)
+    unknown = sorted(set(fixed) - set(NAMES))
+    if unknown:
+        raise SysidError(f"cannot fix {', '.join(unknown)}: the parameters are {', '.join(NAMES)}")
+    if not {"inertia_xx", "inertia_yy"} <= set(fixed):
+        fixed.setdefault("command_differential_gain", 1.0)  # only kappa / I is seen
+    p0 = np.array(to_physical(jnp.asarray(initial_guess(template))))
+    for name, value in fixed.items():
+        if value is None:
+            continue
+        if not math.isfinite(value) or (name in LOG_PARAMS and value <= FLOOR.get(name, 0.0)):
+            raise SysidError(f"cannot fix {name} at {value!r}: out of its range")
+        p0[NAMES.index(name)] = value
+    return fixed, p0
+
+
+def _fit_stages_of(free: np.ndarray, keys: list[str], staged: bool) -> list[tuple[Any, Any]]:
+    """Return the (free-parameter mask, residual-group weights) of each fit stage."""
+    if not staged:
+        return [(free, jnp.ones(len(keys)))]
+    # rotor scales from the angular group alone, everything else from the others
+    is_scale = np.array(
+        [n.startswith("rotor_scale") or n == "command_differential_gain" for n in NAMES]
+    )
+    angular = jnp.asarray([float(k == "angular") for k in keys])
+    return [(free & ~is_scale, 1.0 - angular), (free & is_scale, angular)]
+
+
+def _confidence_95(
+    p: np.ndarray, J: np.ndarray, r: np.ndarray, angular: np.ndarray, free: np.ndarray
+) -> np.ndarray:
+    """Return the 95 % half-widths of the parameters ``p`` from the fit's Jacobian.
+
+    The covariance of the free parameters is ``s^2 (J^T J)^-1`` (the weights divide each
+    group by sqrt(size), undone for ``s^2``), inflated by the residuals' correlation length
+    (samples to the autocorrelation's first zero, of the angular residual's x); held
+    parameters get 0. Parameters fitted in log space get the interval of ``exp``.
+    """
+    n, k = r.size, p.size
+    s2 = float(r @ r) / max(n - k, 1) * n
+    Jf = (J * math.sqrt(n))[:, free]
+    corr = _correlation_length(angular.reshape(-1, 3)[:, 0])
+    cov = np.linalg.pinv(Jf.T @ Jf) * s2 * corr
+    sd_free = np.zeros(k)
+    sd_free[free] = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    is_log = np.array([nm in LOG_PARAMS for nm in NAMES])
+    with np.errstate(over="ignore"):
+        return np.where(
+            is_log,
+            (p - _floor()) * (np.exp(np.minimum(1.96 * sd_free, 50.0)) - 1.0),
+            1.96 * sd_free,
+        )
 
 
 def _correlation_length(r: np.ndarray) -> float:

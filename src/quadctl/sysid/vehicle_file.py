@@ -63,45 +63,7 @@ def vehicle_toml(
         held = [n for n in names if n in result.fixed]
         return "held fixed, ASSUMED" if held else "identified"
 
-    lines = [
-        f"# {name}: identified from real flights by `quadctl identify` "
-        f"(template '{template_name}').",
-        f"# {command}" if command else "#",
-        "# Logs used for the fit (usable time ranges [s]: airborne, gyro and motors unsaturated):",
-    ]
-    for d in result.data:
-        src = os.path.basename(d.source)
-        spans = ", ".join(f"{a:.2f}-{b:.2f}" for a, b in d.time_ranges[:4])
-        more = f" and {len(d.time_ranges) - 4} more" if len(d.time_ranges) > 4 else ""
-        cut = "; ".join(f"{k}: {n}" for k, n in d.cut.items() if n)
-        lines.append(f"#   {src}: {d.idx.size} samples in {spans}{more} (cut: {cut or 'none'})")
-    if all(d.accel_E is None for d in result.data):
-        lines.append(
-            "# No log has a pose: linear drag is not identified (kept at its starting value)."
-        )
-    if validation:
-        lines.append("# Held out for validation (not used in the fit): " + ", ".join(validation))
-    lines += [
-        "# Residual RMS at the optimum: "
-        + ", ".join(
-            f"{k} {val:.3g} {'rad/s^2' if k == 'angular' else 'm/s^2'}"
-            for k, val in sorted(result.rms.items())
-        ),
-        f"# Command delay {1000 * result.delay_s:.0f} ms (loss by delay [ms]: "
-        + ", ".join(f"{1000 * k:.0f}: {c:.4g}" for k, c in result.loss_by_delay.items())
-        + ")",
-        "# Identified parameters with 95 % confidence half-widths (Hessian of the fit, inflated",
-        "# by the residuals' correlation length):",
-    ]
-    if result.fixed:
-        lines.append(
-            "# Parameters held fixed are the template's unless the command above gives a value."
-        )
-    for n, val, ci in zip(NAMES, p, result.ci95):
-        if n in result.fixed:
-            lines.append(f"#   {n:<24} = {val:.5g} {UNITS[n]} (held fixed, ASSUMED: not fitted)")
-        else:
-            lines.append(f"#   {n:<24} = {val:.5g} +- {ci:.3g} {UNITS[n]}")
+    lines = _fit_header(result, template_name, name, validation, command)
     lines += [
         f"# Mass ({_num(template.mass)} kg), arm, K_T, rotor geometry and the motor gain are the "
         "template's:",
@@ -142,3 +104,54 @@ def vehicle_toml(
         "",
     ]
     return "\n".join(lines)
+
+
+def _fit_header(
+    result: FitResult,
+    template_name: str,
+    name: str,
+    validation: list[str] | None,
+    command: str,
+) -> list[str]:
+    """Return the header's comment lines: logs and time ranges, residuals, parameters, CIs."""
+    p = result.params
+    lines = [
+        f"# {name}: identified from real flights by `quadctl identify` "
+        f"(template '{template_name}').",
+        f"# {command}" if command else "#",
+        "# Logs used for the fit (usable time ranges [s]: airborne, gyro and motors unsaturated):",
+    ]
+    for d in result.data:
+        src = os.path.basename(d.source)
+        spans = ", ".join(f"{a:.2f}-{b:.2f}" for a, b in d.time_ranges[:4])
+        more = f" and {len(d.time_ranges) - 4} more" if len(d.time_ranges) > 4 else ""
+        cut = "; ".join(f"{k}: {n}" for k, n in d.cut.items() if n)
+        lines.append(f"#   {src}: {d.idx.size} samples in {spans}{more} (cut: {cut or 'none'})")
+    if all(d.accel_E is None for d in result.data):
+        lines.append(
+            "# No log has a pose: linear drag is not identified (kept at its starting value)."
+        )
+    if validation:
+        lines.append("# Held out for validation (not used in the fit): " + ", ".join(validation))
+    lines += [
+        "# Residual RMS at the optimum: "
+        + ", ".join(
+            f"{k} {val:.3g} {'rad/s^2' if k == 'angular' else 'm/s^2'}"
+            for k, val in sorted(result.rms.items())
+        ),
+        f"# Command delay {1000 * result.delay_s:.0f} ms (loss by delay [ms]: "
+        + ", ".join(f"{1000 * k:.0f}: {c:.4g}" for k, c in result.loss_by_delay.items())
+        + ")",
+        "# Identified parameters with 95 % confidence half-widths (Hessian of the fit, inflated",
+        "# by the residuals' correlation length):",
+    ]
+    if result.fixed:
+        lines.append(
+            "# Parameters held fixed are the template's unless the command above gives a value."
+        )
+    for n, val, ci in zip(NAMES, p, result.ci95):
+        if n in result.fixed:
+            lines.append(f"#   {n:<24} = {val:.5g} {UNITS[n]} (held fixed, ASSUMED: not fitted)")
+        else:
+            lines.append(f"#   {n:<24} = {val:.5g} +- {ci:.3g} {UNITS[n]}")
+    return lines
