@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from quadctl.actuators.faults import Faults, no_faults
+from quadctl.vehicle.params import VehicleParams
 
 FAULT_ONSET = 0.2
 """Time the faults switch on, as a fraction of the flight's duration."""
@@ -39,7 +39,7 @@ class FaultCase:
     spike_delay: float | None = None
     """Sensor delay during the spike [s]."""
 
-    def faults(self, vehicle: Any, dt: float, duration: float) -> Faults:
+    def faults(self, vehicle: VehicleParams, dt: float, duration: float) -> Faults:
         """Build the ``Faults`` pytree of this case.
 
         For ``vehicle``, physics step ``dt`` [s] and a flight of ``duration`` [s].

@@ -58,6 +58,7 @@ from quadctl.runtime.outdir import locked, prepare_out_dir
 from quadctl.sim.config import DEFAULT_MAX_WORK, SimConfig, SimError
 from quadctl.sim.result import SimResult
 from quadctl.sim.scenarios import Scenario
+from quadctl.vehicle.params import VehicleParams
 
 # ------------------------------------------------------------------ plan
 
@@ -102,7 +103,7 @@ class Batch:
 class Plan:
     """The vehicle (loaded once) and the batches that fly the pending runs."""
 
-    vehicle: Any
+    vehicle: VehicleParams
     batches: tuple[Batch, ...]
     rate_hz: float
 
@@ -240,7 +241,7 @@ def judge_alone(flown: SimResult, alone: SimResult, scenario: Scenario) -> SimRe
     return with_assessment(alone, scenario.attitude_only, scenario.criteria)
 
 
-def _fly(vehicle: Any, batch: Batch) -> SimResult:
+def _fly(vehicle: VehicleParams, batch: Batch) -> SimResult:
     from quadctl.controllers import get_controller
     from quadctl.dynamics.rigid_body import no_disturbance
     from quadctl.sim.api import simulate_batch
@@ -264,7 +265,9 @@ def _fly(vehicle: Any, batch: Batch) -> SimResult:
         )
 
 
-def fly_batch(vehicle: Any, batch: Batch) -> list[tuple[PlannedRun, SimResult | None, str | None]]:
+def fly_batch(
+    vehicle: VehicleParams, batch: Batch
+) -> list[tuple[PlannedRun, SimResult | None, str | None]]:
     """Fly one batch in one call; returns (run, result flown alone, error) per run.
 
     Every run's result is cut to its scenario's duration and judged alone; its settings
@@ -319,7 +322,7 @@ def assess_run(result: SimResult, scenario: Scenario) -> dict[str, Any]:
 
 def run_batch(
     spec: CampaignSpec,
-    vehicle: Any,
+    vehicle: VehicleParams,
     batch: Batch,
     out: Path,
     on_stored: Callable[[RunSpec, dict[str, Any]], None] | None = None,

@@ -541,7 +541,7 @@ def _refuse_former_montecarlo_spec(doc: Any, src: str) -> None:
 def _robustness_stages(
     m: CampaignFile,
     src: str,
-    vehicle: Any,
+    vehicle: VehicleParams,
     ids: list[str],
     labels: list[str],
     runs: list[RunSpec],
@@ -625,7 +625,7 @@ def scenario_run(spec: CampaignSpec, scenario_id: str) -> RunSpec:
     return next(r for r in spec.stage_runs.values() if r.scenario_id == scenario_id)
 
 
-def scenario_for(run: RunSpec, vehicle: Any) -> Any:
+def scenario_for(run: RunSpec, vehicle: VehicleParams) -> Any:
     """Return the :class:`~quadctl.sim.scenarios.Scenario` a run flies (named, or from its file)."""
     from quadctl.sim.scenarios import scenario_for_source
 

@@ -7,9 +7,12 @@ import json
 import os
 import stat
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from quadctl.cli.options import add_max_work, add_plugin, add_precision, number, text
+
+if TYPE_CHECKING:
+    from quadctl.vehicle.params import VehicleParams
 
 
 def add_parsers(sub: Any) -> None:
@@ -248,7 +251,7 @@ def run_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _scenario_and_config(args: argparse.Namespace, vehicle: Any) -> tuple[Any, Any]:
+def _scenario_and_config(args: argparse.Namespace, vehicle: VehicleParams) -> tuple[Any, Any]:
     """Return the scenario the options name and the ``SimConfig`` it flies with."""
     from quadctl.sim.config import SimConfig
     from quadctl.sim.scenarios import scenario_for_source
@@ -280,7 +283,7 @@ def _scenario_and_config(args: argparse.Namespace, vehicle: Any) -> tuple[Any, A
 
 
 def _write_outputs(
-    args: argparse.Namespace, out: Any, res: Any, sc: Any, name: str, vehicle: Any
+    args: argparse.Namespace, out: Any, res: Any, sc: Any, name: str, vehicle: VehicleParams
 ) -> tuple[dict[str, Any], list[Any]]:
     """Write the log, metrics, plots, 3D view (and MCAP log) atomically into ``out``.
 
@@ -320,7 +323,7 @@ def _write_outputs(
 
 def _print_summary(
     ctrl: Any,
-    vehicle: Any,
+    vehicle: VehicleParams,
     sc: Any,
     cfg: Any,
     res: Any,

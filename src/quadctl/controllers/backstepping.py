@@ -27,8 +27,6 @@ References
 
 from __future__ import annotations
 
-from typing import Any
-
 import jax.numpy as jnp
 from jax import Array
 
@@ -47,6 +45,7 @@ from quadctl.controllers.gains import BacksteppingGains
 from quadctl.controllers.linearisation import linearise_backstepping, lyapunov_tunable
 from quadctl.core.conventions import GRAVITY
 from quadctl.core.signals import ControlOutput, Measurement, Reference
+from quadctl.vehicle.params import VehicleParams
 
 
 def attitude_moments(
@@ -57,7 +56,7 @@ def attitude_moments(
     acc_d: Array,
     a_odd: Array,
     a_even: Array,
-    vehicle: Any,
+    vehicle: VehicleParams,
 ) -> Array:
     """Backstepping moments (L, M, N) [N m] (3.30), per axis gains (a1, a3, a5), (a2, a4, a6)."""
     e1 = angle_error(euler_d, euler)  # (3.21)
@@ -77,7 +76,7 @@ def _gain_vectors(g: BacksteppingGains) -> tuple[Array, Array, Array, Array]:
     return a_odd, a_even, p_first, p_second
 
 
-def init(gains: BacksteppingGains, vehicle: Any) -> tuple[()]:
+def init(gains: BacksteppingGains, vehicle: VehicleParams) -> tuple[()]:
     """Backstepping has no internal state."""
     del gains, vehicle
     return ()
@@ -89,7 +88,7 @@ def update(
     ref: Reference,
     state: tuple[()],
     gains: BacksteppingGains,
-    vehicle: Any,
+    vehicle: VehicleParams,
     *,
     dt: float,
     attitude_only: bool,

@@ -23,6 +23,7 @@ from quadctl.controllers.axes import AXES, AxisPID, TunableGain
 from quadctl.controllers.linearisation import jacobian_pid
 from quadctl.core.errors import QuadctlError
 from quadctl.core.signals import ControlOutput
+from quadctl.vehicle.params import VehicleParams
 
 
 class ControllerError(QuadctlError):
@@ -82,7 +83,7 @@ class Controller:
         """Return the shipped preset gains."""
         return self.gains_type()
 
-    def axis_pid(self, axis: str, gains: Mapping[str, float], vehicle: Any) -> AxisPID:
+    def axis_pid(self, axis: str, gains: Mapping[str, float], vehicle: VehicleParams) -> AxisPID:
         """Hover linearisation of ``axis`` for the gain set ``gains`` (name -> value).
 
         Parameters

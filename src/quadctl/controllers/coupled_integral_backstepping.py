@@ -42,7 +42,6 @@ References
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -60,6 +59,7 @@ from quadctl.controllers.integral_backstepping import cascade_update, init
 from quadctl.controllers.linearisation import linearise_integral_backstepping, lyapunov_tunable
 from quadctl.core.lie import euler_rates_matrix, euler_rates_matrix_inv
 from quadctl.core.signals import ControlOutput, Measurement, Reference
+from quadctl.vehicle.params import VehicleParams
 
 THETA_EVAL_LIMIT = math.radians(89.5)
 """|theta| [rad] at which the law is evaluated at most (cos(theta) >= 8.7e-3)."""
@@ -92,7 +92,7 @@ def attitude_moments(
     a_odd: Array,
     a_even: Array,
     lam: Array,
-    vehicle: Any,
+    vehicle: VehicleParams,
 ) -> Array:
     """Coupled integral-backstepping moments (L, M, N) [N m], (3.62)-(3.64) made consistent.
 
@@ -126,7 +126,7 @@ def update(
     ref: Reference,
     state: IntegratorState,
     gains: CoupledIntegralBacksteppingGains,
-    vehicle: Any,
+    vehicle: VehicleParams,
     *,
     dt: float,
     attitude_only: bool,

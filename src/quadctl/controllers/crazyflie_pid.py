@@ -51,6 +51,7 @@ from quadctl.core.conventions import GRAVITY
 from quadctl.core.lie import quat_wxyz_to_euler_zyx, wrap_angle
 from quadctl.core.pytree import pytree_dataclass
 from quadctl.core.signals import ControlOutput, Measurement, Reference
+from quadctl.vehicle.params import VehicleParams
 
 DEG = float(np.pi / 180.0)
 """Radians per degree."""
@@ -109,7 +110,7 @@ class CrazyfliePIDState:
     started: Array  # 0 before the first update (no derivative yet), 1 after
 
 
-def init(gains: CrazyfliePIDGains, vehicle: Any) -> CrazyfliePIDState:
+def init(gains: CrazyfliePIDGains, vehicle: VehicleParams) -> CrazyfliePIDState:
     """Zero integrators."""
     del gains, vehicle
     z = jnp.zeros(3)
@@ -134,7 +135,7 @@ def update(
     ref: Reference,
     state: CrazyfliePIDState,
     g: CrazyfliePIDGains,
-    vehicle: Any,
+    vehicle: VehicleParams,
     *,
     dt: float,
     attitude_only: bool,

@@ -33,6 +33,7 @@ from quadctl.core.lie import quat_wxyz_to_euler_zyx, quat_wxyz_to_R, wrap_angle
 from quadctl.core.pytree import pytree_dataclass
 from quadctl.core.signals import ControlOutput
 from quadctl.core.status import Status
+from quadctl.vehicle.params import VehicleParams
 
 EULER_SINGULAR_LIMIT = math.radians(89.0)
 """|theta| [rad] beyond which every Euler-angle law stops with status SINGULAR."""
@@ -106,7 +107,7 @@ def zero_integrators() -> IntegratorState:
     return IntegratorState(xi_att=jnp.zeros(3), xi_pos=jnp.zeros(3))
 
 
-def init_integrators(gains: Any, vehicle: Any) -> IntegratorState:
+def init_integrators(gains: Any, vehicle: VehicleParams) -> IntegratorState:
     """Return zero integrators: the ``init`` (initial and reset state) of the laws with xi."""
     del gains, vehicle
     return zero_integrators()
@@ -190,7 +191,9 @@ def inner_setpoint(tilt_d: Array, ref: Any, tilt_max: Array) -> tuple[Array, Arr
     return euler_d, rate_d, acc_d
 
 
-def singular_fallback(singular: Array, wrench: Array, vehicle: Any) -> tuple[Array, Array]:
+def singular_fallback(
+    singular: Array, wrench: Array, vehicle: VehicleParams
+) -> tuple[Array, Array]:
     """(wrench, status) of an Euler law: the safe wrench (weight, no moment) when singular."""
     safe = jnp.zeros(4).at[0].set(vehicle.mass * GRAVITY)
     status = jnp.where(singular, int(Status.SINGULAR), int(Status.OK)).astype(jnp.int32)
@@ -223,7 +226,7 @@ def integral_attitude_output(
     xi_pos: Array,
     moment_per_xi: Array,
     xi_max: Array,
-    vehicle: Any,
+    vehicle: VehicleParams,
     dt: float,
 ) -> ControlOutput:
     """Advance the attitude integrator and return the update's output (Euler laws with xi).

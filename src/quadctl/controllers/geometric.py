@@ -113,6 +113,7 @@ from quadctl.core.lie import (
 )
 from quadctl.core.signals import ControlOutput, Measurement, Reference
 from quadctl.core.status import Status
+from quadctl.vehicle.params import VehicleParams
 
 
 def _e3() -> Array:
@@ -393,7 +394,7 @@ def position_command(
     meas: Measurement,
     ref: Reference,
     gains: GeometricGains,
-    vehicle: Any,
+    vehicle: VehicleParams,
     extra_force: tuple[Array, Array, Array] | None = None,
 ) -> AttitudeCommand:
     """``R_c``, ``Omega_c``, ``dOmega_c/dt`` and ``f`` of the position law (exact derivatives).
@@ -453,7 +454,7 @@ def euler_body_rates(euler: Array, euler_rate: Array, euler_acc: Array) -> tuple
     return E @ euler_rate, E @ euler_acc + E_dot @ euler_rate
 
 
-def attitude_set_point_command(ref: Reference, vehicle: Any) -> AttitudeCommand:
+def attitude_set_point_command(ref: Reference, vehicle: VehicleParams) -> AttitudeCommand:
     """Attitude-only command: ``R_c = R(ref.euler)``, its rates from the Euler derivatives."""
     R_c = euler_zyx_to_R(ref.euler)
     omega_c, omega_c_dot = euler_body_rates(ref.euler, ref.euler_rate, ref.euler_acc)
@@ -464,7 +465,7 @@ def attitude_set_point_command(ref: Reference, vehicle: Any) -> AttitudeCommand:
 
 
 def attitude_moments(
-    R: Array, omega_B: Array, cmd: AttitudeCommand, gains: GeometricGains, vehicle: Any
+    R: Array, omega_B: Array, cmd: AttitudeCommand, gains: GeometricGains, vehicle: VehicleParams
 ) -> Array:
     """Moments (L, M, N) [N m] of the SO(3) attitude law (3.79), docs/design.md form."""
     _, _, k_R, k_w = _gains(gains)
@@ -482,7 +483,7 @@ def attitude_moments(
     )  # (3.79) as [Lee2010]; the damping term only with damping_compensation = 1
 
 
-def init(gains: GeometricGains, vehicle: Any) -> tuple[()]:
+def init(gains: GeometricGains, vehicle: VehicleParams) -> tuple[()]:
     """Return the (empty) state: the geometric law has no memory."""
     del gains, vehicle
     return ()
@@ -494,7 +495,7 @@ def update(
     ref: Reference,
     state: tuple[()],
     gains: GeometricGains,
-    vehicle: Any,
+    vehicle: VehicleParams,
     *,
     dt: float,
     attitude_only: bool,
@@ -538,7 +539,7 @@ def update(
     )
 
 
-def linearise(axis: str, gains: Mapping[str, float], vehicle: Any) -> AxisPID:
+def linearise(axis: str, gains: Mapping[str, float], vehicle: VehicleParams) -> AxisPID:
     """Hover linearisation on ``axis``.
 
     ``K_P = kR / I``, ``K_D = kw / I`` (3.79); position ``kx / m``, ``kv / m`` (3.73). The gains are

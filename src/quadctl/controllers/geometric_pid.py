@@ -73,13 +73,14 @@ from quadctl.core.conventions import GRAVITY
 from quadctl.core.lie import R_to_euler_zyx, quat_wxyz_to_R
 from quadctl.core.signals import ControlOutput, Measurement, Reference
 from quadctl.core.status import Status
+from quadctl.vehicle.params import VehicleParams
 
 POSITION_TILT_MAX = math.radians(60.0)
 """Tilt [rad] at which the force authority of the position integral is taken (the
 geometric law has no tilt limit of its own; 60 deg as the Euler laws' preset)."""
 
 
-def init(gains: GeometricPIDGains, vehicle: Any) -> tuple[Array, Array]:
+def init(gains: GeometricPIDGains, vehicle: VehicleParams) -> tuple[Array, Array]:
     """Return the reset state ``(e_i, e_I)``: both integrators at zero, (3,) each."""
     del gains, vehicle
     return jnp.zeros(3), jnp.zeros(3)
@@ -105,7 +106,7 @@ def update(
     ref: Reference,
     state: tuple[Array, Array],
     gains: GeometricPIDGains,
-    vehicle: Any,
+    vehicle: VehicleParams,
     *,
     dt: float,
     attitude_only: bool,

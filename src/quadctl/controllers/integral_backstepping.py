@@ -97,6 +97,7 @@ from quadctl.controllers.integrators import (
 from quadctl.controllers.linearisation import linearise_integral_backstepping, lyapunov_tunable
 from quadctl.core.conventions import GRAVITY
 from quadctl.core.signals import ControlOutput, Measurement, Reference
+from quadctl.vehicle.params import VehicleParams
 
 
 def attitude_moments(
@@ -109,7 +110,7 @@ def attitude_moments(
     a_odd: Array,
     a_even: Array,
     lam: Array,
-    vehicle: Any,
+    vehicle: VehicleParams,
 ) -> Array:
     """Integral-backstepping moments (L, M, N) [N m], corrected (3.53)-(3.54).
 
@@ -154,7 +155,7 @@ def update(
     ref: Reference,
     state: IntegratorState,
     gains: IntegralBacksteppingGains,
-    vehicle: Any,
+    vehicle: VehicleParams,
     *,
     dt: float,
     attitude_only: bool,
@@ -194,7 +195,7 @@ def cascade_update(
     ref: Reference,
     state: IntegratorState,
     gains: Any,
-    vehicle: Any,
+    vehicle: VehicleParams,
     dt: float,
     attitude_only: bool,
     moments_fn: Any,

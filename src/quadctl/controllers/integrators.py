@@ -45,12 +45,11 @@ acts on (:func:`force_authority`, :func:`acceleration_authority`, or
 
 from __future__ import annotations
 
-from typing import Any
-
 import jax.numpy as jnp
 from jax import Array
 
 from quadctl.core.conventions import GRAVITY
+from quadctl.vehicle.params import VehicleParams
 
 AUTHORITY_MARGIN = 1.25
 """Integral limit over the axis's authority [-]: the integral alone may ask for 25 % more
@@ -63,12 +62,12 @@ POSITION_BAND = 0.5
 """Largest position error a position integrator integrates at [m]."""
 
 
-def max_thrust(vehicle: Any) -> Array:
+def max_thrust(vehicle: VehicleParams) -> Array:
     """Total thrust of four rotors at full speed ``4 K_T Omega_max^2`` [N]."""
     return 4.0 * vehicle.K_T * vehicle.max_rotor_speed**2
 
 
-def force_authority(vehicle: Any, tilt_max: Array) -> Array:
+def force_authority(vehicle: VehicleParams, tilt_max: Array) -> Array:
     """Largest force [N] the vehicle can add beyond hover per NED axis (x, y, z), (3,).
 
     Horizontal: ``min(m g tan(tilt_max), sqrt(T_max^2 - (m g)^2))`` (the tilt limit, the
@@ -82,7 +81,7 @@ def force_authority(vehicle: Any, tilt_max: Array) -> Array:
     return jnp.stack([horizontal, horizontal, vertical])
 
 
-def acceleration_authority(vehicle: Any, tilt_max: Array) -> Array:
+def acceleration_authority(vehicle: VehicleParams, tilt_max: Array) -> Array:
     """Return :func:`force_authority` per unit mass [m/s^2], (3,).
 
     ``g tan(tilt_max)`` and ``min(g, T_max/m - g)`` on a vehicle whose full thrust exceeds

@@ -51,7 +51,6 @@ reports ``Status.SINGULAR`` beyond ``|theta| > 89 deg`` with a safe finite wrenc
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
 
 import jax.numpy as jnp
 from jax import Array
@@ -75,6 +74,7 @@ from quadctl.controllers.integrators import (
 from quadctl.controllers.linearisation import pid_tunable
 from quadctl.core.conventions import GRAVITY
 from quadctl.core.signals import ControlOutput, Measurement, Reference
+from quadctl.vehicle.params import VehicleParams
 
 
 def _gain_vectors(g: PIDGains) -> tuple[Array, ...]:
@@ -97,7 +97,7 @@ def attitude_moments(
     kp: Array,
     kd: Array,
     ki: Array,
-    vehicle: Any,
+    vehicle: VehicleParams,
     acc_d: Array | float = 0.0,
 ) -> Array:
     """PID moments (L, M, N) [N m] ``I (ki xi + kp e + kd de/dt + acc_d)``.
@@ -180,7 +180,7 @@ def update(
     ref: Reference,
     state: IntegratorState,
     gains: PIDGains,
-    vehicle: Any,
+    vehicle: VehicleParams,
     *,
     dt: float,
     attitude_only: bool,
@@ -242,7 +242,7 @@ def update(
 _PID_AXIS = {"roll": "phi", "pitch": "theta", "yaw": "psi", "x": "x", "y": "y", "z": "z"}
 
 
-def linearise(axis: str, gains: Mapping[str, float], vehicle: Any) -> AxisPID:
+def linearise(axis: str, gains: Mapping[str, float], vehicle: VehicleParams) -> AxisPID:
     """Return the PID's own gains on ``axis``, seen on the linear plant without rotor damping.
 
     The linear loops of :mod:`quadctl.tuning` model the plant as the backstepping laws see it,

@@ -665,7 +665,7 @@ SETTLE_AFTER_REFERENCE_S = 2.0
 
 def file_scenario(
     path: str | Any,
-    vehicle: Any,
+    vehicle: VehicleParams,
     *,
     kind: str = "waypoints",
     duration: float | None = None,
@@ -716,7 +716,7 @@ def file_scenario(
 
 
 def scenario_for_source(
-    vehicle: Any,
+    vehicle: VehicleParams,
     *,
     name: str | None = None,
     reference_file: str | Any | None = None,

@@ -30,12 +30,11 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
-from typing import Any
 
 import jax.numpy as jnp
 from jax import Array
 
-from quadctl.vehicle.params import load_pwm_map
+from quadctl.vehicle.params import VehicleParams, load_pwm_map
 
 
 @dataclasses.dataclass(frozen=True)
@@ -76,7 +75,7 @@ class PwmMap:
             self.differential_gain,
         )
 
-    def throttle(self, pwm: Array, battery_v: Array | None, vehicle: Any) -> Array:
+    def throttle(self, pwm: Array, battery_v: Array | None, vehicle: VehicleParams) -> Array:
         """Plant throttle (..., 4) whose steady rotor speed gives :meth:`thrust`."""
         omega = jnp.sqrt(self.thrust(pwm, battery_v) / vehicle.K_T)
         return jnp.clip(omega / vehicle.motor_gain, 0.0, vehicle.max_throttle)

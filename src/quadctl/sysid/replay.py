@@ -43,6 +43,7 @@ from quadctl.sysid.flight import (
 )
 from quadctl.sysid.pwm import PwmMap
 from quadctl.vehicle.derived import prepare_vehicle
+from quadctl.vehicle.params import VehicleParams
 
 HORIZONS_S = (0.1, 0.25, 0.5, 1.0)
 SUBSTEPS = 2
@@ -82,7 +83,7 @@ class ModelScore:
         return d
 
 
-def commands(flight: Flight, pmap: PwmMap, vehicle: Any) -> Array:
+def commands(flight: Flight, pmap: PwmMap, vehicle: VehicleParams) -> Array:
     """Plant throttle (N, 4) of the logged PWM (battery, delay of the map included)."""
     return _inputs(
         pmap, int(round(pmap.delay_s / flight.dt)), flight.dt, *_logged(flight), vehicle
@@ -97,14 +98,16 @@ def _logged(flight: Flight) -> tuple[Array, Array | None]:
 
 @functools.partial(jax.jit, static_argnums=(0, 1, 2))
 def _inputs(
-    pmap: PwmMap, delay: int, dt: float, pwm: Array, bat: Array | None, vehicle: Any
+    pmap: PwmMap, delay: int, dt: float, pwm: Array, bat: Array | None, vehicle: VehicleParams
 ) -> tuple[Array, Array]:
     """Throttle (N, 4) and the rotor speeds it drives (N, 4), in one compiled function."""
     thr = delayed(pmap.throttle(pwm, bat, vehicle), delay)
     return thr, rotor_speed_estimate(thr, vehicle, dt)
 
 
-def measured_states(flight: Flight, pmap: PwmMap, vehicle: Any) -> tuple[PlantState, Array]:
+def measured_states(
+    flight: Flight, pmap: PwmMap, vehicle: VehicleParams
+) -> tuple[PlantState, Array]:
     """Return the measured state at every sample (leaves (N, ...)) and the throttle (N, 4)."""
     thr, omega = _inputs(
         pmap, int(round(pmap.delay_s / flight.dt)), flight.dt, *_logged(flight), vehicle
@@ -119,22 +122,22 @@ def measured_states(flight: Flight, pmap: PwmMap, vehicle: Any) -> tuple[PlantSt
     return x, thr
 
 
-def _derivative(x: PlantState, u: Array, vehicle: Any) -> PlantState:
+def _derivative(x: PlantState, u: Array, vehicle: VehicleParams) -> PlantState:
     return plant_derivative(jnp.zeros(()), x, u, vehicle, no_disturbance(), jnp.zeros(3))
 
 
 @jax.jit
-def _accelerations(x: PlantState, throttle: Array, vehicle: Any) -> Array:
+def _accelerations(x: PlantState, throttle: Array, vehicle: VehicleParams) -> Array:
     return jax.vmap(lambda xi, ui: _derivative(xi, ui, vehicle).vel_E)(x, throttle)
 
 
-def one_step_accel(flight: Flight, pmap: PwmMap, vehicle: Any) -> Array:
+def one_step_accel(flight: Flight, pmap: PwmMap, vehicle: VehicleParams) -> Array:
     """Plant acceleration dv/dt [m/s^2] (N, 3) at the measured states and commands."""
     x, thr = measured_states(flight, pmap, vehicle)
     return _accelerations(x, thr, vehicle)
 
 
-def _rollout(x0: PlantState, u: Array, vehicle: Any, dt: float) -> PlantState:
+def _rollout(x0: PlantState, u: Array, vehicle: VehicleParams, dt: float) -> PlantState:
     """States at the window's samples (S+1, ...) from x0 under commands u (S, 4)."""
     h = dt / SUBSTEPS
     flat0, unravel = ravel_pytree(x0)
@@ -155,13 +158,13 @@ def _rollout(x0: PlantState, u: Array, vehicle: Any, dt: float) -> PlantState:
 
 
 @jax.jit
-def _windows(x0: PlantState, u: Array, vehicle: Any, dt: Array) -> PlantState:
+def _windows(x0: PlantState, u: Array, vehicle: VehicleParams, dt: Array) -> PlantState:
     return jax.vmap(lambda xi, ui: _rollout(xi, ui, vehicle, dt))(x0, u)
 
 
 @functools.partial(jax.jit, static_argnums=(5,))
 def _windows_from(
-    x: PlantState, throttle: Array, starts: Array, idx: Array, vehicle: Any, dt: float
+    x: PlantState, throttle: Array, starts: Array, idx: Array, vehicle: VehicleParams, dt: float
 ) -> PlantState:
     x0 = jax.tree_util.tree_map(lambda a: a[starts], x)
     return jax.vmap(lambda xi, ui: _rollout(xi, ui, vehicle, dt))(x0, throttle[idx])
@@ -183,7 +186,7 @@ def window_starts(flight: Flight, horizon_s: float, stride_s: float) -> np.ndarr
 
 
 def predict_windows(
-    flight: Flight, pmap: PwmMap, vehicle: Any, starts: np.ndarray, horizon_s: float
+    flight: Flight, pmap: PwmMap, vehicle: VehicleParams, starts: np.ndarray, horizon_s: float
 ) -> PlantState:
     """Predicted states (W, S+1, ...) of the windows starting at ``starts``."""
     vehicle = prepare_vehicle(dataclasses.replace(vehicle, name="replay"))
@@ -233,7 +236,7 @@ def score_model(
     name: str,
     flight: Flight,
     pmap: PwmMap,
-    vehicle: Any,
+    vehicle: VehicleParams,
     horizon_s: float,
     stride_s: float,
 ) -> tuple[ModelScore, PlantState, np.ndarray]:

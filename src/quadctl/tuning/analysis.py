@@ -16,6 +16,7 @@ from typing import Any
 
 from quadctl.core.errors import QuadctlError
 from quadctl.tuning.errors import TuningError
+from quadctl.vehicle.params import VehicleParams
 
 MODELS = ("sim", "thesis")
 """The linear models :func:`analyze` offers."""
@@ -43,7 +44,7 @@ def analyze(
     gains: Any = None,
     *,
     model: str = "sim",
-    vehicle: Any = "flyart",
+    vehicle: str | VehicleParams = "flyart",
     delay: float | None = None,
     axes: tuple[str, ...] | None = None,
 ) -> dict[str, Any]:

@@ -387,7 +387,7 @@ def tune_sampled_axis(
 
 def _assessed(
     controller: Any,
-    vehicle: Any,
+    vehicle: VehicleParams,
     base_gains: Any,
     tuned: Any,
     cfg: SimConfig,
@@ -446,7 +446,7 @@ def _checked_box(
 
 def _disturbance_weight(
     controller: Any,
-    vehicle: Any,
+    vehicle: VehicleParams,
     start: Any,
     cfg: SimConfig,
     axis: str,
