@@ -242,3 +242,44 @@ def test_a_former_stand_alone_spec_is_told_where_its_keys_go():
     former = {"name": "old", "scenario": "hover", "flights": 4, "controllers": [{"name": "pid"}]}
     with pytest.raises(CampaignError, match=r"\['flights'\] belong in a \[montecarlo\] section"):
         campaign_from_dict(former, "old.toml")
+
+
+def test_failure_reasons_add_up_to_the_failures():
+    """Every failed flight is counted once: under its status, or under the bound it missed."""
+    from quadctl.campaigns.montecarlo import failure_reasons
+
+    mc = _tiny().montecarlo
+
+    def flight(status, rms=0.0, peak=0.0, sat=0.0):
+        ok = (
+            status == "ok"
+            and rms <= mc.max_rms_error
+            and peak <= mc.max_error
+            and sat <= mc.max_saturation_time
+        )
+        return {
+            "status": status,
+            "rms_error": rms,
+            "max_error": peak,
+            "saturation_time": sat,
+            "success": ok,
+        }
+
+    over = mc.max_rms_error * 2
+    flights = [
+        flight("ok"),
+        flight("ok", rms=over),
+        flight("ok", rms=over, peak=mc.max_error * 2),  # counted under its first bound
+        flight("ok", peak=mc.max_error * 2),
+        flight("ok", sat=mc.max_saturation_time + 1.0),
+        flight("lost_control", rms=over),
+        flight("ok", rms=float("inf")),  # a non-finite error misses the bound too
+    ]
+    reasons = failure_reasons(mc, flights)
+    assert sum(reasons.values()) == sum(not f["success"] for f in flights) == 6
+    assert reasons == {
+        "lost_control": 1,
+        f"ok, RMS > {mc.max_rms_error:g} m": 3,
+        f"ok, peak > {mc.max_error:g} m": 1,
+        f"ok, saturated > {mc.max_saturation_time:g} s": 1,
+    }

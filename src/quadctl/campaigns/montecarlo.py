@@ -603,11 +603,31 @@ def summarise(mc: Any, flights: list[dict[str, Any]], worst: int = 5) -> dict[st
         "wind_bins": bins,
         "wind_tolerated": tolerated,
         "worst": order[:worst],
-        "failures": {
-            s: sum(1 for f in flights if f["status"] == s)
-            for s in sorted({f["status"] for f in flights})
-        },
+        "failures": failure_reasons(mc, flights),
     }
+
+
+def failure_reasons(mc: Any, flights: list[dict[str, Any]]) -> dict[str, int]:
+    """Count the failed flights by reason; the counts add up to the failures.
+
+    A flight whose status is not ``ok`` counts under its status; a flight that ended ``ok``
+    but missed a success bound counts under the first bound it missed (RMS error, peak
+    error, rotor saturation time, in that order, with the bound's value).
+    """
+    found: dict[str, int] = {}
+    for f in flights:
+        if f["success"]:
+            continue
+        if f["status"] != "ok":
+            why = f["status"]
+        elif not f["rms_error"] <= mc.max_rms_error:
+            why = f"ok, RMS > {mc.max_rms_error:g} m"
+        elif not f["max_error"] <= mc.max_error:
+            why = f"ok, peak > {mc.max_error:g} m"
+        else:
+            why = f"ok, saturated > {mc.max_saturation_time:g} s"
+        found[why] = found.get(why, 0) + 1
+    return dict(sorted(found.items()))
 
 
 def replay_draw(

@@ -128,7 +128,7 @@ def _rows(
     summary, bins, worst = [], [], []
     for label, fl in flights.items():
         s = summarise(spec.montecarlo, fl)
-        fails = ", ".join(f"{k} {v}" for k, v in s["failures"].items() if k != "ok") or "-"
+        fails = "; ".join(f"{k}: {v}" for k, v in s["failures"].items()) or "-"
         summary.append(
             [
                 label,
