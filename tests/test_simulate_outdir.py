@@ -5,20 +5,9 @@ from __future__ import annotations
 import os
 
 from quadctl.cli import main
+from quadctl.cli.simulate import SIMULATE_FILES
 
-WRITTEN = (
-    "log.npz",
-    "log.csv",
-    "log.mcap",
-    "metrics.json",
-    "view3d.html",
-    "attitude.png",
-    "errors.png",
-    "trajectory.png",
-    "position.png",
-    "rotors.png",
-)
-"""Every file a position run of ``simulate --mcap`` writes."""
+WRITTEN = SIMULATE_FILES  # a position run with --mcap writes every one of them
 
 
 def test_links_planted_in_out_are_replaced_not_written_through(tmp_path, capsys):

@@ -45,6 +45,7 @@ from quadctl.core.schema import (
     parse_toml,
     path_exists,
     quote,
+    read_package_text,
     read_text,
     validate,
 )
@@ -294,7 +295,7 @@ def load_campaign(name_or_path: str | Path) -> CampaignSpec:
     """
     s = str(name_or_path)
     if s in list_campaigns():
-        text = resources.files("quadctl.campaigns").joinpath("presets", f"{s}.toml").read_text()
+        text = read_package_text("quadctl.campaigns", "presets", f"{s}.toml")
         src = f"campaign '{s}'"
     else:
         if not path_exists(s):

@@ -13,8 +13,9 @@ from __future__ import annotations
 
 import dataclasses
 import json
-from importlib import resources
 from pathlib import Path
+
+from quadctl.core.schema import read_package_text
 
 CATALOGUE_FILE = "catalogue.json"
 """The data file, in the ``quadctl.controllers`` package."""
@@ -36,7 +37,7 @@ class ControllerSummary:
 
 def shipped_summaries() -> list[ControllerSummary]:
     """Return the shipped laws, sorted by name, from ``catalogue.json`` (no JAX)."""
-    text = resources.files("quadctl.controllers").joinpath(CATALOGUE_FILE).read_text()
+    text = read_package_text("quadctl.controllers", CATALOGUE_FILE)
     return [ControllerSummary(**entry) for entry in json.loads(text)]
 
 

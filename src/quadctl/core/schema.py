@@ -147,6 +147,18 @@ def read_text(
         ) from None
 
 
+def read_package_text(package: str, *parts: str) -> str:
+    """Read a file shipped inside quadctl (a preset, a catalogue) as UTF-8 text.
+
+    The one reader of package data, beside :func:`read_text` for the user's files: the
+    same decoding (UTF-8, a byte-order mark dropped). Shipped files are the package's own,
+    so no size guard applies.
+    """
+    from importlib import resources
+
+    return resources.files(package).joinpath(*parts).read_bytes().decode("utf-8-sig")
+
+
 def parse_toml(text: str, src: str, error: type[QuadctlError]) -> dict[str, Any]:
     """Parse TOML text; a syntax error raises ``error`` naming ``src``."""
     try:

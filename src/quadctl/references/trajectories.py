@@ -11,6 +11,7 @@ reference's position and velocity is exactly trimmed (a "flying start").
 
 from __future__ import annotations
 
+import abc
 import dataclasses
 from typing import Any
 
@@ -58,7 +59,7 @@ class Hover:
         )
 
 
-class _ConstantYawCurve:
+class _ConstantYawCurve(abc.ABC):
     """A position curve with analytic derivatives, flown at constant yaw.
 
     Subclasses (pytree dataclasses with a ``yaw`` field [rad]) give
@@ -77,8 +78,9 @@ class _ConstantYawCurve:
         """
         return self._position_derivative(t, k)
 
+    @abc.abstractmethod
     def _position_derivative(self, t: Array, k: int) -> Array:
-        raise NotImplementedError
+        """Return the ``k``-th time derivative of the curve's position at ``t`` (NED) [m/s^k]."""
 
     def at(self, t: Array) -> Reference:
         """Return the reference at time ``t`` [s]: the curve and its derivatives to snap.

@@ -50,6 +50,7 @@ from quadctl.core.schema import (
     finite,
     parse_toml,
     path_exists,
+    read_package_text,
     read_toml,
     validate,
 )
@@ -167,7 +168,7 @@ def load_sensors(name_or_path: str | Path, dt: float = 1e-3) -> SensorModel:
     """
     s = str(name_or_path)
     if s in list_sensor_presets():
-        text = resources.files("quadctl.sensors").joinpath("presets", f"{s}.toml").read_text()
+        text = read_package_text("quadctl.sensors", "presets", f"{s}.toml")
         source = f"sensors preset '{s}'"
         d = parse_toml(text, source, SensorError)
     elif not path_exists(s):

@@ -19,6 +19,7 @@ Dryden ``W20``) and ``wind_direction`` [deg, towards which it blows, from North]
 
 from __future__ import annotations
 
+import abc
 import dataclasses
 import math
 from dataclasses import dataclass
@@ -80,8 +81,9 @@ class _Entry(FileModel):
     relative: bool = False
     """Whether the value is a relative change of the nominal value."""
 
+    @abc.abstractmethod
     def _support_low(self) -> float:
-        raise NotImplementedError
+        """Return the lowest value the distribution can draw."""
 
     @model_validator(mode="after")
     def _relative_above_minus_one(self) -> _Entry:

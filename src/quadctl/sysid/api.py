@@ -204,15 +204,10 @@ def _page_sections(text: str, result: Any, records: list[Any]) -> list[tuple[str
 
 def _write_imu_noise(noise: Any, name: str, out_dir: Path, fit: dict[str, Any]) -> str:
     """Write ``NAME-imu.toml`` (a sensors file), add the noise to fit.json; return the file."""
-    from importlib import resources
-
+    from quadctl.core.schema import read_package_text
     from quadctl.sysid.allan import sensors_toml
 
-    template_text = (
-        resources.files("quadctl.sensors")
-        .joinpath("presets", f"{SENSORS_TEMPLATE}.toml")
-        .read_text()
-    )
+    template_text = read_package_text("quadctl.sensors", "presets", f"{SENSORS_TEMPLATE}.toml")
     imu_text = sensors_toml(noise, f"{name}-imu", template_text)
     _write_text(inside(out_dir, f"{name}-imu.toml"), imu_text)
     fit["imu_noise"] = {

@@ -29,6 +29,7 @@ from quadctl.core.schema import (
     parse_toml,
     path_exists,
     quote,
+    read_package_text,
     read_text,
     validate,
 )
@@ -386,7 +387,7 @@ def _vehicle_document(name_or_path: str | Path) -> tuple[dict[str, Any], str]:
     """Return the parsed TOML of a preset or file, and its name for messages."""
     s = str(name_or_path)
     if s in list_presets():
-        text = resources.files("quadctl.vehicle").joinpath("presets", f"{s}.toml").read_text()
+        text = read_package_text("quadctl.vehicle", "presets", f"{s}.toml")
         source = f"preset '{s}'"
     else:
         if "\x00" not in s and not path_exists(s):
